@@ -1,0 +1,15 @@
+//! # shac: short-horizon actor-critic through a differentiable simulator, every gradient checked
+//!
+//! The crate is built in layers, each depending only on those below it:
+//!
+//! | module | what it holds |
+//! |---|---|
+//! | [`scalar`] | the `Real` trait that `f64` and dual numbers satisfy |
+//! | [`selfcheck`] | the registry of gradient checks that `shac check` runs |
+//!
+//! Every differentiable piece is a pair: a forward function generic over [`scalar::Real`], and
+//! a hand-written adjoint (VJP) on `f64`. The `shac-oracles` crate judges each pair with
+//! dual numbers and finite differences; see `proptests/` for the property suite.
+
+pub mod scalar;
+pub mod selfcheck;
