@@ -13,3 +13,4 @@
 
 pub mod scalar;
 pub mod selfcheck;
+pub mod sim;

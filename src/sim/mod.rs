@@ -1,0 +1,4 @@
+//! The differentiable articulated-body simulator (reduced coordinates, semi-implicit Euler,
+//! ground penalty contact), after dflex as described in spec/shac-reference §3.
+
+pub mod model;
