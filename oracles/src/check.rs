@@ -32,8 +32,9 @@ pub struct DotOptions {
     /// wrong term.
     pub exact_rel: f64,
     /// The finite difference passes if it is within `fd_safety` × its error estimate (plus the
-    /// exact tolerance). The estimate is of the order of the error, not a bound; 10 is the
-    /// customary margin (Nocedal & Wright §8.1).
+    /// exact tolerance). The estimate is an upper estimate (see [`crate::fd`]) but not a
+    /// rigorous bound, so a margin of 4 absorbs the fluctuation of the rounding term, whose
+    /// estimate η·|f|/h assumes η = 64ε.
     pub fd_safety: f64,
     /// Whether a test in which J·u and Jᵀȳ are both exactly zero may pass. Off by default: such
     /// a test asserts nothing.
@@ -48,7 +49,7 @@ impl Default for DotOptions {
         DotOptions {
             fd: FdOptions::default(),
             exact_rel: 1e-9,
-            fd_safety: 10.0,
+            fd_safety: 4.0,
             allow_zero: false,
             drill_down_limit: 4096,
         }

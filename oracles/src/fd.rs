@@ -8,9 +8,12 @@
 //! 3rd ed., §5.7).
 //!
 //! The error estimate beside each derivative is the sum of
-//! - the truncation error, read off the difference between the estimate at h and at 2h
-//!   (D(2h) − D(h) ≈ 3c₂h², so |D(h) − D(2h)|/3 estimates c₂h²; for Richardson,
-//!   |R(h) − R(2h)|/15 estimates the O(h⁴) term), and
+//! - the truncation error, read off the difference between the estimate at h and at 2h.
+//!   D(2h) − D(h) = 3c₂h² + 15c₄h⁴ + …, so |D(h) − D(2h)|/3 would estimate c₂h² alone; but
+//!   when c₄h⁴ partly cancels c₂h² that under-estimates the true error c₂h² + c₄h⁴. We take
+//!   the undivided |D(h) − D(2h)|, an upper estimate whenever |c₄h⁴| ≤ |c₂h²|/2, the regime
+//!   in which a central difference is meaningful at all. Likewise |R(h) − R(2h)| for
+//!   Richardson;
 //! - the rounding error, η·(|f(x+hu)| + |f(x−hu)|)/(2h) per output.
 
 /// Settings of the finite-difference oracle.
@@ -101,7 +104,7 @@ pub fn directional_derivative<F: Fn(&[f64]) -> Vec<f64> + ?Sized>(
             .iter()
             .zip(&d2)
             .zip(&r1)
-            .map(|((a, b), r)| (a - b).abs() / 3.0 + r)
+            .map(|((a, b), r)| (a - b).abs() + r)
             .collect();
         return FdEstimate { value: d1, error, step: h };
     }
@@ -113,7 +116,7 @@ pub fn directional_derivative<F: Fn(&[f64]) -> Vec<f64> + ?Sized>(
         .iter()
         .zip(&r_2h)
         .zip(r1.iter().zip(&r2))
-        .map(|((a, b), (e1, e2))| (a - b).abs() / 15.0 + (4.0 * e1 + e2) / 3.0)
+        .map(|((a, b), (e1, e2))| (a - b).abs() + (4.0 * e1 + e2) / 3.0)
         .collect();
     FdEstimate { value: r_h, error, step: h }
 }
