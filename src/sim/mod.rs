@@ -1,4 +1,6 @@
 //! The differentiable articulated-body simulator (reduced coordinates, semi-implicit Euler,
 //! ground penalty contact), after dflex as described in spec/shac-reference §3.
 
+pub mod contact;
+pub mod joint;
 pub mod model;

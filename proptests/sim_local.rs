@@ -1,0 +1,411 @@
+//! The simulator's local primitives: joint forces, ground contact, the integrator and the
+//! muscle models. Each forward/adjoint pair passes the dot-product test against both oracles on
+//! random inputs, on every side of every branch and a fixed margin away from each kink; then the
+//! physical properties each law promises.
+//!
+//! **Margins from kinks.** The finite-difference oracle moves each input by at most
+//! 2·η^{1/3}·max(1, |x|∞) ≈ 4.8·10⁻⁵·max(1, |x|∞) (η = 64ε, central differences at h and 2h;
+//! oracles/src/fd.rs). Inputs are kept within |x|∞ ≤ 4, so every branch variable is placed at
+//! least ~20× that distance (≥ 1/256 ≈ 3.9·10⁻³ in the variable's own units, or a relative
+//! margin derived at each test) from its kink, and the finite difference never straddles one.
+
+use nalgebra::{Isometry3, Matrix3, Quaternion, RealField, Vector3};
+use proptest::prelude::*;
+use shac::sim::contact::*;
+use shac::sim::joint::*;
+use shac::sim::model::*;
+use shac_oracles::check::{dot_product_test_random, DotOptions};
+use shac_oracles::montecarlo::seeded_rng;
+use shac_oracles::strategies::{float_in, seed, symmetric_vec, unit_quaternion, unit_vector3};
+use shac_oracles::GenericFunction;
+
+// ---------------------------------------------------------------------------------------------
+// Model fixtures
+
+fn joint(kind: JointType, q_start: usize, v_start: usize) -> Joint {
+    Joint {
+        name: String::new(),
+        kind,
+        axis: Vector3::z(),
+        q_start,
+        v_start,
+        stiffness: 0.0,
+        damping: 0.0,
+        armature: 0.0,
+        target: 0.0,
+        range: None,
+        limit_ke: 0.0,
+        limit_kd: 0.0,
+    }
+}
+
+fn link(parent: Option<usize>, joint: Joint, shapes: Vec<Shape>) -> Link {
+    Link {
+        name: String::new(),
+        parent,
+        joint,
+        x_pj: Isometry3::identity(),
+        inertia: BodyInertia { mass: 1.0, com: Vector3::zeros(), inertia: Matrix3::identity() },
+        shapes,
+    }
+}
+
+/// Free root, revolute, ball and prismatic children; actuators on the revolute, a ball dof and
+/// the prismatic (two on the prismatic, to exercise the sum). nq = 13, nv = 11.
+fn four_joint_model(gains: &[f64]) -> Model {
+    let g = |k: usize| gains[k % gains.len()];
+    let mut links = vec![link(None, joint(JointType::Free, 0, 0), vec![])];
+    for (kind, qs, vs) in
+        [(JointType::Revolute, 7, 6), (JointType::Ball, 8, 7), (JointType::Prismatic, 12, 10)]
+    {
+        let mut j = joint(kind, qs, vs);
+        j.stiffness = g(qs);
+        j.damping = g(qs + 1);
+        j.target = 0.1 * g(qs + 2);
+        j.range = (kind != JointType::Ball).then_some((-0.4, 0.6));
+        j.limit_ke = 10.0 * g(qs + 3);
+        j.limit_kd = g(qs + 4);
+        links.push(link(Some(0), j, vec![]));
+    }
+    let actuator = |dof: usize, gear: f64| Actuator { name: String::new(), dof, gear };
+    Model {
+        links,
+        nq: 13,
+        nv: 11,
+        gravity: Vector3::new(0.0, 0.0, -9.81),
+        contacts: vec![],
+        contact: ContactParams { ke: 1e4, kd: 1e3, kf: 1e3, mu: 0.9 },
+        actuators: vec![actuator(6, g(1)), actuator(8, g(2)), actuator(10, g(3)), actuator(10, -g(4))],
+        muscles: vec![],
+        timestep: None,
+        qpos0: vec![0.0; 13],
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Joint forces
+
+/// x = (q, q̇, applied) ↦ τ.
+struct ScalarJoint(Joint);
+impl GenericFunction for ScalarJoint {
+    fn input_dim(&self) -> usize {
+        3
+    }
+    fn output_dim(&self) -> usize {
+        1
+    }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        vec![scalar_joint_force(&self.0, x[0], x[1], x[2])]
+    }
+}
+
+/// x = (w, x, y, z, ω) ↦ τ.
+struct BallJoint(Joint);
+impl GenericFunction for BallJoint {
+    fn input_dim(&self) -> usize {
+        7
+    }
+    fn output_dim(&self) -> usize {
+        3
+    }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let r = Quaternion::new(x[0], x[1], x[2], x[3]);
+        ball_joint_force(&self.0, &r, &Vector3::new(x[4], x[5], x[6])).as_slice().to_vec()
+    }
+}
+
+/// x = (q, q̇, ctrl) ↦ τ (nv).
+struct AllJoints(Model);
+impl GenericFunction for AllJoints {
+    fn input_dim(&self) -> usize {
+        self.0.nq + self.0.nv + self.0.actuators.len()
+    }
+    fn output_dim(&self) -> usize {
+        self.0.nv
+    }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let (nq, nv) = (self.0.nq, self.0.nv);
+        joint_forces(&self.0, &x[..nq], &x[nq..nq + nv], &x[nq + nv..])
+    }
+}
+
+/// Where q sits relative to the range (lower, upper): 0 below, 1 inside, 2 above; `frac` in
+/// [0, 1] places it, at least 1/64 from each bound (the kink margin, module docs).
+fn place_in_region(region: usize, frac: f64, (lower, upper): (f64, f64)) -> f64 {
+    let margin = 1.0 / 64.0;
+    match region {
+        0 => lower - margin - frac,
+        1 => lower + margin + frac * (upper - lower - 2.0 * margin),
+        _ => upper + margin + frac,
+    }
+}
+
+fn scalar_joint_with(gains: &[f64], range: Option<(f64, f64)>) -> Joint {
+    let mut j = joint(JointType::Revolute, 0, 0);
+    j.stiffness = gains[0];
+    j.damping = gains[1];
+    j.target = gains[2] - 1.0;
+    j.limit_ke = 100.0 * gains[3];
+    j.limit_kd = gains[4];
+    j.range = range;
+    j
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Revolute/prismatic force: adjoint vs both oracles below, inside and above the range, and
+    /// for an unlimited joint; the branch taken is the one intended.
+    #[test]
+    fn scalar_joint_force_adjoint(
+        gains in proptest::collection::vec(float_in(0.0, 2.0), 5),
+        lower in float_in(-1.5, -0.1), upper in float_in(0.1, 1.5),
+        region in 0usize..4, frac in float_in(0.0, 1.0),
+        qd in float_in(-3.0, 3.0), applied in float_in(-3.0, 3.0), s in seed(),
+    ) {
+        let limited = region < 3;
+        let j = scalar_joint_with(&gains, limited.then_some((lower, upper)));
+        let q = if limited { place_in_region(region, frac, (lower, upper)) } else { 4.0 * frac - 2.0 };
+        prop_assert_eq!(violated_bound(&j, q).is_some(), limited && region != 1);
+        let vjp = |x: &[f64], yb: &[f64]| {
+            let (a, b, c) = scalar_joint_force_vjp(&j, x[0], yb[0]);
+            vec![a, b, c]
+        };
+        dot_product_test_random(&ScalarJoint(j.clone()), vjp, &[q, qd, applied], &mut seeded_rng(s), &DotOptions::default())?;
+    }
+
+    /// The limit force pushes back into the range and vanishes inside it; limit damping acts only
+    /// while violated; the reference variant equals dflex's formula (always-on limit damping) at
+    /// every q.
+    #[test]
+    fn scalar_joint_limit_physics(
+        gains in proptest::collection::vec(float_in(0.0, 2.0), 5),
+        region in 0usize..3, frac in float_in(0.0, 1.0), qd in float_in(-3.0, 3.0),
+    ) {
+        let range = (-0.5, 0.75);
+        let j = scalar_joint_with(&gains, Some(range));
+        let q = place_in_region(region, frac, range);
+        let mut free = j.clone();
+        free.range = None;
+        let limit = scalar_joint_force(&j, q, qd, 0.0) - scalar_joint_force(&free, q, qd, 0.0);
+        let expected = match region {
+            0 => j.limit_ke * (range.0 - q) - j.limit_kd * qd,
+            1 => 0.0,
+            _ => j.limit_ke * (range.1 - q) - j.limit_kd * qd,
+        };
+        // Tolerance: one rounding of each of the O(10²)-sized terms (100·ε relative to 10³).
+        prop_assert!((limit - expected).abs() <= 1e-10, "limit {} vs {}", limit, expected);
+        let reference = with_reference_limit_damping(&j);
+        let bound_term = match region {
+            0 => j.limit_ke * (range.0 - q),
+            1 => 0.0,
+            _ => j.limit_ke * (range.1 - q),
+        };
+        let dflex = -j.stiffness * (q - j.target) - j.damping * qd + bound_term - j.limit_kd * qd;
+        // Same terms summed in another order: a few ε of the largest term (≤ 10³).
+        prop_assert!((scalar_joint_force(&reference, q, qd, 0.0) - dflex).abs() <= 1e-10);
+    }
+
+    /// Ball joint force: adjoint vs both oracles on random (not necessarily unit) quaternions.
+    #[test]
+    fn ball_joint_force_adjoint(
+        gains in proptest::collection::vec(float_in(0.0, 2.0), 5),
+        r in unit_quaternion(), w in symmetric_vec(3, 3.0), s in seed(),
+    ) {
+        let j = scalar_joint_with(&gains, None);
+        let vjp = |_: &[f64], yb: &[f64]| {
+            let (rb, wb) = ball_joint_force_vjp(&j, &Vector3::new(yb[0], yb[1], yb[2]));
+            vec![rb.w, rb.i, rb.j, rb.k, wb.x, wb.y, wb.z]
+        };
+        let x = [r[0], r[1], r[2], r[3], w[0], w[1], w[2]];
+        dot_product_test_random(&BallJoint(j.clone()), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
+    }
+
+    /// All joints of a model at once (free, revolute, ball, prismatic, actuators), with each
+    /// scalar joint in a random region of its range (−0.4, 0.6).
+    #[test]
+    fn joint_forces_adjoint(
+        gains in proptest::collection::vec(float_in(0.0, 2.0), 7),
+        regions in proptest::collection::vec(0usize..3, 2), fracs in proptest::collection::vec(float_in(0.0, 1.0), 2),
+        r in unit_quaternion(), qd in symmetric_vec(11, 3.0), ctrl in symmetric_vec(4, 1.0),
+        free_q in symmetric_vec(7, 1.0), s in seed(),
+    ) {
+        let model = four_joint_model(&gains);
+        let mut q = free_q.clone();
+        q.push(place_in_region(regions[0], fracs[0], (-0.4, 0.6)));
+        q.extend_from_slice(&r);
+        q.push(place_in_region(regions[1], fracs[1], (-0.4, 0.6)));
+        let mut x = q.clone();
+        x.extend_from_slice(&qd);
+        x.extend_from_slice(&ctrl);
+        let vjp = |x: &[f64], yb: &[f64]| {
+            let (mut a, b, c) = joint_forces_vjp(&model, &x[..13], yb);
+            a.extend(b);
+            a.extend(c);
+            a
+        };
+        dot_product_test_random(&AllJoints(model.clone()), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
+        // The free joint gets no joint force.
+        let tau = joint_forces(&model, &q, &qd, &ctrl);
+        prop_assert!(tau[..6].iter().all(|t| *t == 0.0));
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ground contact
+
+/// The reference tasks' contact materials (spec §2.0 table): ke, kd, kf, μ.
+const MATERIALS: [ContactParams; 5] = [
+    ContactParams { ke: 4e4, kd: 1e4, kf: 3e3, mu: 0.75 }, // Ant
+    ContactParams { ke: 2e4, kd: 1e3, kf: 1e3, mu: 0.9 },  // Hopper
+    ContactParams { ke: 2e4, kd: 1e3, kf: 1e3, mu: 1.0 },  // Cheetah
+    ContactParams { ke: 2e4, kd: 5e3, kf: 1e3, mu: 0.75 }, // Humanoid
+    ContactParams { ke: 5e3, kd: 2e3, kf: 1e3, mu: 0.5 },  // SNU humanoid
+];
+
+/// x = (p, v) ↦ F.
+struct Contact(ContactParams, f64);
+impl GenericFunction for Contact {
+    fn input_dim(&self) -> usize {
+        6
+    }
+    fn output_dim(&self) -> usize {
+        3
+    }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let (p, v) = (Vector3::new(x[0], x[1], x[2]), Vector3::new(x[3], x[4], x[5]));
+        ground_contact_force(&self.0, &p, &v, self.1).as_slice().to_vec()
+    }
+}
+
+/// A contact state in the wanted regime. `depth` ∈ [0.01, 0.05] m (into or above the ground);
+/// the tangential speed is s*·(1 ± ρ) with s* = μ·ke·d/kf the speed at the Coulomb cap and
+/// ρ ∈ [0.1, 1]. Margin: the cap switch g = kf·|v_t| − μ·ke·d = ±ρ·μ·ke·d ≥ 10⁻³·μ·ke, while the
+/// finite differences move g by at most 4.8·10⁻⁵·max(1, |x|∞)·(kf + μ·ke) ≤ 1.4·10⁻⁴·μ·ke for
+/// these materials (kf ≤ 0.4·μ·ke, |x|∞ ≤ 2): a margin of 7. Depth and v_n keep ≥ 0.01 from 0
+/// (a margin ≥ 100).
+#[allow(clippy::too_many_arguments)]
+fn contact_state(
+    m: &ContactParams, offset: f64, in_contact: bool, approaching: bool, capped: bool,
+    depth: f64, rho: f64, vn: f64, xy: [f64; 2], dir: [f64; 3],
+) -> (Vector3<f64>, Vector3<f64>) {
+    let z = if in_contact { offset - depth } else { offset + depth };
+    let star = m.mu * m.ke * depth / m.kf;
+    let speed = if capped { star * (1.0 + rho) } else { star * (1.0 - rho) };
+    let t = Vector3::new(dir[0], dir[1], 0.0);
+    let t = if t.norm() > 0.0 { t.normalize() } else { Vector3::x() };
+    let vz = if approaching { -vn } else { vn };
+    (Vector3::new(xy[0], xy[1], z), t * speed + Vector3::new(0.0, 0.0, vz))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Contact force adjoint vs both oracles in all eight regimes (on/off × approaching or not ×
+    /// capped or not); the regime is the one intended. Out of contact the force is identically
+    /// zero, so there the test asserts J = 0 exactly (allow_zero).
+    #[test]
+    fn contact_force_adjoint(
+        mi in 0usize..5, offset in float_in(0.0, 0.1),
+        in_contact: bool, approaching: bool, capped: bool,
+        depth in float_in(0.01, 0.05), rho in float_in(0.1, 1.0), vn in float_in(0.01, 2.0),
+        xy in symmetric_vec(2, 2.0), dir in unit_vector3(), s in seed(),
+    ) {
+        let m = MATERIALS[mi];
+        let (p, v) = contact_state(&m, offset, in_contact, approaching, capped, depth, rho, vn, [xy[0], xy[1]], dir);
+        let regime = contact_regime(&m, &p, &v, offset);
+        prop_assert_eq!(regime, ContactRegime { in_contact, approaching, friction_capped: regime.friction_capped });
+        if in_contact {
+            prop_assert_eq!(regime.friction_capped, capped);
+        }
+        let vjp = |x: &[f64], yb: &[f64]| {
+            let (pp, vv) = (Vector3::new(x[0], x[1], x[2]), Vector3::new(x[3], x[4], x[5]));
+            let (pb, vb) = ground_contact_force_vjp(&m, &pp, &vv, offset, &Vector3::new(yb[0], yb[1], yb[2]));
+            vec![pb.x, pb.y, pb.z, vb.x, vb.y, vb.z]
+        };
+        let opts = DotOptions { allow_zero: !in_contact, ..DotOptions::default() };
+        let x = [p.x, p.y, p.z, v.x, v.y, v.z];
+        dot_product_test_random(&Contact(m, offset), vjp, &x, &mut seeded_rng(s), &opts)?;
+    }
+
+    /// Physics: no force out of contact; the normal force grows with depth; friction opposes
+    /// slip and never exceeds μ·ke·d; zero slip gives zero friction.
+    #[test]
+    fn contact_force_physics(
+        mi in 0usize..5, offset in float_in(0.0, 0.1), depth in float_in(0.0, 0.05),
+        extra in float_in(0.001, 0.05), v in symmetric_vec(3, 3.0), xy in symmetric_vec(2, 2.0),
+    ) {
+        let m = MATERIALS[mi];
+        let v = Vector3::new(v[0], v[1], v[2]);
+        let above = Vector3::new(xy[0], xy[1], offset + depth);
+        prop_assert_eq!(ground_contact_force(&m, &above, &v, offset), Vector3::zeros());
+        let shallow = Vector3::new(xy[0], xy[1], offset - depth);
+        let deep = Vector3::new(xy[0], xy[1], offset - depth - extra);
+        let (f1, f2) = (ground_contact_force(&m, &shallow, &v, offset), ground_contact_force(&m, &deep, &v, offset));
+        prop_assert!(f2.z > f1.z && f2.z > 0.0);
+        for (f, d) in [(f1, depth), (f2, depth + extra)] {
+            let ft = Vector3::new(f.x, f.y, 0.0);
+            // The cap holds to rounding: a relative 4ε of μ·ke·d.
+            prop_assert!(ft.norm() <= m.mu * m.ke * d * (1.0 + 4.0 * f64::EPSILON));
+            prop_assert!(ft.dot(&v) <= 0.0);
+            prop_assert!(f.z >= m.ke * d * (1.0 - 4.0 * f64::EPSILON));
+        }
+        let no_slip = Vector3::new(0.0, 0.0, v.z);
+        let f = ground_contact_force(&m, &deep, &no_slip, offset);
+        prop_assert_eq!((f.x, f.y), (0.0, 0.0));
+    }
+
+    /// The wrench (p×F, F) and its adjoint, against both oracles.
+    #[test]
+    fn point_force_wrench_adjoint(x in symmetric_vec(6, 3.0), s in seed()) {
+        struct Wrench;
+        impl GenericFunction for Wrench {
+            fn input_dim(&self) -> usize { 6 }
+            fn output_dim(&self) -> usize { 6 }
+            fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+                let (t, f) = point_force_wrench(&Vector3::new(x[0], x[1], x[2]), &Vector3::new(x[3], x[4], x[5]));
+                vec![t.x, t.y, t.z, f.x, f.y, f.z]
+            }
+        }
+        let vjp = |x: &[f64], yb: &[f64]| {
+            let (p, f) = (Vector3::new(x[0], x[1], x[2]), Vector3::new(x[3], x[4], x[5]));
+            let (pb, fb) = point_force_wrench_vjp(&p, &f, &Vector3::new(yb[0], yb[1], yb[2]), &Vector3::new(yb[3], yb[4], yb[5]));
+            vec![pb.x, pb.y, pb.z, fb.x, fb.y, fb.z]
+        };
+        dot_product_test_random(&Wrench, vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
+    }
+}
+
+/// Contact points from shapes: a sphere's centre, a capsule's two end points along its local x
+/// and a box's eight corners, in the link frame, with their offsets.
+#[test]
+fn contact_points_from_shapes() {
+    let pose = Isometry3::new(Vector3::new(0.1, 0.2, 0.3), Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2));
+    let shapes = vec![
+        Shape { kind: ShapeKind::Sphere { radius: 0.05 }, pose },
+        Shape { kind: ShapeKind::Capsule { radius: 0.04, half_length: 0.2 }, pose },
+    ];
+    let boxed = vec![Shape {
+        kind: ShapeKind::Box { half_extents: Vector3::new(0.1, 0.2, 0.3) },
+        pose: Isometry3::identity(),
+    }];
+    let links = vec![
+        link(None, joint(JointType::Free, 0, 0), shapes),
+        link(Some(0), joint(JointType::Fixed, 7, 6), boxed),
+    ];
+    let pts = contact_points(&links);
+    assert_eq!(pts.len(), 1 + 2 + 8);
+    let close = |a: Vector3<f64>, b: Vector3<f64>| (a - b).norm() < 1e-15;
+    assert!(close(pts[0].local, Vector3::new(0.1, 0.2, 0.3)) && pts[0].offset == 0.05);
+    // A quarter turn about z maps local x to y.
+    assert!(close(pts[1].local, Vector3::new(0.1, 0.0, 0.3)) && pts[1].offset == 0.04);
+    assert!(close(pts[2].local, Vector3::new(0.1, 0.4, 0.3)) && pts[2].link == 0);
+    let corners: Vec<_> = pts[3..].iter().map(|c| (c.link, c.offset, c.local)).collect();
+    for sx in [-0.1, 0.1] {
+        for sy in [-0.2, 0.2] {
+            for sz in [-0.3, 0.3] {
+                assert!(corners.iter().any(|&(l, o, p)| l == 1 && o == 0.0 && close(p, Vector3::new(sx, sy, sz))));
+            }
+        }
+    }
+}

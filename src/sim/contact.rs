@@ -1,0 +1,173 @@
+//! Ground penalty contact at a point (spec/shac-reference §3.8, dflex
+//! `eval_rigid_contacts_art` and `Model.collide`), on the z-up ground plane z = 0 with normal
+//! n = (0, 0, 1) (design.md: models are z-up; the reference's plane is y = 0 in its y-up world).
+//!
+//! For a contact point at world position p with offset (radius) δ, the depth is
+//! d = −(n·p − δ). Nothing acts while d ≤ 0. In contact the force on the body, applied at the
+//! point p − n·δ, is
+//!
+//! F = n·(ke·d + kd·d·max(−v_n, 0)) − t̂·min(kf·|v_t|, μ·ke·d),
+//!
+//! with v_n = n·v, v_t = v − n·v_n and t̂ = v_t/|v_t| (N). The damping is Hunt–Crossley style,
+//! proportional to depth and active only while approaching; friction is viscous, capped by
+//! Coulomb's law on the elastic normal force only.
+//!
+//! **Friction near v_t = 0.** Uncapped, −t̂·kf·|v_t| = −kf·v_t exactly, so that branch is
+//! written as the linear −kf·v_t: no norm, no division, smooth through v_t = 0 and zero there
+//! (the reference's `normalize(0) = 0`). The normalisation t̂ appears only in the capped branch,
+//! which is taken only while kf·|v_t| > μ·ke·d > 0, so |v_t| is bounded away from zero wherever
+//! it is evaluated. No smoothing is needed and the adjoint is exact on both branches. The branch
+//! test compares squares, kf²|v_t|² > (μ·ke·d)², so no square root is taken at v_t = 0.
+//!
+//! All branches (in contact, approaching, capped) are chosen on real parts ([`re`]) so that f64
+//! and dual numbers agree; the force is continuous across each and has kinks there.
+
+use nalgebra::Vector3;
+
+use crate::scalar::{c, re, Real};
+use crate::sim::model::{ContactParams, ContactPoint, Link, ShapeKind};
+
+/// Which pieces of the contact law are active at a state (from real parts).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ContactRegime {
+    /// d > 0.
+    pub in_contact: bool,
+    /// v_n < 0 (the damping term acts).
+    pub approaching: bool,
+    /// kf·|v_t| > μ·ke·d (friction at the Coulomb cap).
+    pub friction_capped: bool,
+}
+
+/// The regime of the contact law at world position `p` (m), velocity `v` (m/s), offset `offset`.
+pub fn contact_regime(params: &ContactParams, p: &Vector3<f64>, v: &Vector3<f64>, offset: f64) -> ContactRegime {
+    let d = offset - p.z;
+    let vt2 = v.x * v.x + v.y * v.y;
+    let cap = params.mu * params.ke * d;
+    ContactRegime {
+        in_contact: d > 0.0,
+        approaching: v.z < 0.0,
+        friction_capped: params.kf * params.kf * vt2 > cap * cap,
+    }
+}
+
+/// The point where the contact force acts: p − n·offset (m), the lowest point of a sphere or
+/// capsule cap. Its material velocity is the `v` that [`ground_contact_force`] takes.
+pub fn contact_application_point<T: Real>(p: &Vector3<T>, offset: f64) -> Vector3<T> {
+    Vector3::new(p.x, p.y, p.z - c::<T>(offset))
+}
+
+/// The ground force (N, world frame) on a body at the contact point of world position `p` (m)
+/// with `offset` (m), where the body's material point at the application point moves with
+/// velocity `v` (m/s). Zero out of contact. See the module docs for the law and its source.
+pub fn ground_contact_force<T: Real>(
+    params: &ContactParams,
+    p: &Vector3<T>,
+    v: &Vector3<T>,
+    offset: f64,
+) -> Vector3<T> {
+    let regime = contact_regime(params, &p.map(re), &v.map(re), offset);
+    if !regime.in_contact {
+        return Vector3::zeros();
+    }
+    let d = c::<T>(offset) - p.z;
+    let (ke, kd, kf, mu) = (c::<T>(params.ke), c::<T>(params.kd), c::<T>(params.kf), c::<T>(params.mu));
+    let mut normal = ke * d;
+    if regime.approaching {
+        normal -= kd * d * v.z;
+    }
+    let vt = Vector3::new(v.x, v.y, T::zero());
+    let friction = if regime.friction_capped {
+        vt * (mu * ke * d / vt.norm())
+    } else {
+        vt * kf
+    };
+    Vector3::new(T::zero(), T::zero(), normal) - friction
+}
+
+/// Adjoint of [`ground_contact_force`]: given F̄ (world), returns (p̄, v̄).
+///
+/// With d = δ − p_z: ∂(ke·d)/∂p_z = −ke; the damping term −kd·d·v_n gives p̄_z += kd·v_n·F̄_z and
+/// v̄_z −= kd·d·F̄_z; uncapped friction −kf·v_t gives v̄_t −= kf·F̄_t; capped friction
+/// −μ·ke·d·t̂ gives p̄_z += μ·ke·(t̂·F̄_t) and v̄_t −= μ·ke·d·(I − t̂t̂ᵀ)F̄_t/|v_t|.
+pub fn ground_contact_force_vjp(
+    params: &ContactParams,
+    p: &Vector3<f64>,
+    v: &Vector3<f64>,
+    offset: f64,
+    force_bar: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let regime = contact_regime(params, p, v, offset);
+    let (mut p_bar, mut v_bar) = (Vector3::zeros(), Vector3::zeros());
+    if !regime.in_contact {
+        return (p_bar, v_bar);
+    }
+    let d = offset - p.z;
+    let ContactParams { ke, kd, kf, mu } = *params;
+    // Normal: F_z = ke·d − kd·d·v_z (approaching only).
+    p_bar.z -= ke * force_bar.z;
+    if regime.approaching {
+        p_bar.z += kd * v.z * force_bar.z;
+        v_bar.z -= kd * d * force_bar.z;
+    }
+    // Friction: F_t = −(…), tangential components only.
+    let fb_t = Vector3::new(force_bar.x, force_bar.y, 0.0);
+    if regime.friction_capped {
+        let vt = Vector3::new(v.x, v.y, 0.0);
+        let speed = vt.norm();
+        let t_hat = vt / speed;
+        let along = t_hat.dot(&fb_t);
+        p_bar.z += mu * ke * along;
+        v_bar -= (fb_t - t_hat * along) * (mu * ke * d / speed);
+    } else {
+        v_bar -= fb_t * kf;
+    }
+    (p_bar, v_bar)
+}
+
+/// The spatial force (torque about the world origin, force) = (p×F, F) of a force F (N) acting
+/// at world point p (m): N·m and N, angular first as in the reference (spec §3.2). Used for
+/// contact and muscle forces alike.
+pub fn point_force_wrench<T: Real>(p: &Vector3<T>, force: &Vector3<T>) -> (Vector3<T>, Vector3<T>) {
+    (p.cross(force), *force)
+}
+
+/// Adjoint of [`point_force_wrench`]: given (τ̄, F̄), returns (p̄, F̄_in) = (F×τ̄, τ̄×p + F̄).
+pub fn point_force_wrench_vjp(
+    p: &Vector3<f64>,
+    force: &Vector3<f64>,
+    torque_bar: &Vector3<f64>,
+    force_bar: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    (force.cross(torque_bar), torque_bar.cross(p) + force_bar)
+}
+
+/// The ground-contact points of a set of links (dflex `Model.collide`, spec §3.8), fixed on the
+/// links, in link order and shape order:
+/// - sphere: its centre, offset = radius;
+/// - capsule: its two end points, ±half_length along the shape's local x axis, offset = radius;
+/// - box: its 8 corners, offset 0.
+pub fn contact_points(links: &[Link]) -> Vec<ContactPoint> {
+    let mut points = Vec::new();
+    for (index, link) in links.iter().enumerate() {
+        for shape in &link.shapes {
+            let mut push = |local: Vector3<f64>, offset: f64| {
+                let local = shape.pose.transform_point(&local.into()).coords;
+                points.push(ContactPoint { link: index, local, offset });
+            };
+            match shape.kind {
+                ShapeKind::Sphere { radius } => push(Vector3::zeros(), radius),
+                ShapeKind::Capsule { radius, half_length } => {
+                    push(Vector3::new(-half_length, 0.0, 0.0), radius);
+                    push(Vector3::new(half_length, 0.0, 0.0), radius);
+                }
+                ShapeKind::Box { half_extents: h } => {
+                    for corner in 0..8 {
+                        let sign = |bit: usize| if corner >> bit & 1 == 1 { 1.0 } else { -1.0 };
+                        push(Vector3::new(sign(0) * h.x, sign(1) * h.y, sign(2) * h.z), 0.0);
+                    }
+                }
+            }
+        }
+    }
+    points
+}
