@@ -409,3 +409,175 @@ fn contact_points_from_shapes() {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Integrator
+
+use shac::sim::integrate::*;
+
+/// The substeps of the reference tasks (spec §2.0: dt = 1/60 over 4, 16 or 48 substeps) and a
+/// coarse 1/60.
+const SUBSTEPS: [f64; 4] = [1.0 / 240.0, 1.0 / 960.0, 1.0 / 2880.0, 1.0 / 60.0];
+
+const FRAMES: [AngularFrame; 2] = [AngularFrame::Parent, AngularFrame::Child];
+const CONVENTIONS: [IntegratorConventions; 2] = [IntegratorConventions::REFERENCE, IntegratorConventions::MUJOCO];
+
+fn quat(x: &[f64]) -> Quaternion<f64> {
+    Quaternion::new(x[0], x[1], x[2], x[3])
+}
+fn quat_slice(r: &Quaternion<f64>) -> [f64; 4] {
+    [r.w, r.i, r.j, r.k]
+}
+fn v3<T: nalgebra::Scalar + Copy>(x: &[T]) -> Vector3<T> {
+    Vector3::new(x[0], x[1], x[2])
+}
+
+/// x = (q, q̇, q̈) ↦ (q', q̇').
+struct ScalarStep(f64);
+impl GenericFunction for ScalarStep {
+    fn input_dim(&self) -> usize { 3 }
+    fn output_dim(&self) -> usize { 2 }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let (q, qd) = integrate_scalar(x[0], x[1], x[2], self.0);
+        vec![q, qd]
+    }
+}
+
+/// x = (r, ω, ω̇) ↦ (r', ω').
+struct BallStep(f64, AngularFrame);
+impl GenericFunction for BallStep {
+    fn input_dim(&self) -> usize { 10 }
+    fn output_dim(&self) -> usize { 7 }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let r = Quaternion::new(x[0], x[1], x[2], x[3]);
+        let (r, w) = integrate_ball(&r, &v3(&x[4..]), &v3(&x[7..]), self.0, self.1);
+        vec![r.w, r.i, r.j, r.k, w.x, w.y, w.z]
+    }
+}
+
+/// x = (q, q̇, q̈) of a whole model ↦ (q', q̇').
+struct JointsStep(Model, f64, IntegratorConventions);
+impl GenericFunction for JointsStep {
+    fn input_dim(&self) -> usize { self.0.nq + 2 * self.0.nv }
+    fn output_dim(&self) -> usize { self.0.nq + self.0.nv }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let (nq, nv) = (self.0.nq, self.0.nv);
+        let (mut q, qd) = integrate_joints(&self.0, &x[..nq], &x[nq..nq + nv], &x[nq + nv..], self.1, self.2);
+        q.extend(qd);
+        q
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Scalar step adjoint vs both oracles.
+    #[test]
+    fn integrate_scalar_adjoint(x in symmetric_vec(3, 4.0), hi in 0usize..4, s in seed()) {
+        let h = SUBSTEPS[hi];
+        let vjp = |_: &[f64], yb: &[f64]| {
+            let (a, b, c) = integrate_scalar_vjp(h, yb[0], yb[1]);
+            vec![a, b, c]
+        };
+        dot_product_test_random(&ScalarStep(h), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
+    }
+
+    /// Ball step adjoint vs both oracles, both frames, on unit quaternions and on quaternions
+    /// off the unit sphere (the normalisation's adjoint must hold there too).
+    #[test]
+    fn integrate_ball_adjoint(
+        r in unit_quaternion(), scale in float_in(0.5, 2.0), w in symmetric_vec(3, 4.0),
+        a in symmetric_vec(3, 4.0), hi in 0usize..4, fi in 0usize..2, s in seed(),
+    ) {
+        let (h, frame) = (SUBSTEPS[hi], FRAMES[fi]);
+        let mut x: Vec<f64> = r.iter().map(|c| c * scale).collect();
+        x.extend(w.iter().chain(&a));
+        let vjp = |x: &[f64], yb: &[f64]| {
+            let (rb, wb, ab) = integrate_ball_vjp(&quat(x), &v3(&x[4..]), &v3(&x[7..]), h, frame, &quat(yb), &v3(&yb[4..]));
+            let mut out = quat_slice(&rb).to_vec();
+            out.extend(wb.iter().chain(ab.iter()));
+            out
+        };
+        dot_product_test_random(&BallStep(h, frame), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
+    }
+
+    /// The whole-model step (free, revolute, ball, prismatic) adjoint vs both oracles, under the
+    /// reference's and MuJoCo's conventions.
+    #[test]
+    fn integrate_joints_adjoint(
+        free_p in symmetric_vec(3, 2.0), r_free in unit_quaternion(), r_ball in unit_quaternion(),
+        scalars in symmetric_vec(2, 1.0), qd in symmetric_vec(11, 4.0), qdd in symmetric_vec(11, 4.0),
+        hi in 0usize..4, ci in 0usize..2, s in seed(),
+    ) {
+        let model = four_joint_model(&[1.0]);
+        let (h, conv) = (SUBSTEPS[hi], CONVENTIONS[ci]);
+        let mut x = free_p.clone();
+        x.extend_from_slice(&r_free);
+        x.push(scalars[0]);
+        x.extend_from_slice(&r_ball);
+        x.push(scalars[1]);
+        x.extend(qd.iter().chain(&qdd));
+        let vjp = |x: &[f64], yb: &[f64]| {
+            let (mut a, b, c) = integrate_joints_vjp(&model, &x[..13], &x[13..24], &x[24..], h, conv, &yb[..13], &yb[13..]);
+            a.extend(b);
+            a.extend(c);
+            a
+        };
+        dot_product_test_random(&JointsStep(model.clone(), h, conv), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
+    }
+
+    /// |r'| = 1 after many steps; for a constant ω each step rotates by exactly 2·atan(|ω|h/2)
+    /// about ω (in the parent frame: r_N = R⊗r₀; in the child frame: r_N = r₀⊗R), which agrees
+    /// with |ω|·N·h to first order: the gap is at most N·(|ω|h)³/12.
+    #[test]
+    fn integrate_rotation_constant_omega(
+        r0 in unit_quaternion(), axis in unit_vector3(), speed in float_in(0.1, 6.0),
+        hi in 0usize..4, fi in 0usize..2, steps in 1usize..200,
+    ) {
+        let (h, frame) = (SUBSTEPS[hi], FRAMES[fi]);
+        let omega = v3(&axis) * speed;
+        let mut r = quat(&r0);
+        for _ in 0..steps {
+            r = integrate_rotation(&r, &omega, h, frame);
+        }
+        // Each step renormalises: |r| = 1 to a few ε.
+        prop_assert!((r.norm() - 1.0).abs() <= 8.0 * f64::EPSILON);
+        let rel = match frame {
+            AngularFrame::Parent => r * quat(&r0).conjugate(),
+            AngularFrame::Child => quat(&r0).conjugate() * r,
+        };
+        let rel = if rel.w < 0.0 { -rel } else { rel };
+        let angle = 2.0 * rel.imag().norm().atan2(rel.w);
+        let exact = steps as f64 * 2.0 * (speed * h / 2.0).atan();
+        // Keep the total angle below π, where the measured angle (w ≥ 0) does not wrap.
+        prop_assume!(exact <= 3.0);
+        // Rounding: each of ≤ 200 steps adds a few ε to r, so ~10³ε in the angle.
+        prop_assert!((angle - exact).abs() <= 1e3 * f64::EPSILON, "angle {} vs {}", angle, exact);
+        if rel.imag().norm() > 1e-6 {
+            prop_assert!((rel.imag().normalize() - v3(&axis)).norm() <= 1e-9);
+        }
+        let first_order = speed * steps as f64 * h;
+        prop_assert!((angle - first_order).abs() <= steps as f64 * (speed * h).powi(3) / 12.0 + 1e3 * f64::EPSILON);
+    }
+
+    /// Semi-implicit Euler on a 1-D mass–spring q̈ = −ω²q is symplectic: the modified energy
+    /// H̃ = ½q̇² + ½ω²q² − ½hω²·q·q̇ is conserved exactly, and since |H̃ − E| ≤ ½hω·E the true
+    /// energy E stays within the factor (1 ± hω/2)/(1 ∓ hω/2) of its start forever.
+    #[test]
+    fn integrate_scalar_energy_bounded(
+        q0 in float_in(-1.0, 1.0), v0 in float_in(-1.0, 1.0), omega in float_in(0.5, 20.0), hi in 0usize..4,
+    ) {
+        prop_assume!(q0 != 0.0 || v0 != 0.0);
+        let h = SUBSTEPS[hi];
+        let energy = |q: f64, v: f64| 0.5 * v * v + 0.5 * omega * omega * q * q;
+        let e0 = energy(q0, v0);
+        let (lo, hi_ratio) = ((1.0 - h * omega / 2.0) / (1.0 + h * omega / 2.0), (1.0 + h * omega / 2.0) / (1.0 - h * omega / 2.0));
+        let (mut q, mut v) = (q0, v0);
+        for _ in 0..5000 {
+            (q, v) = integrate_scalar(q, v, -omega * omega * q, h);
+            let ratio = energy(q, v) / e0;
+            // Rounding over 5000 steps: ≤ 10⁴ ε relative.
+            prop_assert!(ratio >= lo - 1e4 * f64::EPSILON && ratio <= hi_ratio + 1e4 * f64::EPSILON, "E/E0 = {}", ratio);
+        }
+    }
+}

@@ -2,5 +2,6 @@
 //! ground penalty contact), after dflex as described in spec/shac-reference §3.
 
 pub mod contact;
+pub mod integrate;
 pub mod joint;
 pub mod model;
