@@ -581,3 +581,245 @@ proptest! {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Muscles
+
+use shac::sim::muscle::*;
+
+/// x = (L, L̇, a) ↦ T.
+struct Tension(HillMuscle);
+impl GenericFunction for Tension {
+    fn input_dim(&self) -> usize { 3 }
+    fn output_dim(&self) -> usize { 1 }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        vec![self.0.tension(x[0], x[1], x[2])]
+    }
+}
+
+/// x = (u, a) ↦ a'.
+struct Activation(HillMuscle, f64);
+impl GenericFunction for Activation {
+    fn input_dim(&self) -> usize { 2 }
+    fn output_dim(&self) -> usize { 1 }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        vec![self.0.next_activation(x[0], x[1], self.1)]
+    }
+}
+
+/// x = (P (3n), Ṗ (3n), a) ↦ F (3n).
+struct PointForces<M: MuscleModel>(M, Vec<ViaPoint>);
+impl<M: MuscleModel> GenericFunction for PointForces<M> {
+    fn input_dim(&self) -> usize { 6 * self.1.len() + 1 }
+    fn output_dim(&self) -> usize { 3 * self.1.len() }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let n = self.1.len();
+        let (p, v) = (points_of(&x[..3 * n]), points_of(&x[3 * n..6 * n]));
+        muscle_point_forces(&self.0, &self.1, &p, &v, x[6 * n]).iter().flat_map(|f| [f.x, f.y, f.z]).collect()
+    }
+}
+
+fn points_of<T: nalgebra::Scalar + Copy>(x: &[T]) -> Vec<Vector3<T>> {
+    x.chunks(3).map(v3).collect()
+}
+
+fn point_forces_vjp<'a, M: MuscleModel>(model: &'a M, path: &'a [ViaPoint]) -> impl Fn(&[f64], &[f64]) -> Vec<f64> + 'a {
+    move |x: &[f64], yb: &[f64]| {
+        let n = path.len();
+        let (p, v) = (points_of(&x[..3 * n]), points_of(&x[3 * n..6 * n]));
+        let bar = muscle_point_forces_vjp(model, path, &p, &v, x[6 * n], &points_of(yb));
+        let mut out: Vec<f64> = bar.points.iter().chain(&bar.velocities).flat_map(|f| [f.x, f.y, f.z]).collect();
+        out.push(bar.activation);
+        out
+    }
+}
+
+/// The normalised fibre length on either side of the passive onset l̃ = 1 (margin 0.05) and
+/// the normalised fibre velocity in the three pieces of f_V, 0.3 from the kink at ṽ = −1
+/// (f_V is C¹ at ṽ = 0; 0.05 from it all the same). The margins are derived where used.
+fn fibre_length_in(region: usize, frac: f64) -> f64 {
+    if region == 0 { 0.5 + 0.45 * frac } else { 1.05 + 0.45 * frac }
+}
+fn fibre_velocity_in(region: usize, frac: f64) -> f64 {
+    match region {
+        0 => -2.0 + 0.7 * frac,
+        1 => -0.7 + 0.65 * frac,
+        _ => 0.05 + 1.95 * frac,
+    }
+}
+
+fn hill(f0: f64, l_opt: f64, l_ts: f64, pen: f64) -> HillMuscle {
+    HillMuscle::new("test", f0, l_opt, l_ts, pen).expect("valid test muscle")
+}
+
+/// A path of n via points, consecutive ones 0.25–0.5 m apart (|coordinates| ≤ 2.5), on links
+/// drawn from 0..3, so both crossing and same-link segments occur.
+fn muscle_path() -> impl Strategy<Value = (Vec<ViaPoint>, Vec<f64>, Vec<f64>)> {
+    (2usize..=5).prop_flat_map(|n| {
+        (
+            proptest::collection::vec(0usize..3, n),
+            symmetric_vec(3, 0.5),
+            proptest::collection::vec((unit_vector3(), float_in(0.25, 0.5)), n - 1),
+            symmetric_vec(3 * n, 0.5),
+        )
+    })
+    .prop_map(|(links, start, steps, velocities)| {
+        let mut p = v3(&start);
+        let mut points = start.clone();
+        for (dir, len) in steps {
+            p += v3(&dir) * len;
+            points.extend_from_slice(p.as_slice());
+        }
+        let path = links.into_iter().map(|link| ViaPoint { link, local: Vector3::zeros() }).collect();
+        (path, points, velocities)
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Hill tension adjoint vs both oracles on every side of the passive onset and in all three
+    /// force–velocity pieces. Margins: L = l_ts + l̃·l_opt·cos α ≤ 0.9 and |L̇| ≤ 6 = |x|∞, so
+    /// the finite differences move L by ≤ 4.8·10⁻⁵·6 = 2.9·10⁻⁴, i.e. l̃ by ≤ 3.3·10⁻³
+    /// (l_opt·cos α ≥ 0.088), 15× below its 0.05 margin; ṽ moves by ≤ 3.3·10⁻⁴, far below 0.3.
+    #[test]
+    fn hill_tension_adjoint(
+        f0 in float_in(50.0, 2000.0), l_opt in float_in(0.1, 0.3), l_ts in float_in(0.0, 0.4),
+        pen in float_in(0.0, 0.5), lr in 0usize..2, vr in 0usize..3,
+        lf in float_in(0.0, 1.0), vf in float_in(0.0, 1.0), a in float_in(0.0, 1.0), s in seed(),
+    ) {
+        let m = hill(f0, l_opt, l_ts, pen);
+        let (l, v) = (fibre_length_in(lr, lf), fibre_velocity_in(vr, vf));
+        let proj = l_opt * pen.cos();
+        let x = [l_ts + l * proj, v * proj * m.curves.max_speed, a];
+        prop_assert!((m.normalised_fibre_length(x[0]) - l).abs() < 1e-12);
+        prop_assert_eq!(m.curves.passive_force_length(l) > 0.0, lr == 1);
+        prop_assert_eq!(m.curves.force_velocity(v) == 0.0, vr == 0);
+        let vjp = |x: &[f64], yb: &[f64]| {
+            let (a, b, c) = m.tension_vjp(x[0], x[1], x[2], yb[0]);
+            vec![a, b, c]
+        };
+        // Below optimal length at over-maximal shortening speed the tension is identically 0.
+        let opts = DotOptions { allow_zero: lr == 0 && vr == 0, ..DotOptions::default() };
+        dot_product_test_random(&Tension(m), vjp, &x, &mut seeded_rng(s), &opts)?;
+    }
+
+    /// Activation dynamics adjoint vs both oracles while activating (u > a) and deactivating
+    /// (u < a), |u − a| ≥ 1/64 (the finite differences move u − a by ≤ 10⁻⁴); a' lies between a
+    /// and u.
+    #[test]
+    fn hill_activation_adjoint(u in float_in(0.0, 1.0), a in float_in(0.0, 1.0), hi in 0usize..4, s in seed()) {
+        prop_assume!((u - a).abs() >= 1.0 / 64.0);
+        let (m, h) = (hill(500.0, 0.1, 0.2, 0.1), SUBSTEPS[hi]);
+        let next = m.next_activation(u, a, h);
+        prop_assert!(next >= u.min(a) && next <= u.max(a));
+        let vjp = |x: &[f64], yb: &[f64]| {
+            let (ub, ab) = m.next_activation_vjp(x[0], x[1], h, yb[0]);
+            vec![ub, ab]
+        };
+        dot_product_test_random(&Activation(m, h), vjp, &[u, a], &mut seeded_rng(s), &DotOptions::default())?;
+    }
+
+    /// The reference's linear model along a random path: adjoint vs both oracles; each crossing
+    /// segment pulls its ends together with exactly a·F_max; the forces sum to zero.
+    #[test]
+    fn linear_muscle_point_forces((path, p, v) in muscle_path(), a in float_in(0.0, 1.0), f_max in float_in(10.0, 700.0), s in seed()) {
+        let m = LinearMuscle { max_force: f_max };
+        let crossing = (0..path.len() - 1).filter(|&k| path[k].link != path[k + 1].link).count();
+        let mut x = p.clone();
+        x.extend(v.iter().chain([a].iter()));
+        // No crossing segment: the forces are identically zero.
+        let opts = DotOptions { allow_zero: crossing == 0 || a == 0.0, ..DotOptions::default() };
+        dot_product_test_random(&PointForces(m, path.clone()), point_forces_vjp(&m, &path), &x, &mut seeded_rng(s), &opts)?;
+        let forces = muscle_point_forces(&m, &path, &points_of(&p), &points_of(&v), a);
+        check_equal_and_opposite(&forces, a * f_max)?;
+        if crossing == 1 && path.len() == 2 {
+            prop_assert!((forces[0].norm() - a * f_max).abs() <= 4.0 * f64::EPSILON * f_max);
+        }
+    }
+
+    /// The Hill model along a random path, its l̃ and ṽ placed in each region by choosing l_ts
+    /// and v_max from the geometry. Margins: |x|∞ ≤ 2.5, so each coordinate moves by
+    /// ≤ 1.2·10⁻⁴; a segment (≥ 0.25 m) by ≤ 4.2·10⁻⁴, its direction by ≤ 1.7·10⁻³; hence
+    /// δL/L ≤ 1.7·10⁻³ and δl̃ ≤ 1.7·10⁻³/(ρ·cos α) ≤ 6.4·10⁻³ (l_opt = ρL, ρ ≥ 0.3,
+    /// cos α ≥ 0.88), 8× below its 0.05 margin; δL̇ ≤ 4·(1.7·10⁻³·1.7 + 4.2·10⁻⁴) ≤ 0.013, so
+    /// with |L̇| ≥ 0.25, δṽ/|ṽ| ≤ 0.05 and δṽ ≤ 0.065 at |ṽ| = 1.3, 4.6× below its 0.3 margin.
+    #[test]
+    fn hill_muscle_point_forces(
+        (path, p, v) in muscle_path(), a in float_in(0.0, 1.0), rho in float_in(0.3, 0.6),
+        pen in float_in(0.0, 0.5), lr in 0usize..2, vr in 0usize..3,
+        lf in float_in(0.0, 1.0), vf in float_in(0.0, 1.0), s in seed(),
+    ) {
+        let (points, mut velocities) = (points_of(&p), points_of(&v));
+        let (length, mut speed) = path_length_and_speed(&points, &velocities);
+        prop_assume!(speed.abs() >= 0.25);
+        let (l, vt) = (fibre_length_in(lr, lf), fibre_velocity_in(vr, vf));
+        if speed.signum() != vt.signum() {
+            velocities.iter_mut().for_each(|w| *w = -*w);
+            speed = -speed;
+        }
+        let l_opt = rho * length;
+        let mut m = hill(800.0, l_opt, length - l * l_opt * pen.cos(), pen);
+        m.curves.max_speed = speed / (vt * l_opt * pen.cos());
+        prop_assert!((m.normalised_fibre_velocity(speed) - vt).abs() < 1e-12);
+        let crossing = (0..path.len() - 1).any(|k| path[k].link != path[k + 1].link);
+        let mut x: Vec<f64> = points.iter().chain(&velocities).flat_map(|w| [w.x, w.y, w.z]).collect();
+        x.push(a);
+        let zero = !crossing || (lr == 0 && (vr == 0 || a == 0.0));
+        let opts = DotOptions { allow_zero: zero, ..DotOptions::default() };
+        dot_product_test_random(&PointForces(m, path.clone()), point_forces_vjp(&m, &path), &x, &mut seeded_rng(s), &opts)?;
+        let forces = muscle_point_forces(&m, &path, &points, &velocities, a);
+        // T ≤ f0·(f_len + f_PE(1.5)) ≈ 2.3·f0 here, so 3·f0 bounds every pair's magnitude.
+        check_equal_and_opposite(&forces, m.max_isometric_force * 3.0)?;
+    }
+}
+
+/// Σ F = 0: each crossing segment contributes an equal and opposite pair. Rounding: each sum
+/// adds ≤ 2n terms of magnitude ≤ `scale`, so |Σ F| ≤ 16ε·scale for n ≤ 5.
+fn check_equal_and_opposite(forces: &[Vector3<f64>], scale: f64) -> Result<(), TestCaseError> {
+    let net: Vector3<f64> = forces.iter().sum();
+    prop_assert!(net.norm() <= 16.0 * f64::EPSILON * scale.max(1.0), "net force {}", net.norm());
+    Ok(())
+}
+
+/// The curves' landmarks (Thelen 2003): f_L(1) = 1 is the peak; f_V(0) = 1, f_V(−1) = 0 and
+/// f_V rises toward f_len; f_PE(1) = 0 and f_PE(1 + ε₀) = 1; the isometric tension at optimal
+/// length and full activation is f0·cos α.
+#[test]
+fn hill_curve_landmarks() {
+    let k = ForceCurves::default();
+    assert_eq!(k.active_force_length(1.0), 1.0);
+    assert!(k.active_force_length(0.7) < 1.0 && k.active_force_length(1.3) < 1.0);
+    assert_eq!(k.force_velocity(0.0), 1.0);
+    assert_eq!(k.force_velocity(-1.0), 0.0);
+    let mut last = 0.0;
+    for i in 0..400 {
+        let v = -1.0 + i as f64 * 0.01 + 0.005;
+        let f = k.force_velocity(v);
+        assert!(f > last && f < k.lengthening_max, "f_V not rising below f_len at {v}");
+        last = f;
+    }
+    assert_eq!(k.passive_force_length(1.0), 0.0);
+    // exp and division: a few ε.
+    assert!((k.passive_force_length(1.0 + k.passive_strain) - 1.0).abs() < 1e-14);
+    let m = hill(1000.0, 0.1, 0.2, 0.3);
+    let iso: f64 = m.tension(0.2 + 0.1 * 0.3f64.cos(), 0.0, 1.0);
+    assert!((iso - 1000.0 * 0.3f64.cos()).abs() < 1e-10);
+}
+
+/// SNU/MASS parameters: lm = 1 puts the fibre at its optimal length in the reference pose; bad
+/// parameters are typed errors naming the muscle.
+#[test]
+fn hill_from_mass_parameters() {
+    let unit = Muscle { name: "L_Soleus".into(), path: vec![], f0: 1000.0, lm: 1.0, lt: 0.2, lmax: -0.1, pen_angle: 0.2 };
+    let m = HillMuscle::from_mass(&unit, 0.5).expect("valid");
+    assert!((m.normalised_fibre_length(0.5f64) - 1.0).abs() < 1e-14);
+    assert!((m.tendon_slack_length - 0.1).abs() < 1e-15);
+    let bad = Muscle { f0: -1.0, ..unit.clone() };
+    let err = HillMuscle::from_mass(&bad, 0.5).unwrap_err();
+    assert!(matches!(err, MuscleParamError::NonPositive { field: "f0", .. }));
+    assert!(err.to_string().contains("L_Soleus"));
+    let steep = Muscle { pen_angle: 2.0, ..unit.clone() };
+    assert!(matches!(HillMuscle::from_mass(&steep, 0.5), Err(MuscleParamError::Pennation { .. })));
+    assert!(HillMuscle::from_mass(&unit, f64::NAN).is_err());
+}

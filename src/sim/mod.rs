@@ -5,3 +5,4 @@ pub mod contact;
 pub mod integrate;
 pub mod joint;
 pub mod model;
+pub mod muscle;

@@ -1,0 +1,32 @@
+//! The reference's muscle (spec/shac-reference §3.9): a tension equal to the activation force,
+//! T = a·F_max, independent of length and speed, with no activation dynamics. In the SNU task
+//! a = 0.5·clip(action) + 0.5 ∈ [0, 1] and F_max = 0.36·f0 (spec §2.6: the reference applies
+//! its strength scale 0.6 twice).
+
+use super::MuscleModel;
+use crate::scalar::{c, Real};
+
+/// T = a·F_max (N); the excitation is the activation (no dynamics).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearMuscle {
+    /// F_max (N).
+    pub max_force: f64,
+}
+
+impl MuscleModel for LinearMuscle {
+    fn tension<T: Real>(&self, _length: T, _speed: T, activation: T) -> T {
+        activation * c::<T>(self.max_force)
+    }
+
+    fn tension_vjp(&self, _length: f64, _speed: f64, _activation: f64, tension_bar: f64) -> (f64, f64, f64) {
+        (0.0, 0.0, self.max_force * tension_bar)
+    }
+
+    fn next_activation<T: Real>(&self, excitation: T, _activation: T, _h: f64) -> T {
+        excitation
+    }
+
+    fn next_activation_vjp(&self, _excitation: f64, _activation: f64, _h: f64, next_bar: f64) -> (f64, f64) {
+        (next_bar, 0.0)
+    }
+}
