@@ -75,7 +75,12 @@ fn four_joint_model(gains: &[f64]) -> Model {
         gravity: Vector3::new(0.0, 0.0, -9.81),
         contacts: vec![],
         contact: ContactParams { ke: 1e4, kd: 1e3, kf: 1e3, mu: 0.9 },
-        actuators: vec![actuator(6, g(1)), actuator(8, g(2)), actuator(10, g(3)), actuator(10, -g(4))],
+        actuators: vec![
+            actuator(6, g(1)),
+            actuator(8, g(2)),
+            actuator(10, g(3)),
+            actuator(10, -g(4)),
+        ],
         muscles: vec![],
         timestep: None,
         qpos0: vec![0.0; 13],
@@ -84,20 +89,6 @@ fn four_joint_model(gains: &[f64]) -> Model {
 
 // ---------------------------------------------------------------------------------------------
 // Joint forces
-
-/// x = (q, q̇, applied) ↦ τ.
-struct ScalarJoint(Joint);
-impl GenericFunction for ScalarJoint {
-    fn input_dim(&self) -> usize {
-        3
-    }
-    fn output_dim(&self) -> usize {
-        1
-    }
-    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        vec![scalar_joint_force(&self.0, x[0], x[1], x[2])]
-    }
-}
 
 /// x = (w, x, y, z, ω) ↦ τ.
 struct BallJoint(Joint);
@@ -167,11 +158,8 @@ proptest! {
         let j = scalar_joint_with(&gains, limited.then_some((lower, upper)));
         let q = if limited { place_in_region(region, frac, (lower, upper)) } else { 4.0 * frac - 2.0 };
         prop_assert_eq!(violated_bound(&j, q).is_some(), limited && region != 1);
-        let vjp = |x: &[f64], yb: &[f64]| {
-            let (a, b, c) = scalar_joint_force_vjp(&j, x[0], yb[0]);
-            vec![a, b, c]
-        };
-        dot_product_test_random(&ScalarJoint(j.clone()), vjp, &[q, qd, applied], &mut seeded_rng(s), &DotOptions::default())?;
+        let f = ScalarJointCheck(j);
+        dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &[q, qd, applied], &mut seeded_rng(s), &DotOptions::default())?;
     }
 
     /// The limit force pushes back into the range and vanishes inside it; limit damping acts only
@@ -263,21 +251,6 @@ const MATERIALS: [ContactParams; 5] = [
     ContactParams { ke: 5e3, kd: 2e3, kf: 1e3, mu: 0.5 },  // SNU humanoid
 ];
 
-/// x = (p, v) ↦ F.
-struct Contact(ContactParams, f64);
-impl GenericFunction for Contact {
-    fn input_dim(&self) -> usize {
-        6
-    }
-    fn output_dim(&self) -> usize {
-        3
-    }
-    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let (p, v) = (Vector3::new(x[0], x[1], x[2]), Vector3::new(x[3], x[4], x[5]));
-        ground_contact_force(&self.0, &p, &v, self.1).as_slice().to_vec()
-    }
-}
-
 /// A contact state in the wanted regime. `depth` ∈ [0.01, 0.05] m (into or above the ground);
 /// the tangential speed is s*·(1 ± ρ) with s* = μ·ke·d/kf the speed at the Coulomb cap and
 /// ρ ∈ [0.1, 1]. Margin: the cap switch g = kf·|v_t| − μ·ke·d = ±ρ·μ·ke·d ≥ 10⁻³·μ·ke, while the
@@ -286,8 +259,16 @@ impl GenericFunction for Contact {
 /// (a margin ≥ 100).
 #[allow(clippy::too_many_arguments)]
 fn contact_state(
-    m: &ContactParams, offset: f64, in_contact: bool, approaching: bool, capped: bool,
-    depth: f64, rho: f64, vn: f64, xy: [f64; 2], dir: [f64; 3],
+    m: &ContactParams,
+    offset: f64,
+    in_contact: bool,
+    approaching: bool,
+    capped: bool,
+    depth: f64,
+    rho: f64,
+    vn: f64,
+    xy: [f64; 2],
+    dir: [f64; 3],
 ) -> (Vector3<f64>, Vector3<f64>) {
     let z = if in_contact { offset - depth } else { offset + depth };
     let star = m.mu * m.ke * depth / m.kf;
@@ -318,14 +299,10 @@ proptest! {
         if in_contact {
             prop_assert_eq!(regime.friction_capped, capped);
         }
-        let vjp = |x: &[f64], yb: &[f64]| {
-            let (pp, vv) = (Vector3::new(x[0], x[1], x[2]), Vector3::new(x[3], x[4], x[5]));
-            let (pb, vb) = ground_contact_force_vjp(&m, &pp, &vv, offset, &Vector3::new(yb[0], yb[1], yb[2]));
-            vec![pb.x, pb.y, pb.z, vb.x, vb.y, vb.z]
-        };
         let opts = DotOptions { allow_zero: !in_contact, ..DotOptions::default() };
         let x = [p.x, p.y, p.z, v.x, v.y, v.z];
-        dot_product_test_random(&Contact(m, offset), vjp, &x, &mut seeded_rng(s), &opts)?;
+        let f = ContactForceCheck { params: m, offset };
+        dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut seeded_rng(s), &opts)?;
     }
 
     /// Physics: no force out of contact; the normal force grows with depth; friction opposes
@@ -380,7 +357,10 @@ proptest! {
 /// and a box's eight corners, in the link frame, with their offsets.
 #[test]
 fn contact_points_from_shapes() {
-    let pose = Isometry3::new(Vector3::new(0.1, 0.2, 0.3), Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2));
+    let pose = Isometry3::new(
+        Vector3::new(0.1, 0.2, 0.3),
+        Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+    );
     let shapes = vec![
         Shape { kind: ShapeKind::Sphere { radius: 0.05 }, pose },
         Shape { kind: ShapeKind::Capsule { radius: 0.04, half_length: 0.2 }, pose },
@@ -404,7 +384,9 @@ fn contact_points_from_shapes() {
     for sx in [-0.1, 0.1] {
         for sy in [-0.2, 0.2] {
             for sz in [-0.3, 0.3] {
-                assert!(corners.iter().any(|&(l, o, p)| l == 1 && o == 0.0 && close(p, Vector3::new(sx, sy, sz))));
+                assert!(corners
+                    .iter()
+                    .any(|&(l, o, p)| l == 1 && o == 0.0 && close(p, Vector3::new(sx, sy, sz))));
             }
         }
     }
@@ -420,13 +402,11 @@ use shac::sim::integrate::*;
 const SUBSTEPS: [f64; 4] = [1.0 / 240.0, 1.0 / 960.0, 1.0 / 2880.0, 1.0 / 60.0];
 
 const FRAMES: [AngularFrame; 2] = [AngularFrame::Parent, AngularFrame::Child];
-const CONVENTIONS: [IntegratorConventions; 2] = [IntegratorConventions::REFERENCE, IntegratorConventions::MUJOCO];
+const CONVENTIONS: [IntegratorConventions; 2] =
+    [IntegratorConventions::REFERENCE, IntegratorConventions::MUJOCO];
 
 fn quat(x: &[f64]) -> Quaternion<f64> {
     Quaternion::new(x[0], x[1], x[2], x[3])
-}
-fn quat_slice(r: &Quaternion<f64>) -> [f64; 4] {
-    [r.w, r.i, r.j, r.k]
 }
 fn v3<T: nalgebra::Scalar + Copy>(x: &[T]) -> Vector3<T> {
     Vector3::new(x[0], x[1], x[2])
@@ -435,34 +415,31 @@ fn v3<T: nalgebra::Scalar + Copy>(x: &[T]) -> Vector3<T> {
 /// x = (q, q̇, q̈) ↦ (q', q̇').
 struct ScalarStep(f64);
 impl GenericFunction for ScalarStep {
-    fn input_dim(&self) -> usize { 3 }
-    fn output_dim(&self) -> usize { 2 }
+    fn input_dim(&self) -> usize {
+        3
+    }
+    fn output_dim(&self) -> usize {
+        2
+    }
     fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
         let (q, qd) = integrate_scalar(x[0], x[1], x[2], self.0);
         vec![q, qd]
     }
 }
 
-/// x = (r, ω, ω̇) ↦ (r', ω').
-struct BallStep(f64, AngularFrame);
-impl GenericFunction for BallStep {
-    fn input_dim(&self) -> usize { 10 }
-    fn output_dim(&self) -> usize { 7 }
-    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let r = Quaternion::new(x[0], x[1], x[2], x[3]);
-        let (r, w) = integrate_ball(&r, &v3(&x[4..]), &v3(&x[7..]), self.0, self.1);
-        vec![r.w, r.i, r.j, r.k, w.x, w.y, w.z]
-    }
-}
-
 /// x = (q, q̇, q̈) of a whole model ↦ (q', q̇').
 struct JointsStep(Model, f64, IntegratorConventions);
 impl GenericFunction for JointsStep {
-    fn input_dim(&self) -> usize { self.0.nq + 2 * self.0.nv }
-    fn output_dim(&self) -> usize { self.0.nq + self.0.nv }
+    fn input_dim(&self) -> usize {
+        self.0.nq + 2 * self.0.nv
+    }
+    fn output_dim(&self) -> usize {
+        self.0.nq + self.0.nv
+    }
     fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
         let (nq, nv) = (self.0.nq, self.0.nv);
-        let (mut q, qd) = integrate_joints(&self.0, &x[..nq], &x[nq..nq + nv], &x[nq + nv..], self.1, self.2);
+        let (mut q, qd) =
+            integrate_joints(&self.0, &x[..nq], &x[nq..nq + nv], &x[nq + nv..], self.1, self.2);
         q.extend(qd);
         q
     }
@@ -492,13 +469,8 @@ proptest! {
         let (h, frame) = (SUBSTEPS[hi], FRAMES[fi]);
         let mut x: Vec<f64> = r.iter().map(|c| c * scale).collect();
         x.extend(w.iter().chain(&a));
-        let vjp = |x: &[f64], yb: &[f64]| {
-            let (rb, wb, ab) = integrate_ball_vjp(&quat(x), &v3(&x[4..]), &v3(&x[7..]), h, frame, &quat(yb), &v3(&yb[4..]));
-            let mut out = quat_slice(&rb).to_vec();
-            out.extend(wb.iter().chain(ab.iter()));
-            out
-        };
-        dot_product_test_random(&BallStep(h, frame), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
+        let f = BallStepCheck { h, frame };
+        dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut seeded_rng(s), &DotOptions::default())?;
     }
 
     /// The whole-model step (free, revolute, ball, prismatic) adjoint vs both oracles, under the
@@ -590,8 +562,12 @@ use shac::sim::muscle::*;
 /// x = (L, L̇, a) ↦ T.
 struct Tension(HillMuscle);
 impl GenericFunction for Tension {
-    fn input_dim(&self) -> usize { 3 }
-    fn output_dim(&self) -> usize { 1 }
+    fn input_dim(&self) -> usize {
+        3
+    }
+    fn output_dim(&self) -> usize {
+        1
+    }
     fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
         vec![self.0.tension(x[0], x[1], x[2])]
     }
@@ -600,22 +576,14 @@ impl GenericFunction for Tension {
 /// x = (u, a) ↦ a'.
 struct Activation(HillMuscle, f64);
 impl GenericFunction for Activation {
-    fn input_dim(&self) -> usize { 2 }
-    fn output_dim(&self) -> usize { 1 }
+    fn input_dim(&self) -> usize {
+        2
+    }
+    fn output_dim(&self) -> usize {
+        1
+    }
     fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
         vec![self.0.next_activation(x[0], x[1], self.1)]
-    }
-}
-
-/// x = (P (3n), Ṗ (3n), a) ↦ F (3n).
-struct PointForces<M: MuscleModel>(M, Vec<ViaPoint>);
-impl<M: MuscleModel> GenericFunction for PointForces<M> {
-    fn input_dim(&self) -> usize { 6 * self.1.len() + 1 }
-    fn output_dim(&self) -> usize { 3 * self.1.len() }
-    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let n = self.1.len();
-        let (p, v) = (points_of(&x[..3 * n]), points_of(&x[3 * n..6 * n]));
-        muscle_point_forces(&self.0, &self.1, &p, &v, x[6 * n]).iter().flat_map(|f| [f.x, f.y, f.z]).collect()
     }
 }
 
@@ -623,22 +591,15 @@ fn points_of<T: nalgebra::Scalar + Copy>(x: &[T]) -> Vec<Vector3<T>> {
     x.chunks(3).map(v3).collect()
 }
 
-fn point_forces_vjp<'a, M: MuscleModel>(model: &'a M, path: &'a [ViaPoint]) -> impl Fn(&[f64], &[f64]) -> Vec<f64> + 'a {
-    move |x: &[f64], yb: &[f64]| {
-        let n = path.len();
-        let (p, v) = (points_of(&x[..3 * n]), points_of(&x[3 * n..6 * n]));
-        let bar = muscle_point_forces_vjp(model, path, &p, &v, x[6 * n], &points_of(yb));
-        let mut out: Vec<f64> = bar.points.iter().chain(&bar.velocities).flat_map(|f| [f.x, f.y, f.z]).collect();
-        out.push(bar.activation);
-        out
-    }
-}
-
 /// The normalised fibre length on either side of the passive onset l̃ = 1 (margin 0.05) and
 /// the normalised fibre velocity in the three pieces of f_V, 0.3 from the kink at ṽ = −1
 /// (f_V is C¹ at ṽ = 0; 0.05 from it all the same). The margins are derived where used.
 fn fibre_length_in(region: usize, frac: f64) -> f64 {
-    if region == 0 { 0.5 + 0.45 * frac } else { 1.05 + 0.45 * frac }
+    if region == 0 {
+        0.5 + 0.45 * frac
+    } else {
+        1.05 + 0.45 * frac
+    }
 }
 fn fibre_velocity_in(region: usize, frac: f64) -> f64 {
     match region {
@@ -655,24 +616,26 @@ fn hill(f0: f64, l_opt: f64, l_ts: f64, pen: f64) -> HillMuscle {
 /// A path of n via points, consecutive ones 0.25–0.5 m apart (|coordinates| ≤ 2.5), on links
 /// drawn from 0..3, so both crossing and same-link segments occur.
 fn muscle_path() -> impl Strategy<Value = (Vec<ViaPoint>, Vec<f64>, Vec<f64>)> {
-    (2usize..=5).prop_flat_map(|n| {
-        (
-            proptest::collection::vec(0usize..3, n),
-            symmetric_vec(3, 0.5),
-            proptest::collection::vec((unit_vector3(), float_in(0.25, 0.5)), n - 1),
-            symmetric_vec(3 * n, 0.5),
-        )
-    })
-    .prop_map(|(links, start, steps, velocities)| {
-        let mut p = v3(&start);
-        let mut points = start.clone();
-        for (dir, len) in steps {
-            p += v3(&dir) * len;
-            points.extend_from_slice(p.as_slice());
-        }
-        let path = links.into_iter().map(|link| ViaPoint { link, local: Vector3::zeros() }).collect();
-        (path, points, velocities)
-    })
+    (2usize..=5)
+        .prop_flat_map(|n| {
+            (
+                proptest::collection::vec(0usize..3, n),
+                symmetric_vec(3, 0.5),
+                proptest::collection::vec((unit_vector3(), float_in(0.25, 0.5)), n - 1),
+                symmetric_vec(3 * n, 0.5),
+            )
+        })
+        .prop_map(|(links, start, steps, velocities)| {
+            let mut p = v3(&start);
+            let mut points = start.clone();
+            for (dir, len) in steps {
+                p += v3(&dir) * len;
+                points.extend_from_slice(p.as_slice());
+            }
+            let path =
+                links.into_iter().map(|link| ViaPoint { link, local: Vector3::zeros() }).collect();
+            (path, points, velocities)
+        })
 }
 
 proptest! {
@@ -730,7 +693,8 @@ proptest! {
         x.extend(v.iter().chain([a].iter()));
         // No crossing segment: the forces are identically zero.
         let opts = DotOptions { allow_zero: crossing == 0 || a == 0.0, ..DotOptions::default() };
-        dot_product_test_random(&PointForces(m, path.clone()), point_forces_vjp(&m, &path), &x, &mut seeded_rng(s), &opts)?;
+        let f = MuscleForcesCheck { model: m, path: path.clone() };
+        dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut seeded_rng(s), &opts)?;
         let forces = muscle_point_forces(&m, &path, &points_of(&p), &points_of(&v), a);
         check_equal_and_opposite(&forces, a * f_max)?;
         if crossing == 1 && path.len() == 2 {
@@ -767,7 +731,8 @@ proptest! {
         x.push(a);
         let zero = !crossing || (lr == 0 && (vr == 0 || a == 0.0));
         let opts = DotOptions { allow_zero: zero, ..DotOptions::default() };
-        dot_product_test_random(&PointForces(m, path.clone()), point_forces_vjp(&m, &path), &x, &mut seeded_rng(s), &opts)?;
+        let f = MuscleForcesCheck { model: m, path: path.clone() };
+        dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut seeded_rng(s), &opts)?;
         let forces = muscle_point_forces(&m, &path, &points, &velocities, a);
         // T ≤ f0·(f_len + f_PE(1.5)) ≈ 2.3·f0 here, so 3·f0 bounds every pair's magnitude.
         check_equal_and_opposite(&forces, m.max_isometric_force * 3.0)?;
@@ -811,7 +776,15 @@ fn hill_curve_landmarks() {
 /// parameters are typed errors naming the muscle.
 #[test]
 fn hill_from_mass_parameters() {
-    let unit = Muscle { name: "L_Soleus".into(), path: vec![], f0: 1000.0, lm: 1.0, lt: 0.2, lmax: -0.1, pen_angle: 0.2 };
+    let unit = Muscle {
+        name: "L_Soleus".into(),
+        path: vec![],
+        f0: 1000.0,
+        lm: 1.0,
+        lt: 0.2,
+        lmax: -0.1,
+        pen_angle: 0.2,
+    };
     let m = HillMuscle::from_mass(&unit, 0.5).expect("valid");
     assert!((m.normalised_fibre_length(0.5f64) - 1.0).abs() < 1e-14);
     assert!((m.tendon_slack_length - 0.1).abs() < 1e-15);

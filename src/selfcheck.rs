@@ -28,6 +28,10 @@ pub struct CheckOutcome {
 pub fn registry() -> Vec<NamedCheck> {
     let mut checks = Vec::new();
     checks.extend(oracle_checks());
+    checks.extend(crate::sim::joint::selfchecks());
+    checks.extend(crate::sim::contact::selfchecks());
+    checks.extend(crate::sim::integrate::selfchecks());
+    checks.extend(crate::sim::muscle::selfchecks());
     checks
 }
 

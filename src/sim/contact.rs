@@ -39,7 +39,12 @@ pub struct ContactRegime {
 }
 
 /// The regime of the contact law at world position `p` (m), velocity `v` (m/s), offset `offset`.
-pub fn contact_regime(params: &ContactParams, p: &Vector3<f64>, v: &Vector3<f64>, offset: f64) -> ContactRegime {
+pub fn contact_regime(
+    params: &ContactParams,
+    p: &Vector3<f64>,
+    v: &Vector3<f64>,
+    offset: f64,
+) -> ContactRegime {
     let d = offset - p.z;
     let vt2 = v.x * v.x + v.y * v.y;
     let cap = params.mu * params.ke * d;
@@ -70,17 +75,14 @@ pub fn ground_contact_force<T: Real>(
         return Vector3::zeros();
     }
     let d = c::<T>(offset) - p.z;
-    let (ke, kd, kf, mu) = (c::<T>(params.ke), c::<T>(params.kd), c::<T>(params.kf), c::<T>(params.mu));
+    let (ke, kd, kf, mu) =
+        (c::<T>(params.ke), c::<T>(params.kd), c::<T>(params.kf), c::<T>(params.mu));
     let mut normal = ke * d;
     if regime.approaching {
         normal -= kd * d * v.z;
     }
     let vt = Vector3::new(v.x, v.y, T::zero());
-    let friction = if regime.friction_capped {
-        vt * (mu * ke * d / vt.norm())
-    } else {
-        vt * kf
-    };
+    let friction = if regime.friction_capped { vt * (mu * ke * d / vt.norm()) } else { vt * kf };
     Vector3::new(T::zero(), T::zero(), normal) - friction
 }
 
@@ -170,4 +172,72 @@ pub fn contact_points(links: &[Link]) -> Vec<ContactPoint> {
         }
     }
     points
+}
+
+/// [`ground_contact_force`] flattened for the gradient oracles: x = (p, v) ↦ F.
+pub struct ContactForceCheck {
+    /// The material.
+    pub params: ContactParams,
+    /// The point's offset (m).
+    pub offset: f64,
+}
+
+impl shac_oracles::GenericFunction for ContactForceCheck {
+    fn input_dim(&self) -> usize {
+        6
+    }
+    fn output_dim(&self) -> usize {
+        3
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let (p, v) = (Vector3::new(x[0], x[1], x[2]), Vector3::new(x[3], x[4], x[5]));
+        ground_contact_force(&self.params, &p, &v, self.offset).as_slice().to_vec()
+    }
+}
+
+impl ContactForceCheck {
+    /// The adjoint in the flattened layout, from [`ground_contact_force_vjp`].
+    pub fn vjp(&self, x: &[f64], ybar: &[f64]) -> Vec<f64> {
+        let (p, v) = (Vector3::new(x[0], x[1], x[2]), Vector3::new(x[3], x[4], x[5]));
+        let fb = Vector3::new(ybar[0], ybar[1], ybar[2]);
+        let (pb, vb) = ground_contact_force_vjp(&self.params, &p, &v, self.offset, &fb);
+        vec![pb.x, pb.y, pb.z, vb.x, vb.y, vb.z]
+    }
+}
+
+/// The `shac check` entries of this module: the contact force of a penetrating point with the
+/// Hopper's material (spec §2.0), drawn until it lies ≥ 0.01 m from the surface, ≥ 0.01 m/s from
+/// v_n = 0 and ≥ 10% of μ·ke·d from the friction cap (the finite differences move each by
+/// ≤ 10⁻⁴ of its scale), so either friction regime occurs.
+pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+    use rand::RngExt;
+    use shac_oracles::check::dot_product_test_random;
+    vec![crate::selfcheck::NamedCheck {
+        name: "sim::contact: ground penalty force (normal spring-damper, capped friction)",
+        run: |rng, opts| {
+            let f = ContactForceCheck {
+                params: ContactParams { ke: 2e4, kd: 1e3, kf: 1e3, mu: 0.9 },
+                offset: rng.random_range(0.0..0.1),
+            };
+            let x = loop {
+                let d: f64 = rng.random_range(0.01..0.05);
+                let vz: f64 = rng.random_range(-1.0..1.0);
+                let (vx, vy): (f64, f64) =
+                    (rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+                let cap = f.params.mu * f.params.ke * d;
+                let gap = (f.params.kf * vx.hypot(vy) - cap).abs();
+                if vz.abs() >= 0.01 && gap >= 0.1 * cap {
+                    break [
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        f.offset - d,
+                        vx,
+                        vy,
+                        vz,
+                    ];
+                }
+            };
+            dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
+        },
+    }]
 }

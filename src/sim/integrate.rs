@@ -75,7 +75,11 @@ pub fn integrate_scalar_vjp(h: f64, q_bar: f64, qd_bar: f64) -> (f64, f64, f64) 
 }
 
 /// ½·(0, ω)⊗r (parent frame) or ½·r⊗(0, ω) (child frame): the quaternion rate ṙ.
-fn quaternion_rate<T: Real>(r: &Quaternion<T>, omega: &Vector3<T>, frame: AngularFrame) -> Quaternion<T> {
+fn quaternion_rate<T: Real>(
+    r: &Quaternion<T>,
+    omega: &Vector3<T>,
+    frame: AngularFrame,
+) -> Quaternion<T> {
     let w = Quaternion::from_imag(*omega);
     let product = match frame {
         AngularFrame::Parent => w * r,
@@ -180,7 +184,9 @@ pub fn integrate_free<T: Real>(
     let angular = state.angular + angular_acc * hh;
     let linear = state.linear + linear_acc * hh;
     let (origin_velocity, frame) = match convention {
-        FreeConvention::SpatialTwist => (linear + angular.cross(&state.position), AngularFrame::Parent),
+        FreeConvention::SpatialTwist => {
+            (linear + angular.cross(&state.position), AngularFrame::Parent)
+        }
         FreeConvention::MuJoCo => (linear, AngularFrame::Child),
     };
     FreeState {
@@ -217,7 +223,12 @@ pub fn integrate_free_vjp(
     let (rotation_bar, w_bar) =
         integrate_rotation_vjp(&state.rotation, &angular, h, frame, &next_bar.rotation);
     angular_bar += w_bar;
-    let bar = FreeState { position: position_bar, rotation: rotation_bar, angular: angular_bar, linear: linear_bar };
+    let bar = FreeState {
+        position: position_bar,
+        rotation: rotation_bar,
+        angular: angular_bar,
+        linear: linear_bar,
+    };
     (bar, angular_bar * h, linear_bar * h)
 }
 
@@ -241,7 +252,13 @@ fn write_quaternion<T: Real>(x: &mut [T], start: usize, r: &Quaternion<T>) {
     x[start..start + 4].copy_from_slice(&[r.w, r.i, r.j, r.k]);
 }
 
-fn free_state_at<T: Real>(q: &[T], qd: &[T], qs: usize, vs: usize, convention: FreeConvention) -> FreeState<T> {
+fn free_state_at<T: Real>(
+    q: &[T],
+    qd: &[T],
+    qs: usize,
+    vs: usize,
+    convention: FreeConvention,
+) -> FreeState<T> {
     let (a, l) = free_velocity_offsets(convention);
     FreeState {
         position: vector_at(q, qs),
@@ -278,7 +295,11 @@ pub fn integrate_joints<T: Real>(
     h: f64,
     conventions: IntegratorConventions,
 ) -> (Vec<T>, Vec<T>) {
-    assert_eq!((q.len(), qd.len(), qdd.len()), (model.nq, model.nv, model.nv), "integrate_joints: sizes");
+    assert_eq!(
+        (q.len(), qd.len(), qdd.len()),
+        (model.nq, model.nv, model.nv),
+        "integrate_joints: sizes"
+    );
     let (mut q_next, mut qd_next) = (q.to_vec(), qd.to_vec());
     for link in &model.links {
         let (qs, vs) = (link.joint.q_start, link.joint.v_start);
@@ -301,7 +322,13 @@ pub fn integrate_joints<T: Real>(
                 let conv = conventions.free;
                 let (a, l) = free_velocity_offsets(conv);
                 let state = free_state_at(q, qd, qs, vs, conv);
-                let next = integrate_free(&state, &vector_at(qdd, vs + a), &vector_at(qdd, vs + l), h, conv);
+                let next = integrate_free(
+                    &state,
+                    &vector_at(qdd, vs + a),
+                    &vector_at(qdd, vs + l),
+                    h,
+                    conv,
+                );
                 write_free_state(&mut q_next, &mut qd_next, qs, vs, conv, &next);
             }
             JointType::Fixed => {}
@@ -322,12 +349,14 @@ pub fn integrate_joints_vjp(
     q_next_bar: &[f64],
     qd_next_bar: &[f64],
 ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let (mut q_bar, mut qd_bar, mut qdd_bar) = (vec![0.0; model.nq], vec![0.0; model.nv], vec![0.0; model.nv]);
+    let (mut q_bar, mut qd_bar, mut qdd_bar) =
+        (vec![0.0; model.nq], vec![0.0; model.nv], vec![0.0; model.nv]);
     for link in &model.links {
         let (qs, vs) = (link.joint.q_start, link.joint.v_start);
         match link.joint.kind {
             JointType::Revolute | JointType::Prismatic => {
-                (q_bar[qs], qd_bar[vs], qdd_bar[vs]) = integrate_scalar_vjp(h, q_next_bar[qs], qd_next_bar[vs]);
+                (q_bar[qs], qd_bar[vs], qdd_bar[vs]) =
+                    integrate_scalar_vjp(h, q_next_bar[qs], qd_next_bar[vs]);
             }
             JointType::Ball => {
                 let (rb, wb, ab) = integrate_ball_vjp(
@@ -358,4 +387,73 @@ pub fn integrate_joints_vjp(
         }
     }
     (q_bar, qd_bar, qdd_bar)
+}
+
+/// [`integrate_ball`] flattened for the gradient oracles: x = (r (w, x, y, z), ω, ω̇) ↦ (r', ω').
+pub struct BallStepCheck {
+    /// The step (s).
+    pub h: f64,
+    /// The frame of ω.
+    pub frame: AngularFrame,
+}
+
+impl shac_oracles::GenericFunction for BallStepCheck {
+    fn input_dim(&self) -> usize {
+        10
+    }
+    fn output_dim(&self) -> usize {
+        7
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let (r, w) = integrate_ball(
+            &quaternion_at(x, 0),
+            &vector_at(x, 4),
+            &vector_at(x, 7),
+            self.h,
+            self.frame,
+        );
+        vec![r.w, r.i, r.j, r.k, w.x, w.y, w.z]
+    }
+}
+
+impl BallStepCheck {
+    /// The adjoint in the flattened layout, from [`integrate_ball_vjp`].
+    pub fn vjp(&self, x: &[f64], ybar: &[f64]) -> Vec<f64> {
+        let (rb, wb, ab) = integrate_ball_vjp(
+            &quaternion_at(x, 0),
+            &vector_at(x, 4),
+            &vector_at(x, 7),
+            self.h,
+            self.frame,
+            &quaternion_at(ybar, 0),
+            &vector_at(ybar, 4),
+        );
+        let mut out = vec![rb.w, rb.i, rb.j, rb.k];
+        out.extend(wb.iter().chain(ab.iter()));
+        out
+    }
+}
+
+/// The `shac check` entries of this module: one ball-joint step in each frame convention.
+pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+    use shac_oracles::check::{dot_product_test_random, standard_normal_vec};
+    fn run(
+        frame: AngularFrame,
+        rng: &mut rand_chacha::ChaCha8Rng,
+        opts: &shac_oracles::check::DotOptions,
+    ) -> Result<shac_oracles::check::DotProductReport, shac_oracles::check::CheckFailure> {
+        let f = BallStepCheck { h: 1.0 / 240.0, frame };
+        let x = standard_normal_vec(rng, 10);
+        dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
+    }
+    vec![
+        crate::selfcheck::NamedCheck {
+            name: "sim::integrate: ball-joint semi-implicit Euler step, ω in the parent frame",
+            run: |rng, opts| run(AngularFrame::Parent, rng, opts),
+        },
+        crate::selfcheck::NamedCheck {
+            name: "sim::integrate: ball-joint semi-implicit Euler step, ω in the child frame",
+            run: |rng, opts| run(AngularFrame::Child, rng, opts),
+        },
+    ]
 }

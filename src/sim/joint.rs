@@ -44,8 +44,8 @@ pub fn violated_bound(joint: &Joint, q: f64) -> Option<f64> {
 /// where `applied` = act·strength is the actuator force on this dof ([`actuator_forces`]).
 /// Source: spec/shac-reference §3.5, with limit damping only while violated (module docs).
 pub fn scalar_joint_force<T: Real>(joint: &Joint, q: T, qd: T, applied: T) -> T {
-    let mut tau = -c::<T>(joint.stiffness) * (q - c(joint.target)) - c::<T>(joint.damping) * qd
-        + applied;
+    let mut tau =
+        -c::<T>(joint.stiffness) * (q - c(joint.target)) - c::<T>(joint.damping) * qd + applied;
     if let Some(bound) = violated_bound(joint, re(q)) {
         tau += c::<T>(joint.limit_ke) * (c::<T>(bound) - q) - c::<T>(joint.limit_kd) * qd;
     }
@@ -66,12 +66,19 @@ pub fn scalar_joint_force_vjp(joint: &Joint, q: f64, tau_bar: f64) -> (f64, f64,
 /// The generalised force of a ball joint (N·m, three components along the joint's angular
 /// velocity coordinates): τ = −kd·ω − ke·r, with r = (x, y, z) the imaginary part of the joint
 /// quaternion. Source: spec/shac-reference §3.5 (dflex `jcalc_tau`, ball).
-pub fn ball_joint_force<T: Real>(joint: &Joint, r: &Quaternion<T>, omega: &Vector3<T>) -> Vector3<T> {
+pub fn ball_joint_force<T: Real>(
+    joint: &Joint,
+    r: &Quaternion<T>,
+    omega: &Vector3<T>,
+) -> Vector3<T> {
     omega * (-c::<T>(joint.damping)) - r.imag() * c::<T>(joint.stiffness)
 }
 
 /// Adjoint of [`ball_joint_force`] (it is linear): r̄ = (0, −ke·τ̄), ω̄ = −kd·τ̄.
-pub fn ball_joint_force_vjp(joint: &Joint, tau_bar: &Vector3<f64>) -> (Quaternion<f64>, Vector3<f64>) {
+pub fn ball_joint_force_vjp(
+    joint: &Joint,
+    tau_bar: &Vector3<f64>,
+) -> (Quaternion<f64>, Vector3<f64>) {
     let imag = tau_bar * (-joint.stiffness);
     (Quaternion::new(0.0, imag.x, imag.y, imag.z), tau_bar * (-joint.damping))
 }
@@ -163,4 +170,62 @@ pub fn joint_forces_vjp(
         }
     }
     (q_bar, qd_bar, actuator_forces_vjp(model, tau_bar))
+}
+
+/// [`scalar_joint_force`] flattened for the gradient oracles: x = (q, q̇, applied) ↦ (τ).
+pub struct ScalarJointCheck(pub Joint);
+
+impl shac_oracles::GenericFunction for ScalarJointCheck {
+    fn input_dim(&self) -> usize {
+        3
+    }
+    fn output_dim(&self) -> usize {
+        1
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        vec![scalar_joint_force(&self.0, x[0], x[1], x[2])]
+    }
+}
+
+impl ScalarJointCheck {
+    /// The adjoint in the flattened layout, from [`scalar_joint_force_vjp`].
+    pub fn vjp(&self, x: &[f64], ybar: &[f64]) -> Vec<f64> {
+        let (q, qd, applied) = scalar_joint_force_vjp(&self.0, x[0], ybar[0]);
+        vec![q, qd, applied]
+    }
+}
+
+/// The `shac check` entries of this module: the scalar joint force below, inside and above its
+/// range, q kept ≥ 0.05 rad from each bound (the finite differences move it by ≤ 10⁻⁴).
+pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+    use rand::RngExt;
+    use shac_oracles::check::dot_product_test_random;
+    vec![crate::selfcheck::NamedCheck {
+        name: "sim::joint: revolute/prismatic force with spring, damping, actuation and limits",
+        run: |rng, opts| {
+            let (lower, upper) = (-0.5, 0.8);
+            let joint = Joint {
+                name: String::new(),
+                kind: JointType::Revolute,
+                axis: Vector3::z(),
+                q_start: 0,
+                v_start: 0,
+                stiffness: rng.random_range(0.0..5.0),
+                damping: rng.random_range(0.0..2.0),
+                armature: 0.0,
+                target: rng.random_range(-0.3..0.3),
+                range: Some((lower, upper)),
+                limit_ke: rng.random_range(10.0..1000.0),
+                limit_kd: rng.random_range(0.0..10.0),
+            };
+            let q = match rng.random_range(0..3) {
+                0 => rng.random_range(lower - 1.0..lower - 0.05),
+                1 => rng.random_range(lower + 0.05..upper - 0.05),
+                _ => rng.random_range(upper + 0.05..upper + 1.0),
+            };
+            let x = [q, rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0)];
+            let f = ScalarJointCheck(joint);
+            dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
+        },
+    }]
 }

@@ -246,10 +246,17 @@ impl HillMuscle {
     pub fn from_mass(muscle: &Muscle, reference_length: f64) -> Result<Self, MuscleParamError> {
         let name = muscle.name.as_str();
         if !(reference_length.is_finite() && reference_length > 0.0) {
-            return Err(MuscleParamError::NonPositive { muscle: name.to_string(), field: "reference path length", value: reference_length });
+            return Err(MuscleParamError::NonPositive {
+                muscle: name.to_string(),
+                field: "reference path length",
+                value: reference_length,
+            });
         }
         if !(0.0..std::f64::consts::FRAC_PI_2).contains(&muscle.pen_angle) {
-            return Err(MuscleParamError::Pennation { muscle: name.to_string(), value: muscle.pen_angle });
+            return Err(MuscleParamError::Pennation {
+                muscle: name.to_string(),
+                value: muscle.pen_angle,
+            });
         }
         let slack = muscle.lt * reference_length;
         let fibre = (reference_length - slack) / muscle.pen_angle.cos();
@@ -278,21 +285,30 @@ impl MuscleModel for HillMuscle {
         let l = self.normalised_fibre_length(length);
         let v = self.normalised_fibre_velocity(speed);
         let k = &self.curves;
-        let fibre = activation * k.active_force_length(l) * k.force_velocity(v) + k.passive_force_length(l);
+        let fibre =
+            activation * k.active_force_length(l) * k.force_velocity(v) + k.passive_force_length(l);
         fibre * c::<T>(self.max_isometric_force * self.pennation.cos())
     }
 
     /// L̄ = s·(a·f_L′·f_V + f_PE′)/(l_opt cos α)·T̄, L̇̄ = s·a·f_L·f_V′/(l_opt cos α·v_max)·T̄,
     /// ā = s·f_L·f_V·T̄, with s = f0·cos α.
-    fn tension_vjp(&self, length: f64, speed: f64, activation: f64, tension_bar: f64) -> (f64, f64, f64) {
+    fn tension_vjp(
+        &self,
+        length: f64,
+        speed: f64,
+        activation: f64,
+        tension_bar: f64,
+    ) -> (f64, f64, f64) {
         let l = self.normalised_fibre_length(length);
         let v = self.normalised_fibre_velocity(speed);
         let k = &self.curves;
         let (fl, fv) = (k.active_force_length(l), k.force_velocity(v));
         let s = self.max_isometric_force * self.pennation.cos() * tension_bar;
-        let per_l = (activation * k.active_force_length_slope(l) * fv + k.passive_force_length_slope(l))
+        let per_l = (activation * k.active_force_length_slope(l) * fv
+            + k.passive_force_length_slope(l))
             / self.projected_optimal_length();
-        let per_v = activation * fl * k.force_velocity_slope(v) / (self.projected_optimal_length() * k.max_speed);
+        let per_v = activation * fl * k.force_velocity_slope(v)
+            / (self.projected_optimal_length() * k.max_speed);
         (s * per_l, s * per_v, s * fl * fv)
     }
 
@@ -300,7 +316,13 @@ impl MuscleModel for HillMuscle {
         self.activation.step(excitation, activation, h)
     }
 
-    fn next_activation_vjp(&self, excitation: f64, activation: f64, h: f64, next_bar: f64) -> (f64, f64) {
+    fn next_activation_vjp(
+        &self,
+        excitation: f64,
+        activation: f64,
+        h: f64,
+        next_bar: f64,
+    ) -> (f64, f64) {
         self.activation.step_vjp(excitation, activation, h, next_bar)
     }
 }

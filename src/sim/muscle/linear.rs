@@ -18,7 +18,13 @@ impl MuscleModel for LinearMuscle {
         activation * c::<T>(self.max_force)
     }
 
-    fn tension_vjp(&self, _length: f64, _speed: f64, _activation: f64, tension_bar: f64) -> (f64, f64, f64) {
+    fn tension_vjp(
+        &self,
+        _length: f64,
+        _speed: f64,
+        _activation: f64,
+        tension_bar: f64,
+    ) -> (f64, f64, f64) {
         (0.0, 0.0, self.max_force * tension_bar)
     }
 
@@ -26,7 +32,13 @@ impl MuscleModel for LinearMuscle {
         excitation
     }
 
-    fn next_activation_vjp(&self, _excitation: f64, _activation: f64, _h: f64, next_bar: f64) -> (f64, f64) {
+    fn next_activation_vjp(
+        &self,
+        _excitation: f64,
+        _activation: f64,
+        _h: f64,
+        next_bar: f64,
+    ) -> (f64, f64) {
         (next_bar, 0.0)
     }
 }
