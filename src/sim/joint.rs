@@ -53,7 +53,7 @@ pub fn scalar_joint_force<T: Real>(joint: &Joint, q: T, qd: T, applied: T) -> T 
 }
 
 /// Adjoint of [`scalar_joint_force`]: given τ̄, returns (q̄, q̇̄, applied̄) =
-/// (−(ke + limit_ke·[violated])·τ̄, −(kd + limit_kd·[violated])·τ̄, τ̄).
+/// (−(ke + limit_ke·𝟙(violated))·τ̄, −(kd + limit_kd·𝟙(violated))·τ̄, τ̄).
 pub fn scalar_joint_force_vjp(joint: &Joint, q: f64, tau_bar: f64) -> (f64, f64, f64) {
     let (mut ke, mut kd) = (joint.stiffness, joint.damping);
     if violated_bound(joint, q).is_some() {
@@ -102,7 +102,7 @@ pub fn actuator_forces<T: Real>(model: &Model, ctrl: &[T]) -> Vec<T> {
     tau
 }
 
-/// Adjoint of [`actuator_forces`]: ū_a = gear_a·τ̄[dof_a].
+/// Adjoint of [`actuator_forces`]: ū_a = gear_a·τ̄(dof_a).
 pub fn actuator_forces_vjp(model: &Model, tau_bar: &[f64]) -> Vec<f64> {
     model.actuators.iter().map(|a| a.gear * tau_bar[a.dof]).collect()
 }

@@ -120,7 +120,7 @@ pub struct MuscleInputsBar {
 /// Adjoint of [`muscle_point_forces`]: given F̄ per via point, returns (P̄, Ṗ̄, ā).
 ///
 /// T̄ = Σ_{crossing k} û_k·(F̄_k − F̄_{k+1}); (L̄, L̇̄, ā) from the model's tension adjoint; then per
-/// segment ū_k = [crossing]·T·(F̄_k − F̄_{k+1}) + L̇̄·ΔṖ_k and
+/// segment ū_k = 𝟙(crossing)·T·(F̄_k − F̄_{k+1}) + L̇̄·ΔṖ_k and
 /// ΔP̄_k = L̄·û_k + (I − û_kû_kᵀ)ū_k/|ΔP_k|, ΔṖ̄_k = L̇̄·û_k, scattered to P_{k+1} (+) and P_k (−).
 pub fn muscle_point_forces_vjp<M: MuscleModel>(
     model: &M,
