@@ -796,3 +796,46 @@ fn hill_from_mass_parameters() {
     assert!(matches!(HillMuscle::from_mass(&steep, 0.5), Err(MuscleParamError::Pennation { .. })));
     assert!(HillMuscle::from_mass(&unit, f64::NAN).is_err());
 }
+
+/// The reference variant of a whole model changes only the scalar joints' damping terms.
+#[test]
+fn reference_limit_damping_all_joints() {
+    let model = four_joint_model(&[0.5, 1.5, 2.0]);
+    let reference = with_reference_limit_damping_all(&model);
+    for (a, b) in model.links.iter().zip(&reference.links) {
+        match a.joint.kind {
+            JointType::Revolute | JointType::Prismatic => {
+                assert_eq!(b.joint.damping, a.joint.damping + a.joint.limit_kd);
+                assert_eq!(b.joint.limit_kd, 0.0);
+            }
+            _ => {
+                assert_eq!((b.joint.damping, b.joint.limit_kd), (a.joint.damping, a.joint.limit_kd))
+            }
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// The two free-joint conventions describe the same motion: with ω_body = Rᵀω_world and
+    /// v_origin = v_twist + ω_world×p, one step without acceleration lands on the same pose
+    /// (r⊗(0, Rᵀω) = (0, ω)⊗r exactly; p + (v + ω×p)h = p + v_origin·h).
+    #[test]
+    fn free_conventions_agree(
+        p in symmetric_vec(3, 2.0), r in unit_quaternion(), w in symmetric_vec(3, 4.0),
+        v in symmetric_vec(3, 4.0), hi in 0usize..4,
+    ) {
+        let h = SUBSTEPS[hi];
+        let (p, r, w, v) = (v3(&p), quat(&r), v3(&w), v3(&v));
+        let rot = nalgebra::UnitQuaternion::from_quaternion(r);
+        let twist = FreeState { position: p, rotation: r, angular: w, linear: v };
+        let mujoco = FreeState { position: p, rotation: r, angular: rot.inverse() * w, linear: v + w.cross(&p) };
+        let zero = Vector3::zeros();
+        let a = integrate_free(&twist, &zero, &zero, h, FreeConvention::SpatialTwist);
+        let b = integrate_free(&mujoco, &zero, &zero, h, FreeConvention::MuJoCo);
+        // Rounding of a handful of products of O(10)-sized terms: 10⁻¹³.
+        prop_assert!((a.position - b.position).norm() <= 1e-13);
+        prop_assert!((a.rotation - b.rotation).norm() <= 1e-13);
+    }
+}

@@ -66,6 +66,12 @@ pub fn scalar_joint_force_vjp(joint: &Joint, q: f64, tau_bar: f64) -> (f64, f64,
 /// The generalised force of a ball joint (N·m, three components along the joint's angular
 /// velocity coordinates): τ = −kd·ω − ke·r, with r = (x, y, z) the imaginary part of the joint
 /// quaternion. Source: spec/shac-reference §3.5 (dflex `jcalc_tau`, ball).
+///
+/// The law holds whichever frame ω is expressed in (sim::integrate's `AngularFrame`): r's
+/// imaginary part is sin(θ/2)·axis, and a rotation's axis has the same coordinates in the parent
+/// and the child frame. It is the reference's spring, quirk included: r is not sign-normalised,
+/// so for w < 0 (a rotation by φ ∈ (π, 2π)) it unwinds φ back through π to 0, the long way round,
+/// with potential 2·ke·(1 − w) maximal at w = −1.
 pub fn ball_joint_force<T: Real>(
     joint: &Joint,
     r: &Quaternion<T>,
@@ -81,6 +87,19 @@ pub fn ball_joint_force_vjp(
 ) -> (Quaternion<f64>, Vector3<f64>) {
     let imag = tau_bar * (-joint.stiffness);
     (Quaternion::new(0.0, imag.x, imag.y, imag.z), tau_bar * (-joint.damping))
+}
+
+/// Every revolute and prismatic joint of `model` as the reference runs it
+/// ([`with_reference_limit_damping`]); ball, free and fixed joints have no limit damping in the
+/// reference (spec §3.5) and are left as they are.
+pub fn with_reference_limit_damping_all(model: &Model) -> Model {
+    let mut out = model.clone();
+    for link in &mut out.links {
+        if matches!(link.joint.kind, JointType::Revolute | JointType::Prismatic) {
+            link.joint = with_reference_limit_damping(&link.joint);
+        }
+    }
+    out
 }
 
 /// The joint as the reference simulator runs it: limit damping applied at every instant.
