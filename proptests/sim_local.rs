@@ -508,6 +508,9 @@ proptest! {
     ) {
         let (h, frame) = (SUBSTEPS[hi], FRAMES[fi]);
         let omega = v3(&axis) * speed;
+        // Keep the total angle below 3 < π, where the measured angle (w ≥ 0) does not wrap.
+        let per_step = 2.0 * (speed * h / 2.0).atan();
+        let steps = steps.min((3.0 / per_step) as usize);
         let mut r = quat(&r0);
         for _ in 0..steps {
             r = integrate_rotation(&r, &omega, h, frame);
@@ -520,9 +523,7 @@ proptest! {
         };
         let rel = if rel.w < 0.0 { -rel } else { rel };
         let angle = 2.0 * rel.imag().norm().atan2(rel.w);
-        let exact = steps as f64 * 2.0 * (speed * h / 2.0).atan();
-        // Keep the total angle below π, where the measured angle (w ≥ 0) does not wrap.
-        prop_assume!(exact <= 3.0);
+        let exact = steps as f64 * per_step;
         // Rounding: each of ≤ 200 steps adds a few ε to r, so ~10³ε in the angle.
         prop_assert!((angle - exact).abs() <= 1e3 * f64::EPSILON, "angle {} vs {}", angle, exact);
         if rel.imag().norm() > 1e-6 {
@@ -671,8 +672,13 @@ proptest! {
     /// (u < a), |u − a| ≥ 1/64 (the finite differences move u − a by ≤ 10⁻⁴); a' lies between a
     /// and u.
     #[test]
-    fn hill_activation_adjoint(u in float_in(0.0, 1.0), a in float_in(0.0, 1.0), hi in 0usize..4, s in seed()) {
-        prop_assume!((u - a).abs() >= 1.0 / 64.0);
+    fn hill_activation_adjoint(
+        x in float_in(0.0, 1.0), y in float_in(0.0, 1.0), activating: bool, hi in 0usize..4, s in seed(),
+    ) {
+        let gap = 1.0 / 64.0;
+        let lo = x * (1.0 - gap);
+        let hi_value = lo + gap + y * (1.0 - gap - lo);
+        let (u, a) = if activating { (hi_value, lo) } else { (lo, hi_value) };
         let (m, h) = (hill(500.0, 0.1, 0.2, 0.1), SUBSTEPS[hi]);
         let next = m.next_activation(u, a, h);
         prop_assert!(next >= u.min(a) && next <= u.max(a));
@@ -706,8 +712,9 @@ proptest! {
     /// and v_max from the geometry. Margins: |x|∞ ≤ 2.5, so each coordinate moves by
     /// ≤ 1.2·10⁻⁴; a segment (≥ 0.25 m) by ≤ 4.2·10⁻⁴, its direction by ≤ 1.7·10⁻³; hence
     /// δL/L ≤ 1.7·10⁻³ and δl̃ ≤ 1.7·10⁻³/(ρ·cos α) ≤ 6.4·10⁻³ (l_opt = ρL, ρ ≥ 0.3,
-    /// cos α ≥ 0.88), 8× below its 0.05 margin; δL̇ ≤ 4·(1.7·10⁻³·1.7 + 4.2·10⁻⁴) ≤ 0.013, so
-    /// with |L̇| ≥ 0.25, δṽ/|ṽ| ≤ 0.05 and δṽ ≤ 0.065 at |ṽ| = 1.3, 4.6× below its 0.3 margin.
+    /// cos α ≥ 0.88), 8× below its 0.05 margin; with |ΔṖ| ≤ 2.7, δL̇ ≤ 4·(1.7·10⁻³·2.7 +
+    /// 4.2·10⁻⁴) ≤ 0.02, so with |L̇| ≥ 0.5, δṽ/|ṽ| ≤ 0.04 and δṽ ≤ 0.052 at |ṽ| = 1.3, 5.8×
+    /// below its 0.3 margin.
     #[test]
     fn hill_muscle_point_forces(
         (path, p, v) in muscle_path(), a in float_in(0.0, 1.0), rho in float_in(0.3, 0.6),
@@ -716,7 +723,12 @@ proptest! {
     ) {
         let (points, mut velocities) = (points_of(&p), points_of(&v));
         let (length, mut speed) = path_length_and_speed(&points, &velocities);
-        prop_assume!(speed.abs() >= 0.25);
+        if speed.abs() < 0.5 {
+            // Stretch the last segment: Ṗ_{n−1} += û_{n−2} raises L̇ by exactly 1, so |L̇| ≥ 0.5.
+            let n = points.len();
+            velocities[n - 1] += (points[n - 1] - points[n - 2]).normalize();
+            speed = path_length_and_speed(&points, &velocities).1;
+        }
         let (l, vt) = (fibre_length_in(lr, lf), fibre_velocity_in(vr, vf));
         if speed.signum() != vt.signum() {
             velocities.iter_mut().for_each(|w| *w = -*w);
