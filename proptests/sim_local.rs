@@ -851,3 +851,10 @@ proptest! {
         prop_assert!((a.rotation - b.rotation).norm() <= 1e-13);
     }
 }
+
+/// The contact force acts at the lowest point of the sphere: p − n·offset.
+#[test]
+fn contact_application_point_is_lowest_point() {
+    let p = Vector3::new(0.3, -0.2, 0.5);
+    assert_eq!(contact_application_point(&p, 0.1), Vector3::new(0.3, -0.2, 0.4));
+}

@@ -133,31 +133,38 @@ impl Default for ActivationDynamics {
 }
 
 impl ActivationDynamics {
-    /// τ(u, a) (s) and ∂τ/∂a, from real parts for the branch.
-    fn time_constant(&self, excitation: f64, activation: f64) -> (f64, f64) {
-        let g = 0.5 + 1.5 * activation;
-        if excitation > activation {
-            (self.activation_time * g, 1.5 * self.activation_time)
-        } else {
-            (self.deactivation_time / g, -1.5 * self.deactivation_time / (g * g))
-        }
-    }
-
-    /// a' = u + (a − u)·exp(−h/τ(u, a)), τ from the module docs; a ∈ [0, 1], h in seconds.
-    pub fn step<T: Real>(&self, excitation: T, activation: T, h: f64) -> T {
+    /// τ(u, a) (s): τ_act·(0.5 + 1.5a) while u > a, else τ_deact/(0.5 + 1.5a); the branch is
+    /// taken on real parts.
+    pub fn time_constant<T: Real>(&self, excitation: T, activation: T) -> T {
         let g = c::<T>(0.5) + c::<T>(1.5) * activation;
-        let tau = if re(excitation) > re(activation) {
+        if re(excitation) > re(activation) {
             c::<T>(self.activation_time) * g
         } else {
             c::<T>(self.deactivation_time) / g
-        };
+        }
+    }
+
+    /// ∂τ/∂a: 1.5·τ_act while u > a, else −1.5·τ_deact/(0.5 + 1.5a)².
+    pub fn time_constant_slope(&self, excitation: f64, activation: f64) -> f64 {
+        let g = 0.5 + 1.5 * activation;
+        if excitation > activation {
+            1.5 * self.activation_time
+        } else {
+            -1.5 * self.deactivation_time / (g * g)
+        }
+    }
+
+    /// a' = u + (a − u)·exp(−h/τ(u, a)) (module docs); a ∈ [0, 1], h in seconds.
+    pub fn step<T: Real>(&self, excitation: T, activation: T, h: f64) -> T {
+        let tau = self.time_constant(excitation, activation);
         excitation + (activation - excitation) * (-c::<T>(h) / tau).exp()
     }
 
     /// Adjoint of [`ActivationDynamics::step`]: with E = exp(−h/τ),
     /// ∂a'/∂u = 1 − E and ∂a'/∂a = E + (a − u)·E·h/τ²·∂τ/∂a. Returns (ū, ā).
     pub fn step_vjp(&self, excitation: f64, activation: f64, h: f64, next_bar: f64) -> (f64, f64) {
-        let (tau, dtau) = self.time_constant(excitation, activation);
+        let tau = self.time_constant(excitation, activation);
+        let dtau = self.time_constant_slope(excitation, activation);
         let e = (-h / tau).exp();
         let da = e + (activation - excitation) * e * h / (tau * tau) * dtau;
         ((1.0 - e) * next_bar, da * next_bar)
