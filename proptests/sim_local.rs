@@ -305,6 +305,33 @@ proptest! {
         dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut seeded_rng(s), &opts)?;
     }
 
+    /// The contact wrench about the world origin (force at the application point) and its
+    /// adjoint, in contact in every friction and damping regime (margins as above).
+    #[test]
+    fn contact_wrench_adjoint(
+        mi in 0usize..5, offset in float_in(0.0, 0.1), approaching: bool, capped: bool,
+        depth in float_in(0.01, 0.05), rho in float_in(0.1, 1.0), vn in float_in(0.01, 2.0),
+        xy in symmetric_vec(2, 2.0), dir in unit_vector3(), s in seed(),
+    ) {
+        struct Wrench(ContactParams, f64);
+        impl GenericFunction for Wrench {
+            fn input_dim(&self) -> usize { 6 }
+            fn output_dim(&self) -> usize { 6 }
+            fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+                let (t, f) = ground_contact_wrench(&self.0, &v3(x), &v3(&x[3..]), self.1);
+                vec![t.x, t.y, t.z, f.x, f.y, f.z]
+            }
+        }
+        let m = MATERIALS[mi];
+        let (p, v) = contact_state(&m, offset, true, approaching, capped, depth, rho, vn, [xy[0], xy[1]], dir);
+        let vjp = |x: &[f64], yb: &[f64]| {
+            let (pb, vb) = ground_contact_wrench_vjp(&m, &v3(x), &v3(&x[3..]), offset, &v3(yb), &v3(&yb[3..]));
+            vec![pb.x, pb.y, pb.z, vb.x, vb.y, vb.z]
+        };
+        let x = [p.x, p.y, p.z, v.x, v.y, v.z];
+        dot_product_test_random(&Wrench(m, offset), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
+    }
+
     /// Physics: no force out of contact; the normal force grows with depth; friction opposes
     /// slip and never exceeds μ·ke·d; zero slip gives zero friction.
     #[test]

@@ -143,6 +143,37 @@ pub fn point_force_wrench_vjp(
     (force.cross(torque_bar), torque_bar.cross(p) + force_bar)
 }
 
+/// The ground's spatial force on the body at one contact point, about the world origin:
+/// (p_c×F, F) with F = [`ground_contact_force`] and p_c = [`contact_application_point`]
+/// (N·m, N; angular first). Inputs as for [`ground_contact_force`].
+pub fn ground_contact_wrench<T: Real>(
+    params: &ContactParams,
+    p: &Vector3<T>,
+    v: &Vector3<T>,
+    offset: f64,
+) -> (Vector3<T>, Vector3<T>) {
+    let force = ground_contact_force(params, p, v, offset);
+    point_force_wrench(&contact_application_point(p, offset), &force)
+}
+
+/// Adjoint of [`ground_contact_wrench`]: given (τ̄, F̄), returns (p̄, v̄), chaining
+/// [`point_force_wrench_vjp`] (p_c̄ = p̄ contribution, since ∂p_c/∂p = I) and
+/// [`ground_contact_force_vjp`].
+pub fn ground_contact_wrench_vjp(
+    params: &ContactParams,
+    p: &Vector3<f64>,
+    v: &Vector3<f64>,
+    offset: f64,
+    torque_bar: &Vector3<f64>,
+    force_bar: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let force = ground_contact_force(params, p, v, offset);
+    let pc = contact_application_point(p, offset);
+    let (pc_bar, f_bar) = point_force_wrench_vjp(&pc, &force, torque_bar, force_bar);
+    let (p_bar, v_bar) = ground_contact_force_vjp(params, p, v, offset, &f_bar);
+    (p_bar + pc_bar, v_bar)
+}
+
 /// The ground-contact points of a set of links (dflex `Model.collide`, spec §3.8), fixed on the
 /// links, in link order and shape order:
 /// - sphere: its centre, offset = radius;
