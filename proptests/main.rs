@@ -2,4 +2,5 @@
 //! `PROPTEST_CASES` raises the number of cases of every property (default 256).
 
 mod loss;
+mod probe;
 mod scalar;

@@ -12,6 +12,9 @@
 //! dual numbers and finite differences; see `proptests/` for the property suite.
 
 pub mod scalar;
+pub mod estimators;
 pub mod loss;
+pub mod probe;
 pub mod selfcheck;
 pub mod sim;
+pub mod toys;

@@ -23,12 +23,20 @@ enum Command {
         #[arg(long, default_value_t = 8)]
         trials: usize,
     },
+    /// Read one JSON object on stdin, write one JSON object on stdout (schemas in
+    /// docs/probes.md). Exit code 2 on invalid input.
+    Probe {
+        /// Which probe: `actor-loss` (L₀, L_λ, critic targets, gradient) or `aobg` (α rule).
+        #[arg(value_enum)]
+        kind: shac::probe::ProbeKind,
+    },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Check { seed, trials } => run_check(seed, trials),
+        Command::Probe { kind } => shac::probe::main(kind),
     }
 }
 

@@ -28,7 +28,7 @@ pub struct CheckOutcome {
 pub fn registry() -> Vec<NamedCheck> {
     let mut checks = Vec::new();
     checks.extend(oracle_checks());
-    checks.extend(crate::loss::selfchecks());
+    checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
     checks
 }
 

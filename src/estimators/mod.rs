@@ -1,0 +1,79 @@
+//! Gradient estimators for a Gaussian-smoothed objective, after Suh, Simchowitz, Zhang & Tedrake
+//! (2022), "Do differentiable simulators give better policy gradients?", and the cGSG of
+//! Berahas, Cao, Choromanski & Scheinberg (2022), as the seed paper uses them (§2.2, §3.1).
+//!
+//! All estimators estimate the gradient of **the same quantity**: whatever objective F the caller
+//! feeds them (a loss to be minimised, as the training loop does, or a cost). The first-order
+//! samples must be gradients of F and the zeroth-order rollouts must report values of F; mixing
+//! a reward-ascent ZoBG with a loss-descent FoBG (the seed code's defect (b)) is impossible
+//! through this API, since there is one objective and no sign argument.
+//!
+//! | estimator | per sample gᵢ | function |
+//! |---|---|---|
+//! | FoBG | ∇_θ V(s₁ⁱ, wⁱ, θ) | [`fobg`] |
+//! | ZoBG | (1/σ²)[V(wⁱ) − V(0)] Σ_t D_θπ(s_tⁱ)ᵀ w_tⁱ | [`zobg`] |
+//! | cGSG | (L(θ+σuᵢ) − L(θ−σuᵢ))/(2σ) uᵢ | [`cgsg`] |
+//! | AoBG | α·ḡ₁ + (1−α)·ḡ₀, α from [`alpha_gamma`] | [`aobg`] |
+//!
+//! Every estimator returns its statistics ([`BatchedGradient`], [`AobgStats`]): the mean and the
+//! trace of the sample covariance σ̂² = Σ‖gᵢ − ḡ‖²/(N−1) over unscaled per-sample estimates
+//! (defect (f) avoided), and for the AoBG α, α∞, σ̂₀², σ̂₁², B = ‖ḡ₁ − ḡ₀‖ (global norm) and ε.
+
+mod alpha;
+mod aobg;
+mod batch;
+mod cgsg;
+mod zobg;
+
+pub use alpha::{alpha_gamma, bernstein_epsilon, AlphaBranch, AlphaChoice};
+pub use aobg::{aobg, AobgEstimate, AobgParams, AobgStats, Confidence};
+pub use batch::{fobg, global_norm, BatchedGradient};
+pub use cgsg::{cgsg, cgsg_sample};
+pub use zobg::{zobg, zobg_samples, PolicyVjp, ZobgRollout};
+
+/// Why an estimate could not be formed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EstimatorError {
+    /// Fewer than two samples: the variance is undefined.
+    #[error("{estimator}: {found} samples, at least 2 are needed for the variance")]
+    TooFewSamples {
+        /// Which estimator.
+        estimator: &'static str,
+        /// The number given.
+        found: usize,
+    },
+    /// Samples of different dimensions, or of dimension 0.
+    #[error("{estimator}: sample {sample} has dimension {found}, expected {expected} (≥ 1)")]
+    DimensionMismatch {
+        /// Which estimator.
+        estimator: &'static str,
+        /// The offending sample.
+        sample: usize,
+        /// The dimension of the first sample.
+        expected: usize,
+        /// Its dimension.
+        found: usize,
+    },
+    /// A sample holds NaN or ±∞ (an exploding rollout or gradient).
+    #[error("{estimator}: sample {sample} is not finite ({value}) at coordinate {coordinate}")]
+    NonFinite {
+        /// Which estimator.
+        estimator: &'static str,
+        /// The offending sample.
+        sample: usize,
+        /// The coordinate.
+        coordinate: usize,
+        /// The value.
+        value: f64,
+    },
+    /// A parameter lies outside its range.
+    #[error("`{name}` = {value} lies outside {range}")]
+    OutOfRange {
+        /// The parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The allowed range, for the message.
+        range: &'static str,
+    },
+}

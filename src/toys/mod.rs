@@ -1,0 +1,106 @@
+//! Toy problems for the gradient estimators, after Suh et al. (2022) and its repository
+//! `hjsuh94/alpha_gradient` (constants from estimators-reference §2.2). They are plain functions
+//! of a parameter vector (or short rollouts), not batched `Env`s, so they live here rather than
+//! under `envs/`. They double as user examples of [`crate::estimators`].
+//!
+//! | problem | smooth? | what it shows |
+//! |---|---|---|
+//! | [`Heaviside`] | discontinuous | FoBG ≡ 0 is biased; ZoBG recovers the Gaussian density |
+//! | [`SoftHeaviside`] | Lipschitz, stiff | FoBG's empirical bias at small N |
+//! | [`BallWall`] | discontinuous | FoBG descent stalls (θ ≈ 0.50), ZoBG/AoBG reach ≈ 0.83 |
+//! | [`Pushing`] | stiff contact | FoBG good at k = 10, high-variance at k = 1000 |
+//! | [`Quadratic`], [`Sine`] | smooth | E[ZoBG] = E[FoBG] = ∇F, σ̂₁² < σ̂₀² |
+//! | [`LinearQuadratic`] | smooth rollout | the policy form of the ZoBG with a linear policy |
+//!
+//! Each toy is an [`Objective`]: a value generic over [`Real`] and its hand-written gradient
+//! (zero where the value is piecewise constant), checked against the oracles through
+//! [`AsFunction`] wherever it is differentiable.
+
+mod ball_wall;
+mod heaviside;
+mod lqr;
+mod pushing;
+mod smooth;
+mod smoothing;
+
+pub use ball_wall::BallWall;
+pub use heaviside::{Heaviside, SoftHeaviside};
+pub use lqr::{LinearQuadratic, LqrGradient};
+pub use pushing::Pushing;
+pub use smooth::{Quadratic, Sine};
+pub use smoothing::{first_order_samples, zeroth_order_samples};
+
+use nalgebra::RealField;
+use shac_oracles::check::dot_product_test_random;
+use shac_oracles::GenericFunction;
+
+use crate::scalar::Real;
+use crate::selfcheck::NamedCheck;
+
+/// A cost f: ℝᵈ → ℝ to be smoothed, F(θ) = E_w f(θ + w), w ~ N(0, σ²I), and minimised.
+pub trait Objective {
+    /// d.
+    fn dim(&self) -> usize;
+    /// f(x), generic so that dual numbers run the same code.
+    fn value<T: Real>(&self, x: &[T]) -> T;
+    /// ∇f(x), hand-written: what a differentiable simulator returns (0 on flat pieces).
+    fn gradient(&self, x: &[f64]) -> Vec<f64>;
+}
+
+/// An [`Objective`] seen by the oracles: x ↦ [f(x)], with VJP ȳ·∇f(x) ([`AsFunction::vjp`]).
+pub struct AsFunction<'a, P>(pub &'a P);
+
+impl<P: Objective> AsFunction<'_, P> {
+    /// Jᵀȳ = ȳ₀·∇f(x).
+    pub fn vjp(&self, x: &[f64], ybar: &[f64]) -> Vec<f64> {
+        self.0.gradient(x).into_iter().map(|g| g * ybar[0]).collect()
+    }
+}
+
+impl<P: Objective> GenericFunction for AsFunction<'_, P> {
+    fn input_dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn output_dim(&self) -> usize {
+        1
+    }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        vec![self.0.value(x)]
+    }
+}
+
+/// The toys' entries in `shac check`: the gradients of the differentiable toys at random points
+/// where they are smooth, so that the finite-difference oracle is meaningful. (The stiff pushing
+/// rollout grazes contact over its full horizon, with penetrations within 10⁻⁶ of 0 where the
+/// contact switches, closer than finite differences can resolve; there the adjoint is compared
+/// with the dual oracle alone, in `proptests/toys.rs`.)
+pub fn selfchecks() -> Vec<NamedCheck> {
+    use rand::RngExt;
+    vec![
+        NamedCheck {
+            name: "toys: pushing (k = 10, T = 400) rollout gradient w.r.t. the controls",
+            run: |rng, opts| {
+                let p = Pushing::soft();
+                let u = Pushing::controls_near_initial(p.horizon, rng);
+                dot_product_test_random(&AsFunction(&p), |x, y| AsFunction(&p).vjp(x, y), &u, rng, opts)
+            },
+        },
+        NamedCheck {
+            name: "toys: pushing (k = 1000, first 6 steps, contact held) gradient w.r.t. the controls",
+            run: |rng, opts| {
+                let p = Pushing { horizon: Pushing::STIFF_CONTACT_HELD, ..Pushing::stiff() };
+                let u = Pushing::controls_near_initial(p.horizon, rng);
+                dot_product_test_random(&AsFunction(&p), |x, y| AsFunction(&p).vjp(x, y), &u, rng, opts)
+            },
+        },
+        NamedCheck {
+            name: "toys: LQR rollout gradient w.r.t. the linear policy and the noise",
+            run: |rng, opts| {
+                let lqr = LinearQuadratic::example();
+                let f = lqr.as_function(vec![1.0, -0.5]);
+                let x: Vec<f64> = (0..f.input_dim()).map(|_| 0.3 * rng.random_range(-1.0..1.0)).collect();
+                dot_product_test_random(&f, |x, y| f.vjp(x, y), &x, rng, opts)
+            },
+        },
+    ]
+}
