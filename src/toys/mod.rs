@@ -69,19 +69,29 @@ impl<P: Objective> GenericFunction for AsFunction<'_, P> {
     }
 }
 
+/// The contact margin ([`Pushing::contact_margin`]) required for a finite-difference check: the
+/// difference step (≈ 2.4·10⁻⁵ in u) moves the positions by at most T·h²/m·δu ≈ 10⁻⁶ over
+/// T = 400 steps, a tenth of this.
+pub const CONTACT_MARGIN: f64 = 1e-5;
+
 /// The toys' entries in `shac check`: the gradients of the differentiable toys at random points
-/// where they are smooth, so that the finite-difference oracle is meaningful. (The stiff pushing
-/// rollout grazes contact over its full horizon, with penetrations within 10⁻⁶ of 0 where the
-/// contact switches, closer than finite differences can resolve; there the adjoint is compared
-/// with the dual oracle alone, in `proptests/toys.rs`.)
+/// where they are smooth, so that the finite-difference oracle is meaningful. (Pushing rollouts
+/// can graze contact, with penetrations within 10⁻⁶ of 0 where the contact switches, closer than
+/// finite differences can resolve; such control sequences are redrawn, and over its full horizon
+/// the stiff case's adjoint is compared with the dual oracle alone, in `proptests/toys.rs`.)
 pub fn selfchecks() -> Vec<NamedCheck> {
     use rand::RngExt;
     vec![
         NamedCheck {
-            name: "toys: pushing (k = 10, T = 400) rollout gradient w.r.t. the controls",
+            name: "toys: pushing (k = 10, T = 400, contact margin ≥ 1e-5) gradient w.r.t. the controls",
             run: |rng, opts| {
                 let p = Pushing::soft();
-                let u = Pushing::controls_near_initial(p.horizon, rng);
+                let u = loop {
+                    let u = Pushing::controls_near_initial(p.horizon, rng);
+                    if p.contact_margin(&u) >= CONTACT_MARGIN {
+                        break u;
+                    }
+                };
                 dot_product_test_random(&AsFunction(&p), |x, y| AsFunction(&p).vjp(x, y), &u, rng, opts)
             },
         },

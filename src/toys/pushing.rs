@@ -60,6 +60,15 @@ impl Pushing {
         (0..horizon).map(|_| 0.1 + 0.05 * rng.random_range(-1.0..1.0)).collect()
     }
 
+    /// The distance to the nearest contact switch along the rollout under `u`:
+    /// min_{1≤t<T} |1 − (x₂ − x₁)|(s_t) (s₀ does not depend on u). The cost is smooth in u on a
+    /// neighbourhood whose size grows with this margin; gradient checks by finite differences
+    /// need it well above the states' response to the difference step.
+    pub fn contact_margin(&self, u: &[f64]) -> f64 {
+        let (states, _) = self.rollout(u);
+        states[1..u.len()].iter().map(|s| (1.0 - (s[1] - s[0])).abs()).fold(f64::INFINITY, f64::min)
+    }
+
     /// Suh's initial controls, uₜ = 0.1.
     pub fn initial_controls(&self) -> Vec<f64> {
         vec![0.1; self.horizon]
