@@ -203,25 +203,17 @@ fn smooth_problems_unbiased_and_fobg_less_variable() {
     let theta = [0.2, -0.4, 0.1];
     let sine = Sine { dim: 2, frequency: 3.0 };
     let theta_s = [0.3, -0.2];
-    let cases: [(&dyn Fn(&mut rand_chacha::ChaCha8Rng) -> (Vec<Vec<f64>>, Vec<Vec<f64>>), Vec<f64>, &str); 2] = [
-        (
-            &|rng| (first_order_samples(&quad, &theta, sigma, 4000, rng), zeroth_order_samples(&quad, &theta, sigma, 4000, rng).unwrap()),
-            quad.gradient(&theta),
-            "quadratic",
-        ),
-        (
-            &|rng| (first_order_samples(&sine, &theta_s, sigma, 4000, rng), zeroth_order_samples(&sine, &theta_s, sigma, 4000, rng).unwrap()),
-            sine.smoothed_gradient(&theta_s, sigma),
-            "sine",
-        ),
-    ];
-    for (draw, grad, name) in cases {
-        let (first, zeroth) = draw(&mut rng);
-        assert_mean(&first, &grad, 1e-6, &format!("{name} FoBG"));
-        assert_mean(&zeroth, &grad, 1e-6, &format!("{name} ZoBG"));
-        let (s1, s0) = (trace_variance(&first), trace_variance(&zeroth));
-        assert!(10.0 * s1 < s0, "{name}: σ̂₁² = {s1}, σ̂₀² = {s0}");
-    }
+    check_smooth(&quad, &theta, sigma, &quad.gradient(&theta), "quadratic", &mut rng);
+    check_smooth(&sine, &theta_s, sigma, &sine.smoothed_gradient(&theta_s, sigma), "sine", &mut rng);
+}
+
+fn check_smooth<P: Objective>(p: &P, theta: &[f64], sigma: f64, grad: &[f64], name: &str, rng: &mut rand_chacha::ChaCha8Rng) {
+    let first = first_order_samples(p, theta, sigma, 4000, rng);
+    let zeroth = zeroth_order_samples(p, theta, sigma, 4000, rng).unwrap();
+    assert_mean(&first, grad, 1e-6, &format!("{name} FoBG"));
+    assert_mean(&zeroth, grad, 1e-6, &format!("{name} ZoBG"));
+    let (s1, s0) = (trace_variance(&first), trace_variance(&zeroth));
+    assert!(10.0 * s1 < s0, "{name}: σ̂₁² = {s1}, σ̂₀² = {s0}");
 }
 
 /// The policy form on a smooth rollout: LQR with a linear policy u = Kx + w, start states
@@ -417,20 +409,23 @@ fn zobg_and_cgsg_unbiased_for_smoothed_objective() {
     for k in 0..2 {
         assert!((h_grad[k] - closed[k]).abs() <= h_err, "quadrature {} vs closed form {}", h_grad[k], closed[k]);
     }
-    let problems: [(&dyn Fn(&[f64]) -> f64, &[f64], f64, Vec<f64>, f64, &str); 2] = [
-        (&|x| ball.value(x), &[0.65], 0.1, ball_grad, ball_err, "ball and wall"),
-        (&|x| heavi.value(x), &[0.1, -0.05], 0.2, h_grad, h_err, "2-D Heaviside"),
-    ];
-    for (f, theta, sigma, grad, err, name) in problems {
-        let c = cgsg(theta, sigma, 20_000, f, &mut rng).unwrap();
-        assert_batch_near(&c, &grad, err, 1e-6, &format!("{name} cGSG"));
-        let z = match theta.len() {
-            1 => BatchedGradient::from_samples("ZoBG", &zeroth_order_samples(&ball, theta, sigma, 20_000, &mut rng).unwrap()),
-            _ => BatchedGradient::from_samples("ZoBG", &zeroth_order_samples(&heavi, theta, sigma, 20_000, &mut rng).unwrap()),
-        }
-        .unwrap();
-        assert_batch_near(&z, &grad, err, 1e-6, &format!("{name} ZoBG"));
-    }
+    check_unbiased(&ball, &[0.65], 0.1, &ball_grad, ball_err, "ball and wall", &mut rng);
+    check_unbiased(&heavi, &[0.1, -0.05], 0.2, &h_grad, h_err, "2-D Heaviside", &mut rng);
+}
+
+fn check_unbiased<P: Objective>(
+    p: &P,
+    theta: &[f64],
+    sigma: f64,
+    grad: &[f64],
+    err: f64,
+    name: &str,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) {
+    let c = cgsg(theta, sigma, 20_000, |x| p.value(x), rng).unwrap();
+    assert_batch_near(&c, grad, err, 1e-6, &format!("{name} cGSG"));
+    let z = BatchedGradient::from_samples("ZoBG", &zeroth_order_samples(p, theta, sigma, 20_000, rng).unwrap()).unwrap();
+    assert_batch_near(&z, grad, err, 1e-6, &format!("{name} ZoBG"));
 }
 
 /// Gradient descent on the ball and wall from θ = 0.1 (σ = 0.1, N = 1000 per step, step 2,

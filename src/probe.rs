@@ -125,8 +125,8 @@ pub fn main(kind: ProbeKind) -> ExitCode {
 }
 
 fn probe_actor_loss(input: ActorLossInput) -> Result<ActorLossOutput, ProbeError> {
-    let (n, h, rewards) = flatten("rewards", &input.rewards, None)?;
-    let shape = Some((n, h));
+    let (n, h, rewards) = flatten("rewards", &input.rewards, Shape::Any)?;
+    let shape = Shape::Exactly(n, h, "`rewards`");
     let (_, _, next_values) = flatten("next_values", &input.next_values, shape)?;
     let (_, _, terminated) = flatten("terminated", &input.terminated, shape)?;
     let (_, _, truncated) = flatten("truncated", &input.truncated, shape)?;
@@ -159,16 +159,8 @@ fn probe_actor_loss(input: ActorLossInput) -> Result<ActorLossOutput, ProbeError
 }
 
 fn probe_aobg(input: AobgInput) -> Result<AobgOutput, ProbeError> {
-    let (_, d, _) = flatten("fobg_samples", &input.fobg_samples, None)?;
-    let (m, _, _) = flatten("zobg_samples", &input.zobg_samples, None)?;
-    let (_, d0, _) = flatten("zobg_samples", &input.zobg_samples, Some((m, d))).map_err(|_| ProbeError::Shape {
-        field: "zobg_samples",
-        reason: format!("samples must have the dimension of `fobg_samples`, {d}"),
-    })?;
-    debug_assert_eq!(d0, d);
-    if !(input.epsilon >= 0.0) {
-        return Err(EstimatorError::OutOfRange { name: "epsilon", value: input.epsilon, range: "[0, ∞)" }.into());
-    }
+    let (_, d, _) = flatten("fobg_samples", &input.fobg_samples, Shape::Any)?;
+    flatten("zobg_samples", &input.zobg_samples, Shape::Columns(d, "`fobg_samples`"))?;
     let first = BatchedGradient::from_samples("FoBG", &input.fobg_samples)?;
     let zeroth = BatchedGradient::from_samples("ZoBG", &input.zobg_samples)?;
     let est = aobg(&first, &zeroth, &AobgParams { gamma: input.gamma, confidence: Confidence::Fixed(input.epsilon) })?;
@@ -192,13 +184,20 @@ fn probe_aobg(input: AobgInput) -> Result<AobgOutput, ProbeError> {
     })
 }
 
+/// The shape an array must have besides being non-empty and rectangular.
+#[derive(Clone, Copy)]
+enum Shape {
+    /// Any N × h.
+    Any,
+    /// Exactly N × h, like the named field.
+    Exactly(usize, usize, &'static str),
+    /// Any number of rows of d entries, like the named field.
+    Columns(usize, &'static str),
+}
+
 /// An [rows][cols] array as (rows, cols, row-major entries): at least one row, at least one
-/// column, every row the same length, and if `shape` is given, exactly that shape.
-fn flatten<T: Copy>(
-    field: &'static str,
-    rows: &[Vec<T>],
-    shape: Option<(usize, usize)>,
-) -> Result<(usize, usize, Vec<T>), ProbeError> {
+/// column, every row the same length, and the required `shape`.
+fn flatten<T: Copy>(field: &'static str, rows: &[Vec<T>], shape: Shape) -> Result<(usize, usize, Vec<T>), ProbeError> {
     let shape_err = |reason: String| ProbeError::Shape { field, reason };
     let cols = rows.first().map_or(0, Vec::len);
     if rows.is_empty() || cols == 0 {
@@ -207,10 +206,14 @@ fn flatten<T: Copy>(
     if let Some(i) = rows.iter().position(|r| r.len() != cols) {
         return Err(shape_err(format!("ragged: row 0 has {cols} entries, row {i} has {}", rows[i].len())));
     }
-    if let Some((n, h)) = shape {
-        if (rows.len(), cols) != (n, h) {
-            return Err(shape_err(format!("has shape {} × {cols}, expected {n} × {h} like `rewards`", rows.len())));
+    match shape {
+        Shape::Exactly(n, h, like) if (rows.len(), cols) != (n, h) => {
+            return Err(shape_err(format!("has shape {} × {cols}, expected {n} × {h} like {like}", rows.len())));
         }
+        Shape::Columns(d, like) if cols != d => {
+            return Err(shape_err(format!("samples have dimension {cols}, expected the dimension of {like}, {d}")));
+        }
+        _ => {}
     }
     Ok((rows.len(), cols, rows.concat()))
 }

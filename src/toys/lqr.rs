@@ -71,12 +71,7 @@ impl LinearQuadratic {
             let u: Vec<T> = (0..m)
                 .map(|i| (0..n).fold(noise[t * m + i], |acc, j| acc + policy[i * n + j] * x[j]))
                 .collect();
-            for j in 0..n {
-                cost += c::<T>(self.q[j]) * x[j] * x[j];
-            }
-            for i in 0..m {
-                cost += c::<T>(self.r[i]) * u[i] * u[i];
-            }
+            cost += weighted_square(&self.q, x) + weighted_square(&self.r, &u);
             let next: Vec<T> = (0..n)
                 .map(|i| {
                     let ax = (0..n).fold(T::zero(), |acc, j| acc + c::<T>(self.a[i * n + j]) * x[j]);
@@ -86,10 +81,7 @@ impl LinearQuadratic {
             controls.push(u);
             states.push(next);
         }
-        let x_final = &states[self.horizon];
-        for j in 0..n {
-            cost += c::<T>(self.q_final[j]) * x_final[j] * x_final[j];
-        }
+        cost += weighted_square(&self.q_final, &states[self.horizon]);
         (states, controls, cost)
     }
 
@@ -148,6 +140,11 @@ impl LinearQuadratic {
     pub fn as_function(&self, x0: Vec<f64>) -> LqrFunction<'_> {
         LqrFunction { lqr: self, x0 }
     }
+}
+
+/// vᵀ diag(w) v.
+fn weighted_square<T: Real>(w: &[f64], v: &[T]) -> T {
+    w.iter().zip(v).fold(T::zero(), |acc, (wi, vi)| acc + c::<T>(*wi) * *vi * *vi)
 }
 
 /// [`LinearQuadratic::as_function`]: inputs [K (m·n), w (H·m)], output [V].
