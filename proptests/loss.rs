@@ -164,6 +164,8 @@ proptest! {
         let norm = (cs.n * cs.h) as f64;
         assert_close(&[out.l0, out.l_lambda], &[-sum_full / norm, -sum_lambda / norm], "(l0, l_lambda)")?;
         assert_close(&[out.loss], &[w0 * out.l0 + wl * out.l_lambda], "loss")?;
+        let mean_share = out.env_losses.iter().sum::<f64>() / cs.n as f64;
+        assert_close(&[out.loss], &[mean_share], "loss vs mean of env_losses")?;
     }
 
     /// For λ < 1 the targets equal the reference's A/B/Λ recursion.

@@ -13,6 +13,10 @@ pub struct ActorLoss<T> {
     pub l_lambda: T,
     /// w₀·L₀ + w_λ·L_λ.
     pub loss: T,
+    /// Each environment's share ℓᵢ of the loss, scaled so that loss = (1/N) Σᵢ ℓᵢ: the
+    /// per-sample objective of the estimators (FoBG sample i = ∇ℓᵢ; ZoBG sample i from ℓᵢ of the
+    /// noisy and the noise-free rollout).
+    pub env_losses: Vec<T>,
     /// y_t = G^λ_t, the TD(λ) target of the state before step t, env-major.
     pub critic_targets: Vec<T>,
 }
@@ -34,28 +38,35 @@ pub struct ActorLossGradient {
 /// every segment start ([`td_lambda_targets`]). Both are divided by N·h.
 pub fn actor_loss<T: Real>(window: &Window<T>, params: &LossParams) -> ActorLoss<T> {
     let g = c::<T>(params.gamma);
+    let (w0, w_lambda) = (c::<T>(params.weights.l0), c::<T>(params.weights.l_lambda));
     let critic_targets = td_lambda_targets(window, params.gamma, params.lambda);
     let (mut sum_l0, mut sum_lambda) = (T::zero(), T::zero());
+    let env_scale = c::<T>(-1.0 / window.horizon() as f64);
+    let mut env_losses = Vec::with_capacity(window.n_envs());
     for env in 0..window.n_envs() {
+        let (mut env_l0, mut env_lambda) = (T::zero(), T::zero());
         let (mut partial, mut discount) = (T::zero(), T::one());
         for t in 0..window.horizon() {
             if window.starts_segment(env, t) {
-                sum_lambda += critic_targets[window.index(env, t)];
+                env_lambda += critic_targets[window.index(env, t)];
             }
             partial += discount * window.reward(env, t);
             if window.ends_segment(env, t) {
-                sum_l0 += partial + discount * g * window.bootstrap_value(env, t);
+                env_l0 += partial + discount * g * window.bootstrap_value(env, t);
                 partial = T::zero();
                 discount = T::one();
             } else {
                 discount *= g;
             }
         }
+        env_losses.push((w0 * env_l0 + w_lambda * env_lambda) * env_scale);
+        sum_l0 += env_l0;
+        sum_lambda += env_lambda;
     }
     let scale = c::<T>(-window.normalisation());
     let (l0, l_lambda) = (sum_l0 * scale, sum_lambda * scale);
-    let loss = c::<T>(params.weights.l0) * l0 + c::<T>(params.weights.l_lambda) * l_lambda;
-    ActorLoss { l0, l_lambda, loss, critic_targets }
+    let loss = w0 * l0 + w_lambda * l_lambda;
+    ActorLoss { l0, l_lambda, loss, env_losses, critic_targets }
 }
 
 /// The adjoint of [`actor_loss`]: `loss_bar`·∂loss/∂r_t and `loss_bar`·∂loss/∂V′(s_{t+1}).
@@ -66,6 +77,10 @@ pub fn actor_loss<T: Real>(window: &Window<T>, params: &LossParams) -> ActorLoss
 /// - L_λ: the cotangent ȳ_t of y_t starts at −w_λ/(Nh) at each segment start and flows
 ///   forward: r̄_t = ȳ_t; before a segment end V̄_{t+1} = γ(1−λ)ȳ_t and ȳ_{t+1} = γλȳ_t; at a
 ///   segment end V̄_{e+1} = γȳ_e (0 after a termination).
+///
+/// Row `env` of the result depends only on that environment's inputs: N times it is the gradient
+/// of the environment's share ℓ_env ([`ActorLoss::env_losses`]), i.e. what the caller back-
+/// propagates to get FoBG sample `env`.
 ///
 /// Checked against dual numbers and finite differences by the dot-product test.
 pub fn actor_loss_vjp(window: &Window<f64>, params: &LossParams, loss_bar: f64) -> ActorLossGradient {
