@@ -195,6 +195,28 @@ proptest! {
         assert_close(&[out.l_lambda], &[out.l0], "L_λ at λ=1")?;
     }
 
+    /// N times row i of the adjoint is the gradient of environment i's share ℓᵢ (the FoBG sample),
+    /// and row i involves environment i's inputs only: against the dual-number Jacobian of
+    /// x ↦ (ℓ₁, …, ℓ_N), entry by entry.
+    #[test]
+    fn adjoint_rows_are_per_environment_gradients(cs in case(), w0 in float_in(-2.0, 2.0), wl in float_in(-2.0, 2.0)) {
+        let params = LossParams::new(cs.gamma, cs.lambda, LossWeights { l0: w0, l_lambda: wl }).unwrap();
+        let f = EnvLosses { case: cs.clone(), params };
+        let x = [cs.rewards.clone(), cs.next_values.clone()].concat();
+        let jac = shac_oracles::dual::jacobian(&f, &x);
+        let grad = actor_loss_vjp(&cs.window(), &params, 1.0);
+        let s = cs.n * cs.h;
+        for env in 0..cs.n {
+            for j in 0..2 * s {
+                let row = if j < s { &grad.d_rewards } else { &grad.d_next_values };
+                let k = j % s;
+                let expected = if k / cs.h == env { cs.n as f64 * row[k] } else { 0.0 };
+                // Linear in the inputs: the two differ by rounding of a few products (< 1e-14).
+                prop_assert!((jac[(env, j)] - expected).abs() <= 1e-12, "∂ℓ_{env}/∂x_{j}: {} vs {expected}", jac[(env, j)]);
+            }
+        }
+    }
+
     /// Termination wins over truncation: where both are set, the passed value is not used.
     #[test]
     fn termination_wins(mut cs in case(), junk in float_in(-100.0, 100.0)) {
@@ -316,6 +338,26 @@ impl GenericFunction for PointMassRollout {
             }
         }
         out
+    }
+}
+
+/// x = [rewards, next_values] ↦ (ℓ₁, …, ℓ_N).
+struct EnvLosses {
+    case: Case,
+    params: LossParams,
+}
+
+impl GenericFunction for EnvLosses {
+    fn input_dim(&self) -> usize {
+        2 * self.case.n * self.case.h
+    }
+    fn output_dim(&self) -> usize {
+        self.case.n
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let (cs, s) = (&self.case, self.case.n * self.case.h);
+        let w = Window::new(cs.n, cs.h, &x[..s], &x[s..], &cs.terminated, &cs.truncated).unwrap();
+        actor_loss(&w, &self.params).env_losses
     }
 }
 
