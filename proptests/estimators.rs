@@ -466,3 +466,26 @@ fn ball_wall_descent_end_points() {
     assert!((0.78..=0.92).contains(&zo), "ZoBG ended at {zo}");
     assert!((0.78..=0.92).contains(&ao), "AoBG ended at {ao}");
 }
+
+/// Pushing (Suh's "curling"), open-loop controls uₜ = 0.1, σ = 0.1, N = 100 of each estimator:
+/// with soft contact (k = 10) the FoBG's variance is far below the ZoBG's and the inverse-variance
+/// weight α∞ picks the FoBG; with stiff contact (k = 1000) it is far above and α∞ picks the ZoBG.
+/// In 300 seeded repetitions σ̂₁²/σ̂₀² ranged over [5·10⁻⁶, 1.5·10⁻⁵] (soft) and [64, 4·10⁴]
+/// (stiff), so the thresholds α∞ > 0.999 (ratio < 10⁻³) and α∞ < 0.1 (ratio > 9) have an
+/// estimated false-failure probability below 1/300 (an empirical estimate, not a bound).
+#[test]
+fn pushing_stiffness_decides_the_estimator() {
+    let mut rng = seeded_rng(13);
+    let params = AobgParams { gamma: f64::INFINITY, confidence: Confidence::Fixed(0.0) };
+    for (p, soft) in [(shac::toys::Pushing::soft(), true), (shac::toys::Pushing::stiff(), false)] {
+        let u = p.initial_controls();
+        let g1 = fobg(&first_order_samples(&p, &u, 0.1, 100, &mut rng)).unwrap();
+        let g0 = BatchedGradient::from_samples("ZoBG", &zeroth_order_samples(&p, &u, 0.1, 100, &mut rng).unwrap()).unwrap();
+        let a = aobg(&g1, &g0, &params).unwrap().stats.alpha_inf;
+        if soft {
+            assert!(a > 0.999, "k = 10: α∞ = {a}");
+        } else {
+            assert!(a < 0.1, "k = 1000: α∞ = {a}");
+        }
+    }
+}
