@@ -27,7 +27,7 @@ pub struct AlphaChoice {
 
 /// The α rule of Suh et al. (2022): the solution of
 ///
-///   min_{α∈[0,1]} α²σ̂₁² + (1−α)²σ̂₀²   subject to   ε + α·B ≤ γ,
+///   min_{α∈\[0,1\]} α²σ̂₁² + (1−α)²σ̂₀²   subject to   ε + α·B ≤ γ,
 ///
 /// in closed form: α = 0 if ε > γ (the constraint cannot be met; Suh's choice); otherwise
 /// α∞ = σ̂₀²/(σ̂₀² + σ̂₁²), and α = α∞ if α∞·B ≤ γ − ε, else α = (γ − ε)/B. The clip *is*

@@ -51,13 +51,13 @@ pub struct AobgStats {
 /// An AoBG estimate and its statistics.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct AobgEstimate {
-    /// ∇̄^[α]F = α·ḡ₁ + (1−α)·ḡ₀.
+    /// ∇̄^\[α\]F = α·ḡ₁ + (1−α)·ḡ₀.
     pub gradient: Vec<f64>,
     /// α and the quantities it was chosen from.
     pub stats: AobgStats,
 }
 
-/// The AoBG ∇̄^[α]F = α∇̄^[1]F + (1−α)∇̄^[0]F (Suh et al. 2022, eq. 5) with α from
+/// The AoBG ∇̄^\[α\]F = α∇̄^\[1\]F + (1−α)∇̄^\[0\]F (Suh et al. 2022, eq. 5) with α from
 /// [`alpha_gamma`], B = ‖ḡ₁ − ḡ₀‖ and ε per `params.confidence`. `first_order` is the FoBG,
 /// `zeroth_order` the ZoBG or the cGSG, both of the same objective (from independent sample
 /// sets, as Suh draws them).

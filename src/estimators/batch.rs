@@ -48,7 +48,7 @@ impl BatchedGradient {
     }
 }
 
-/// The first-order batched gradient (FoBG) ∇̄^[1]F = (1/N) Σᵢ ∇_θ V(s₁ⁱ, wⁱ, θ) (Suh et al.
+/// The first-order batched gradient (FoBG) ∇̄^\[1\]F = (1/N) Σᵢ ∇_θ V(s₁ⁱ, wⁱ, θ) (Suh et al.
 /// 2022, eq. 5): the mean of per-sample first-order gradients, e.g. one per environment of a
 /// SHAC window (the gradient of that environment's share of the loss, times N).
 pub fn fobg(per_sample_gradients: &[Vec<f64>]) -> Result<BatchedGradient, EstimatorError> {

@@ -7,7 +7,7 @@ use super::batch::BatchedGradient;
 use super::EstimatorError;
 
 /// One cGSG sample gᵢ = (L(θ+σuᵢ) − L(θ−σuᵢ)) / (2σ) · uᵢ, for direction uᵢ ~ N(0, I).
-/// E[gᵢ] = ∇F_σ(θ), the gradient of the smoothed objective F_σ(θ) = E_u L(θ + σu).
+/// E\[gᵢ\] = ∇F_σ(θ), the gradient of the smoothed objective F_σ(θ) = E_u L(θ + σu).
 pub fn cgsg_sample(l_plus: f64, l_minus: f64, sigma: f64, direction: &[f64]) -> Vec<f64> {
     let scale = (l_plus - l_minus) / (2.0 * sigma);
     direction.iter().map(|u| u * scale).collect()

@@ -66,7 +66,7 @@ pub fn zobg_samples<P: PolicyVjp + ?Sized>(
         .collect()
 }
 
-/// The ZoBG ∇̄^[0]F = (1/N) Σᵢ gᵢ with its variance ([`zobg_samples`], [`BatchedGradient`]).
+/// The ZoBG ∇̄^\[0\]F = (1/N) Σᵢ gᵢ with its variance ([`zobg_samples`], [`BatchedGradient`]).
 pub fn zobg<P: PolicyVjp + ?Sized>(
     rollouts: &[ZobgRollout<'_>],
     sigma: f64,

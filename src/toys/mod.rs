@@ -9,7 +9,7 @@
 //! | [`SoftHeaviside`] | Lipschitz, stiff | FoBG's empirical bias at small N |
 //! | [`BallWall`] | discontinuous | FoBG descent stalls (θ ≈ 0.50), ZoBG/AoBG reach ≈ 0.83 |
 //! | [`Pushing`] | stiff contact | FoBG good at k = 10, high-variance at k = 1000 |
-//! | [`Quadratic`], [`Sine`] | smooth | E[ZoBG] = E[FoBG] = ∇F, σ̂₁² < σ̂₀² |
+//! | [`Quadratic`], [`Sine`] | smooth | E\[ZoBG\] = E\[FoBG\] = ∇F, σ̂₁² < σ̂₀² |
 //! | [`LinearQuadratic`] | smooth rollout | the policy form of the ZoBG with a linear policy |
 //!
 //! Each toy is an [`Objective`]: a value generic over [`Real`] and its hand-written gradient
