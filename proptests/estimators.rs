@@ -8,7 +8,7 @@ use proptest::prelude::*;
 use rand::RngExt;
 use shac::estimators::{
     alpha_gamma, aobg, bernstein_epsilon, cgsg, fobg, zobg, zobg_samples, AlphaBranch, AobgParams,
-    BatchedGradient, Confidence, EstimatorError, ZobgRollout,
+    BatchedGradient, Confidence, EstimatorError, NoiseStd, ZobgRollout,
 };
 use shac::toys::{
     first_order_samples, zeroth_order_samples, BallWall, Heaviside, LinearQuadratic, Objective, Quadratic,
@@ -169,7 +169,7 @@ fn zobg_policy_form_is_the_formula() {
     let m = |i: usize| [[1.0, 0.0, 2.0, -1.0], [0.5, 1.0, 0.0, 0.0], [0.0, -1.0, 1.0, i as f64]];
     let vjp = |i: usize, c: &[f64]| m(i).iter().map(|row| row.iter().zip(c).map(|(a, b)| a * b).sum()).collect();
     let sigma = 0.5;
-    let samples = zobg_samples(&rollouts, sigma, &vjp).unwrap();
+    let samples = zobg_samples(&rollouts, sigma.into(), &vjp).unwrap();
     for (i, r) in rollouts.iter().enumerate() {
         let scale = (r.value_noisy - r.value_baseline) / (sigma * sigma);
         let expect: Vec<f64> = vjp(i, r.noise).into_iter().map(|x: f64| x * scale).collect();
@@ -177,9 +177,39 @@ fn zobg_policy_form_is_the_formula() {
             assert!((a - e).abs() <= 1e-15 * (1.0 + e.abs()), "sample {i}: {a} vs {e}");
         }
     }
-    let batch = zobg(&rollouts, sigma, &vjp).unwrap();
+    let batch = zobg(&rollouts, sigma.into(), &vjp).unwrap();
     assert_eq!(batch.mean, mean_vector(&samples));
-    assert!(zobg(&rollouts, 0.0, &vjp).is_err());
+    assert!(zobg(&rollouts, 0.0.into(), &vjp).is_err());
+    // Per-coordinate σ: equal entries reproduce the isotropic estimate; a wrong length is an error.
+    let same = zobg_samples(&rollouts, NoiseStd::PerCoordinate(&[sigma; 4]), &vjp).unwrap();
+    assert_eq!(same, samples);
+    assert!(zobg(&rollouts, NoiseStd::PerCoordinate(&[sigma; 3]), &vjp).is_err());
+    let mut bad = noise[0].clone();
+    bad[1] = f64::INFINITY;
+    let r = [ZobgRollout { noise: &bad, ..rollouts[0] }, rollouts[1]];
+    assert!(matches!(zobg(&r, sigma.into(), &vjp), Err(EstimatorError::NonFinite { coordinate: 1, .. })));
+}
+
+/// Anisotropic noise w ~ N(0, diag(σⱼ²)), σ = (0.05, 0.1, 0.2), on a quadratic (trajectory form,
+/// identity policy): E[(f(θ+w) − f(θ)) Σ⁻¹w] = ∇F = Aθ + b. z-test, p = 10⁻⁶ (Bonferroni).
+#[test]
+fn zobg_per_coordinate_noise_unbiased() {
+    let quad = Quadratic { hessian: vec![2.0, 0.5, 0.0, 0.5, 1.0, -0.3, 0.0, -0.3, 3.0], linear: vec![1.0, -1.0, 0.5] };
+    let theta = [0.2, -0.4, 0.1];
+    let sigma = [0.05, 0.1, 0.2];
+    let mut rng = seeded_rng(31);
+    let noise: Vec<Vec<f64>> =
+        (0..20_000).map(|_| standard_normal_vec(&mut rng, 3).iter().zip(&sigma).map(|(z, s)| z * s).collect()).collect();
+    let base = quad.value(&theta);
+    let rollouts: Vec<ZobgRollout> = noise
+        .iter()
+        .map(|w| {
+            let x: Vec<f64> = theta.iter().zip(w).map(|(t, wi)| t + wi).collect();
+            ZobgRollout { value_noisy: quad.value(&x), value_baseline: base, noise: w }
+        })
+        .collect();
+    let samples = zobg_samples(&rollouts, NoiseStd::PerCoordinate(&sigma), &|_: usize, c: &[f64]| c.to_vec()).unwrap();
+    assert_mean(&samples, &quad.gradient(&theta), 1e-6, "anisotropic ZoBG");
 }
 
 /// Per-coordinate z-tests of `samples` against `expected`, with Bonferroni over coordinates.
@@ -245,7 +275,7 @@ fn lqr_policy_form_zobg_matches_fobg() {
         .map(|(x0, w)| ZobgRollout { value_noisy: lqr.cost(&k, x0, w), value_baseline: lqr.cost(&k, x0, &zeros), noise: w })
         .collect();
     let vjp = |i: usize, c: &[f64]| lqr.policy_vjp(&k, &draws[i].0, &draws[i].1, c);
-    let zeroth = zobg_samples(&rollouts, sigma, &vjp).unwrap();
+    let zeroth = zobg_samples(&rollouts, sigma.into(), &vjp).unwrap();
     for j in 0..k.len() {
         let (a, b): (Vec<f64>, Vec<f64>) = first.iter().zip(&zeroth).map(|(f, z)| (f[j], z[j])).unzip();
         let t = two_sample_mean_test(&a, &b, 0.5e-6);

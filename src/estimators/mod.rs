@@ -29,7 +29,7 @@ pub use alpha::{alpha_gamma, bernstein_epsilon, AlphaBranch, AlphaChoice};
 pub use aobg::{aobg, AobgEstimate, AobgParams, AobgStats, Confidence};
 pub use batch::{fobg, global_norm, BatchedGradient};
 pub use cgsg::{cgsg, cgsg_sample};
-pub use zobg::{zobg, zobg_samples, PolicyVjp, ZobgRollout};
+pub use zobg::{zobg, zobg_samples, NoiseStd, PolicyVjp, ZobgRollout};
 
 /// Why an estimate could not be formed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -42,5 +42,5 @@ pub fn zeroth_order_samples<P: Objective, R: Rng + ?Sized>(
         .map(|w| ZobgRollout { value_noisy: problem.value(&shifted(theta, w)), value_baseline: baseline, noise: w })
         .collect();
     let identity = |_: usize, c: &[f64]| c.to_vec();
-    zobg_samples(&rollouts, sigma, &identity)
+    zobg_samples(&rollouts, sigma.into(), &identity)
 }
