@@ -18,6 +18,23 @@
 //! Every estimator returns its statistics ([`BatchedGradient`], [`AobgStats`]): the mean and the
 //! trace of the sample covariance σ̂² = Σ‖gᵢ − ḡ‖²/(N−1) over unscaled per-sample estimates
 //! (defect (f) avoided), and for the AoBG α, α∞, σ̂₀², σ̂₁², B = ‖ḡ₁ − ḡ₀‖ (global norm) and ε.
+//!
+//! # Feeding them from a SHAC window
+//! With ℓᵢ the share of environment i of the actor loss ([`crate::loss::ActorLoss::env_losses`],
+//! loss = (1/N) Σ ℓᵢ):
+//! - **FoBG**: sample i is ∇_θ ℓᵢ: back-propagate N × row i of
+//!   [`crate::loss::actor_loss_vjp`] (its `d_rewards`, `d_next_values`) through environment i's
+//!   rollout and the policy. [`fobg`] takes the N samples. Their mean is ∇_θ loss.
+//! - **ZoBG** (Suh's full-window form, not the seed's one-step variant, defect (d)): per
+//!   environment, one rollout with noise w_t on every step and one noise-free rollout from the
+//!   same start state; `value_noisy` / `value_baseline` are ℓᵢ of each. The [`PolicyVjp`] is the
+//!   policy's reverse pass along the noisy trajectory with action cotangent c_t at step t (the
+//!   current observation s_t, not s_{t+1}: defect (e)). [`NoiseStd`] gives σ, per coordinate if
+//!   the policy's σ is per action. Only the parameters of the policy *mean* get this estimate:
+//!   the score of a learned σ (w²/σ² − 1 per coordinate) is not included.
+//! - **cGSG**: `objective(θ′)` evaluates the window loss with the policy weights θ′ from the same
+//!   start states ([`cgsg`]).
+//! - **AoBG**: [`aobg`]`(&fobg, &zobg_or_cgsg, &params)`; log [`AobgEstimate::stats`].
 
 mod alpha;
 mod aobg;
