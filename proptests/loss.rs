@@ -193,6 +193,12 @@ proptest! {
         assert_close(&td_lambda_targets(&w, cs.gamma, 1.0), &monte_carlo, "λ=1")?;
         let out = actor_loss(&w, &LossParams::new(cs.gamma, 1.0, LossWeights::default()).unwrap());
         assert_close(&[out.l_lambda], &[out.l0], "L_λ at λ=1")?;
+        // λ → 1 is continuous: |y(λ) − y(1)| ≤ (1−λ)·K·max|G^k − G^K| ≤ (1−λ)·8·36, since
+        // |G^k| ≤ Σ|r| + |V| ≤ 8·2 + 2.
+        let near = 1.0 - 2f64.powi(-20);
+        for (a, b) in td_lambda_targets(&w, cs.gamma, near).iter().zip(&monte_carlo) {
+            prop_assert!((a - b).abs() <= 288.0 * (1.0 - near), "λ→1: {a} vs {b}");
+        }
     }
 
     /// N times row i of the adjoint is the gradient of environment i's share ℓᵢ (the FoBG sample),
