@@ -70,14 +70,14 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
     /// Pushing: the soft case over its full 400 steps, at controls whose rollout stays
-    /// [`CONTACT_MARGIN`] away from every contact switch (most draws; the others are rejected),
+    /// [`CONTACT_MARGIN`] away from every contact switch (controls redrawn until one does),
     /// and the stiff case over the first steps, where its contact is held.
     #[test]
     fn pushing_adjoint(s in seed()) {
         let mut rng = seeded_rng(s);
         let soft = Pushing::soft();
-        let u = Pushing::controls_near_initial(soft.horizon, &mut rng);
-        prop_assume!(soft.contact_margin(&u) >= CONTACT_MARGIN);
+        // About 79 % of draws keep the margin; 64 draws all fail with probability < 10⁻⁴³.
+        let u = soft.controls_with_margin(CONTACT_MARGIN, &mut rng).expect("no smooth controls in 64 draws");
         check(&soft, &u, s)?;
         let stiff = Pushing { horizon: Pushing::STIFF_CONTACT_HELD, ..Pushing::stiff() };
         let u = Pushing::controls_near_initial(stiff.horizon, &mut rng);

@@ -4,9 +4,10 @@
 //!
 //! All estimators estimate the gradient of **the same quantity**: whatever objective F the caller
 //! feeds them (a loss to be minimised, as the training loop does, or a cost). The first-order
-//! samples must be gradients of F and the zeroth-order rollouts must report values of F; mixing
-//! a reward-ascent ZoBG with a loss-descent FoBG (the seed code's defect (b)) is impossible
-//! through this API, since there is one objective and no sign argument.
+//! samples must be gradients of F and the zeroth-order rollouts must report values of F. No
+//! estimator flips a sign, so the seed code's defect (b), a reward-ascent ZoBG added to a
+//! loss-descent FoBG, cannot arise inside this module (`proptests/estimators.rs` checks that the
+//! ZoBG and the FoBG of one objective agree).
 //!
 //! | estimator | per sample gᵢ | function |
 //! |---|---|---|

@@ -86,12 +86,8 @@ pub fn selfchecks() -> Vec<NamedCheck> {
             name: "toys: pushing (k = 10, T = 400, contact margin ≥ 1e-5) gradient w.r.t. the controls",
             run: |rng, opts| {
                 let p = Pushing::soft();
-                let u = loop {
-                    let u = Pushing::controls_near_initial(p.horizon, rng);
-                    if p.contact_margin(&u) >= CONTACT_MARGIN {
-                        break u;
-                    }
-                };
+                // 64 draws all fail with probability ≈ 0.21⁶⁴ < 10⁻⁴³.
+                let u = p.controls_with_margin(CONTACT_MARGIN, rng).expect("no smooth controls in 64 draws");
                 dot_product_test_random(&AsFunction(&p), |x, y| AsFunction(&p).vjp(x, y), &u, rng, opts)
             },
         },

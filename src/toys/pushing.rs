@@ -60,6 +60,14 @@ impl Pushing {
         (0..horizon).map(|_| 0.1 + 0.05 * rng.random_range(-1.0..1.0)).collect()
     }
 
+    /// Controls near Suh's initial guess ([`Pushing::controls_near_initial`]) whose rollout keeps
+    /// at least `margin` from every contact switch ([`Pushing::contact_margin`]): the first of
+    /// up to 64 draws that does, or `None`. For the soft case about 79 % of draws qualify at
+    /// margin 10⁻⁵; the stiff case's full horizon never does.
+    pub fn controls_with_margin<R: rand::Rng + ?Sized>(&self, margin: f64, rng: &mut R) -> Option<Vec<f64>> {
+        (0..64).map(|_| Self::controls_near_initial(self.horizon, rng)).find(|u| self.contact_margin(u) >= margin)
+    }
+
     /// The distance to the nearest contact switch along the rollout under `u`:
     /// min_{1≤t<T} |1 − (x₂ − x₁)|(s_t) (s₀ does not depend on u). The cost is smooth in u on a
     /// neighbourhood whose size grows with this margin; gradient checks by finite differences
