@@ -25,7 +25,7 @@ mod smoothing;
 
 pub use ball_wall::BallWall;
 pub use heaviside::{Heaviside, SoftHeaviside};
-pub use lqr::{LinearQuadratic, LqrGradient};
+pub use lqr::{LinearQuadratic, LqrFunction, LqrGradient};
 pub use pushing::Pushing;
 pub use smooth::{Quadratic, Sine};
 pub use smoothing::{first_order_samples, zeroth_order_samples};
