@@ -2,3 +2,4 @@
 //! ground penalty contact), after dflex as described in spec/shac-reference §3.
 
 pub mod model;
+pub mod mjcf;

@@ -1,0 +1,112 @@
+//! `<joint>` and `<freejoint>`: type, anchor, axis, limits and passive parameters.
+
+use nalgebra::Vector3;
+
+use super::attrs::{Element, Reader};
+use super::error::{MjcfError, MjcfErrorKind};
+use super::orientation::AngleConvention;
+use crate::sim::model::JointType;
+
+/// A joint as the file gives it, in its body's frame.
+pub(super) struct JointSpec {
+    pub name: String,
+    pub kind: JointType,
+    /// Anchor (`pos`) in the body frame (m); 0 for a free joint, whose `pos` MuJoCo ignores.
+    pub anchor: Vector3<f64>,
+    /// Unit axis in the body frame (hinge, slide).
+    pub axis: Vector3<f64>,
+    pub stiffness: f64,
+    pub damping: f64,
+    pub armature: f64,
+    /// Limits in radians (hinge) or metres (slide), when limited.
+    pub range: Option<(f64, f64)>,
+}
+
+/// Reads a `<joint>` (or, with `free_element`, a `<freejoint>`). `autolimits` is the compiler's
+/// flag: with it, `limited="auto"` (the default) means "limited iff a range is given".
+/// `ref` and `springref` are ignored: q = 0 is the pose the file gives and springs pull to 0.
+/// Errors: unknown type, zero axis, limited without range or with lower > upper, a limited
+/// ball joint (unsupported), negative passive parameters, bad numbers.
+pub(super) fn parse_joint<'a>(
+    reader: &Reader<'a, '_>,
+    el: &Element<'a, '_>,
+    free_element: bool,
+    angles: &AngleConvention,
+    autolimits: bool,
+) -> Result<JointSpec, MjcfError> {
+    let name = reader.own(el, "name").map_or(String::new(), |r| r.value.to_string());
+    let kind = if free_element {
+        JointType::Free
+    } else {
+        match reader.raw(el, "type") {
+            None => JointType::Revolute,
+            Some(raw) => match raw.value {
+                "hinge" => JointType::Revolute,
+                "slide" => JointType::Prismatic,
+                "ball" => JointType::Ball,
+                "free" => JointType::Free,
+                other => return Err(reader.error(&raw, MjcfErrorKind::UnknownJointType(other.to_string()))),
+            },
+        }
+    };
+    if free_element {
+        // <freejoint> takes no defaults and has no passive parameters.
+        return Ok(JointSpec {
+            name,
+            kind,
+            anchor: Vector3::zeros(),
+            axis: Vector3::z(),
+            stiffness: 0.0,
+            damping: 0.0,
+            armature: 0.0,
+            range: None,
+        });
+    }
+    let anchor = match kind {
+        JointType::Free => Vector3::zeros(),
+        _ => reader.array::<3>(el, "pos")?.map_or(Vector3::zeros(), Vector3::from),
+    };
+    let axis = reader.array::<3>(el, "axis")?.map_or(Vector3::z(), Vector3::from);
+    if axis.norm() < 1e-15 {
+        let raw = reader.raw(el, "axis").expect("a zero axis was read from the file");
+        return Err(reader.error(
+            &raw,
+            MjcfErrorKind::BadOrientation { attribute: "axis".into(), value: raw.value.into(), reason: "the joint axis has zero length".into() },
+        ));
+    }
+    let limited = match reader.keyword(el, "limited", &["false", "true", "auto"], 2)? {
+        0 => false,
+        1 => true,
+        _ => autolimits && reader.raw(el, "range").is_some(),
+    };
+    let range = match (limited, kind) {
+        (false, _) | (true, JointType::Free) => None,
+        (true, JointType::Ball) => {
+            return Err(reader.src.error_node(el.node, MjcfErrorKind::Unsupported("a limited ball joint".into())))
+        }
+        (true, _) => {
+            let raw = reader.raw(el, "range").ok_or_else(|| {
+                reader.src.error_node(el.node, MjcfErrorKind::Invalid("a limited joint needs a range".into()))
+            })?;
+            let r = reader.numbers(&raw, 2, 2)?;
+            if r[0] > r[1] {
+                return Err(reader.error(
+                    &raw,
+                    MjcfErrorKind::BadNumber { attribute: "range".into(), value: raw.value.into(), expected: "lower must not exceed upper".into() },
+                ));
+            }
+            let scale = if kind == JointType::Revolute { angles.to_radians } else { 1.0 };
+            Some((r[0] * scale, r[1] * scale))
+        }
+    };
+    Ok(JointSpec {
+        name,
+        kind,
+        anchor,
+        axis: axis.normalize(),
+        stiffness: reader.nonnegative(el, "stiffness", 0.0)?,
+        damping: reader.nonnegative(el, "damping", 0.0)?,
+        armature: reader.nonnegative(el, "armature", 0.0)?,
+        range,
+    })
+}

@@ -1,0 +1,583 @@
+//! A loader for the subset of MuJoCo's MJCF that our models use, producing a [`Model`].
+//!
+//! # The subset
+//! - `<compiler>`: `angle` (degree, MuJoCo's default, or radian), `eulerseq` (default `xyz`),
+//!   `inertiafromgeom` (auto, true, false), `autolimits` (default true), `settotalmass`,
+//!   `inertiagrouprange`, `coordinate="local"`. Attributes that would change the physics in ways
+//!   not supported here (`coordinate="global"`, `balanceinertia`, `boundmass`, `boundinertia`,
+//!   `discardvisual`, `alignfree`) are errors.
+//! - `<option>`: `gravity` (default (0, 0, −9.81) m/s²) and `timestep`; the rest is ignored
+//!   (our integrator is our own).
+//! - `<default>` classes, nested, selected by `class` and by a body's `childclass`, for joints,
+//!   geoms and actuators.
+//! - `<worldbody>` and nested `<body>` with `pos` and one orientation (`quat` w x y z,
+//!   `axisangle`, `euler`, `xyaxes`, `zaxis`). A body without joints on the world is static;
+//!   one without joints on a moving body is welded to it (a [`JointType::Fixed`] link).
+//! - `<joint>` (free, ball, hinge, slide: `pos`, `axis`, `range`, `limited`, `stiffness`,
+//!   `damping`, `armature`) and `<freejoint/>`. `ref` and `springref` are ignored: q = 0 is the
+//!   pose the file gives, and springs pull toward 0. A free joint's `pos` is ignored, as in
+//!   MuJoCo. Limited ball joints are not supported.
+//! - `<geom>`: sphere, capsule and cylinder (`size` with `fromto`, or with `pos`/orientation and
+//!   a half-length), box, ellipsoid; `density` (default 1000 kg/m³) or `mass`; `group`. Planes
+//!   only on static bodies. Mass and inertia follow MuJoCo's compiler exactly (module `inertia`).
+//!   Cylinders and ellipsoids have no [`ShapeKind`], so they add inertia but no shape.
+//! - `<inertial>` (`pos`, orientation, `mass`, `diaginertia` or `fullinertia`), used unless
+//!   `inertiafromgeom="true"` (an inertial that is discarded is not read).
+//! - `<actuator>`: `<motor joint gear>`, and `<general>` with the motor's gain and bias
+//!   (the gain `gainprm[0]` is folded into the gear); only the first gear entry acts on a joint.
+//!   Control ranges are ignored (the tasks clip their actions).
+//! - Sites, cameras, lights, and the top-level `size`, `visual`, `asset`, `statistic`,
+//!   `custom`, `contact`, `sensor`, `keyframe`, `extension` sections are ignored. Anything else
+//!   (`include`, `tendon`, `equality`, `frame`, meshes, …) is an error.
+//!
+//! # Mapping to the model
+//! A body with joints j₁ … jₙ (MJCF order) becomes n links, as [`crate::sim::model`] says: link
+//! k's frame has the body's axes and sits at the anchor aₖ; the first link's `x_pj` is the body
+//! pose in the parent link frame followed by a translation to a₁, the next ones are translations
+//! aₖ − aₖ₋₁; the body's mass, inertia and shapes go to the last link, shifted by −aₙ, and the
+//! other links are massless. This reproduces MuJoCo's kinematics, in which each joint moves
+//! the body frame about its anchor in the order written. Free joints: `x_pj` is the identity and
+//! `qpos0` holds the body pose (`pos`, `quat` w x y z). Every shape gives ground-contact points
+//! (dflex's rule, spec §3.8); contact and limit penalty parameters are not MJCF's and are left
+//! 0 for the task to set.
+//!
+//! Errors name the source, the line and column, and the reason; no input panics.
+
+mod attrs;
+mod error;
+mod geom;
+mod inertia;
+mod joint;
+mod orientation;
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Matrix3, Translation3, Vector3};
+use roxmltree::Node;
+
+pub use error::{MjcfError, MjcfErrorKind};
+
+use self::attrs::{Defaults, Element, Reader, Source, ACTUATOR_TAGS, MAIN_CLASS};
+use self::geom::parse_geom;
+use self::inertia::{combine, MassPart};
+use self::joint::{parse_joint, JointSpec};
+use self::orientation::{orientation, AngleConvention};
+use crate::sim::model::{
+    Actuator, BodyInertia, ContactParams, ContactPoint, Joint, JointType, Link, Model, Shape, ShapeKind,
+};
+
+/// Loads a model from MJCF text. `source_name` is used in error messages only (a file name,
+/// or a description such as "built-in hopper").
+pub fn load_str(xml: &str, source_name: &str) -> Result<Model, MjcfError> {
+    let options = roxmltree::ParsingOptions { allow_dtd: false, ..Default::default() };
+    let doc = roxmltree::Document::parse_with_options(xml, options).map_err(|e| {
+        let p = e.pos();
+        MjcfError { source_name: source_name.to_string(), line: p.row, column: p.col, kind: MjcfErrorKind::Xml(e.to_string()) }
+    })?;
+    let src = Source { name: source_name, doc: &doc };
+    let root = doc.root_element();
+    if !root.has_tag_name("mujoco") {
+        return Err(src.error_node(root, MjcfErrorKind::NotMujoco(root.tag_name().name().to_string())));
+    }
+    let reader = Reader { src, defaults: Defaults::collect(&src, root)? };
+    let mut builder = Builder::new(reader, root)?;
+    for section in root.children().filter(Node::is_element) {
+        match section.tag_name().name() {
+            "worldbody" => builder.world(section)?,
+            "actuator" | "compiler" | "option" | "default" | "size" | "visual" | "asset" | "statistic"
+            | "custom" | "contact" | "sensor" | "keyframe" | "extension" => {}
+            other => return Err(unsupported_element(&builder.reader.src, section, other, "mujoco")),
+        }
+    }
+    for section in root.children().filter(|n| n.has_tag_name("actuator")) {
+        builder.actuators(section)?;
+    }
+    builder.finish(root)
+}
+
+/// Loads a model from an MJCF file; errors name the path.
+pub fn load_file(path: impl AsRef<Path>) -> Result<Model, MjcfError> {
+    let path = path.as_ref();
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| MjcfError { source_name: name.clone(), line: 0, column: 0, kind: MjcfErrorKind::Io(e.to_string()) })?;
+    load_str(&text, &name)
+}
+
+fn unsupported_element(src: &Source, node: Node, element: &str, parent: &str) -> MjcfError {
+    src.error_node(node, MjcfErrorKind::UnsupportedElement { element: element.into(), parent: parent.into() })
+}
+
+/// Where the inertia of a body comes from (`<compiler inertiafromgeom>`).
+#[derive(Clone, Copy, PartialEq)]
+enum InertiaSource {
+    /// Always the `<inertial>` element (none: massless).
+    Inertial,
+    /// Always the geoms; `<inertial>` is discarded.
+    Geoms,
+    /// `<inertial>` when present, else the geoms (MuJoCo's default).
+    Auto,
+}
+
+/// The `<compiler>` settings the loader uses.
+struct Compiler {
+    angles: AngleConvention,
+    inertia: InertiaSource,
+    autolimits: bool,
+    settotalmass: Option<f64>,
+    inertia_groups: (f64, f64),
+}
+
+/// The model under construction.
+struct Builder<'a, 'input> {
+    reader: Reader<'a, 'input>,
+    compiler: Compiler,
+    gravity: Vector3<f64>,
+    timestep: Option<f64>,
+    links: Vec<Link>,
+    /// The MJCF body element of each link (for error positions).
+    link_nodes: Vec<Node<'a, 'input>>,
+    qpos0: Vec<f64>,
+    nv: usize,
+    actuators: Vec<Actuator>,
+}
+
+/// What a body needs from its parent: the link it hangs from (`None`: the world), the parent
+/// body's frame in that link's frame, and the inherited default class.
+struct Parent<'a> {
+    link: Option<usize>,
+    frame: Isometry3<f64>,
+    childclass: &'a str,
+    /// Whether the parent is `<worldbody>` itself (free joints are allowed only there).
+    is_world: bool,
+}
+
+impl<'a, 'input> Builder<'a, 'input> {
+    fn new(reader: Reader<'a, 'input>, root: Node<'a, 'input>) -> Result<Self, MjcfError> {
+        let mut compiler = Compiler {
+            angles: AngleConvention::default(),
+            inertia: InertiaSource::Auto,
+            autolimits: true,
+            settotalmass: None,
+            inertia_groups: (0.0, 5.0),
+        };
+        let mut gravity = Vector3::new(0.0, 0.0, -9.81);
+        let mut timestep = None;
+        for node in root.children().filter(Node::is_element) {
+            let el = reader.element(node, &[], MAIN_CLASS)?;
+            match node.tag_name().name() {
+                "compiler" => read_compiler(&reader, &el, &mut compiler)?,
+                "option" => {
+                    if let Some(g) = reader.array::<3>(&el, "gravity")? {
+                        gravity = Vector3::from(g);
+                    }
+                    if let Some(raw) = reader.raw(&el, "timestep") {
+                        let t = reader.numbers(&raw, 1, 1)?[0];
+                        if t <= 0.0 {
+                            return Err(reader.error(
+                                &raw,
+                                MjcfErrorKind::BadNumber { attribute: "timestep".into(), value: raw.value.into(), expected: "must be positive".into() },
+                            ));
+                        }
+                        timestep = Some(t);
+                    }
+                }
+                _ => {}
+            }
+        }
+        Ok(Builder {
+            reader,
+            compiler,
+            gravity,
+            timestep,
+            links: Vec::new(),
+            link_nodes: Vec::new(),
+            qpos0: Vec::new(),
+            nv: 0,
+            actuators: Vec::new(),
+        })
+    }
+
+    /// `<worldbody>`: static geoms are checked and dropped; bodies are walked.
+    fn world(&mut self, node: Node<'a, 'input>) -> Result<(), MjcfError> {
+        let parent = Parent { link: None, frame: Isometry3::identity(), childclass: MAIN_CLASS, is_world: true };
+        for child in node.children().filter(Node::is_element) {
+            match child.tag_name().name() {
+                "body" => self.body(child, &parent)?,
+                "geom" => {
+                    let el = self.reader.element(child, &["geom"], MAIN_CLASS)?;
+                    parse_geom(&self.reader, &el, &self.compiler.angles)?;
+                }
+                "joint" | "freejoint" => return Err(self.reader.src.error_node(child, MjcfErrorKind::JointOnWorld)),
+                "site" | "camera" | "light" => {}
+                other => return Err(unsupported_element(&self.reader.src, child, other, "worldbody")),
+            }
+        }
+        Ok(())
+    }
+
+    fn body(&mut self, node: Node<'a, 'input>, parent: &Parent<'a>) -> Result<(), MjcfError> {
+        let reader = &self.reader;
+        let childclass = match node.attribute_node("childclass") {
+            Some(a) => {
+                reader.defaults.check_class(&reader.src, a.value(), a.range_value().start)?;
+                a.value()
+            }
+            None => parent.childclass,
+        };
+        let el = reader.element(node, &[], childclass)?;
+        for flag in ["mocap"] {
+            if let Some(raw) = reader.own(&el, flag).filter(|r| r.value == "true") {
+                return Err(reader.error(&raw, MjcfErrorKind::Unsupported(format!("{flag}=\"true\""))));
+            }
+        }
+        let name = reader.own(&el, "name").map_or(String::new(), |r| r.value.to_string());
+        let pos = reader.array::<3>(&el, "pos")?.map_or(Vector3::zeros(), Vector3::from);
+        let rot = orientation(reader, &el, &self.compiler.angles)?;
+        // The body frame in the parent link's frame (or in the world).
+        let frame = parent.frame * Isometry3::from_parts(Translation3::from(pos), rot);
+
+        let mut joints: Vec<JointSpec> = Vec::new();
+        let mut parts: Vec<MassPart> = Vec::new();
+        let mut shapes: Vec<Shape> = Vec::new();
+        let mut inertial: Option<Node> = None;
+        let mut has_plane = None;
+        for child in node.children().filter(Node::is_element) {
+            let tag = child.tag_name().name();
+            match tag {
+                "joint" | "freejoint" => {
+                    let jel = reader.element(child, &["joint"], childclass)?;
+                    let spec = parse_joint(reader, &jel, tag == "freejoint", &self.compiler.angles, self.compiler.autolimits)?;
+                    let free_ok = joints.is_empty() && parent.is_world;
+                    if (spec.kind == JointType::Free && !free_ok) || joints.iter().any(|j| j.kind == JointType::Free) {
+                        let why = if parent.is_world {
+                            "a free joint must be the only joint of its body"
+                        } else {
+                            "a free joint can only be used on a body directly inside <worldbody>"
+                        };
+                        return Err(reader.src.error_node(child, MjcfErrorKind::Invalid(why.into())));
+                    }
+                    joints.push(spec);
+                }
+                "geom" => {
+                    let gel = reader.element(child, &["geom"], childclass)?;
+                    let geom = parse_geom(reader, &gel, &self.compiler.angles)?;
+                    if geom.solid.is_none() {
+                        has_plane = Some(child);
+                    }
+                    let (lo, hi) = self.compiler.inertia_groups;
+                    if (lo..=hi).contains(&(geom.group as f64)) {
+                        parts.extend(geom.mass_part());
+                    }
+                    shapes.extend(geom.shape());
+                }
+                "inertial" => {
+                    if inertial.is_some() {
+                        return Err(reader.src.error_node(child, MjcfErrorKind::Invalid("a body can have only one <inertial>".into())));
+                    }
+                    inertial = Some(child);
+                }
+                "body" | "site" | "camera" | "light" => {}
+                other => return Err(unsupported_element(&reader.src, child, other, "body")),
+            }
+        }
+        let moving = parent.link.is_some() || !joints.is_empty();
+        if let (true, Some(plane)) = (moving, has_plane) {
+            return Err(reader.src.error_node(plane, MjcfErrorKind::Invalid("a plane geom can only be on a static body".into())));
+        }
+        let inertia = match (self.compiler.inertia, inertial) {
+            (InertiaSource::Geoms, _) | (InertiaSource::Auto, None) => combine(&parts),
+            (_, Some(inode)) => read_inertial(reader, inode, &self.compiler.angles)?,
+            (InertiaSource::Inertial, None) => combine(&[]),
+        };
+        let finite = inertia.mass.is_finite()
+            && inertia.com.iter().all(|x| x.is_finite())
+            && inertia.inertia.iter().all(|x| x.is_finite())
+            && frame.to_homogeneous().iter().all(|x| x.is_finite());
+        if !finite {
+            return Err(reader.src.error_node(node, MjcfErrorKind::Invalid("the body's pose or mass properties overflow".into())));
+        }
+
+        let child_parent = if !moving {
+            // A static body: part of the world.
+            Parent { link: None, frame, childclass, is_world: false }
+        } else if joints.is_empty() {
+            let fixed = JointSpec {
+                name: String::new(),
+                kind: JointType::Fixed,
+                anchor: Vector3::zeros(),
+                axis: Vector3::z(),
+                stiffness: 0.0,
+                damping: 0.0,
+                armature: 0.0,
+                range: None,
+            };
+            let index = self.push_link(node, &name, parent.link, frame, fixed, inertia, shapes);
+            Parent { link: Some(index), frame: Isometry3::identity(), childclass, is_world: false }
+        } else {
+            let last_anchor = joints.last().map_or(Vector3::zeros(), |j| j.anchor);
+            let n = joints.len();
+            let mut link_parent = parent.link;
+            let mut previous_anchor: Option<Vector3<f64>> = None;
+            let mut shapes = Some(shapes);
+            for (k, spec) in joints.into_iter().enumerate() {
+                let x_pj = match (spec.kind, previous_anchor) {
+                    (JointType::Free, _) => Isometry3::identity(),
+                    (_, None) => frame * Translation3::from(spec.anchor),
+                    (_, Some(prev)) => Isometry3::from_parts(Translation3::from(spec.anchor - prev), Default::default()),
+                };
+                if spec.kind == JointType::Free {
+                    let q = frame.rotation.into_inner();
+                    let t = frame.translation.vector;
+                    self.qpos0.extend([t.x, t.y, t.z, q.w, q.i, q.j, q.k]);
+                }
+                previous_anchor = Some(spec.anchor);
+                let (link_inertia, link_shapes) = if k + 1 == n {
+                    let shift = Isometry3::from_parts(Translation3::from(-last_anchor), Default::default());
+                    let shapes = shapes.take().unwrap_or_default();
+                    (
+                        BodyInertia { com: inertia.com - last_anchor, ..inertia.clone() },
+                        shapes.into_iter().map(|s| Shape { kind: s.kind, pose: shift * s.pose }).collect(),
+                    )
+                } else {
+                    (BodyInertia { mass: 0.0, com: Vector3::zeros(), inertia: Matrix3::zeros() }, Vec::new())
+                };
+                let index = self.push_link(node, &name, link_parent, x_pj, spec, link_inertia, link_shapes);
+                link_parent = Some(index);
+            }
+            let shift = Isometry3::from_parts(Translation3::from(-last_anchor), Default::default());
+            Parent { link: link_parent, frame: shift, childclass, is_world: false }
+        };
+        for child in node.children().filter(|n| n.has_tag_name("body")) {
+            self.body(child, &child_parent)?;
+        }
+        Ok(())
+    }
+
+    /// Appends a link, assigning its coordinates (q, q̇) after those of the links before it.
+    #[allow(clippy::too_many_arguments)]
+    fn push_link(
+        &mut self,
+        node: Node<'a, 'input>,
+        name: &str,
+        parent: Option<usize>,
+        x_pj: Isometry3<f64>,
+        spec: JointSpec,
+        inertia: BodyInertia,
+        shapes: Vec<Shape>,
+    ) -> usize {
+        let q_start = self.qpos0.len() - if spec.kind == JointType::Free { 7 } else { 0 };
+        match spec.kind {
+            JointType::Ball => self.qpos0.extend([1.0, 0.0, 0.0, 0.0]),
+            JointType::Revolute | JointType::Prismatic => self.qpos0.push(0.0),
+            JointType::Free | JointType::Fixed => {}
+        }
+        let joint = Joint {
+            name: spec.name,
+            kind: spec.kind,
+            axis: spec.axis,
+            q_start,
+            v_start: self.nv,
+            stiffness: spec.stiffness,
+            damping: spec.damping,
+            armature: spec.armature,
+            target: 0.0,
+            range: spec.range,
+            limit_ke: 0.0,
+            limit_kd: 0.0,
+        };
+        self.nv += spec.kind.nv();
+        self.links.push(Link { name: name.to_string(), parent, joint, x_pj, inertia, shapes });
+        self.link_nodes.push(node);
+        self.links.len() - 1
+    }
+
+    /// The motors of one `<actuator>` section, in file order.
+    fn actuators(&mut self, section: Node<'a, 'input>) -> Result<(), MjcfError> {
+        let reader = &self.reader;
+        for node in section.children().filter(Node::is_element) {
+            let tag = node.tag_name().name();
+            if !ACTUATOR_TAGS.contains(&tag) {
+                return Err(unsupported_element(&reader.src, node, tag, "actuator"));
+            }
+            if tag != "motor" && tag != "general" {
+                return Err(reader.src.error_node(node, MjcfErrorKind::Unsupported(format!("<{tag}> actuators (only motor and general)"))));
+            }
+            let el = reader.element(node, ACTUATOR_TAGS, MAIN_CLASS)?;
+            let name = reader.own(&el, "name").map_or(String::new(), |r| r.value.to_string());
+            let joint = match reader.raw(&el, "joint") {
+                Some(raw) => raw,
+                None => {
+                    return Err(match ["tendon", "site", "body", "jointinparent", "cranksite"].iter().find(|t| reader.raw(&el, t).is_some()) {
+                        Some(t) => reader.src.error_node(node, MjcfErrorKind::Unsupported(format!("actuator transmission \"{t}\" (only joint)"))),
+                        None => reader.missing(&el, "joint"),
+                    })
+                }
+            };
+            let link = self.links.iter().position(|l| l.joint.name == joint.value).ok_or_else(|| {
+                reader.error(&joint, MjcfErrorKind::Invalid(format!("no joint named \"{}\"", joint.value)))
+            })?;
+            let kind = self.links[link].joint.kind;
+            if !matches!(kind, JointType::Revolute | JointType::Prismatic) {
+                return Err(reader.error(&joint, MjcfErrorKind::Unsupported(format!("an actuator on a {kind:?} joint (only hinge and slide)"))));
+            }
+            let mut gear = match reader.raw(&el, "gear") {
+                Some(raw) => reader.numbers(&raw, 1, 6)?[0],
+                None => 1.0,
+            };
+            if tag == "general" {
+                // A general actuator acts like a motor only with no activation dynamics, a fixed
+                // gain and no bias; its force is gainprm[0]·gear·u.
+                for (attribute, motor_value) in [("dyntype", "none"), ("gaintype", "fixed"), ("biastype", "none")] {
+                    if let Some(raw) = reader.raw(&el, attribute).filter(|r| r.value != motor_value) {
+                        return Err(reader.error(&raw, MjcfErrorKind::Unsupported(format!("{attribute}=\"{}\" (only {motor_value})", raw.value))));
+                    }
+                }
+                if let Some(raw) = reader.raw(&el, "gainprm") {
+                    gear *= reader.numbers(&raw, 1, 10)?[0];
+                }
+            }
+            self.actuators.push(Actuator { name, dof: self.links[link].joint.v_start, gear });
+        }
+        Ok(())
+    }
+
+    fn finish(mut self, root: Node) -> Result<Model, MjcfError> {
+        let src = self.reader.src;
+        for (i, link) in self.links.iter().enumerate() {
+            if !link.joint.name.is_empty() && self.links[..i].iter().any(|l| l.joint.name == link.joint.name) {
+                return Err(src.error_node(self.link_nodes[i], MjcfErrorKind::Invalid(format!("two joints are named \"{}\"", link.joint.name))));
+            }
+        }
+        if let Some(target) = self.compiler.settotalmass.filter(|&m| m > 0.0) {
+            let total: f64 = self.links.iter().map(|l| l.inertia.mass).sum();
+            if total <= 0.0 {
+                return Err(src.error_node(root, MjcfErrorKind::Invalid("settotalmass on a model without mass".into())));
+            }
+            let scale = target / total;
+            for link in &mut self.links {
+                link.inertia.mass *= scale;
+                link.inertia.inertia *= scale;
+            }
+        }
+        let contacts = self
+            .links
+            .iter()
+            .enumerate()
+            .flat_map(|(i, link)| link.shapes.iter().flat_map(move |s| contact_points(i, s)))
+            .collect();
+        Ok(Model {
+            nq: self.qpos0.len(),
+            nv: self.nv,
+            links: self.links,
+            gravity: self.gravity,
+            contacts,
+            contact: ContactParams { ke: 0.0, kd: 0.0, kf: 0.0, mu: 0.0 },
+            actuators: self.actuators,
+            muscles: Vec::new(),
+            timestep: self.timestep,
+            qpos0: self.qpos0,
+        })
+    }
+}
+
+/// dflex's contact points of a shape (spec §3.8): a sphere's centre (offset r), a capsule's two
+/// end points (offset r), a box's eight corners (offset 0).
+fn contact_points(link: usize, shape: &Shape) -> Vec<ContactPoint> {
+    let at = |p: Vector3<f64>, offset: f64| ContactPoint { link, local: shape.pose * nalgebra::Point3::from(p).coords, offset };
+    match shape.kind {
+        ShapeKind::Sphere { radius } => vec![at(Vector3::zeros(), radius)],
+        ShapeKind::Capsule { radius, half_length } => {
+            vec![at(Vector3::new(-half_length, 0.0, 0.0), radius), at(Vector3::new(half_length, 0.0, 0.0), radius)]
+        }
+        ShapeKind::Box { half_extents: h } => (0..8)
+            .map(|c| {
+                let s = |bit: usize| if c & bit == 0 { -1.0 } else { 1.0 };
+                at(Vector3::new(s(1) * h.x, s(2) * h.y, s(4) * h.z), 0.0)
+            })
+            .collect(),
+    }
+}
+
+/// `<compiler>`: updates `compiler` with the attributes this element sets.
+fn read_compiler<'a>(reader: &Reader<'a, '_>, el: &Element<'a, '_>, compiler: &mut Compiler) -> Result<(), MjcfError> {
+    match reader.keyword(el, "angle", &["radian", "degree"], 2)? {
+        0 => compiler.angles.to_radians = 1.0,
+        1 => compiler.angles.to_radians = std::f64::consts::PI / 180.0,
+        _ => {}
+    }
+    if let Some(raw) = reader.raw(el, "eulerseq") {
+        let b = raw.value.as_bytes();
+        if b.len() != 3 || !b.iter().all(|c| b"xyzXYZ".contains(c)) {
+            return Err(reader.error(
+                &raw,
+                MjcfErrorKind::BadKeyword { attribute: "eulerseq".into(), value: raw.value.into(), expected: "three letters from xyzXYZ".into() },
+            ));
+        }
+        compiler.angles.eulerseq = [b[0], b[1], b[2]];
+    }
+    match reader.keyword(el, "inertiafromgeom", &["false", "true", "auto"], 3)? {
+        0 => compiler.inertia = InertiaSource::Inertial,
+        1 => compiler.inertia = InertiaSource::Geoms,
+        2 => compiler.inertia = InertiaSource::Auto,
+        _ => {}
+    }
+    compiler.autolimits = reader.boolean(el, "autolimits", compiler.autolimits)?;
+    if let Some(raw) = reader.raw(el, "settotalmass") {
+        compiler.settotalmass = Some(reader.numbers(&raw, 1, 1)?[0]);
+    }
+    if let Some(raw) = reader.raw(el, "inertiagrouprange") {
+        let g = reader.numbers(&raw, 2, 2)?;
+        compiler.inertia_groups = (g[0], g[1]);
+    }
+    if reader.keyword(el, "coordinate", &["local", "global"], 0)? == 1 {
+        return Err(reader.src.error_node(el.node, MjcfErrorKind::Unsupported("coordinate=\"global\"".into())));
+    }
+    for flag in ["balanceinertia", "discardvisual", "alignfree"] {
+        if reader.boolean(el, flag, false)? {
+            return Err(reader.src.error_node(el.node, MjcfErrorKind::Unsupported(format!("{flag}=\"true\""))));
+        }
+    }
+    for bound in ["boundmass", "boundinertia"] {
+        if reader.number(el, bound, 0.0)? > 0.0 {
+            return Err(reader.src.error_node(el.node, MjcfErrorKind::Unsupported(format!("{bound} > 0"))));
+        }
+    }
+    Ok(())
+}
+
+/// `<inertial>`: mass, centre and tensor in the body frame. `fullinertia` is (Ixx Iyy Izz Ixy
+/// Ixz Iyz) in the body axes and excludes an orientation; `diaginertia` gives principal moments
+/// along the inertial frame's axes.
+fn read_inertial<'a>(reader: &Reader<'a, '_>, node: Node<'a, '_>, angles: &AngleConvention) -> Result<BodyInertia, MjcfError> {
+    let el = reader.element(node, &[], MAIN_CLASS)?;
+    let com = Vector3::from(reader.array::<3>(&el, "pos")?.ok_or_else(|| reader.missing(&el, "pos"))?);
+    if reader.raw(&el, "mass").is_none() {
+        return Err(reader.missing(&el, "mass"));
+    }
+    let mass = reader.nonnegative(&el, "mass", 0.0)?;
+    let rot = orientation(reader, &el, angles)?;
+    let inertia = match (reader.array::<3>(&el, "diaginertia")?, reader.array::<6>(&el, "fullinertia")?) {
+        (Some(d), None) => {
+            if d.iter().any(|&x| x < 0.0) {
+                let raw = reader.raw(&el, "diaginertia").expect("diaginertia was read above");
+                return Err(reader.error(&raw, MjcfErrorKind::BadNumber { attribute: "diaginertia".into(), value: raw.value.into(), expected: "must not be negative".into() }));
+            }
+            MassPart::from_principal(mass, com, &rot, &Vector3::from(d)).inertia
+        }
+        (None, Some(f)) => {
+            if ["quat", "axisangle", "euler", "xyaxes", "zaxis"].iter().any(|s| reader.own(&el, s).is_some()) {
+                return Err(reader.src.error_node(node, MjcfErrorKind::Invalid("fullinertia excludes an orientation".into())));
+            }
+            Matrix3::new(f[0], f[3], f[4], f[3], f[1], f[5], f[4], f[5], f[2])
+        }
+        (Some(_), Some(_)) => {
+            return Err(reader.src.error_node(node, MjcfErrorKind::Invalid("diaginertia and fullinertia are exclusive".into())))
+        }
+        (None, None) => return Err(reader.missing(&el, "diaginertia")),
+    };
+    Ok(BodyInertia { mass, com, inertia })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,169 @@
+//! The loader on small hand-written files: mapping rules, and each kind of error with its line.
+
+use super::*;
+use approx::assert_relative_eq;
+
+/// Wraps a worldbody's contents in a minimal model, after `head` (compiler, defaults, …).
+fn model(head: &str, world: &str) -> String {
+    format!("<mujoco>\n{head}\n<worldbody>\n{world}\n</worldbody>\n</mujoco>\n")
+}
+
+fn load(xml: &str) -> Result<Model, MjcfError> {
+    load_str(xml, "test.xml")
+}
+
+/// The error's kind and line, or a panic naming the unexpected success.
+fn error_of(xml: &str) -> (MjcfErrorKind, u32) {
+    match load(xml) {
+        Ok(_) => panic!("loaded, expected an error:\n{xml}"),
+        Err(e) => {
+            assert_eq!(e.source_name, "test.xml");
+            assert!(e.to_string().starts_with(&format!("test.xml:{}:", e.line)), "{e}");
+            (e.kind, e.line)
+        }
+    }
+}
+
+#[test]
+fn sphere_mass_and_inertia_follow_density() {
+    // A sphere of radius 0.1 at density 500: m = 500·4/3·π·0.001, I = 2/5·m·r².
+    let m = load(&model("", r#"<body><joint type="slide"/><geom size="0.1" density="500"/></body>"#)).unwrap();
+    let mass = 500.0 * 4.0 / 3.0 * std::f64::consts::PI * 1e-3;
+    assert_relative_eq!(m.total_mass(), mass, max_relative = 1e-15);
+    assert_relative_eq!(m.links[0].inertia.inertia, Matrix3::identity() * 0.4 * mass * 0.01, max_relative = 1e-15);
+}
+
+#[test]
+fn several_joints_make_a_chain_with_mass_on_the_last_link() {
+    let xml = model(
+        r#"<compiler angle="radian"/>"#,
+        r#"<body name="b" pos="1 2 3">
+             <joint name="j1" type="slide" axis="2 0 0" pos="0 0 -1"/>
+             <joint name="j2" pos="0.5 0 0" axis="0 1 0" range="-1 1"/>
+             <geom size="0.1" pos="0.5 0 0"/>
+           </body>"#,
+    );
+    let m = load(&xml).unwrap();
+    assert_eq!(m.links.len(), 2);
+    assert_eq!((m.nq, m.nv), (2, 2));
+    assert_eq!(m.links[0].inertia.mass, 0.0);
+    assert_eq!(m.links[1].parent, Some(0));
+    assert_eq!(m.links[0].joint.axis, Vector3::x());
+    assert_eq!(m.links[0].joint.kind, JointType::Prismatic);
+    assert_eq!(m.links[1].joint.range, Some((-1.0, 1.0)));
+    // Link 0 at the anchor (0,0,-1) of the body at (1,2,3); link 1 at (0.5,0,0) - (0,0,-1).
+    assert_relative_eq!(m.links[0].x_pj.translation.vector, Vector3::new(1.0, 2.0, 2.0));
+    assert_relative_eq!(m.links[1].x_pj.translation.vector, Vector3::new(0.5, 0.0, 1.0));
+    // The sphere at (0.5,0,0) in the body frame is at the anchor of j2: COM 0 in link 1.
+    assert_relative_eq!(m.links[1].inertia.com, Vector3::zeros());
+    assert_relative_eq!(m.links[1].shapes[0].pose.translation.vector, Vector3::zeros());
+    assert_eq!(m.contacts.len(), 1);
+}
+
+#[test]
+fn free_joint_pose_goes_to_qpos0_and_welded_bodies_are_fixed_links() {
+    let xml = model(
+        "",
+        r#"<body pos="0 0 1" euler="0 0 90"><freejoint name="root"/><geom size="0.1"/>
+             <body pos="1 0 0"><geom type="box" size="0.1 0.2 0.3"/></body>
+           </body>"#,
+    );
+    let m = load(&xml).unwrap();
+    assert_eq!(m.links[0].joint.kind, JointType::Free);
+    assert_eq!(m.links[1].joint.kind, JointType::Fixed);
+    assert_eq!((m.nq, m.nv), (7, 6));
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    let expected = [0.0, 0.0, 1.0, h, 0.0, 0.0, h];
+    for (a, b) in m.qpos0.iter().zip(expected) {
+        assert_relative_eq!(*a, b, epsilon = 1e-15);
+    }
+    assert_eq!(m.links[1].shapes.len(), 1);
+    assert_eq!(m.contacts.len(), 1 + 8);
+}
+
+#[test]
+fn defaults_classes_and_childclass_resolve_in_order() {
+    let head = r#"<default>
+        <joint damping="1"/>
+        <default class="a"><joint damping="2" stiffness="3"/>
+          <default class="b"><joint damping="4"/></default>
+        </default>
+      </default>"#;
+    let world = r#"<body childclass="a"><joint name="x"/><geom size="1"/>
+        <body><joint name="y" class="b"/><joint name="z" damping="7"/><geom size="1"/></body></body>
+      <body><joint name="w"/><geom size="1"/></body>"#;
+    let m = load(&model(head, world)).unwrap();
+    let joint = |n: &str| &m.links[m.joint_by_name(n).unwrap()].joint;
+    assert_eq!((joint("x").damping, joint("x").stiffness), (2.0, 3.0));
+    assert_eq!((joint("y").damping, joint("y").stiffness), (4.0, 3.0));
+    assert_eq!((joint("z").damping, joint("z").stiffness), (7.0, 3.0));
+    assert_eq!((joint("w").damping, joint("w").stiffness), (1.0, 0.0));
+}
+
+#[test]
+fn motors_map_to_dofs_and_general_folds_its_gain() {
+    let xml = "<mujoco><worldbody><body><joint name=\"a\"/><joint name=\"b\"/><geom size=\"1\"/></body></worldbody>\
+        <actuator><motor joint=\"b\" gear=\"150\"/><general joint=\"a\" gear=\"2 0 0 0 0 0\" gainprm=\"3\"/></actuator></mujoco>";
+    let m = load(xml).unwrap();
+    assert_eq!((m.actuators[0].dof, m.actuators[0].gear), (1, 150.0));
+    assert_eq!((m.actuators[1].dof, m.actuators[1].gear), (0, 6.0));
+}
+
+#[test]
+fn settotalmass_scales_every_body() {
+    let xml = model(r#"<compiler settotalmass="3"/>"#, r#"<body><joint/><geom size="0.1"/><body><joint/><geom size="0.2"/></body></body>"#);
+    let m = load(&xml).unwrap();
+    assert_relative_eq!(m.total_mass(), 3.0, max_relative = 1e-15);
+    assert_relative_eq!(m.links[1].inertia.mass / m.links[0].inertia.mass, 8.0, max_relative = 1e-14);
+}
+
+#[test]
+fn errors_name_the_line_and_the_reason() {
+    use MjcfErrorKind as K;
+    /// The file, the predicate its error kind must satisfy, and the expected line.
+    type Case = (String, fn(&K) -> bool, u32);
+    let cases: Vec<Case> = vec![
+        // Each world starts on line 4 (mujoco, head, worldbody).
+        (model("", "<body><joint type=\"screw\"/></body>"), |k| matches!(k, K::UnknownJointType(t) if t == "screw"), 4),
+        (model("", "<body><joint/>\n<geom type=\"capsule\"/></body>"), |k| matches!(k, K::MissingAttribute { attribute, .. } if attribute == "size"), 5),
+        (model("", "<body pos=\"1 x 2\"><joint/></body>"), |k| matches!(k, K::BadNumber { attribute, .. } if attribute == "pos"), 4),
+        (model("", "<body pos=\"1 2\"><joint/></body>"), |k| matches!(k, K::BadNumber { .. }), 4),
+        (model("", "<body pos=\"nan 0 0\"><joint/></body>"), |k| matches!(k, K::BadNumber { .. }), 4),
+        (model("", "\n<body quat=\"0 0 0 0\"><joint/></body>"), |k| matches!(k, K::BadOrientation { attribute, .. } if attribute == "quat"), 5),
+        (model("", "<body quat=\"1 0 0 0\" euler=\"0 0 0\"><joint/></body>"), |k| matches!(k, K::Invalid(_)), 4),
+        (model("", "<body><joint class=\"nope\"/></body>"), |k| matches!(k, K::UnknownClass(c) if c == "nope"), 4),
+        (model("", "<body childclass=\"nope\"/>"), |k| matches!(k, K::UnknownClass(_)), 4),
+        (model("", "<joint/>"), |k| matches!(k, K::JointOnWorld), 4),
+        (model("", "<freejoint/>"), |k| matches!(k, K::JointOnWorld), 4),
+        (model("", "<body><body><freejoint/></body></body>"), |k| matches!(k, K::Invalid(_)), 4),
+        (model("", "<body><geom type=\"mesh\"/></body>"), |k| matches!(k, K::UnknownGeomType(t) if t == "mesh"), 4),
+        (model("", "<body><joint/><geom size=\"-1\"/></body>"), |k| matches!(k, K::BadNumber { .. }), 4),
+        (model("", "<body><joint axis=\"0 0 0\"/></body>"), |k| matches!(k, K::BadOrientation { .. }), 4),
+        (model("", "<body><joint limited=\"true\"/></body>"), |k| matches!(k, K::Invalid(_)), 4),
+        (model("", "<body><joint limited=\"maybe\"/></body>"), |k| matches!(k, K::BadKeyword { .. }), 4),
+        (model("", "<body><joint range=\"1 -1\"/></body>"), |k| matches!(k, K::BadNumber { .. }), 4),
+        (model("", "<body><joint/><inertial mass=\"1\" diaginertia=\"1 1 1\"/></body>"), |k| matches!(k, K::MissingAttribute { attribute, .. } if attribute == "pos"), 4),
+        (model("", "<body><joint/><geom type=\"plane\" size=\"1 1 1\"/></body>"), |k| matches!(k, K::Invalid(_)), 4),
+        (model("", "<frame/>"), |k| matches!(k, K::UnsupportedElement { .. }), 4),
+        (model("<compiler angle=\"grad\"/>", ""), |k| matches!(k, K::BadKeyword { .. }), 2),
+        (model("<compiler coordinate=\"global\"/>", ""), |k| matches!(k, K::Unsupported(_)), 2),
+        (model("<tendon/>", ""), |k| matches!(k, K::UnsupportedElement { .. }), 2),
+        (model("<default><default/></default>", ""), |k| matches!(k, K::MissingAttribute { .. }), 2),
+        ("<mujoco><actuator><motor joint=\"ghost\"/></actuator></mujoco>".into(), |k| matches!(k, K::Invalid(_)), 1),
+        ("<mujoco><actuator><position joint=\"a\"/></actuator></mujoco>".into(), |k| matches!(k, K::Unsupported(_)), 1),
+        ("<mujoco>\n<worldbody>\n</body></mujoco>".into(), |k| matches!(k, K::Xml(_)), 3),
+        ("<mjcf/>".into(), |k| matches!(k, K::NotMujoco(_)), 1),
+    ];
+    for (xml, is_expected, line) in cases {
+        let (kind, at) = error_of(&xml);
+        assert!(is_expected(&kind), "unexpected error {kind:?} for\n{xml}");
+        assert_eq!(at, line, "wrong line for {kind:?} in\n{xml}");
+    }
+}
+
+#[test]
+fn missing_file_is_an_io_error_naming_the_path() {
+    let e = load_file("/nonexistent/model.xml").unwrap_err();
+    assert!(matches!(e.kind, MjcfErrorKind::Io(_)));
+    assert!(e.to_string().contains("/nonexistent/model.xml"));
+}
