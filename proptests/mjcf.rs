@@ -143,3 +143,93 @@ proptest! {
         }
     }
 }
+
+/// The fixture directory, `fixtures/mujoco` in the crate.
+fn fixture_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/mujoco")
+}
+
+fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().expect("a JSON array").iter().map(|x| x.as_f64().expect("a number")).collect()
+}
+
+/// ‖a − b‖ ≤ tol·max(‖b‖, floor): relative, with an absolute floor for quantities near zero.
+fn close(a: &[f64], b: &[f64], tol: f64, floor: f64) -> bool {
+    let diff = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
+    let size = b.iter().map(|y| y * y).sum::<f64>().sqrt();
+    a.len() == b.len() && diff <= tol * size.max(floor)
+}
+
+/// Our body masses, centres of mass and inertia tensors agree with MuJoCo's compiler on every
+/// fixture (our model files and the random trees).
+///
+/// Tolerance 1e-9 relative: the formulas are MuJoCo's, so only rounding (≈1e-16) and MuJoCo's
+/// principal-axes round trip (its eigen-solver stops at ≈1e-12 relative) separate the two; the
+/// 1e-6 floors (kg·m², m) only matter for entries that are zero up to rounding.
+#[test]
+fn mass_properties_match_mujoco() {
+    let mut files: Vec<_> = std::fs::read_dir(fixture_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 6, "fixtures missing: run fixtures/mujoco/make_fixtures.py");
+    for file in files {
+        let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        let source = fx["source"].as_str().unwrap();
+        let model = shac::sim::mjcf::load_file(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(source))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let what = file.display();
+        assert_eq!(model.nq as u64, fx["nq"].as_u64().unwrap(), "{what}: nq");
+        assert_eq!(model.nv as u64, fx["nv"].as_u64().unwrap(), "{what}: nv");
+        assert_eq!(model.gravity.as_slice(), numbers(&fx["gravity"]).as_slice(), "{what}: gravity");
+        let our_joints: Vec<&str> = model
+            .links
+            .iter()
+            .filter(|l| l.joint.kind != shac::sim::model::JointType::Fixed)
+            .map(|l| l.joint.name.as_str())
+            .collect();
+        let mj_joints: Vec<&str> = fx["jnt_names"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
+        assert_eq!(our_joints, mj_joints, "{what}: joint order");
+
+        let bodies = fx["bodies"].as_array().unwrap();
+        // MuJoCo body i + 1 is bodies[i]; a body is static when it and its ancestors have no joint.
+        let mut is_static = vec![true];
+        let mut moving_bodies = 0;
+        for b in bodies {
+            let parent = b["parent"].as_u64().unwrap() as usize;
+            let stat = is_static[parent] && b["njnt"].as_u64().unwrap() == 0;
+            is_static.push(stat);
+            let name = b["name"].as_str().unwrap();
+            let link = model.links.iter().rposition(|l| l.name == name);
+            if stat {
+                assert!(link.is_none(), "{what}: static body {name} became a link");
+                continue;
+            }
+            moving_bodies += 1;
+            let link = &model.links[link.unwrap_or_else(|| panic!("{what}: no link for body {name}"))];
+            let mass = b["mass"].as_f64().unwrap();
+            assert!(close(&[link.inertia.mass], &[mass], 1e-9, 0.0), "{what}: mass of {name}: {} vs {mass}", link.inertia.mass);
+            // Our COM is in the last link's frame, at the last joint's anchor.
+            let anchor = numbers(&b["last_joint_pos"]);
+            let com: Vec<f64> = (0..3).map(|k| link.inertia.com[k] + anchor[k]).collect();
+            let ipos = numbers(&b["ipos"]);
+            assert!(close(&com, &ipos, 1e-9, 1e-6), "{what}: COM of {name}: {com:?} vs {ipos:?}");
+            // MuJoCo's principal frame, rebuilt here: R(iquat)·diag(inertia)·R(iquat)ᵀ.
+            let q = numbers(&b["iquat"]);
+            let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+                .to_rotation_matrix()
+                .into_inner();
+            let full = r * nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from_vec(numbers(&b["inertia"]))) * r.transpose();
+            assert!(
+                close(link.inertia.inertia.as_slice(), full.as_slice(), 1e-9, 1e-6),
+                "{what}: inertia of {name}:\n{}\nvs MuJoCo\n{full}",
+                link.inertia.inertia
+            );
+        }
+        // Every body of the fixtures is named, so distinct link names are the moving bodies.
+        let names: std::collections::BTreeSet<&str> = model.links.iter().map(|l| l.name.as_str()).collect();
+        assert_eq!(names.len(), moving_bodies, "{what}: one chain of links per moving body");
+    }
+}
