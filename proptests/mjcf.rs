@@ -233,3 +233,102 @@ fn mass_properties_match_mujoco() {
         assert_eq!(names.len(), moving_bodies, "{what}: one chain of links per moving body");
     }
 }
+
+use shac::sim::mjcf::BuiltinModel;
+
+/// Joint names in link order (fixed links left out).
+fn joint_names(m: &Model) -> Vec<&str> {
+    m.links
+        .iter()
+        .filter(|l| l.joint.kind != shac::sim::model::JointType::Fixed)
+        .map(|l| l.joint.name.as_str())
+        .collect()
+}
+
+/// Each built-in model loads with the joint order, action order (actuator dofs), total mass
+/// and contact-point count that spec/shac-reference.md §2.1–2.5 state.
+#[test]
+fn builtin_models_have_the_specified_structure() {
+    let leg = |s: &str| ["hip_x", "hip_z", "hip_y", "knee", "ankle_y", "ankle_x"].map(|j| format!("{s}_{j}"));
+    let arm = |s: &str| ["shoulder1", "shoulder2", "elbow"].map(|j| format!("{s}_{j}"));
+    let humanoid: Vec<String> = ["root", "abdomen_z", "abdomen_y", "abdomen_x"]
+        .iter()
+        .map(|s| s.to_string())
+        .chain(leg("right"))
+        .chain(leg("left"))
+        .chain(arm("right"))
+        .chain(arm("left"))
+        .collect();
+    let ant: Vec<String> = std::iter::once("root".to_string())
+        .chain((1..=4).flat_map(|i| [format!("hip_{i}"), format!("ankle_{i}")]))
+        .collect();
+    let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    // (model, joints, actuated dofs, spec mass (kg), half-width of the spec's rounding (kg),
+    // contact points)
+    type Case = (BuiltinModel, Vec<String>, std::ops::Range<usize>, f64, f64, usize);
+    let cases: Vec<Case> = vec![
+        (BuiltinModel::Cartpole, names(&["cart", "pole"]), 0..1, 52.5, 1e-12, 16),
+        (BuiltinModel::Hopper, names(&["rootx", "rootz", "rooty", "thigh_joint", "leg_joint", "foot_joint"]), 3..6, 15.8, 0.05, 8),
+        (
+            BuiltinModel::HalfCheetah,
+            names(&["ignorex", "ignorez", "ignorey", "bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot"]),
+            3..9,
+            21.2,
+            0.05,
+            16,
+        ),
+        (BuiltinModel::Ant, ant, 6..14, 182.0, 0.5, 25),
+        (BuiltinModel::Humanoid, humanoid, 6..27, 40.8, 0.05, 35),
+    ];
+    for (which, joints, actuated, mass, tol, contacts) in cases {
+        let m = which.load().unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(joint_names(&m), joints, "{which:?}: joint order");
+        let dofs: Vec<usize> = m.actuators.iter().map(|a| a.dof).collect();
+        assert_eq!(dofs, actuated.collect::<Vec<_>>(), "{which:?}: one motor per actuated dof, in joint order");
+        assert!((m.total_mass() - mass).abs() <= tol, "{which:?}: mass {} vs the spec's {mass}", m.total_mass());
+        assert_eq!(m.contacts.len(), contacts, "{which:?}: contact points");
+        assert_eq!(m.gravity, nalgebra::Vector3::new(0.0, 0.0, -9.81));
+    }
+    // The cart-pole's bodies exactly (spec §2.1): cart 0.5×0.5×0.2 m and pole 0.05×0.05×1 m at
+    // 1000 kg/m³, the pole's centre 0.5 m along it.
+    let m = BuiltinModel::Cartpole.load().unwrap();
+    assert!((m.links[0].inertia.mass - 50.0).abs() < 1e-12 && (m.links[1].inertia.mass - 2.5).abs() < 1e-12);
+    assert!((m.links[1].inertia.com - nalgebra::Vector3::new(0.0, 0.0, 0.5)).norm() < 1e-15);
+}
+
+/// The original DiffRL files (`../shared/assets/diffrl`) load with our joint order, and give
+/// our masses body by body once their own mass settings are undone: the ant file's density 5
+/// (ours is 1000, which the reference uses) and the cheetah's settotalmass = 14 (the reference
+/// ignores it; ours are the capsules at density 1000). Hopper and humanoid agree as they are.
+#[test]
+fn reference_files_give_our_masses() {
+    let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/diffrl");
+    let cases = [
+        (BuiltinModel::Hopper, "hopper.xml"),
+        (BuiltinModel::Ant, "ant.xml"),
+        (BuiltinModel::HalfCheetah, "half_cheetah.xml"),
+        (BuiltinModel::Humanoid, "humanoid.xml"),
+    ];
+    for (which, file) in cases {
+        let path = assets.join(file);
+        let reference = shac::sim::mjcf::load_file(&path).unwrap_or_else(|e| panic!("{e}"));
+        let ours = which.load().unwrap();
+        assert_eq!(joint_names(&reference), joint_names(&ours), "{file}: joint order");
+        let scale = match which {
+            BuiltinModel::Ant => 1000.0 / 5.0,
+            BuiltinModel::HalfCheetah => ours.total_mass() / 14.0,
+            _ => 1.0,
+        };
+        for link in ours.links.iter().filter(|l| l.inertia.mass > 0.0) {
+            let r = &reference.links[reference.links.iter().rposition(|l| l.name == link.name).unwrap()];
+            // 1e-12: the same volumes at a scaled density; only rounding differs.
+            let rel = (r.inertia.mass * scale - link.inertia.mass).abs() / link.inertia.mass;
+            assert!(rel < 1e-12, "{file}: body {}: {} × {scale} vs ours {}", link.name, r.inertia.mass, link.inertia.mass);
+            // Same centres and tensors (scaled): 1e-6 covers the reference's rounded quaternions
+            // (0.707107 for cos 45°, a relative error of 3e-7).
+            assert!((r.inertia.com - link.inertia.com).norm() < 1e-6, "{file}: COM of {}", link.name);
+            let diff = (r.inertia.inertia * scale - link.inertia.inertia).norm();
+            assert!(diff <= 1e-6 * link.inertia.inertia.norm(), "{file}: inertia of {}", link.name);
+        }
+    }
+}

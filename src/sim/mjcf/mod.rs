@@ -44,6 +44,7 @@
 //! Errors name the source, the line and column, and the reason; no input panics.
 
 mod attrs;
+mod builtin;
 mod error;
 mod geom;
 mod inertia;
@@ -55,6 +56,7 @@ use std::path::Path;
 use nalgebra::{Isometry3, Matrix3, Translation3, Vector3};
 use roxmltree::Node;
 
+pub use builtin::BuiltinModel;
 pub use error::{MjcfError, MjcfErrorKind};
 
 use self::attrs::{Defaults, Element, Reader, Source, ACTUATOR_TAGS, MAIN_CLASS};
