@@ -153,6 +153,26 @@ fn numbers(v: &serde_json::Value) -> Vec<f64> {
     v.as_array().expect("a JSON array").iter().map(|x| x.as_f64().expect("a number")).collect()
 }
 
+/// Every fixture file, parsed, with our model of its source file.
+fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
+    let mut files: Vec<_> = std::fs::read_dir(fixture_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 11, "fixtures missing: run fixtures/mujoco/make_fixtures.py");
+    files
+        .into_iter()
+        .map(|file| {
+            let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+            let source = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(fx["source"].as_str().unwrap());
+            let model = shac::sim::mjcf::load_file(source).unwrap_or_else(|e| panic!("{e}"));
+            (file, fx, model)
+        })
+        .collect()
+}
+
 /// ‖a − b‖ ≤ tol·max(‖b‖, floor): relative, with an absolute floor for quantities near zero.
 fn close(a: &[f64], b: &[f64], tol: f64, floor: f64) -> bool {
     let diff = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
@@ -168,18 +188,7 @@ fn close(a: &[f64], b: &[f64], tol: f64, floor: f64) -> bool {
 /// 1e-6 floors (kg·m², m) only matter for entries that are zero up to rounding.
 #[test]
 fn mass_properties_match_mujoco() {
-    let mut files: Vec<_> = std::fs::read_dir(fixture_dir())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
-        .collect();
-    files.sort();
-    assert!(files.len() >= 6, "fixtures missing: run fixtures/mujoco/make_fixtures.py");
-    for file in files {
-        let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
-        let source = fx["source"].as_str().unwrap();
-        let model = shac::sim::mjcf::load_file(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(source))
-            .unwrap_or_else(|e| panic!("{e}"));
+    for (file, fx, model) in fixtures() {
         let what = file.display();
         assert_eq!(model.nq as u64, fx["nq"].as_u64().unwrap(), "{what}: nq");
         assert_eq!(model.nv as u64, fx["nv"].as_u64().unwrap(), "{what}: nv");
@@ -329,6 +338,64 @@ fn reference_files_give_our_masses() {
             assert!((r.inertia.com - link.inertia.com).norm() < 1e-6, "{file}: COM of {}", link.name);
             let diff = (r.inertia.inertia * scale - link.inertia.inertia).norm();
             assert!(diff <= 1e-6 * link.inertia.inertia.norm(), "{file}: inertia of {}", link.name);
+        }
+    }
+}
+
+/// World frames of the links at q: T = T_parent · x_pj · X_J(q), with X_J a rotation about the
+/// axis by q (hinge), a translation along it (slide), the rotation of the unit quaternion
+/// (w x y z) (ball), or the pose (position, quaternion) itself (free). A test-local forward
+/// kinematics, written only to check the loader's link chains against MuJoCo's.
+fn link_frames(m: &Model, q: &[f64]) -> Vec<nalgebra::Isometry3<f64>> {
+    use nalgebra::{Isometry3, Quaternion, Translation3, Unit, UnitQuaternion};
+    use shac::sim::model::JointType;
+    let quat = |i: usize| UnitQuaternion::from_quaternion(Quaternion::new(q[i], q[i + 1], q[i + 2], q[i + 3]));
+    let mut frames: Vec<Isometry3<f64>> = Vec::new();
+    for link in &m.links {
+        let j = &link.joint;
+        let s = j.q_start;
+        let motion = match j.kind {
+            JointType::Revolute => Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&Unit::new_normalize(j.axis), q[s])),
+            JointType::Prismatic => Isometry3::from_parts(Translation3::from(j.axis * q[s]), UnitQuaternion::identity()),
+            JointType::Ball => Isometry3::from_parts(Translation3::identity(), quat(s)),
+            JointType::Free => Isometry3::from_parts(Translation3::new(q[s], q[s + 1], q[s + 2]), quat(s + 3)),
+            JointType::Fixed => Isometry3::identity(),
+        };
+        let parent = link.parent.map_or(Isometry3::identity(), |p| frames[p]);
+        frames.push(parent * link.x_pj * motion);
+    }
+    frames
+}
+
+/// The link chains (x_pj, axes, q layout) reproduce MuJoCo's body poses at every fixture state:
+/// a body's frame is its last link's frame translated back by the last joint's anchor.
+///
+/// Tolerance 1e-12 (m, and on rotation-matrix entries): a dozen composed transforms of unit
+/// size accumulate ≈1e-15 of rounding; anything wrong in the mapping is of order 1.
+#[test]
+fn link_chains_reproduce_mujoco_kinematics() {
+    for (file, fx, model) in fixtures() {
+        let bodies = fx["bodies"].as_array().unwrap();
+        for (k, state) in fx["states"].as_array().unwrap().iter().enumerate() {
+            let frames = link_frames(&model, &numbers(&state["qpos"]));
+            let (xpos, xquat) = (state["xpos"].as_array().unwrap(), state["xquat"].as_array().unwrap());
+            for (i, b) in bodies.iter().enumerate() {
+                let name = b["name"].as_str().unwrap();
+                let Some(link) = model.links.iter().rposition(|l| l.name == name) else { continue };
+                let anchor = nalgebra::Vector3::from_vec(numbers(&b["last_joint_pos"]));
+                let body = frames[link] * nalgebra::Translation3::from(-anchor);
+                let p = numbers(&xpos[i]);
+                let qm = numbers(&xquat[i]);
+                let r_mj = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qm[0], qm[1], qm[2], qm[3]))
+                    .to_rotation_matrix()
+                    .into_inner();
+                let r = body.rotation.to_rotation_matrix().into_inner();
+                assert!(
+                    close(body.translation.vector.as_slice(), &p, 1e-12, 1.0) && close(r.as_slice(), r_mj.as_slice(), 1e-12, 1.0),
+                    "{}: state {k}, body {name}: ours {body:?} vs MuJoCo {p:?} {qm:?}",
+                    file.display()
+                );
+            }
         }
     }
 }

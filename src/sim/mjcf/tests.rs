@@ -167,3 +167,11 @@ fn missing_file_is_an_io_error_naming_the_path() {
     assert!(matches!(e.kind, MjcfErrorKind::Io(_)));
     assert!(e.to_string().contains("/nonexistent/model.xml"));
 }
+
+#[test]
+fn a_bad_value_from_a_default_class_points_at_the_default() {
+    let head = "<default>\n<joint damping=\"-1\"/>\n</default>";
+    let (kind, line) = error_of(&model(head, "<body><joint/><geom size=\"1\"/></body>"));
+    assert!(matches!(kind, MjcfErrorKind::BadNumber { ref attribute, .. } if attribute == "damping"), "{kind:?}");
+    assert_eq!(line, 3);
+}
