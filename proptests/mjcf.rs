@@ -51,35 +51,76 @@ const FEATURES: &str = r#"<mujoco model="features">
 </mujoco>
 "#;
 
-/// Fragments that stress the parser when spliced in anywhere.
-const TOKENS: &[&str] = &[
-    "<", ">", "/>", "\"", "=", " ", "-", "0", "1e400", "nan", "inf", "-1", "0 0 0 0", "1 2",
-    "<body>", "</body>", "<joint/>", "<freejoint/>", "<geom/>", "<inertial/>", "<default>",
-    "</default>", " class=\"leg\"", " class=\"none\"", " childclass=\"foot\"", " type=\"free\"",
-    " type=\"ball\"", " type=\"box\"", " type=\"plane\"", " fromto=\"0 0 0 0 0 0\"", " size=\"0\"",
-    " quat=\"0 0 0 0\"", " euler=\"1 2 3\"", " range=\"5 -5\"", " limited=\"true\"", " mass=\"-1\"",
-    " joint=\"knee\"", " gear=\"\"", "<!--", "-->", "&amp;", "&bad;", " pos=\"1e308 1e308 1e308\"",
+/// Fragments spliced in anywhere (mostly breaking the XML itself).
+const TOKENS: &[&str] = &["<", ">", "/>", "\"", "=", " ", "-", "<!--", "-->", "&amp;", "&bad;", "</body>"];
+
+/// Attribute values that stress the loader's semantics while the XML stays well formed.
+const VALUES: &[&str] = &[
+    "", "0", "-1", "1e400", "nan", "inf", "1e308 1e308 1e308", "0 0 0", "0 0 0 0", "1 2", "1 2 3 4 5 6 7",
+    "x", "free", "ball", "slide", "hinge", "screw", "box", "plane", "mesh", "capsule", "true", "false",
+    "auto", "leg", "foot", "main", "none", "knee", "root", "radian", "degree", "XYZ", "xyq", "5 -5",
 ];
 
-/// One edit of the text: delete a span, insert a token, or duplicate a span.
+/// Whole elements inserted as a new line (well formed, often misplaced).
+const ELEMENTS: &[&str] = &[
+    "<joint/>", "<joint type=\"ball\"/>", "<freejoint/>", "<joint type=\"free\"/>",
+    "<geom size=\"0.1\"/>", "<geom type=\"capsule\" fromto=\"0 0 0 0 0 1\" size=\"0.1\"/>",
+    "<inertial pos=\"0 0 0\" mass=\"1\" diaginertia=\"1 1 1\"/>", "<body><joint/><geom size=\"1\"/></body>",
+    "<body childclass=\"leg\"><joint/></body>", "<site/>", "<frame/>", "<default class=\"x\"/>",
+    "<motor joint=\"toe_ball\"/>", "<general joint=\"hip_y\" biastype=\"affine\"/>", "<compiler angle=\"radian\"/>",
+];
+
+/// One edit of the text.
 #[derive(Clone, Debug)]
 enum Edit {
+    /// Delete a span of bytes.
     Delete { at: usize, len: usize },
+    /// Insert a raw token.
     Insert { at: usize, token: usize },
-    Duplicate { at: usize, len: usize },
+    /// Replace the n-th attribute value (modulo their count) with one of `VALUES`.
+    Value { nth: usize, value: usize },
+    /// Delete the n-th line.
+    DeleteLine { nth: usize },
+    /// Duplicate the n-th line.
+    DuplicateLine { nth: usize },
+    /// Insert one of `ELEMENTS` as a new line before the n-th line.
+    InsertElement { nth: usize, element: usize },
 }
 
 fn edit() -> impl Strategy<Value = Edit> {
     prop_oneof![
-        (0..FEATURES.len(), 1usize..40).prop_map(|(at, len)| Edit::Delete { at, len }),
-        (0..FEATURES.len(), 0..TOKENS.len()).prop_map(|(at, token)| Edit::Insert { at, token }),
-        (0..FEATURES.len(), 1usize..200).prop_map(|(at, len)| Edit::Duplicate { at, len }),
+        1 => (0..FEATURES.len(), 1usize..40).prop_map(|(at, len)| Edit::Delete { at, len }),
+        1 => (0..FEATURES.len(), 0..TOKENS.len()).prop_map(|(at, token)| Edit::Insert { at, token }),
+        6 => (0usize..1000, 0..VALUES.len()).prop_map(|(nth, value)| Edit::Value { nth, value }),
+        2 => (0usize..1000).prop_map(|nth| Edit::DeleteLine { nth }),
+        2 => (0usize..1000).prop_map(|nth| Edit::DuplicateLine { nth }),
+        3 => (0usize..1000, 0..ELEMENTS.len()).prop_map(|(nth, element)| Edit::InsertElement { nth, element }),
     ]
+}
+
+/// Byte ranges of the attribute values (between `="` and the next `"`).
+fn value_ranges(s: &str) -> Vec<std::ops::Range<usize>> {
+    let mut out = Vec::new();
+    let mut from = 0;
+    while let Some(i) = s[from..].find("=\"") {
+        let start = from + i + 2;
+        let Some(len) = s[start..].find('"') else { break };
+        out.push(start..start + len);
+        from = start + len + 1;
+    }
+    out
+}
+
+/// The index of the n-th line modulo the line count (0 when there are none).
+fn nth_line(count: usize) -> impl Fn(usize) -> usize {
+    move |nth| nth % count.max(1)
 }
 
 fn apply(text: &str, edits: &[Edit]) -> String {
     let mut s = text.to_string();
     for e in edits {
+        let mut lines: Vec<String> = s.lines().map(str::to_string).collect();
+        let line = nth_line(lines.len());
         match *e {
             Edit::Delete { at, len } => {
                 let at = at.min(s.len());
@@ -87,10 +128,25 @@ fn apply(text: &str, edits: &[Edit]) -> String {
                 s.replace_range(at..end, "");
             }
             Edit::Insert { at, token } => s.insert_str(at.min(s.len()), TOKENS[token]),
-            Edit::Duplicate { at, len } => {
-                let at = at.min(s.len());
-                let span = s[at..(at + len).min(s.len())].to_string();
-                s.insert_str(at, &span);
+            Edit::Value { nth, value } => {
+                let ranges = value_ranges(&s);
+                if !ranges.is_empty() {
+                    s.replace_range(ranges[nth % ranges.len()].clone(), VALUES[value]);
+                }
+            }
+            Edit::DeleteLine { .. } | Edit::DuplicateLine { .. } if lines.is_empty() => {}
+            Edit::DeleteLine { nth } => {
+                lines.remove(line(nth));
+                s = lines.join("\n");
+            }
+            Edit::DuplicateLine { nth } => {
+                let i = line(nth);
+                lines.insert(i, lines[i].clone());
+                s = lines.join("\n");
+            }
+            Edit::InsertElement { nth, element } => {
+                lines.insert(line(nth), ELEMENTS[element].to_string());
+                s = lines.join("\n");
             }
         }
     }
