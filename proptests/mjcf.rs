@@ -52,22 +52,66 @@ const FEATURES: &str = r#"<mujoco model="features">
 "#;
 
 /// Fragments spliced in anywhere (mostly breaking the XML itself).
-const TOKENS: &[&str] = &["<", ">", "/>", "\"", "=", " ", "-", "<!--", "-->", "&amp;", "&bad;", "</body>"];
+const TOKENS: &[&str] = &[
+    "<", ">", "/>", "\"", "=", " ", "-", "<!--", "-->", "&amp;", "&bad;", "</body>",
+];
 
 /// Attribute values that stress the loader's semantics while the XML stays well formed.
 const VALUES: &[&str] = &[
-    "", "0", "-1", "1e400", "nan", "inf", "1e308 1e308 1e308", "0 0 0", "0 0 0 0", "1 2", "1 2 3 4 5 6 7",
-    "x", "free", "ball", "slide", "hinge", "screw", "box", "plane", "mesh", "capsule", "true", "false",
-    "auto", "leg", "foot", "main", "none", "knee", "root", "radian", "degree", "XYZ", "xyq", "5 -5",
+    "",
+    "0",
+    "-1",
+    "1e400",
+    "nan",
+    "inf",
+    "1e308 1e308 1e308",
+    "0 0 0",
+    "0 0 0 0",
+    "1 2",
+    "1 2 3 4 5 6 7",
+    "x",
+    "free",
+    "ball",
+    "slide",
+    "hinge",
+    "screw",
+    "box",
+    "plane",
+    "mesh",
+    "capsule",
+    "true",
+    "false",
+    "auto",
+    "leg",
+    "foot",
+    "main",
+    "none",
+    "knee",
+    "root",
+    "radian",
+    "degree",
+    "XYZ",
+    "xyq",
+    "5 -5",
 ];
 
 /// Whole elements inserted as a new line (well formed, often misplaced).
 const ELEMENTS: &[&str] = &[
-    "<joint/>", "<joint type=\"ball\"/>", "<freejoint/>", "<joint type=\"free\"/>",
-    "<geom size=\"0.1\"/>", "<geom type=\"capsule\" fromto=\"0 0 0 0 0 1\" size=\"0.1\"/>",
-    "<inertial pos=\"0 0 0\" mass=\"1\" diaginertia=\"1 1 1\"/>", "<body><joint/><geom size=\"1\"/></body>",
-    "<body childclass=\"leg\"><joint/></body>", "<site/>", "<frame/>", "<default class=\"x\"/>",
-    "<motor joint=\"toe_ball\"/>", "<general joint=\"hip_y\" biastype=\"affine\"/>", "<compiler angle=\"radian\"/>",
+    "<joint/>",
+    "<joint type=\"ball\"/>",
+    "<freejoint/>",
+    "<joint type=\"free\"/>",
+    "<geom size=\"0.1\"/>",
+    "<geom type=\"capsule\" fromto=\"0 0 0 0 0 1\" size=\"0.1\"/>",
+    "<inertial pos=\"0 0 0\" mass=\"1\" diaginertia=\"1 1 1\"/>",
+    "<body><joint/><geom size=\"1\"/></body>",
+    "<body childclass=\"leg\"><joint/></body>",
+    "<site/>",
+    "<frame/>",
+    "<default class=\"x\"/>",
+    "<motor joint=\"toe_ball\"/>",
+    "<general joint=\"hip_y\" biastype=\"affine\"/>",
+    "<compiler angle=\"radian\"/>",
 ];
 
 /// One edit of the text.
@@ -104,7 +148,9 @@ fn value_ranges(s: &str) -> Vec<std::ops::Range<usize>> {
     let mut from = 0;
     while let Some(i) = s[from..].find("=\"") {
         let start = from + i + 2;
-        let Some(len) = s[start..].find('"') else { break };
+        let Some(len) = s[start..].find('"') else {
+            break;
+        };
         out.push(start..start + len);
         from = start + len + 1;
     }
@@ -158,12 +204,21 @@ fn assert_well_formed(m: &Model) -> Result<(), TestCaseError> {
     prop_assert_eq!(m.nq, m.qpos0.len());
     let (mut q, mut v) = (0, 0);
     for (i, l) in m.links.iter().enumerate() {
-        prop_assert!(l.parent.is_none_or(|p| p < i), "parent after child at link {}", i);
+        prop_assert!(
+            l.parent.is_none_or(|p| p < i),
+            "parent after child at link {}",
+            i
+        );
         prop_assert_eq!((l.joint.q_start, l.joint.v_start), (q, v));
         q += l.joint.kind.nq();
         v += l.joint.kind.nv();
         prop_assert!(l.inertia.mass.is_finite() && l.inertia.mass >= 0.0);
-        prop_assert!(l.inertia.inertia.iter().chain(l.inertia.com.iter()).all(|x| x.is_finite()));
+        prop_assert!(l
+            .inertia
+            .inertia
+            .iter()
+            .chain(l.inertia.com.iter())
+            .all(|x| x.is_finite()));
         prop_assert!(l.x_pj.to_homogeneous().iter().all(|x| x.is_finite()));
         prop_assert!((l.joint.axis.norm() - 1.0).abs() < 1e-12);
     }
@@ -206,7 +261,11 @@ fn fixture_dir() -> std::path::PathBuf {
 }
 
 fn numbers(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array().expect("a JSON array").iter().map(|x| x.as_f64().expect("a number")).collect()
+    v.as_array()
+        .expect("a JSON array")
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect()
 }
 
 /// Every fixture file, parsed, with our model of its source file.
@@ -217,12 +276,17 @@ fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
         .filter(|p| p.extension().is_some_and(|e| e == "json"))
         .collect();
     files.sort();
-    assert!(files.len() >= 11, "fixtures missing: run fixtures/mujoco/make_fixtures.py");
+    assert!(
+        files.len() >= 11,
+        "fixtures missing: run fixtures/mujoco/make_fixtures.py"
+    );
     files
         .into_iter()
         .map(|file| {
-            let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
-            let source = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(fx["source"].as_str().unwrap());
+            let fx: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+            let source = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join(fx["source"].as_str().unwrap());
             let model = shac::sim::mjcf::load_file(source).unwrap_or_else(|e| panic!("{e}"));
             (file, fx, model)
         })
@@ -231,7 +295,12 @@ fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
 
 /// ‖a − b‖ ≤ tol·max(‖b‖, floor): relative, with an absolute floor for quantities near zero.
 fn close(a: &[f64], b: &[f64], tol: f64, floor: f64) -> bool {
-    let diff = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
+    let diff = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt();
     let size = b.iter().map(|y| y * y).sum::<f64>().sqrt();
     a.len() == b.len() && diff <= tol * size.max(floor)
 }
@@ -248,14 +317,23 @@ fn mass_properties_match_mujoco() {
         let what = file.display();
         assert_eq!(model.nq as u64, fx["nq"].as_u64().unwrap(), "{what}: nq");
         assert_eq!(model.nv as u64, fx["nv"].as_u64().unwrap(), "{what}: nv");
-        assert_eq!(model.gravity.as_slice(), numbers(&fx["gravity"]).as_slice(), "{what}: gravity");
+        assert_eq!(
+            model.gravity.as_slice(),
+            numbers(&fx["gravity"]).as_slice(),
+            "{what}: gravity"
+        );
         let our_joints: Vec<&str> = model
             .links
             .iter()
             .filter(|l| l.joint.kind != shac::sim::model::JointType::Fixed)
             .map(|l| l.joint.name.as_str())
             .collect();
-        let mj_joints: Vec<&str> = fx["jnt_names"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
+        let mj_joints: Vec<&str> = fx["jnt_names"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|n| n.as_str().unwrap())
+            .collect();
         assert_eq!(our_joints, mj_joints, "{what}: joint order");
 
         let bodies = fx["bodies"].as_array().unwrap();
@@ -273,20 +351,33 @@ fn mass_properties_match_mujoco() {
                 continue;
             }
             moving_bodies += 1;
-            let link = &model.links[link.unwrap_or_else(|| panic!("{what}: no link for body {name}"))];
+            let link =
+                &model.links[link.unwrap_or_else(|| panic!("{what}: no link for body {name}"))];
             let mass = b["mass"].as_f64().unwrap();
-            assert!(close(&[link.inertia.mass], &[mass], 1e-9, 0.0), "{what}: mass of {name}: {} vs {mass}", link.inertia.mass);
+            assert!(
+                close(&[link.inertia.mass], &[mass], 1e-9, 0.0),
+                "{what}: mass of {name}: {} vs {mass}",
+                link.inertia.mass
+            );
             // Our COM is in the last link's frame, at the last joint's anchor.
             let anchor = numbers(&b["last_joint_pos"]);
             let com: Vec<f64> = (0..3).map(|k| link.inertia.com[k] + anchor[k]).collect();
             let ipos = numbers(&b["ipos"]);
-            assert!(close(&com, &ipos, 1e-9, 1e-6), "{what}: COM of {name}: {com:?} vs {ipos:?}");
+            assert!(
+                close(&com, &ipos, 1e-9, 1e-6),
+                "{what}: COM of {name}: {com:?} vs {ipos:?}"
+            );
             // MuJoCo's principal frame, rebuilt here: R(iquat)·diag(inertia)·R(iquat)ᵀ.
             let q = numbers(&b["iquat"]);
-            let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
-                .to_rotation_matrix()
-                .into_inner();
-            let full = r * nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from_vec(numbers(&b["inertia"]))) * r.transpose();
+            let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                q[0], q[1], q[2], q[3],
+            ))
+            .to_rotation_matrix()
+            .into_inner();
+            let full =
+                r * nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::from_vec(numbers(
+                    &b["inertia"],
+                ))) * r.transpose();
             assert!(
                 close(link.inertia.inertia.as_slice(), full.as_slice(), 1e-9, 1e-6),
                 "{what}: inertia of {name}:\n{}\nvs MuJoCo\n{full}",
@@ -294,8 +385,13 @@ fn mass_properties_match_mujoco() {
             );
         }
         // Every body of the fixtures is named, so distinct link names are the moving bodies.
-        let names: std::collections::BTreeSet<&str> = model.links.iter().map(|l| l.name.as_str()).collect();
-        assert_eq!(names.len(), moving_bodies, "{what}: one chain of links per moving body");
+        let names: std::collections::BTreeSet<&str> =
+            model.links.iter().map(|l| l.name.as_str()).collect();
+        assert_eq!(
+            names.len(),
+            moving_bodies,
+            "{what}: one chain of links per moving body"
+        );
     }
 }
 
@@ -314,7 +410,9 @@ fn joint_names(m: &Model) -> Vec<&str> {
 /// and contact-point count that spec/shac-reference.md §2.1–2.5 state.
 #[test]
 fn builtin_models_have_the_specified_structure() {
-    let leg = |s: &str| ["hip_x", "hip_z", "hip_y", "knee", "ankle_y", "ankle_x"].map(|j| format!("{s}_{j}"));
+    let leg = |s: &str| {
+        ["hip_x", "hip_z", "hip_y", "knee", "ankle_y", "ankle_x"].map(|j| format!("{s}_{j}"))
+    };
     let arm = |s: &str| ["shoulder1", "shoulder2", "elbow"].map(|j| format!("{s}_{j}"));
     let humanoid: Vec<String> = ["root", "abdomen_z", "abdomen_y", "abdomen_x"]
         .iter()
@@ -330,13 +428,44 @@ fn builtin_models_have_the_specified_structure() {
     let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     // (model, joints, actuated dofs, spec mass (kg), half-width of the spec's rounding (kg),
     // contact points)
-    type Case = (BuiltinModel, Vec<String>, std::ops::Range<usize>, f64, f64, usize);
+    type Case = (
+        BuiltinModel,
+        Vec<String>,
+        std::ops::Range<usize>,
+        f64,
+        f64,
+        usize,
+    );
     let cases: Vec<Case> = vec![
-        (BuiltinModel::Cartpole, names(&["cart", "pole"]), 0..1, 52.5, 1e-12, 16),
-        (BuiltinModel::Hopper, names(&["rootx", "rootz", "rooty", "thigh_joint", "leg_joint", "foot_joint"]), 3..6, 15.8, 0.05, 8),
+        (
+            BuiltinModel::Cartpole,
+            names(&["cart", "pole"]),
+            0..1,
+            52.5,
+            1e-12,
+            16,
+        ),
+        (
+            BuiltinModel::Hopper,
+            names(&[
+                "rootx",
+                "rootz",
+                "rooty",
+                "thigh_joint",
+                "leg_joint",
+                "foot_joint",
+            ]),
+            3..6,
+            15.8,
+            0.05,
+            8,
+        ),
         (
             BuiltinModel::HalfCheetah,
-            names(&["ignorex", "ignorez", "ignorey", "bthigh", "bshin", "bfoot", "fthigh", "fshin", "ffoot"]),
+            names(&[
+                "ignorex", "ignorez", "ignorey", "bthigh", "bshin", "bfoot", "fthigh", "fshin",
+                "ffoot",
+            ]),
             3..9,
             21.2,
             0.05,
@@ -349,15 +478,26 @@ fn builtin_models_have_the_specified_structure() {
         let m = which.load().unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(joint_names(&m), joints, "{which:?}: joint order");
         let dofs: Vec<usize> = m.actuators.iter().map(|a| a.dof).collect();
-        assert_eq!(dofs, actuated.collect::<Vec<_>>(), "{which:?}: one motor per actuated dof, in joint order");
-        assert!((m.total_mass() - mass).abs() <= tol, "{which:?}: mass {} vs the spec's {mass}", m.total_mass());
+        assert_eq!(
+            dofs,
+            actuated.collect::<Vec<_>>(),
+            "{which:?}: one motor per actuated dof, in joint order"
+        );
+        assert!(
+            (m.total_mass() - mass).abs() <= tol,
+            "{which:?}: mass {} vs the spec's {mass}",
+            m.total_mass()
+        );
         assert_eq!(m.contacts.len(), contacts, "{which:?}: contact points");
         assert_eq!(m.gravity, nalgebra::Vector3::new(0.0, 0.0, -9.81));
     }
     // The cart-pole's bodies exactly (spec §2.1): cart 0.5×0.5×0.2 m and pole 0.05×0.05×1 m at
     // 1000 kg/m³, the pole's centre 0.5 m along it.
     let m = BuiltinModel::Cartpole.load().unwrap();
-    assert!((m.links[0].inertia.mass - 50.0).abs() < 1e-12 && (m.links[1].inertia.mass - 2.5).abs() < 1e-12);
+    assert!(
+        (m.links[0].inertia.mass - 50.0).abs() < 1e-12
+            && (m.links[1].inertia.mass - 2.5).abs() < 1e-12
+    );
     assert!((m.links[1].inertia.com - nalgebra::Vector3::new(0.0, 0.0, 0.5)).norm() < 1e-15);
 }
 
@@ -378,22 +518,44 @@ fn reference_files_give_our_masses() {
         let path = assets.join(file);
         let reference = shac::sim::mjcf::load_file(&path).unwrap_or_else(|e| panic!("{e}"));
         let ours = which.load().unwrap();
-        assert_eq!(joint_names(&reference), joint_names(&ours), "{file}: joint order");
+        assert_eq!(
+            joint_names(&reference),
+            joint_names(&ours),
+            "{file}: joint order"
+        );
         let scale = match which {
             BuiltinModel::Ant => 1000.0 / 5.0,
             BuiltinModel::HalfCheetah => ours.total_mass() / 14.0,
             _ => 1.0,
         };
         for link in ours.links.iter().filter(|l| l.inertia.mass > 0.0) {
-            let r = &reference.links[reference.links.iter().rposition(|l| l.name == link.name).unwrap()];
+            let r = &reference.links[reference
+                .links
+                .iter()
+                .rposition(|l| l.name == link.name)
+                .unwrap()];
             // 1e-12: the same volumes at a scaled density; only rounding differs.
             let rel = (r.inertia.mass * scale - link.inertia.mass).abs() / link.inertia.mass;
-            assert!(rel < 1e-12, "{file}: body {}: {} × {scale} vs ours {}", link.name, r.inertia.mass, link.inertia.mass);
+            assert!(
+                rel < 1e-12,
+                "{file}: body {}: {} × {scale} vs ours {}",
+                link.name,
+                r.inertia.mass,
+                link.inertia.mass
+            );
             // Same centres and tensors (scaled): 1e-6 covers the reference's rounded quaternions
             // (0.707107 for cos 45°, a relative error of 3e-7).
-            assert!((r.inertia.com - link.inertia.com).norm() < 1e-6, "{file}: COM of {}", link.name);
+            assert!(
+                (r.inertia.com - link.inertia.com).norm() < 1e-6,
+                "{file}: COM of {}",
+                link.name
+            );
             let diff = (r.inertia.inertia * scale - link.inertia.inertia).norm();
-            assert!(diff <= 1e-6 * link.inertia.inertia.norm(), "{file}: inertia of {}", link.name);
+            assert!(
+                diff <= 1e-6 * link.inertia.inertia.norm(),
+                "{file}: inertia of {}",
+                link.name
+            );
         }
     }
 }
@@ -405,16 +567,26 @@ fn reference_files_give_our_masses() {
 fn link_frames(m: &Model, q: &[f64]) -> Vec<nalgebra::Isometry3<f64>> {
     use nalgebra::{Isometry3, Quaternion, Translation3, Unit, UnitQuaternion};
     use shac::sim::model::JointType;
-    let quat = |i: usize| UnitQuaternion::from_quaternion(Quaternion::new(q[i], q[i + 1], q[i + 2], q[i + 3]));
+    let quat = |i: usize| {
+        UnitQuaternion::from_quaternion(Quaternion::new(q[i], q[i + 1], q[i + 2], q[i + 3]))
+    };
     let mut frames: Vec<Isometry3<f64>> = Vec::new();
     for link in &m.links {
         let j = &link.joint;
         let s = j.q_start;
         let motion = match j.kind {
-            JointType::Revolute => Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&Unit::new_normalize(j.axis), q[s])),
-            JointType::Prismatic => Isometry3::from_parts(Translation3::from(j.axis * q[s]), UnitQuaternion::identity()),
+            JointType::Revolute => Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_axis_angle(&Unit::new_normalize(j.axis), q[s]),
+            ),
+            JointType::Prismatic => Isometry3::from_parts(
+                Translation3::from(j.axis * q[s]),
+                UnitQuaternion::identity(),
+            ),
             JointType::Ball => Isometry3::from_parts(Translation3::identity(), quat(s)),
-            JointType::Free => Isometry3::from_parts(Translation3::new(q[s], q[s + 1], q[s + 2]), quat(s + 3)),
+            JointType::Free => {
+                Isometry3::from_parts(Translation3::new(q[s], q[s + 1], q[s + 2]), quat(s + 3))
+            }
             JointType::Fixed => Isometry3::identity(),
         };
         let parent = link.parent.map_or(Isometry3::identity(), |p| frames[p]);
@@ -434,20 +606,28 @@ fn link_chains_reproduce_mujoco_kinematics() {
         let bodies = fx["bodies"].as_array().unwrap();
         for (k, state) in fx["states"].as_array().unwrap().iter().enumerate() {
             let frames = link_frames(&model, &numbers(&state["qpos"]));
-            let (xpos, xquat) = (state["xpos"].as_array().unwrap(), state["xquat"].as_array().unwrap());
+            let (xpos, xquat) = (
+                state["xpos"].as_array().unwrap(),
+                state["xquat"].as_array().unwrap(),
+            );
             for (i, b) in bodies.iter().enumerate() {
                 let name = b["name"].as_str().unwrap();
-                let Some(link) = model.links.iter().rposition(|l| l.name == name) else { continue };
+                let Some(link) = model.links.iter().rposition(|l| l.name == name) else {
+                    continue;
+                };
                 let anchor = nalgebra::Vector3::from_vec(numbers(&b["last_joint_pos"]));
                 let body = frames[link] * nalgebra::Translation3::from(-anchor);
                 let p = numbers(&xpos[i]);
                 let qm = numbers(&xquat[i]);
-                let r_mj = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(qm[0], qm[1], qm[2], qm[3]))
-                    .to_rotation_matrix()
-                    .into_inner();
+                let r_mj = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                    qm[0], qm[1], qm[2], qm[3],
+                ))
+                .to_rotation_matrix()
+                .into_inner();
                 let r = body.rotation.to_rotation_matrix().into_inner();
                 assert!(
-                    close(body.translation.vector.as_slice(), &p, 1e-12, 1.0) && close(r.as_slice(), r_mj.as_slice(), 1e-12, 1.0),
+                    close(body.translation.vector.as_slice(), &p, 1e-12, 1.0)
+                        && close(r.as_slice(), r_mj.as_slice(), 1e-12, 1.0),
                     "{}: state {k}, body {name}: ours {body:?} vs MuJoCo {p:?} {qm:?}",
                     file.display()
                 );

@@ -11,8 +11,17 @@ use roxmltree::{Document, Node};
 use super::error::{MjcfError, MjcfErrorKind};
 
 /// The actuator elements: MuJoCo keeps one actuator default per class that all of them set.
-pub(super) const ACTUATOR_TAGS: &[&str] =
-    &["general", "motor", "position", "velocity", "intvelocity", "damper", "cylinder", "muscle", "adhesion"];
+pub(super) const ACTUATOR_TAGS: &[&str] = &[
+    "general",
+    "motor",
+    "position",
+    "velocity",
+    "intvelocity",
+    "damper",
+    "cylinder",
+    "muscle",
+    "adhesion",
+];
 
 /// Where a message points: the source name and the document (for line and column).
 #[derive(Clone, Copy)]
@@ -25,7 +34,12 @@ impl<'a, 'input> Source<'a, 'input> {
     /// An error at byte offset `pos` of the text.
     pub fn error_at(&self, pos: usize, kind: MjcfErrorKind) -> MjcfError {
         let p = self.doc.text_pos_at(pos);
-        MjcfError { source_name: self.name.to_string(), line: p.row, column: p.col, kind }
+        MjcfError {
+            source_name: self.name.to_string(),
+            line: p.row,
+            column: p.col,
+            kind,
+        }
     }
 
     /// An error at the start of `node`.
@@ -52,7 +66,9 @@ impl<'a, 'input> Defaults<'a, 'input> {
     /// Collects the classes of every top-level `<default>` element (nested ones inherit from
     /// their parent). Errors: a nested default without `class`, a class defined twice.
     pub fn collect(src: &Source<'a, 'input>, root: Node<'a, 'input>) -> Result<Self, MjcfError> {
-        let mut defaults = Defaults { classes: HashMap::new() };
+        let mut defaults = Defaults {
+            classes: HashMap::new(),
+        };
         for node in root.children().filter(|n| n.has_tag_name("default")) {
             defaults.add(src, node, None)?;
         }
@@ -71,12 +87,18 @@ impl<'a, 'input> Defaults<'a, 'input> {
             (None, Some(_)) => {
                 return Err(src.error_node(
                     node,
-                    MjcfErrorKind::MissingAttribute { element: "default".into(), attribute: "class".into() },
+                    MjcfErrorKind::MissingAttribute {
+                        element: "default".into(),
+                        attribute: "class".into(),
+                    },
                 ))
             }
         };
         if self.classes.contains_key(name) {
-            return Err(src.error_node(node, MjcfErrorKind::Invalid(format!("default class \"{name}\" is defined twice"))));
+            return Err(src.error_node(
+                node,
+                MjcfErrorKind::Invalid(format!("default class \"{name}\" is defined twice")),
+            ));
         }
         self.classes.insert(name, DefaultClass { parent, node });
         for child in node.children().filter(|n| n.has_tag_name("default")) {
@@ -153,7 +175,8 @@ impl<'a, 'input> Reader<'a, 'input> {
     ) -> Result<Element<'a, 'input>, MjcfError> {
         let class = match node.attribute_node("class") {
             Some(a) => {
-                self.defaults.check_class(&self.src, a.value(), a.range_value().start)?;
+                self.defaults
+                    .check_class(&self.src, a.value(), a.range_value().start)?;
                 a.value()
             }
             None => inherited,
@@ -164,14 +187,24 @@ impl<'a, 'input> Reader<'a, 'input> {
     /// The attribute on the element itself or in its default classes.
     pub fn raw(&self, el: &Element<'a, 'input>, name: &'a str) -> Option<Raw<'a>> {
         if let Some(a) = el.node.attribute_node(name) {
-            return Some(Raw { name, value: a.value(), pos: a.range_value().start });
+            return Some(Raw {
+                name,
+                value: a.value(),
+                pos: a.range_value().start,
+            });
         }
-        self.defaults.lookup(el.class, el.tags, name).map(|(value, pos)| Raw { name, value, pos })
+        self.defaults
+            .lookup(el.class, el.tags, name)
+            .map(|(value, pos)| Raw { name, value, pos })
     }
 
     /// The attribute on the element itself only (no defaults), as for `name` and `class`.
     pub fn own(&self, el: &Element<'a, 'input>, name: &'a str) -> Option<Raw<'a>> {
-        el.node.attribute_node(name).map(|a| Raw { name, value: a.value(), pos: a.range_value().start })
+        el.node.attribute_node(name).map(|a| Raw {
+            name,
+            value: a.value(),
+            pos: a.range_value().start,
+        })
     }
 
     /// An error pointing at an attribute value.
@@ -195,10 +228,18 @@ impl<'a, 'input> Reader<'a, 'input> {
         let bad = |expected: String| {
             self.error(
                 raw,
-                MjcfErrorKind::BadNumber { attribute: raw.name.into(), value: raw.value.into(), expected },
+                MjcfErrorKind::BadNumber {
+                    attribute: raw.name.into(),
+                    value: raw.value.into(),
+                    expected,
+                },
             )
         };
-        let count = if min == max { format!("{min}") } else { format!("{min} to {max}") };
+        let count = if min == max {
+            format!("{min}")
+        } else {
+            format!("{min} to {max}")
+        };
         let mut out = Vec::new();
         for word in raw.value.split_ascii_whitespace() {
             match word.parse::<f64>() {
@@ -207,13 +248,20 @@ impl<'a, 'input> Reader<'a, 'input> {
             }
         }
         if out.len() < min || out.len() > max {
-            return Err(bad(format!("expected {count} numbers, found {}", out.len())));
+            return Err(bad(format!(
+                "expected {count} numbers, found {}",
+                out.len()
+            )));
         }
         Ok(out)
     }
 
     /// Exactly N numbers, if the attribute is present.
-    pub fn array<const N: usize>(&self, el: &Element<'a, 'input>, name: &'a str) -> Result<Option<[f64; N]>, MjcfError> {
+    pub fn array<const N: usize>(
+        &self,
+        el: &Element<'a, 'input>,
+        name: &'a str,
+    ) -> Result<Option<[f64; N]>, MjcfError> {
         match self.raw(el, name) {
             None => Ok(None),
             Some(raw) => {
@@ -226,24 +274,44 @@ impl<'a, 'input> Reader<'a, 'input> {
     }
 
     /// One number, or `default` when absent.
-    pub fn number(&self, el: &Element<'a, 'input>, name: &'a str, default: f64) -> Result<f64, MjcfError> {
+    pub fn number(
+        &self,
+        el: &Element<'a, 'input>,
+        name: &'a str,
+        default: f64,
+    ) -> Result<f64, MjcfError> {
         Ok(self.array::<1>(el, name)?.map_or(default, |a| a[0]))
     }
 
     /// One non-negative number, or `default` when absent.
-    pub fn nonnegative(&self, el: &Element<'a, 'input>, name: &'a str, default: f64) -> Result<f64, MjcfError> {
+    pub fn nonnegative(
+        &self,
+        el: &Element<'a, 'input>,
+        name: &'a str,
+        default: f64,
+    ) -> Result<f64, MjcfError> {
         let x = self.number(el, name, default)?;
         match self.raw(el, name) {
             Some(raw) if x < 0.0 => Err(self.error(
                 &raw,
-                MjcfErrorKind::BadNumber { attribute: name.into(), value: raw.value.into(), expected: "must not be negative".into() },
+                MjcfErrorKind::BadNumber {
+                    attribute: name.into(),
+                    value: raw.value.into(),
+                    expected: "must not be negative".into(),
+                },
             )),
             _ => Ok(x),
         }
     }
 
     /// One of `choices` (returned as its index), or `default` (an index) when absent.
-    pub fn keyword(&self, el: &Element<'a, 'input>, name: &'a str, choices: &[&str], default: usize) -> Result<usize, MjcfError> {
+    pub fn keyword(
+        &self,
+        el: &Element<'a, 'input>,
+        name: &'a str,
+        choices: &[&str],
+        default: usize,
+    ) -> Result<usize, MjcfError> {
         match self.raw(el, name) {
             None => Ok(default),
             Some(raw) => choices.iter().position(|c| *c == raw.value).ok_or_else(|| {
@@ -260,7 +328,12 @@ impl<'a, 'input> Reader<'a, 'input> {
     }
 
     /// `true`/`false`, or `default` when absent.
-    pub fn boolean(&self, el: &Element<'a, 'input>, name: &'a str, default: bool) -> Result<bool, MjcfError> {
+    pub fn boolean(
+        &self,
+        el: &Element<'a, 'input>,
+        name: &'a str,
+        default: bool,
+    ) -> Result<bool, MjcfError> {
         Ok(self.keyword(el, name, &["false", "true"], default as usize)? == 1)
     }
 }

@@ -21,8 +21,13 @@ pub enum BuiltinModel {
 
 impl BuiltinModel {
     /// Every built-in model.
-    pub const ALL: [BuiltinModel; 5] =
-        [BuiltinModel::Cartpole, BuiltinModel::Hopper, BuiltinModel::HalfCheetah, BuiltinModel::Ant, BuiltinModel::Humanoid];
+    pub const ALL: [BuiltinModel; 5] = [
+        BuiltinModel::Cartpole,
+        BuiltinModel::Hopper,
+        BuiltinModel::HalfCheetah,
+        BuiltinModel::Ant,
+        BuiltinModel::Humanoid,
+    ];
 
     /// The file name under `models/`.
     pub fn file_name(self) -> &'static str {

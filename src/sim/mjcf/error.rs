@@ -22,20 +22,34 @@ pub enum MjcfErrorKind {
     #[error("unknown joint type \"{0}\" (expected free, ball, hinge or slide)")]
     UnknownJointType(String),
     /// A geom `type` other than sphere, capsule, box, cylinder, ellipsoid (and plane on the world).
-    #[error("unsupported geom type \"{0}\" (expected sphere, capsule, box, cylinder or ellipsoid)")]
+    #[error(
+        "unsupported geom type \"{0}\" (expected sphere, capsule, box, cylinder or ellipsoid)"
+    )]
     UnknownGeomType(String),
     /// A required attribute is absent (also from the default classes).
     #[error("<{element}> needs the attribute \"{attribute}\"")]
     MissingAttribute { element: String, attribute: String },
     /// An attribute is not a finite number, or has the wrong count of numbers.
     #[error("attribute \"{attribute}\" = \"{value}\": {expected}")]
-    BadNumber { attribute: String, value: String, expected: String },
+    BadNumber {
+        attribute: String,
+        value: String,
+        expected: String,
+    },
     /// An attribute's value is not one of the allowed keywords.
     #[error("attribute \"{attribute}\" = \"{value}\": expected {expected}")]
-    BadKeyword { attribute: String, value: String, expected: String },
+    BadKeyword {
+        attribute: String,
+        value: String,
+        expected: String,
+    },
     /// A quaternion (or rotation axis) of zero length.
     #[error("attribute \"{attribute}\" = \"{value}\": {reason}")]
-    BadOrientation { attribute: String, value: String, reason: String },
+    BadOrientation {
+        attribute: String,
+        value: String,
+        reason: String,
+    },
     /// A `class` or `childclass` naming no `<default>` class.
     #[error("unknown default class \"{0}\"")]
     UnknownClass(String),

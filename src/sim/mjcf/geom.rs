@@ -41,13 +41,23 @@ impl Geom {
     pub fn shape(&self) -> Option<Shape> {
         let kind = match self.solid? {
             Solid::Sphere { radius } => ShapeKind::Sphere { radius },
-            Solid::Capsule { radius, half_length } => ShapeKind::Capsule { radius, half_length },
+            Solid::Capsule {
+                radius,
+                half_length,
+            } => ShapeKind::Capsule {
+                radius,
+                half_length,
+            },
             Solid::Box { half } => ShapeKind::Box { half_extents: half },
             Solid::Cylinder { .. } | Solid::Ellipsoid { .. } => return None,
         };
         let pose = match kind {
             ShapeKind::Capsule { .. } => {
-                self.pose * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -std::f64::consts::FRAC_PI_2)
+                self.pose
+                    * UnitQuaternion::from_axis_angle(
+                        &Vector3::y_axis(),
+                        -std::f64::consts::FRAC_PI_2,
+                    )
             }
             _ => self.pose,
         };
@@ -57,21 +67,40 @@ impl Geom {
 
 /// Reads one `<geom>` element. Errors: an unsupported type, missing or non-positive sizes,
 /// a bad `fromto`, negative mass or density, bad numbers or orientations.
-pub(super) fn parse_geom<'a>(reader: &Reader<'a, '_>, el: &Element<'a, '_>, angles: &AngleConvention) -> Result<Geom, MjcfError> {
-    const TYPES: [&str; 9] = ["sphere", "capsule", "cylinder", "box", "ellipsoid", "plane", "mesh", "hfield", "sdf"];
+pub(super) fn parse_geom<'a>(
+    reader: &Reader<'a, '_>,
+    el: &Element<'a, '_>,
+    angles: &AngleConvention,
+) -> Result<Geom, MjcfError> {
+    const TYPES: [&str; 9] = [
+        "sphere",
+        "capsule",
+        "cylinder",
+        "box",
+        "ellipsoid",
+        "plane",
+        "mesh",
+        "hfield",
+        "sdf",
+    ];
     let kind = match reader.raw(el, "type") {
         None => 0,
         Some(raw) => TYPES
             .iter()
             .position(|t| *t == raw.value)
             .filter(|&i| i <= 5)
-            .ok_or_else(|| reader.error(&raw, MjcfErrorKind::UnknownGeomType(raw.value.to_string())))?,
+            .ok_or_else(|| {
+                reader.error(&raw, MjcfErrorKind::UnknownGeomType(raw.value.to_string()))
+            })?,
     };
     let fromto = reader.array::<6>(el, "fromto")?;
     if fromto.is_some() && !matches!(kind, 1 | 2) {
         return Err(reader.src.error_node(
             el.node,
-            MjcfErrorKind::Unsupported(format!("fromto on a {} geom (only capsule and cylinder)", TYPES[kind])),
+            MjcfErrorKind::Unsupported(format!(
+                "fromto on a {} geom (only capsule and cylinder)",
+                TYPES[kind]
+            )),
         ));
     }
     // Sizes needed: sphere 1, capsule/cylinder 2 (1 with fromto), box/ellipsoid 3, plane 0.
@@ -117,21 +146,37 @@ pub(super) fn parse_geom<'a>(reader: &Reader<'a, '_>, el: &Element<'a, '_>, angl
                     },
                 ));
             }
-            let pose = Isometry3::from_parts(Translation3::from((a + b) / 2.0), z_to(&d.normalize()));
+            let pose =
+                Isometry3::from_parts(Translation3::from((a + b) / 2.0), z_to(&d.normalize()));
             (pose, d.norm() / 2.0)
         }
         None => {
-            let pos = reader.array::<3>(el, "pos")?.map_or(Vector3::zeros(), Vector3::from);
+            let pos = reader
+                .array::<3>(el, "pos")?
+                .map_or(Vector3::zeros(), Vector3::from);
             let rot = orientation(reader, el, angles)?;
-            (Isometry3::from_parts(Translation3::from(pos), rot), size.get(1).copied().unwrap_or(0.0))
+            (
+                Isometry3::from_parts(Translation3::from(pos), rot),
+                size.get(1).copied().unwrap_or(0.0),
+            )
         }
     };
     let solid = match kind {
         0 => Some(Solid::Sphere { radius: size[0] }),
-        1 => Some(Solid::Capsule { radius: size[0], half_length }),
-        2 => Some(Solid::Cylinder { radius: size[0], half_length }),
-        3 => Some(Solid::Box { half: Vector3::new(size[0], size[1], size[2]) }),
-        4 => Some(Solid::Ellipsoid { radii: Vector3::new(size[0], size[1], size[2]) }),
+        1 => Some(Solid::Capsule {
+            radius: size[0],
+            half_length,
+        }),
+        2 => Some(Solid::Cylinder {
+            radius: size[0],
+            half_length,
+        }),
+        3 => Some(Solid::Box {
+            half: Vector3::new(size[0], size[1], size[2]),
+        }),
+        4 => Some(Solid::Ellipsoid {
+            radii: Vector3::new(size[0], size[1], size[2]),
+        }),
         _ => None,
     };
     let mass = match (reader.raw(el, "mass"), &solid) {
@@ -140,15 +185,27 @@ pub(super) fn parse_geom<'a>(reader: &Reader<'a, '_>, el: &Element<'a, '_>, angl
         (None, None) => 0.0,
     };
     if let Some(raw) = reader.raw(el, "shellinertia").filter(|r| r.value == "true") {
-        return Err(reader.error(&raw, MjcfErrorKind::Unsupported("shellinertia=\"true\"".into())));
+        return Err(reader.error(
+            &raw,
+            MjcfErrorKind::Unsupported("shellinertia=\"true\"".into()),
+        ));
     }
     let group = reader.number(el, "group", 0.0)?;
     if group.fract() != 0.0 {
         let raw = reader.raw(el, "group").expect("group was read above");
         return Err(reader.error(
             &raw,
-            MjcfErrorKind::BadNumber { attribute: "group".into(), value: raw.value.into(), expected: "an integer".into() },
+            MjcfErrorKind::BadNumber {
+                attribute: "group".into(),
+                value: raw.value.into(),
+                expected: "an integer".into(),
+            },
         ));
     }
-    Ok(Geom { solid, pose, mass, group: group as i64 })
+    Ok(Geom {
+        solid,
+        pose,
+        mass,
+        group: group as i64,
+    })
 }

@@ -31,8 +31,14 @@ impl Solid {
         use std::f64::consts::PI;
         match *self {
             Solid::Sphere { radius: r } => 4.0 / 3.0 * PI * r * r * r,
-            Solid::Capsule { radius: r, half_length: h } => PI * (r * r * 2.0 * h + 4.0 / 3.0 * r * r * r),
-            Solid::Cylinder { radius: r, half_length: h } => PI * r * r * 2.0 * h,
+            Solid::Capsule {
+                radius: r,
+                half_length: h,
+            } => PI * (r * r * 2.0 * h + 4.0 / 3.0 * r * r * r),
+            Solid::Cylinder {
+                radius: r,
+                half_length: h,
+            } => PI * r * r * 2.0 * h,
             Solid::Box { half } => 8.0 * half.x * half.y * half.z,
             Solid::Ellipsoid { radii } => 4.0 / 3.0 * PI * radii.x * radii.y * radii.z,
         }
@@ -48,7 +54,10 @@ impl Solid {
     pub fn principal_inertia(&self, m: f64) -> Vector3<f64> {
         match *self {
             Solid::Sphere { radius: r } => Vector3::repeat(2.0 * m * r * r / 5.0),
-            Solid::Capsule { radius: r, half_length: h } => {
+            Solid::Capsule {
+                radius: r,
+                half_length: h,
+            } => {
                 let height = 2.0 * h;
                 let m_s = m * 4.0 * r / (4.0 * r + 3.0 * height);
                 let m_c = m - m_s;
@@ -56,9 +65,16 @@ impl Solid {
                 let cyl_z = m_c * r * r / 2.0;
                 let sphere = 2.0 * m_s * r * r / 5.0;
                 let shift = m_s * height * (3.0 * r + 2.0 * height) / 8.0;
-                Vector3::new(cyl_xy + sphere + shift, cyl_xy + sphere + shift, cyl_z + sphere)
+                Vector3::new(
+                    cyl_xy + sphere + shift,
+                    cyl_xy + sphere + shift,
+                    cyl_z + sphere,
+                )
             }
-            Solid::Cylinder { radius: r, half_length: h } => {
+            Solid::Cylinder {
+                radius: r,
+                half_length: h,
+            } => {
                 let height = 2.0 * h;
                 let xy = m * (3.0 * r * r + height * height) / 12.0;
                 Vector3::new(xy, xy, m * r * r / 2.0)
@@ -89,9 +105,18 @@ pub(super) struct MassPart {
 impl MassPart {
     /// A part whose principal moments `principal` lie along the axes of the frame `rotation`
     /// centred at `com`: I = R·diag(principal)·Rᵀ.
-    pub fn from_principal(mass: f64, com: Vector3<f64>, rotation: &UnitQuaternion<f64>, principal: &Vector3<f64>) -> Self {
+    pub fn from_principal(
+        mass: f64,
+        com: Vector3<f64>,
+        rotation: &UnitQuaternion<f64>,
+        principal: &Vector3<f64>,
+    ) -> Self {
         let r = rotation.to_rotation_matrix().into_inner();
-        MassPart { mass, com, inertia: r * Matrix3::from_diagonal(principal) * r.transpose() }
+        MassPart {
+            mass,
+            com,
+            inertia: r * Matrix3::from_diagonal(principal) * r.transpose(),
+        }
     }
 }
 
@@ -101,9 +126,16 @@ impl MassPart {
 pub(super) fn combine(parts: &[MassPart]) -> BodyInertia {
     let mass: f64 = parts.iter().map(|p| p.mass).sum();
     if mass <= 0.0 {
-        return BodyInertia { mass: 0.0, com: Vector3::zeros(), inertia: Matrix3::zeros() };
+        return BodyInertia {
+            mass: 0.0,
+            com: Vector3::zeros(),
+            inertia: Matrix3::zeros(),
+        };
     }
-    let com = parts.iter().fold(Vector3::zeros(), |acc, p| acc + p.com * p.mass) / mass;
+    let com = parts
+        .iter()
+        .fold(Vector3::zeros(), |acc, p| acc + p.com * p.mass)
+        / mass;
     let inertia = parts.iter().fold(Matrix3::zeros(), |acc, p| {
         let d = p.com - com;
         acc + p.inertia + (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * p.mass

@@ -22,6 +22,22 @@ pub(super) struct JointSpec {
     pub range: Option<(f64, f64)>,
 }
 
+impl JointSpec {
+    /// The weld of a joint-less body to a moving parent.
+    pub fn fixed() -> Self {
+        JointSpec {
+            name: String::new(),
+            kind: JointType::Fixed,
+            anchor: Vector3::zeros(),
+            axis: Vector3::z(),
+            stiffness: 0.0,
+            damping: 0.0,
+            armature: 0.0,
+            range: None,
+        }
+    }
+}
+
 /// Reads a `<joint>` (or, with `free_element`, a `<freejoint>`). `autolimits` is the compiler's
 /// flag: with it, `limited="auto"` (the default) means "limited iff a range is given".
 /// `ref` and `springref` are ignored: q = 0 is the pose the file gives and springs pull to 0.
@@ -34,7 +50,9 @@ pub(super) fn parse_joint<'a>(
     angles: &AngleConvention,
     autolimits: bool,
 ) -> Result<JointSpec, MjcfError> {
-    let name = reader.own(el, "name").map_or(String::new(), |r| r.value.to_string());
+    let name = reader
+        .own(el, "name")
+        .map_or(String::new(), |r| r.value.to_string());
     let kind = if free_element {
         JointType::Free
     } else {
@@ -45,7 +63,11 @@ pub(super) fn parse_joint<'a>(
                 "slide" => JointType::Prismatic,
                 "ball" => JointType::Ball,
                 "free" => JointType::Free,
-                other => return Err(reader.error(&raw, MjcfErrorKind::UnknownJointType(other.to_string()))),
+                other => {
+                    return Err(
+                        reader.error(&raw, MjcfErrorKind::UnknownJointType(other.to_string()))
+                    )
+                }
             },
         }
     };
@@ -64,14 +86,24 @@ pub(super) fn parse_joint<'a>(
     }
     let anchor = match kind {
         JointType::Free => Vector3::zeros(),
-        _ => reader.array::<3>(el, "pos")?.map_or(Vector3::zeros(), Vector3::from),
+        _ => reader
+            .array::<3>(el, "pos")?
+            .map_or(Vector3::zeros(), Vector3::from),
     };
-    let axis = reader.array::<3>(el, "axis")?.map_or(Vector3::z(), Vector3::from);
+    let axis = reader
+        .array::<3>(el, "axis")?
+        .map_or(Vector3::z(), Vector3::from);
     if axis.norm() < 1e-15 {
-        let raw = reader.raw(el, "axis").expect("a zero axis was read from the file");
+        let raw = reader
+            .raw(el, "axis")
+            .expect("a zero axis was read from the file");
         return Err(reader.error(
             &raw,
-            MjcfErrorKind::BadOrientation { attribute: "axis".into(), value: raw.value.into(), reason: "the joint axis has zero length".into() },
+            MjcfErrorKind::BadOrientation {
+                attribute: "axis".into(),
+                value: raw.value.into(),
+                reason: "the joint axis has zero length".into(),
+            },
         ));
     }
     let limited = match reader.keyword(el, "limited", &["false", "true", "auto"], 2)? {
@@ -82,20 +114,34 @@ pub(super) fn parse_joint<'a>(
     let range = match (limited, kind) {
         (false, _) | (true, JointType::Free) => None,
         (true, JointType::Ball) => {
-            return Err(reader.src.error_node(el.node, MjcfErrorKind::Unsupported("a limited ball joint".into())))
+            return Err(reader.src.error_node(
+                el.node,
+                MjcfErrorKind::Unsupported("a limited ball joint".into()),
+            ))
         }
         (true, _) => {
             let raw = reader.raw(el, "range").ok_or_else(|| {
-                reader.src.error_node(el.node, MjcfErrorKind::Invalid("a limited joint needs a range".into()))
+                reader.src.error_node(
+                    el.node,
+                    MjcfErrorKind::Invalid("a limited joint needs a range".into()),
+                )
             })?;
             let r = reader.numbers(&raw, 2, 2)?;
             if r[0] > r[1] {
                 return Err(reader.error(
                     &raw,
-                    MjcfErrorKind::BadNumber { attribute: "range".into(), value: raw.value.into(), expected: "lower must not exceed upper".into() },
+                    MjcfErrorKind::BadNumber {
+                        attribute: "range".into(),
+                        value: raw.value.into(),
+                        expected: "lower must not exceed upper".into(),
+                    },
                 ));
             }
-            let scale = if kind == JointType::Revolute { angles.to_radians } else { 1.0 };
+            let scale = if kind == JointType::Revolute {
+                angles.to_radians
+            } else {
+                1.0
+            };
             Some((r[0] * scale, r[1] * scale))
         }
     };

@@ -53,7 +53,7 @@ mod orientation;
 
 use std::path::Path;
 
-use nalgebra::{Isometry3, Matrix3, Translation3, Vector3};
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 use roxmltree::Node;
 
 pub use builtin::BuiltinModel;
@@ -65,30 +65,55 @@ use self::inertia::{combine, MassPart};
 use self::joint::{parse_joint, JointSpec};
 use self::orientation::{orientation, AngleConvention};
 use crate::sim::model::{
-    Actuator, BodyInertia, ContactParams, ContactPoint, Joint, JointType, Link, Model, Shape, ShapeKind,
+    Actuator, BodyInertia, ContactParams, ContactPoint, Joint, JointType, Link, Model, Shape,
+    ShapeKind,
 };
 
 /// Loads a model from MJCF text. `source_name` is used in error messages only (a file name,
 /// or a description such as "built-in hopper").
 pub fn load_str(xml: &str, source_name: &str) -> Result<Model, MjcfError> {
-    let options = roxmltree::ParsingOptions { allow_dtd: false, ..Default::default() };
+    let options = roxmltree::ParsingOptions {
+        allow_dtd: false,
+        ..Default::default()
+    };
     let doc = roxmltree::Document::parse_with_options(xml, options).map_err(|e| {
         let p = e.pos();
-        MjcfError { source_name: source_name.to_string(), line: p.row, column: p.col, kind: MjcfErrorKind::Xml(e.to_string()) }
+        MjcfError {
+            source_name: source_name.to_string(),
+            line: p.row,
+            column: p.col,
+            kind: MjcfErrorKind::Xml(e.to_string()),
+        }
     })?;
-    let src = Source { name: source_name, doc: &doc };
+    let src = Source {
+        name: source_name,
+        doc: &doc,
+    };
     let root = doc.root_element();
     if !root.has_tag_name("mujoco") {
-        return Err(src.error_node(root, MjcfErrorKind::NotMujoco(root.tag_name().name().to_string())));
+        return Err(src.error_node(
+            root,
+            MjcfErrorKind::NotMujoco(root.tag_name().name().to_string()),
+        ));
     }
-    let reader = Reader { src, defaults: Defaults::collect(&src, root)? };
+    let reader = Reader {
+        src,
+        defaults: Defaults::collect(&src, root)?,
+    };
     let mut builder = Builder::new(reader, root)?;
     for section in root.children().filter(Node::is_element) {
         match section.tag_name().name() {
             "worldbody" => builder.world(section)?,
-            "actuator" | "compiler" | "option" | "default" | "size" | "visual" | "asset" | "statistic"
-            | "custom" | "contact" | "sensor" | "keyframe" | "extension" => {}
-            other => return Err(unsupported_element(&builder.reader.src, section, other, "mujoco")),
+            "actuator" | "compiler" | "option" | "default" | "size" | "visual" | "asset"
+            | "statistic" | "custom" | "contact" | "sensor" | "keyframe" | "extension" => {}
+            other => {
+                return Err(unsupported_element(
+                    &builder.reader.src,
+                    section,
+                    other,
+                    "mujoco",
+                ))
+            }
         }
     }
     for section in root.children().filter(|n| n.has_tag_name("actuator")) {
@@ -101,13 +126,23 @@ pub fn load_str(xml: &str, source_name: &str) -> Result<Model, MjcfError> {
 pub fn load_file(path: impl AsRef<Path>) -> Result<Model, MjcfError> {
     let path = path.as_ref();
     let name = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| MjcfError { source_name: name.clone(), line: 0, column: 0, kind: MjcfErrorKind::Io(e.to_string()) })?;
+    let text = std::fs::read_to_string(path).map_err(|e| MjcfError {
+        source_name: name.clone(),
+        line: 0,
+        column: 0,
+        kind: MjcfErrorKind::Io(e.to_string()),
+    })?;
     load_str(&text, &name)
 }
 
 fn unsupported_element(src: &Source, node: Node, element: &str, parent: &str) -> MjcfError {
-    src.error_node(node, MjcfErrorKind::UnsupportedElement { element: element.into(), parent: parent.into() })
+    src.error_node(
+        node,
+        MjcfErrorKind::UnsupportedElement {
+            element: element.into(),
+            parent: parent.into(),
+        },
+    )
 }
 
 /// Where the inertia of a body comes from (`<compiler inertiafromgeom>`).
@@ -142,6 +177,18 @@ struct Builder<'a, 'input> {
     qpos0: Vec<f64>,
     nv: usize,
     actuators: Vec<Actuator>,
+    /// Mass of the static bodies (not links), which `settotalmass` counts as MuJoCo does.
+    static_mass: f64,
+}
+
+/// What a body holds, read before its links are made.
+struct BodyContents<'a, 'input> {
+    joints: Vec<JointSpec>,
+    parts: Vec<MassPart>,
+    shapes: Vec<Shape>,
+    inertial: Option<Node<'a, 'input>>,
+    /// A plane geom, if any (an error on a moving body).
+    plane: Option<Node<'a, 'input>>,
 }
 
 /// What a body needs from its parent: the link it hangs from (`None`: the world), the parent
@@ -178,7 +225,11 @@ impl<'a, 'input> Builder<'a, 'input> {
                         if t <= 0.0 {
                             return Err(reader.error(
                                 &raw,
-                                MjcfErrorKind::BadNumber { attribute: "timestep".into(), value: raw.value.into(), expected: "must be positive".into() },
+                                MjcfErrorKind::BadNumber {
+                                    attribute: "timestep".into(),
+                                    value: raw.value.into(),
+                                    expected: "must be positive".into(),
+                                },
                             ));
                         }
                         timestep = Some(t);
@@ -197,12 +248,18 @@ impl<'a, 'input> Builder<'a, 'input> {
             qpos0: Vec::new(),
             nv: 0,
             actuators: Vec::new(),
+            static_mass: 0.0,
         })
     }
 
     /// `<worldbody>`: static geoms are checked and dropped; bodies are walked.
     fn world(&mut self, node: Node<'a, 'input>) -> Result<(), MjcfError> {
-        let parent = Parent { link: None, frame: Isometry3::identity(), childclass: MAIN_CLASS, is_world: true };
+        let parent = Parent {
+            link: None,
+            frame: Isometry3::identity(),
+            childclass: MAIN_CLASS,
+            is_world: true,
+        };
         for child in node.children().filter(Node::is_element) {
             match child.tag_name().name() {
                 "body" => self.body(child, &parent)?,
@@ -210,86 +267,63 @@ impl<'a, 'input> Builder<'a, 'input> {
                     let el = self.reader.element(child, &["geom"], MAIN_CLASS)?;
                     parse_geom(&self.reader, &el, &self.compiler.angles)?;
                 }
-                "joint" | "freejoint" => return Err(self.reader.src.error_node(child, MjcfErrorKind::JointOnWorld)),
+                "joint" | "freejoint" => {
+                    return Err(self
+                        .reader
+                        .src
+                        .error_node(child, MjcfErrorKind::JointOnWorld))
+                }
                 "site" | "camera" | "light" => {}
-                other => return Err(unsupported_element(&self.reader.src, child, other, "worldbody")),
+                other => {
+                    return Err(unsupported_element(
+                        &self.reader.src,
+                        child,
+                        other,
+                        "worldbody",
+                    ))
+                }
             }
         }
         Ok(())
     }
 
+    /// One `<body>` and, recursively, its children.
     fn body(&mut self, node: Node<'a, 'input>, parent: &Parent<'a>) -> Result<(), MjcfError> {
         let reader = &self.reader;
         let childclass = match node.attribute_node("childclass") {
             Some(a) => {
-                reader.defaults.check_class(&reader.src, a.value(), a.range_value().start)?;
+                reader
+                    .defaults
+                    .check_class(&reader.src, a.value(), a.range_value().start)?;
                 a.value()
             }
             None => parent.childclass,
         };
         let el = reader.element(node, &[], childclass)?;
-        for flag in ["mocap"] {
-            if let Some(raw) = reader.own(&el, flag).filter(|r| r.value == "true") {
-                return Err(reader.error(&raw, MjcfErrorKind::Unsupported(format!("{flag}=\"true\""))));
-            }
+        if let Some(raw) = reader.own(&el, "mocap").filter(|r| r.value == "true") {
+            return Err(reader.error(&raw, MjcfErrorKind::Unsupported("mocap=\"true\"".into())));
         }
-        let name = reader.own(&el, "name").map_or(String::new(), |r| r.value.to_string());
-        let pos = reader.array::<3>(&el, "pos")?.map_or(Vector3::zeros(), Vector3::from);
+        let name = reader
+            .own(&el, "name")
+            .map_or(String::new(), |r| r.value.to_string());
+        let pos = reader
+            .array::<3>(&el, "pos")?
+            .map_or(Vector3::zeros(), Vector3::from);
         let rot = orientation(reader, &el, &self.compiler.angles)?;
         // The body frame in the parent link's frame (or in the world).
         let frame = parent.frame * Isometry3::from_parts(Translation3::from(pos), rot);
 
-        let mut joints: Vec<JointSpec> = Vec::new();
-        let mut parts: Vec<MassPart> = Vec::new();
-        let mut shapes: Vec<Shape> = Vec::new();
-        let mut inertial: Option<Node> = None;
-        let mut has_plane = None;
-        for child in node.children().filter(Node::is_element) {
-            let tag = child.tag_name().name();
-            match tag {
-                "joint" | "freejoint" => {
-                    let jel = reader.element(child, &["joint"], childclass)?;
-                    let spec = parse_joint(reader, &jel, tag == "freejoint", &self.compiler.angles, self.compiler.autolimits)?;
-                    let free_ok = joints.is_empty() && parent.is_world;
-                    if (spec.kind == JointType::Free && !free_ok) || joints.iter().any(|j| j.kind == JointType::Free) {
-                        let why = if parent.is_world {
-                            "a free joint must be the only joint of its body"
-                        } else {
-                            "a free joint can only be used on a body directly inside <worldbody>"
-                        };
-                        return Err(reader.src.error_node(child, MjcfErrorKind::Invalid(why.into())));
-                    }
-                    joints.push(spec);
-                }
-                "geom" => {
-                    let gel = reader.element(child, &["geom"], childclass)?;
-                    let geom = parse_geom(reader, &gel, &self.compiler.angles)?;
-                    if geom.solid.is_none() {
-                        has_plane = Some(child);
-                    }
-                    let (lo, hi) = self.compiler.inertia_groups;
-                    if (lo..=hi).contains(&(geom.group as f64)) {
-                        parts.extend(geom.mass_part());
-                    }
-                    shapes.extend(geom.shape());
-                }
-                "inertial" => {
-                    if inertial.is_some() {
-                        return Err(reader.src.error_node(child, MjcfErrorKind::Invalid("a body can have only one <inertial>".into())));
-                    }
-                    inertial = Some(child);
-                }
-                "body" | "site" | "camera" | "light" => {}
-                other => return Err(unsupported_element(&reader.src, child, other, "body")),
-            }
+        let contents = self.body_contents(node, childclass, parent.is_world)?;
+        let moving = parent.link.is_some() || !contents.joints.is_empty();
+        if let (true, Some(plane)) = (moving, contents.plane) {
+            return Err(self.reader.src.error_node(
+                plane,
+                MjcfErrorKind::Invalid("a plane geom can only be on a static body".into()),
+            ));
         }
-        let moving = parent.link.is_some() || !joints.is_empty();
-        if let (true, Some(plane)) = (moving, has_plane) {
-            return Err(reader.src.error_node(plane, MjcfErrorKind::Invalid("a plane geom can only be on a static body".into())));
-        }
-        let inertia = match (self.compiler.inertia, inertial) {
-            (InertiaSource::Geoms, _) | (InertiaSource::Auto, None) => combine(&parts),
-            (_, Some(inode)) => read_inertial(reader, inode, &self.compiler.angles)?,
+        let inertia = match (self.compiler.inertia, contents.inertial) {
+            (InertiaSource::Geoms, _) | (InertiaSource::Auto, None) => combine(&contents.parts),
+            (_, Some(inode)) => read_inertial(&self.reader, inode, &self.compiler.angles)?,
             (InertiaSource::Inertial, None) => combine(&[]),
         };
         let finite = inertia.mass.is_finite()
@@ -297,58 +331,36 @@ impl<'a, 'input> Builder<'a, 'input> {
             && inertia.inertia.iter().all(|x| x.is_finite())
             && frame.to_homogeneous().iter().all(|x| x.is_finite());
         if !finite {
-            return Err(reader.src.error_node(node, MjcfErrorKind::Invalid("the body's pose or mass properties overflow".into())));
+            return Err(self.reader.src.error_node(
+                node,
+                MjcfErrorKind::Invalid("the body's pose or mass properties overflow".into()),
+            ));
         }
-
-        let child_parent = if !moving {
-            // A static body: part of the world.
-            Parent { link: None, frame, childclass, is_world: false }
-        } else if joints.is_empty() {
-            let fixed = JointSpec {
-                name: String::new(),
-                kind: JointType::Fixed,
-                anchor: Vector3::zeros(),
-                axis: Vector3::z(),
-                stiffness: 0.0,
-                damping: 0.0,
-                armature: 0.0,
-                range: None,
-            };
-            let index = self.push_link(node, &name, parent.link, frame, fixed, inertia, shapes);
-            Parent { link: Some(index), frame: Isometry3::identity(), childclass, is_world: false }
-        } else {
-            let last_anchor = joints.last().map_or(Vector3::zeros(), |j| j.anchor);
-            let n = joints.len();
-            let mut link_parent = parent.link;
-            let mut previous_anchor: Option<Vector3<f64>> = None;
-            let mut shapes = Some(shapes);
-            for (k, spec) in joints.into_iter().enumerate() {
-                let x_pj = match (spec.kind, previous_anchor) {
-                    (JointType::Free, _) => Isometry3::identity(),
-                    (_, None) => frame * Translation3::from(spec.anchor),
-                    (_, Some(prev)) => Isometry3::from_parts(Translation3::from(spec.anchor - prev), Default::default()),
-                };
-                if spec.kind == JointType::Free {
-                    let q = frame.rotation.into_inner();
-                    let t = frame.translation.vector;
-                    self.qpos0.extend([t.x, t.y, t.z, q.w, q.i, q.j, q.k]);
-                }
-                previous_anchor = Some(spec.anchor);
-                let (link_inertia, link_shapes) = if k + 1 == n {
-                    let shift = Isometry3::from_parts(Translation3::from(-last_anchor), Default::default());
-                    let shapes = shapes.take().unwrap_or_default();
-                    (
-                        BodyInertia { com: inertia.com - last_anchor, ..inertia.clone() },
-                        shapes.into_iter().map(|s| Shape { kind: s.kind, pose: shift * s.pose }).collect(),
-                    )
-                } else {
-                    (BodyInertia { mass: 0.0, com: Vector3::zeros(), inertia: Matrix3::zeros() }, Vec::new())
-                };
-                let index = self.push_link(node, &name, link_parent, x_pj, spec, link_inertia, link_shapes);
-                link_parent = Some(index);
+        let child_parent = if moving {
+            let link = self.attach(
+                node,
+                &name,
+                parent.link,
+                frame,
+                contents.joints,
+                inertia,
+                contents.shapes,
+            );
+            Parent {
+                link: Some(link.0),
+                frame: link.1,
+                childclass,
+                is_world: false,
             }
-            let shift = Isometry3::from_parts(Translation3::from(-last_anchor), Default::default());
-            Parent { link: link_parent, frame: shift, childclass, is_world: false }
+        } else {
+            // A static body is part of the world; only `settotalmass` counts its mass.
+            self.static_mass += inertia.mass;
+            Parent {
+                link: None,
+                frame,
+                childclass,
+                is_world: false,
+            }
         };
         for child in node.children().filter(|n| n.has_tag_name("body")) {
             self.body(child, &child_parent)?;
@@ -356,42 +368,179 @@ impl<'a, 'input> Builder<'a, 'input> {
         Ok(())
     }
 
-    /// Appends a link, assigning its coordinates (q, q̇) after those of the links before it.
+    /// The joints, geoms (mass parts and shapes, in the body frame) and `<inertial>` of a body.
+    fn body_contents(
+        &self,
+        node: Node<'a, 'input>,
+        childclass: &'a str,
+        on_world: bool,
+    ) -> Result<BodyContents<'a, 'input>, MjcfError> {
+        let reader = &self.reader;
+        let mut c = BodyContents {
+            joints: Vec::new(),
+            parts: Vec::new(),
+            shapes: Vec::new(),
+            inertial: None,
+            plane: None,
+        };
+        for child in node.children().filter(Node::is_element) {
+            let tag = child.tag_name().name();
+            match tag {
+                "joint" | "freejoint" => {
+                    let jel = reader.element(child, &["joint"], childclass)?;
+                    let spec = parse_joint(
+                        reader,
+                        &jel,
+                        tag == "freejoint",
+                        &self.compiler.angles,
+                        self.compiler.autolimits,
+                    )?;
+                    let has_free = c.joints.iter().any(|j| j.kind == JointType::Free);
+                    if has_free
+                        || (spec.kind == JointType::Free && !(c.joints.is_empty() && on_world))
+                    {
+                        let why = if on_world {
+                            "a free joint must be the only joint of its body"
+                        } else {
+                            "a free joint can only be used on a body directly inside <worldbody>"
+                        };
+                        return Err(reader
+                            .src
+                            .error_node(child, MjcfErrorKind::Invalid(why.into())));
+                    }
+                    c.joints.push(spec);
+                }
+                "geom" => {
+                    let gel = reader.element(child, &["geom"], childclass)?;
+                    let geom = parse_geom(reader, &gel, &self.compiler.angles)?;
+                    if geom.solid.is_none() {
+                        c.plane = Some(child);
+                    }
+                    let (lo, hi) = self.compiler.inertia_groups;
+                    if (lo..=hi).contains(&(geom.group as f64)) {
+                        c.parts.extend(geom.mass_part());
+                    }
+                    c.shapes.extend(geom.shape());
+                }
+                "inertial" => {
+                    if c.inertial.is_some() {
+                        return Err(reader.src.error_node(
+                            child,
+                            MjcfErrorKind::Invalid("a body can have only one <inertial>".into()),
+                        ));
+                    }
+                    c.inertial = Some(child);
+                }
+                "body" | "site" | "camera" | "light" => {}
+                other => return Err(unsupported_element(&reader.src, child, other, "body")),
+            }
+        }
+        Ok(c)
+    }
+
+    /// Adds the links of a moving body whose frame is `frame` in the frame of link `parent`:
+    /// one per joint (a fixed one if it has none), the mass and shapes on the last, shifted
+    /// from the body frame to that link's anchor. Returns the last link and the body frame in
+    /// its frame.
     #[allow(clippy::too_many_arguments)]
-    fn push_link(
+    fn attach(
         &mut self,
         node: Node<'a, 'input>,
         name: &str,
         parent: Option<usize>,
-        x_pj: Isometry3<f64>,
-        spec: JointSpec,
+        frame: Isometry3<f64>,
+        mut joints: Vec<JointSpec>,
         inertia: BodyInertia,
         shapes: Vec<Shape>,
-    ) -> usize {
-        let q_start = self.qpos0.len() - if spec.kind == JointType::Free { 7 } else { 0 };
-        match spec.kind {
-            JointType::Ball => self.qpos0.extend([1.0, 0.0, 0.0, 0.0]),
-            JointType::Revolute | JointType::Prismatic => self.qpos0.push(0.0),
-            JointType::Free | JointType::Fixed => {}
+    ) -> (usize, Isometry3<f64>) {
+        if joints.is_empty() {
+            joints.push(JointSpec::fixed());
         }
-        let joint = Joint {
-            name: spec.name,
-            kind: spec.kind,
-            axis: spec.axis,
-            q_start,
-            v_start: self.nv,
-            stiffness: spec.stiffness,
-            damping: spec.damping,
-            armature: spec.armature,
-            target: 0.0,
-            range: spec.range,
-            limit_ke: 0.0,
-            limit_kd: 0.0,
-        };
-        self.nv += spec.kind.nv();
-        self.links.push(Link { name: name.to_string(), parent, joint, x_pj, inertia, shapes });
-        self.link_nodes.push(node);
-        self.links.len() - 1
+        let last_anchor = joints.last().map_or(Vector3::zeros(), |j| j.anchor);
+        let to_last =
+            Isometry3::from_parts(Translation3::from(-last_anchor), UnitQuaternion::identity());
+        let n = joints.len();
+        let mut link_parent = parent;
+        let mut previous_anchor: Option<Vector3<f64>> = None;
+        let mut body_parts = Some((inertia, shapes));
+        for (k, spec) in joints.into_iter().enumerate() {
+            let (x_pj, q0) = match (spec.kind, previous_anchor) {
+                (JointType::Free, _) => {
+                    let (t, q) = (frame.translation.vector, frame.rotation.into_inner());
+                    (
+                        Isometry3::identity(),
+                        vec![t.x, t.y, t.z, q.w, q.i, q.j, q.k],
+                    )
+                }
+                (kind, prev) => {
+                    let x_pj = match prev {
+                        None => frame * Translation3::from(spec.anchor),
+                        Some(prev) => Isometry3::from_parts(
+                            Translation3::from(spec.anchor - prev),
+                            UnitQuaternion::identity(),
+                        ),
+                    };
+                    let q0 = match kind {
+                        JointType::Ball => vec![1.0, 0.0, 0.0, 0.0],
+                        JointType::Fixed => vec![],
+                        _ => vec![0.0],
+                    };
+                    (x_pj, q0)
+                }
+            };
+            previous_anchor = Some(spec.anchor);
+            let last = if k + 1 == n { body_parts.take() } else { None };
+            let (link_inertia, link_shapes) = match last {
+                Some((inertia, shapes)) => (
+                    BodyInertia {
+                        com: inertia.com - last_anchor,
+                        ..inertia
+                    },
+                    shapes
+                        .into_iter()
+                        .map(|s| Shape {
+                            kind: s.kind,
+                            pose: to_last * s.pose,
+                        })
+                        .collect(),
+                ),
+                None => (
+                    BodyInertia {
+                        mass: 0.0,
+                        com: Vector3::zeros(),
+                        inertia: Matrix3::zeros(),
+                    },
+                    Vec::new(),
+                ),
+            };
+            let joint = Joint {
+                name: spec.name,
+                kind: spec.kind,
+                axis: spec.axis,
+                q_start: self.qpos0.len(),
+                v_start: self.nv,
+                stiffness: spec.stiffness,
+                damping: spec.damping,
+                armature: spec.armature,
+                target: 0.0,
+                range: spec.range,
+                limit_ke: 0.0,
+                limit_kd: 0.0,
+            };
+            self.qpos0.extend(q0);
+            self.nv += spec.kind.nv();
+            self.links.push(Link {
+                name: name.to_string(),
+                parent: link_parent,
+                joint,
+                x_pj,
+                inertia: link_inertia,
+                shapes: link_shapes,
+            });
+            self.link_nodes.push(node);
+            link_parent = Some(self.links.len() - 1);
+        }
+        (self.links.len() - 1, to_last)
     }
 
     /// The motors of one `<actuator>` section, in file order.
@@ -403,25 +552,54 @@ impl<'a, 'input> Builder<'a, 'input> {
                 return Err(unsupported_element(&reader.src, node, tag, "actuator"));
             }
             if tag != "motor" && tag != "general" {
-                return Err(reader.src.error_node(node, MjcfErrorKind::Unsupported(format!("<{tag}> actuators (only motor and general)"))));
+                return Err(reader.src.error_node(
+                    node,
+                    MjcfErrorKind::Unsupported(format!(
+                        "<{tag}> actuators (only motor and general)"
+                    )),
+                ));
             }
             let el = reader.element(node, ACTUATOR_TAGS, MAIN_CLASS)?;
-            let name = reader.own(&el, "name").map_or(String::new(), |r| r.value.to_string());
+            let name = reader
+                .own(&el, "name")
+                .map_or(String::new(), |r| r.value.to_string());
             let joint = match reader.raw(&el, "joint") {
                 Some(raw) => raw,
                 None => {
-                    return Err(match ["tendon", "site", "body", "jointinparent", "cranksite"].iter().find(|t| reader.raw(&el, t).is_some()) {
-                        Some(t) => reader.src.error_node(node, MjcfErrorKind::Unsupported(format!("actuator transmission \"{t}\" (only joint)"))),
-                        None => reader.missing(&el, "joint"),
-                    })
+                    return Err(
+                        match ["tendon", "site", "body", "jointinparent", "cranksite"]
+                            .iter()
+                            .find(|t| reader.raw(&el, t).is_some())
+                        {
+                            Some(t) => reader.src.error_node(
+                                node,
+                                MjcfErrorKind::Unsupported(format!(
+                                    "actuator transmission \"{t}\" (only joint)"
+                                )),
+                            ),
+                            None => reader.missing(&el, "joint"),
+                        },
+                    )
                 }
             };
-            let link = self.links.iter().position(|l| l.joint.name == joint.value).ok_or_else(|| {
-                reader.error(&joint, MjcfErrorKind::Invalid(format!("no joint named \"{}\"", joint.value)))
-            })?;
+            let link = self
+                .links
+                .iter()
+                .position(|l| l.joint.name == joint.value)
+                .ok_or_else(|| {
+                    reader.error(
+                        &joint,
+                        MjcfErrorKind::Invalid(format!("no joint named \"{}\"", joint.value)),
+                    )
+                })?;
             let kind = self.links[link].joint.kind;
             if !matches!(kind, JointType::Revolute | JointType::Prismatic) {
-                return Err(reader.error(&joint, MjcfErrorKind::Unsupported(format!("an actuator on a {kind:?} joint (only hinge and slide)"))));
+                return Err(reader.error(
+                    &joint,
+                    MjcfErrorKind::Unsupported(format!(
+                        "an actuator on a {kind:?} joint (only hinge and slide)"
+                    )),
+                ));
             }
             let mut gear = match reader.raw(&el, "gear") {
                 Some(raw) => reader.numbers(&raw, 1, 6)?[0],
@@ -430,16 +608,33 @@ impl<'a, 'input> Builder<'a, 'input> {
             if tag == "general" {
                 // A general actuator acts like a motor only with no activation dynamics, a fixed
                 // gain and no bias; its force is gainprm[0]·gear·u.
-                for (attribute, motor_value) in [("dyntype", "none"), ("gaintype", "fixed"), ("biastype", "none")] {
-                    if let Some(raw) = reader.raw(&el, attribute).filter(|r| r.value != motor_value) {
-                        return Err(reader.error(&raw, MjcfErrorKind::Unsupported(format!("{attribute}=\"{}\" (only {motor_value})", raw.value))));
+                for (attribute, motor_value) in [
+                    ("dyntype", "none"),
+                    ("gaintype", "fixed"),
+                    ("biastype", "none"),
+                ] {
+                    if let Some(raw) = reader
+                        .raw(&el, attribute)
+                        .filter(|r| r.value != motor_value)
+                    {
+                        return Err(reader.error(
+                            &raw,
+                            MjcfErrorKind::Unsupported(format!(
+                                "{attribute}=\"{}\" (only {motor_value})",
+                                raw.value
+                            )),
+                        ));
                     }
                 }
                 if let Some(raw) = reader.raw(&el, "gainprm") {
                     gear *= reader.numbers(&raw, 1, 10)?[0];
                 }
             }
-            self.actuators.push(Actuator { name, dof: self.links[link].joint.v_start, gear });
+            self.actuators.push(Actuator {
+                name,
+                dof: self.links[link].joint.v_start,
+                gear,
+            });
         }
         Ok(())
     }
@@ -447,14 +642,25 @@ impl<'a, 'input> Builder<'a, 'input> {
     fn finish(mut self, root: Node) -> Result<Model, MjcfError> {
         let src = self.reader.src;
         for (i, link) in self.links.iter().enumerate() {
-            if !link.joint.name.is_empty() && self.links[..i].iter().any(|l| l.joint.name == link.joint.name) {
-                return Err(src.error_node(self.link_nodes[i], MjcfErrorKind::Invalid(format!("two joints are named \"{}\"", link.joint.name))));
+            if !link.joint.name.is_empty()
+                && self.links[..i]
+                    .iter()
+                    .any(|l| l.joint.name == link.joint.name)
+            {
+                return Err(src.error_node(
+                    self.link_nodes[i],
+                    MjcfErrorKind::Invalid(format!("two joints are named \"{}\"", link.joint.name)),
+                ));
             }
         }
         if let Some(target) = self.compiler.settotalmass.filter(|&m| m > 0.0) {
-            let total: f64 = self.links.iter().map(|l| l.inertia.mass).sum();
+            let total: f64 =
+                self.links.iter().map(|l| l.inertia.mass).sum::<f64>() + self.static_mass;
             if total <= 0.0 {
-                return Err(src.error_node(root, MjcfErrorKind::Invalid("settotalmass on a model without mass".into())));
+                return Err(src.error_node(
+                    root,
+                    MjcfErrorKind::Invalid("settotalmass on a model without mass".into()),
+                ));
             }
             let scale = target / total;
             for link in &mut self.links {
@@ -474,7 +680,12 @@ impl<'a, 'input> Builder<'a, 'input> {
             links: self.links,
             gravity: self.gravity,
             contacts,
-            contact: ContactParams { ke: 0.0, kd: 0.0, kf: 0.0, mu: 0.0 },
+            contact: ContactParams {
+                ke: 0.0,
+                kd: 0.0,
+                kf: 0.0,
+                mu: 0.0,
+            },
             actuators: self.actuators,
             muscles: Vec::new(),
             timestep: self.timestep,
@@ -486,11 +697,21 @@ impl<'a, 'input> Builder<'a, 'input> {
 /// dflex's contact points of a shape (spec §3.8): a sphere's centre (offset r), a capsule's two
 /// end points (offset r), a box's eight corners (offset 0).
 fn contact_points(link: usize, shape: &Shape) -> Vec<ContactPoint> {
-    let at = |p: Vector3<f64>, offset: f64| ContactPoint { link, local: shape.pose * nalgebra::Point3::from(p).coords, offset };
+    let at = |p: Vector3<f64>, offset: f64| ContactPoint {
+        link,
+        local: shape.pose * nalgebra::Point3::from(p).coords,
+        offset,
+    };
     match shape.kind {
         ShapeKind::Sphere { radius } => vec![at(Vector3::zeros(), radius)],
-        ShapeKind::Capsule { radius, half_length } => {
-            vec![at(Vector3::new(-half_length, 0.0, 0.0), radius), at(Vector3::new(half_length, 0.0, 0.0), radius)]
+        ShapeKind::Capsule {
+            radius,
+            half_length,
+        } => {
+            vec![
+                at(Vector3::new(-half_length, 0.0, 0.0), radius),
+                at(Vector3::new(half_length, 0.0, 0.0), radius),
+            ]
         }
         ShapeKind::Box { half_extents: h } => (0..8)
             .map(|c| {
@@ -502,7 +723,11 @@ fn contact_points(link: usize, shape: &Shape) -> Vec<ContactPoint> {
 }
 
 /// `<compiler>`: updates `compiler` with the attributes this element sets.
-fn read_compiler<'a>(reader: &Reader<'a, '_>, el: &Element<'a, '_>, compiler: &mut Compiler) -> Result<(), MjcfError> {
+fn read_compiler<'a>(
+    reader: &Reader<'a, '_>,
+    el: &Element<'a, '_>,
+    compiler: &mut Compiler,
+) -> Result<(), MjcfError> {
     match reader.keyword(el, "angle", &["radian", "degree"], 2)? {
         0 => compiler.angles.to_radians = 1.0,
         1 => compiler.angles.to_radians = std::f64::consts::PI / 180.0,
@@ -513,7 +738,11 @@ fn read_compiler<'a>(reader: &Reader<'a, '_>, el: &Element<'a, '_>, compiler: &m
         if b.len() != 3 || !b.iter().all(|c| b"xyzXYZ".contains(c)) {
             return Err(reader.error(
                 &raw,
-                MjcfErrorKind::BadKeyword { attribute: "eulerseq".into(), value: raw.value.into(), expected: "three letters from xyzXYZ".into() },
+                MjcfErrorKind::BadKeyword {
+                    attribute: "eulerseq".into(),
+                    value: raw.value.into(),
+                    expected: "three letters from xyzXYZ".into(),
+                },
             ));
         }
         compiler.angles.eulerseq = [b[0], b[1], b[2]];
@@ -533,16 +762,24 @@ fn read_compiler<'a>(reader: &Reader<'a, '_>, el: &Element<'a, '_>, compiler: &m
         compiler.inertia_groups = (g[0], g[1]);
     }
     if reader.keyword(el, "coordinate", &["local", "global"], 0)? == 1 {
-        return Err(reader.src.error_node(el.node, MjcfErrorKind::Unsupported("coordinate=\"global\"".into())));
+        return Err(reader.src.error_node(
+            el.node,
+            MjcfErrorKind::Unsupported("coordinate=\"global\"".into()),
+        ));
     }
     for flag in ["balanceinertia", "discardvisual", "alignfree"] {
         if reader.boolean(el, flag, false)? {
-            return Err(reader.src.error_node(el.node, MjcfErrorKind::Unsupported(format!("{flag}=\"true\""))));
+            return Err(reader.src.error_node(
+                el.node,
+                MjcfErrorKind::Unsupported(format!("{flag}=\"true\"")),
+            ));
         }
     }
     for bound in ["boundmass", "boundinertia"] {
         if reader.number(el, bound, 0.0)? > 0.0 {
-            return Err(reader.src.error_node(el.node, MjcfErrorKind::Unsupported(format!("{bound} > 0"))));
+            return Err(reader
+                .src
+                .error_node(el.node, MjcfErrorKind::Unsupported(format!("{bound} > 0"))));
         }
     }
     Ok(())
@@ -551,30 +788,59 @@ fn read_compiler<'a>(reader: &Reader<'a, '_>, el: &Element<'a, '_>, compiler: &m
 /// `<inertial>`: mass, centre and tensor in the body frame. `fullinertia` is (Ixx Iyy Izz Ixy
 /// Ixz Iyz) in the body axes and excludes an orientation; `diaginertia` gives principal moments
 /// along the inertial frame's axes.
-fn read_inertial<'a>(reader: &Reader<'a, '_>, node: Node<'a, '_>, angles: &AngleConvention) -> Result<BodyInertia, MjcfError> {
+fn read_inertial<'a>(
+    reader: &Reader<'a, '_>,
+    node: Node<'a, '_>,
+    angles: &AngleConvention,
+) -> Result<BodyInertia, MjcfError> {
     let el = reader.element(node, &[], MAIN_CLASS)?;
-    let com = Vector3::from(reader.array::<3>(&el, "pos")?.ok_or_else(|| reader.missing(&el, "pos"))?);
+    let com = Vector3::from(
+        reader
+            .array::<3>(&el, "pos")?
+            .ok_or_else(|| reader.missing(&el, "pos"))?,
+    );
     if reader.raw(&el, "mass").is_none() {
         return Err(reader.missing(&el, "mass"));
     }
     let mass = reader.nonnegative(&el, "mass", 0.0)?;
     let rot = orientation(reader, &el, angles)?;
-    let inertia = match (reader.array::<3>(&el, "diaginertia")?, reader.array::<6>(&el, "fullinertia")?) {
+    let inertia = match (
+        reader.array::<3>(&el, "diaginertia")?,
+        reader.array::<6>(&el, "fullinertia")?,
+    ) {
         (Some(d), None) => {
             if d.iter().any(|&x| x < 0.0) {
-                let raw = reader.raw(&el, "diaginertia").expect("diaginertia was read above");
-                return Err(reader.error(&raw, MjcfErrorKind::BadNumber { attribute: "diaginertia".into(), value: raw.value.into(), expected: "must not be negative".into() }));
+                let raw = reader
+                    .raw(&el, "diaginertia")
+                    .expect("diaginertia was read above");
+                return Err(reader.error(
+                    &raw,
+                    MjcfErrorKind::BadNumber {
+                        attribute: "diaginertia".into(),
+                        value: raw.value.into(),
+                        expected: "must not be negative".into(),
+                    },
+                ));
             }
             MassPart::from_principal(mass, com, &rot, &Vector3::from(d)).inertia
         }
         (None, Some(f)) => {
-            if ["quat", "axisangle", "euler", "xyaxes", "zaxis"].iter().any(|s| reader.own(&el, s).is_some()) {
-                return Err(reader.src.error_node(node, MjcfErrorKind::Invalid("fullinertia excludes an orientation".into())));
+            if ["quat", "axisangle", "euler", "xyaxes", "zaxis"]
+                .iter()
+                .any(|s| reader.own(&el, s).is_some())
+            {
+                return Err(reader.src.error_node(
+                    node,
+                    MjcfErrorKind::Invalid("fullinertia excludes an orientation".into()),
+                ));
             }
             Matrix3::new(f[0], f[3], f[4], f[3], f[1], f[5], f[4], f[5], f[2])
         }
         (Some(_), Some(_)) => {
-            return Err(reader.src.error_node(node, MjcfErrorKind::Invalid("diaginertia and fullinertia are exclusive".into())))
+            return Err(reader.src.error_node(
+                node,
+                MjcfErrorKind::Invalid("diaginertia and fullinertia are exclusive".into()),
+            ))
         }
         (None, None) => return Err(reader.missing(&el, "diaginertia")),
     };

@@ -21,7 +21,10 @@ pub(super) struct AngleConvention {
 
 impl Default for AngleConvention {
     fn default() -> Self {
-        AngleConvention { to_radians: std::f64::consts::PI / 180.0, eulerseq: *b"xyz" }
+        AngleConvention {
+            to_radians: std::f64::consts::PI / 180.0,
+            eulerseq: *b"xyz",
+        }
     }
 }
 
@@ -49,7 +52,10 @@ pub(super) fn orientation<'a>(
     el: &Element<'a, '_>,
     angles: &AngleConvention,
 ) -> Result<UnitQuaternion<f64>, MjcfError> {
-    let own: Vec<Raw> = SPECIFIERS.iter().filter_map(|s| reader.own(el, s)).collect();
+    let own: Vec<Raw> = SPECIFIERS
+        .iter()
+        .filter_map(|s| reader.own(el, s))
+        .collect();
     if own.len() > 1 {
         return Err(reader.error(
             &own[1],
@@ -93,7 +99,10 @@ pub(super) fn orientation<'a>(
             if axis.norm() < MIN_NORM {
                 return Err(zero("rotation axis"));
             }
-            Ok(UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis), a[3] * angles.to_radians))
+            Ok(UnitQuaternion::from_axis_angle(
+                &Unit::new_normalize(axis),
+                a[3] * angles.to_radians,
+            ))
         }
         "euler" => {
             let e = reader.numbers(&raw, 3, 3)?;
@@ -106,7 +115,11 @@ pub(super) fn orientation<'a>(
                 };
                 let r = UnitQuaternion::from_axis_angle(&axis, angle * angles.to_radians);
                 // Lower case: about the rotated (moving) axes; upper case: about the fixed axes.
-                q = if letter.is_ascii_lowercase() { q * r } else { r * q };
+                q = if letter.is_ascii_lowercase() {
+                    q * r
+                } else {
+                    r * q
+                };
             }
             Ok(q)
         }
@@ -125,7 +138,9 @@ pub(super) fn orientation<'a>(
             let y = y.normalize();
             let z = x.cross(&y);
             let m = nalgebra::Matrix3::from_columns(&[x, y, z]);
-            Ok(UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(m)))
+            Ok(UnitQuaternion::from_rotation_matrix(
+                &nalgebra::Rotation3::from_matrix_unchecked(m),
+            ))
         }
         _ => {
             let v = reader.numbers(&raw, 3, 3)?;

@@ -18,7 +18,10 @@ fn error_of(xml: &str) -> (MjcfErrorKind, u32) {
         Ok(_) => panic!("loaded, expected an error:\n{xml}"),
         Err(e) => {
             assert_eq!(e.source_name, "test.xml");
-            assert!(e.to_string().starts_with(&format!("test.xml:{}:", e.line)), "{e}");
+            assert!(
+                e.to_string().starts_with(&format!("test.xml:{}:", e.line)),
+                "{e}"
+            );
             (e.kind, e.line)
         }
     }
@@ -27,10 +30,18 @@ fn error_of(xml: &str) -> (MjcfErrorKind, u32) {
 #[test]
 fn sphere_mass_and_inertia_follow_density() {
     // A sphere of radius 0.1 at density 500: m = 500·4/3·π·0.001, I = 2/5·m·r².
-    let m = load(&model("", r#"<body><joint type="slide"/><geom size="0.1" density="500"/></body>"#)).unwrap();
+    let m = load(&model(
+        "",
+        r#"<body><joint type="slide"/><geom size="0.1" density="500"/></body>"#,
+    ))
+    .unwrap();
     let mass = 500.0 * 4.0 / 3.0 * std::f64::consts::PI * 1e-3;
     assert_relative_eq!(m.total_mass(), mass, max_relative = 1e-15);
-    assert_relative_eq!(m.links[0].inertia.inertia, Matrix3::identity() * 0.4 * mass * 0.01, max_relative = 1e-15);
+    assert_relative_eq!(
+        m.links[0].inertia.inertia,
+        Matrix3::identity() * 0.4 * mass * 0.01,
+        max_relative = 1e-15
+    );
 }
 
 #[test]
@@ -52,11 +63,20 @@ fn several_joints_make_a_chain_with_mass_on_the_last_link() {
     assert_eq!(m.links[0].joint.kind, JointType::Prismatic);
     assert_eq!(m.links[1].joint.range, Some((-1.0, 1.0)));
     // Link 0 at the anchor (0,0,-1) of the body at (1,2,3); link 1 at (0.5,0,0) - (0,0,-1).
-    assert_relative_eq!(m.links[0].x_pj.translation.vector, Vector3::new(1.0, 2.0, 2.0));
-    assert_relative_eq!(m.links[1].x_pj.translation.vector, Vector3::new(0.5, 0.0, 1.0));
+    assert_relative_eq!(
+        m.links[0].x_pj.translation.vector,
+        Vector3::new(1.0, 2.0, 2.0)
+    );
+    assert_relative_eq!(
+        m.links[1].x_pj.translation.vector,
+        Vector3::new(0.5, 0.0, 1.0)
+    );
     // The sphere at (0.5,0,0) in the body frame is at the anchor of j2: COM 0 in link 1.
     assert_relative_eq!(m.links[1].inertia.com, Vector3::zeros());
-    assert_relative_eq!(m.links[1].shapes[0].pose.translation.vector, Vector3::zeros());
+    assert_relative_eq!(
+        m.links[1].shapes[0].pose.translation.vector,
+        Vector3::zeros()
+    );
     assert_eq!(m.contacts.len(), 1);
 }
 
@@ -111,10 +131,17 @@ fn motors_map_to_dofs_and_general_folds_its_gain() {
 
 #[test]
 fn settotalmass_scales_every_body() {
-    let xml = model(r#"<compiler settotalmass="3"/>"#, r#"<body><joint/><geom size="0.1"/><body><joint/><geom size="0.2"/></body></body>"#);
+    let xml = model(
+        r#"<compiler settotalmass="3"/>"#,
+        r#"<body><joint/><geom size="0.1"/><body><joint/><geom size="0.2"/></body></body>"#,
+    );
     let m = load(&xml).unwrap();
     assert_relative_eq!(m.total_mass(), 3.0, max_relative = 1e-15);
-    assert_relative_eq!(m.links[1].inertia.mass / m.links[0].inertia.mass, 8.0, max_relative = 1e-14);
+    assert_relative_eq!(
+        m.links[1].inertia.mass / m.links[0].inertia.mass,
+        8.0,
+        max_relative = 1e-14
+    );
 }
 
 #[test]
@@ -124,34 +151,148 @@ fn errors_name_the_line_and_the_reason() {
     type Case = (String, fn(&K) -> bool, u32);
     let cases: Vec<Case> = vec![
         // Each world starts on line 4 (mujoco, head, worldbody).
-        (model("", "<body><joint type=\"screw\"/></body>"), |k| matches!(k, K::UnknownJointType(t) if t == "screw"), 4),
-        (model("", "<body><joint/>\n<geom type=\"capsule\"/></body>"), |k| matches!(k, K::MissingAttribute { attribute, .. } if attribute == "size"), 5),
-        (model("", "<body pos=\"1 x 2\"><joint/></body>"), |k| matches!(k, K::BadNumber { attribute, .. } if attribute == "pos"), 4),
-        (model("", "<body pos=\"1 2\"><joint/></body>"), |k| matches!(k, K::BadNumber { .. }), 4),
-        (model("", "<body pos=\"nan 0 0\"><joint/></body>"), |k| matches!(k, K::BadNumber { .. }), 4),
-        (model("", "\n<body quat=\"0 0 0 0\"><joint/></body>"), |k| matches!(k, K::BadOrientation { attribute, .. } if attribute == "quat"), 5),
-        (model("", "<body quat=\"1 0 0 0\" euler=\"0 0 0\"><joint/></body>"), |k| matches!(k, K::Invalid(_)), 4),
-        (model("", "<body><joint class=\"nope\"/></body>"), |k| matches!(k, K::UnknownClass(c) if c == "nope"), 4),
-        (model("", "<body childclass=\"nope\"/>"), |k| matches!(k, K::UnknownClass(_)), 4),
+        (
+            model("", "<body><joint type=\"screw\"/></body>"),
+            |k| matches!(k, K::UnknownJointType(t) if t == "screw"),
+            4,
+        ),
+        (
+            model("", "<body><joint/>\n<geom type=\"capsule\"/></body>"),
+            |k| matches!(k, K::MissingAttribute { attribute, .. } if attribute == "size"),
+            5,
+        ),
+        (
+            model("", "<body pos=\"1 x 2\"><joint/></body>"),
+            |k| matches!(k, K::BadNumber { attribute, .. } if attribute == "pos"),
+            4,
+        ),
+        (
+            model("", "<body pos=\"1 2\"><joint/></body>"),
+            |k| matches!(k, K::BadNumber { .. }),
+            4,
+        ),
+        (
+            model("", "<body pos=\"nan 0 0\"><joint/></body>"),
+            |k| matches!(k, K::BadNumber { .. }),
+            4,
+        ),
+        (
+            model("", "\n<body quat=\"0 0 0 0\"><joint/></body>"),
+            |k| matches!(k, K::BadOrientation { attribute, .. } if attribute == "quat"),
+            5,
+        ),
+        (
+            model("", "<body quat=\"1 0 0 0\" euler=\"0 0 0\"><joint/></body>"),
+            |k| matches!(k, K::Invalid(_)),
+            4,
+        ),
+        (
+            model("", "<body><joint class=\"nope\"/></body>"),
+            |k| matches!(k, K::UnknownClass(c) if c == "nope"),
+            4,
+        ),
+        (
+            model("", "<body childclass=\"nope\"/>"),
+            |k| matches!(k, K::UnknownClass(_)),
+            4,
+        ),
         (model("", "<joint/>"), |k| matches!(k, K::JointOnWorld), 4),
-        (model("", "<freejoint/>"), |k| matches!(k, K::JointOnWorld), 4),
-        (model("", "<body><body><freejoint/></body></body>"), |k| matches!(k, K::Invalid(_)), 4),
-        (model("", "<body><geom type=\"mesh\"/></body>"), |k| matches!(k, K::UnknownGeomType(t) if t == "mesh"), 4),
-        (model("", "<body><joint/><geom size=\"-1\"/></body>"), |k| matches!(k, K::BadNumber { .. }), 4),
-        (model("", "<body><joint axis=\"0 0 0\"/></body>"), |k| matches!(k, K::BadOrientation { .. }), 4),
-        (model("", "<body><joint limited=\"true\"/></body>"), |k| matches!(k, K::Invalid(_)), 4),
-        (model("", "<body><joint limited=\"maybe\"/></body>"), |k| matches!(k, K::BadKeyword { .. }), 4),
-        (model("", "<body><joint range=\"1 -1\"/></body>"), |k| matches!(k, K::BadNumber { .. }), 4),
-        (model("", "<body><joint/><inertial mass=\"1\" diaginertia=\"1 1 1\"/></body>"), |k| matches!(k, K::MissingAttribute { attribute, .. } if attribute == "pos"), 4),
-        (model("", "<body><joint/><geom type=\"plane\" size=\"1 1 1\"/></body>"), |k| matches!(k, K::Invalid(_)), 4),
-        (model("", "<frame/>"), |k| matches!(k, K::UnsupportedElement { .. }), 4),
-        (model("<compiler angle=\"grad\"/>", ""), |k| matches!(k, K::BadKeyword { .. }), 2),
-        (model("<compiler coordinate=\"global\"/>", ""), |k| matches!(k, K::Unsupported(_)), 2),
-        (model("<tendon/>", ""), |k| matches!(k, K::UnsupportedElement { .. }), 2),
-        (model("<default><default/></default>", ""), |k| matches!(k, K::MissingAttribute { .. }), 2),
-        ("<mujoco><actuator><motor joint=\"ghost\"/></actuator></mujoco>".into(), |k| matches!(k, K::Invalid(_)), 1),
-        ("<mujoco><actuator><position joint=\"a\"/></actuator></mujoco>".into(), |k| matches!(k, K::Unsupported(_)), 1),
-        ("<mujoco>\n<worldbody>\n</body></mujoco>".into(), |k| matches!(k, K::Xml(_)), 3),
+        (
+            model("", "<freejoint/>"),
+            |k| matches!(k, K::JointOnWorld),
+            4,
+        ),
+        (
+            model("", "<body><body><freejoint/></body></body>"),
+            |k| matches!(k, K::Invalid(_)),
+            4,
+        ),
+        (
+            model("", "<body><geom type=\"mesh\"/></body>"),
+            |k| matches!(k, K::UnknownGeomType(t) if t == "mesh"),
+            4,
+        ),
+        (
+            model("", "<body><joint/><geom size=\"-1\"/></body>"),
+            |k| matches!(k, K::BadNumber { .. }),
+            4,
+        ),
+        (
+            model("", "<body><joint axis=\"0 0 0\"/></body>"),
+            |k| matches!(k, K::BadOrientation { .. }),
+            4,
+        ),
+        (
+            model("", "<body><joint limited=\"true\"/></body>"),
+            |k| matches!(k, K::Invalid(_)),
+            4,
+        ),
+        (
+            model("", "<body><joint limited=\"maybe\"/></body>"),
+            |k| matches!(k, K::BadKeyword { .. }),
+            4,
+        ),
+        (
+            model("", "<body><joint range=\"1 -1\"/></body>"),
+            |k| matches!(k, K::BadNumber { .. }),
+            4,
+        ),
+        (
+            model(
+                "",
+                "<body><joint/><inertial mass=\"1\" diaginertia=\"1 1 1\"/></body>",
+            ),
+            |k| matches!(k, K::MissingAttribute { attribute, .. } if attribute == "pos"),
+            4,
+        ),
+        (
+            model(
+                "",
+                "<body><joint/><geom type=\"plane\" size=\"1 1 1\"/></body>",
+            ),
+            |k| matches!(k, K::Invalid(_)),
+            4,
+        ),
+        (
+            model("", "<frame/>"),
+            |k| matches!(k, K::UnsupportedElement { .. }),
+            4,
+        ),
+        (
+            model("<compiler angle=\"grad\"/>", ""),
+            |k| matches!(k, K::BadKeyword { .. }),
+            2,
+        ),
+        (
+            model("<compiler coordinate=\"global\"/>", ""),
+            |k| matches!(k, K::Unsupported(_)),
+            2,
+        ),
+        (
+            model("<tendon/>", ""),
+            |k| matches!(k, K::UnsupportedElement { .. }),
+            2,
+        ),
+        (
+            model("<default><default/></default>", ""),
+            |k| matches!(k, K::MissingAttribute { .. }),
+            2,
+        ),
+        (
+            "<mujoco><actuator><motor joint=\"ghost\"/></actuator></mujoco>".into(),
+            |k| matches!(k, K::Invalid(_)),
+            1,
+        ),
+        (
+            "<mujoco><actuator><position joint=\"a\"/></actuator></mujoco>".into(),
+            |k| matches!(k, K::Unsupported(_)),
+            1,
+        ),
+        (
+            "<mujoco>\n<worldbody>\n</body></mujoco>".into(),
+            |k| matches!(k, K::Xml(_)),
+            3,
+        ),
         ("<mjcf/>".into(), |k| matches!(k, K::NotMujoco(_)), 1),
     ];
     for (xml, is_expected, line) in cases {
@@ -172,6 +313,21 @@ fn missing_file_is_an_io_error_naming_the_path() {
 fn a_bad_value_from_a_default_class_points_at_the_default() {
     let head = "<default>\n<joint damping=\"-1\"/>\n</default>";
     let (kind, line) = error_of(&model(head, "<body><joint/><geom size=\"1\"/></body>"));
-    assert!(matches!(kind, MjcfErrorKind::BadNumber { ref attribute, .. } if attribute == "damping"), "{kind:?}");
+    assert!(
+        matches!(kind, MjcfErrorKind::BadNumber { ref attribute, .. } if attribute == "damping"),
+        "{kind:?}"
+    );
     assert_eq!(line, 3);
+}
+
+#[test]
+fn settotalmass_counts_static_bodies_as_mujoco_does() {
+    // MuJoCo 4.0.1 gives body masses [0, 5, 5] for this file: the static body's geom counts.
+    let xml = model(
+        r#"<compiler settotalmass="10"/>"#,
+        r#"<geom size="1"/><body name="s"><geom size="1"/><body name="m"><joint/><geom size="1"/></body></body>"#,
+    );
+    let m = load(&xml).unwrap();
+    assert_eq!(m.links.len(), 1);
+    assert_relative_eq!(m.links[0].inertia.mass, 5.0, max_relative = 1e-15);
 }
