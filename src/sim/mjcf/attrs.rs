@@ -327,6 +327,18 @@ impl<'a, 'input> Reader<'a, 'input> {
         }
     }
 
+    /// An error if `name` is set to anything but zeros: for attributes that change the physics
+    /// in ways the model does not represent (e.g. a joint's `frictionloss`).
+    pub fn reject_nonzero(&self, el: &Element<'a, 'input>, name: &'a str) -> Result<(), MjcfError> {
+        match self.raw(el, name) {
+            Some(raw) if self.numbers(&raw, 1, 6)?.iter().any(|&x| x != 0.0) => Err(self.error(
+                &raw,
+                MjcfErrorKind::Unsupported(format!("{name}=\"{}\" (not modelled)", raw.value)),
+            )),
+            _ => Ok(()),
+        }
+    }
+
     /// `true`/`false`, or `default` when absent.
     pub fn boolean(
         &self,

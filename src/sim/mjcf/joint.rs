@@ -84,6 +84,8 @@ pub(super) fn parse_joint<'a>(
             range: None,
         });
     }
+    reader.reject_nonzero(el, "frictionloss")?;
+    reader.reject_nonzero(el, "springdamper")?;
     let anchor = match kind {
         JointType::Free => Vector3::zeros(),
         _ => reader

@@ -26,6 +26,10 @@
 //! - `<actuator>`: `<motor joint gear>`, and `<general>` with the motor's gain and bias
 //!   (the gain `gainprm[0]` is folded into the gear); only the first gear entry acts on a joint.
 //!   Control ranges are ignored (the tasks clip their actions).
+//! - Other attributes (friction, solref, margin, rgba, ctrlrange, …) are ignored, and an
+//!   unknown attribute is not an error; those that would change the dynamics in ways the model
+//!   cannot hold are errors when non-zero: body `gravcomp`, joint `frictionloss` and
+//!   `springdamper`, geom `shellinertia="true"`.
 //! - Sites, cameras, lights, and the top-level `size`, `visual`, `asset`, `statistic`,
 //!   `custom`, `contact`, `sensor`, `keyframe`, `extension` sections are ignored. Anything else
 //!   (`include`, `tendon`, `equality`, `frame`, meshes, …) is an error.
@@ -303,6 +307,7 @@ impl<'a, 'input> Builder<'a, 'input> {
         if let Some(raw) = reader.own(&el, "mocap").filter(|r| r.value == "true") {
             return Err(reader.error(&raw, MjcfErrorKind::Unsupported("mocap=\"true\"".into())));
         }
+        reader.reject_nonzero(&el, "gravcomp")?;
         let name = reader
             .own(&el, "name")
             .map_or(String::new(), |r| r.value.to_string());

@@ -269,6 +269,16 @@ fn errors_name_the_line_and_the_reason() {
             2,
         ),
         (
+            model("", "<body><joint frictionloss=\"0.1\"/></body>"),
+            |k| matches!(k, K::Unsupported(_)),
+            4,
+        ),
+        (
+            model("", "<body gravcomp=\"1\"><joint/></body>"),
+            |k| matches!(k, K::Unsupported(_)),
+            4,
+        ),
+        (
             model("<tendon/>", ""),
             |k| matches!(k, K::UnsupportedElement { .. }),
             2,
