@@ -59,6 +59,9 @@ pub(super) struct Defaults<'a, 'input> {
     classes: HashMap<&'a str, DefaultClass<'a, 'input>>,
 }
 
+/// The deepest `<default>` nesting accepted; deeper is refused rather than risk the stack.
+const MAX_CLASS_DEPTH: usize = 256;
+
 /// The name MuJoCo gives the top-level default class.
 pub(super) const MAIN_CLASS: &str = "main";
 
@@ -70,7 +73,7 @@ impl<'a, 'input> Defaults<'a, 'input> {
             classes: HashMap::new(),
         };
         for node in root.children().filter(|n| n.has_tag_name("default")) {
-            defaults.add(src, node, None)?;
+            defaults.add(src, node, None, 0)?;
         }
         Ok(defaults)
     }
@@ -80,7 +83,16 @@ impl<'a, 'input> Defaults<'a, 'input> {
         src: &Source<'a, 'input>,
         node: Node<'a, 'input>,
         parent: Option<&'a str>,
+        depth: usize,
     ) -> Result<(), MjcfError> {
+        if depth >= MAX_CLASS_DEPTH {
+            return Err(src.error_node(
+                node,
+                MjcfErrorKind::Unsupported(format!(
+                    "default classes nested more than {MAX_CLASS_DEPTH} deep"
+                )),
+            ));
+        }
         let name = match (node.attribute("class"), parent) {
             (Some(c), _) => c,
             (None, None) => MAIN_CLASS,
@@ -102,7 +114,7 @@ impl<'a, 'input> Defaults<'a, 'input> {
         }
         self.classes.insert(name, DefaultClass { parent, node });
         for child in node.children().filter(|n| n.has_tag_name("default")) {
-            self.add(src, child, Some(name))?;
+            self.add(src, child, Some(name), depth + 1)?;
         }
         Ok(())
     }

@@ -203,7 +203,13 @@ struct Parent<'a> {
     childclass: &'a str,
     /// Whether the parent is `<worldbody>` itself (free joints are allowed only there).
     is_world: bool,
+    /// Nesting depth of the parent (0 for `<worldbody>`).
+    depth: usize,
 }
+
+/// The deepest body nesting accepted (real models nest fewer than 30 deep); deeper trees are
+/// refused rather than risk the recursion exhausting the stack.
+const MAX_BODY_DEPTH: usize = 256;
 
 impl<'a, 'input> Builder<'a, 'input> {
     fn new(reader: Reader<'a, 'input>, root: Node<'a, 'input>) -> Result<Self, MjcfError> {
@@ -263,6 +269,7 @@ impl<'a, 'input> Builder<'a, 'input> {
             frame: Isometry3::identity(),
             childclass: MAIN_CLASS,
             is_world: true,
+            depth: 0,
         };
         for child in node.children().filter(Node::is_element) {
             match child.tag_name().name() {
@@ -294,6 +301,14 @@ impl<'a, 'input> Builder<'a, 'input> {
     /// One `<body>` and, recursively, its children.
     fn body(&mut self, node: Node<'a, 'input>, parent: &Parent<'a>) -> Result<(), MjcfError> {
         let reader = &self.reader;
+        if parent.depth >= MAX_BODY_DEPTH {
+            return Err(reader.src.error_node(
+                node,
+                MjcfErrorKind::Unsupported(format!(
+                    "bodies nested more than {MAX_BODY_DEPTH} deep"
+                )),
+            ));
+        }
         let childclass = match node.attribute_node("childclass") {
             Some(a) => {
                 reader
@@ -356,6 +371,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                 frame: link.1,
                 childclass,
                 is_world: false,
+                depth: parent.depth + 1,
             }
         } else {
             // A static body is part of the world; only `settotalmass` counts its mass.
@@ -365,6 +381,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                 frame,
                 childclass,
                 is_world: false,
+                depth: parent.depth + 1,
             }
         };
         for child in node.children().filter(|n| n.has_tag_name("body")) {

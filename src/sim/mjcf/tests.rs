@@ -341,3 +341,24 @@ fn settotalmass_counts_static_bodies_as_mujoco_does() {
     assert_eq!(m.links.len(), 1);
     assert_relative_eq!(m.links[0].inertia.mass, 5.0, max_relative = 1e-15);
 }
+
+#[test]
+fn deep_nesting_is_an_error_not_a_stack_overflow() {
+    let depth = 100_000;
+    let xml = format!(
+        "<mujoco><worldbody>{}{}</worldbody></mujoco>",
+        "<body><joint/><geom size=\"1\"/>".repeat(depth),
+        "</body>".repeat(depth)
+    );
+    let (kind, _) = error_of(&xml);
+    assert!(matches!(kind, MjcfErrorKind::Unsupported(_)), "{kind:?}");
+    let classes: String = (0..depth)
+        .map(|i| format!("<default class=\"c{i}\">"))
+        .collect();
+    let xml = format!(
+        "<mujoco><default>{classes}{}</default></mujoco>",
+        "</default>".repeat(depth)
+    );
+    let (kind, _) = error_of(&xml);
+    assert!(matches!(kind, MjcfErrorKind::Unsupported(_)), "{kind:?}");
+}
