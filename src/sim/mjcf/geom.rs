@@ -5,7 +5,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use super::attrs::{Element, Reader};
 use super::error::{MjcfError, MjcfErrorKind};
 use super::inertia::{MassPart, Solid};
-use super::orientation::{orientation, z_to, AngleConvention};
+use super::orientation::{orientation, usable_length, z_to, AngleConvention};
 use crate::sim::model::{Shape, ShapeKind};
 
 /// MuJoCo's default geom density (kg/m³), that of water.
@@ -135,7 +135,7 @@ pub(super) fn parse_geom<'a>(
             let a = Vector3::new(f[0], f[1], f[2]);
             let b = Vector3::new(f[3], f[4], f[5]);
             let d = b - a;
-            if d.norm() < 1e-15 {
+            if !usable_length(d.norm()) {
                 let raw = reader.raw(el, "fromto").expect("fromto was read above");
                 return Err(reader.error(
                     &raw,

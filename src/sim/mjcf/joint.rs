@@ -4,7 +4,7 @@ use nalgebra::Vector3;
 
 use super::attrs::{Element, Reader};
 use super::error::{MjcfError, MjcfErrorKind};
-use super::orientation::AngleConvention;
+use super::orientation::{usable_length, AngleConvention};
 use crate::sim::model::JointType;
 
 /// A joint as the file gives it, in its body's frame.
@@ -95,7 +95,7 @@ pub(super) fn parse_joint<'a>(
     let axis = reader
         .array::<3>(el, "axis")?
         .map_or(Vector3::z(), Vector3::from);
-    if axis.norm() < 1e-15 {
+    if !usable_length(axis.norm()) {
         let raw = reader
             .raw(el, "axis")
             .expect("a zero axis was read from the file");

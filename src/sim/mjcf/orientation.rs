@@ -28,6 +28,12 @@ impl Default for AngleConvention {
     }
 }
 
+/// Whether a vector of this length can be normalised: at least MuJoCo's mjMINVAL (1e-15) and
+/// finite (an overflowing length would normalise to zero or NaN).
+pub(super) fn usable_length(length: f64) -> bool {
+    (1e-15..f64::INFINITY).contains(&length)
+}
+
 /// The rotation taking the z axis to the direction of `v` by the smallest angle (MuJoCo's
 /// `mjuu_z2quat`): about z × v by atan2(|z × v|, v_z); a half turn about x when v points along
 /// −z. `v` must be non-zero.
@@ -78,17 +84,15 @@ pub(super) fn orientation<'a>(
             MjcfErrorKind::BadOrientation {
                 attribute: raw.name.into(),
                 value: raw.value.into(),
-                reason: format!("the {what} has zero length"),
+                reason: format!("the {what} has zero (or overflowing) length"),
             },
         )
     };
-    // Lengths below this are "zero" (MuJoCo's mjMINVAL).
-    const MIN_NORM: f64 = 1e-15;
     match raw.name {
         "quat" => {
             let q = reader.numbers(&raw, 4, 4)?;
             let quat = Quaternion::new(q[0], q[1], q[2], q[3]);
-            if quat.norm() < MIN_NORM {
+            if !usable_length(quat.norm()) {
                 return Err(zero("quaternion"));
             }
             Ok(UnitQuaternion::from_quaternion(quat))
@@ -96,7 +100,7 @@ pub(super) fn orientation<'a>(
         "axisangle" => {
             let a = reader.numbers(&raw, 4, 4)?;
             let axis = Vector3::new(a[0], a[1], a[2]);
-            if axis.norm() < MIN_NORM {
+            if !usable_length(axis.norm()) {
                 return Err(zero("rotation axis"));
             }
             Ok(UnitQuaternion::from_axis_angle(
@@ -126,13 +130,13 @@ pub(super) fn orientation<'a>(
         "xyaxes" => {
             let v = reader.numbers(&raw, 6, 6)?;
             let x = Vector3::new(v[0], v[1], v[2]);
-            if x.norm() < MIN_NORM {
+            if !usable_length(x.norm()) {
                 return Err(zero("x axis"));
             }
             let x = x.normalize();
             let y = Vector3::new(v[3], v[4], v[5]);
             let y = y - x * x.dot(&y);
-            if y.norm() < MIN_NORM {
+            if !usable_length(y.norm()) {
                 return Err(zero("y axis orthogonal to x"));
             }
             let y = y.normalize();
@@ -145,7 +149,7 @@ pub(super) fn orientation<'a>(
         _ => {
             let v = reader.numbers(&raw, 3, 3)?;
             let z = Vector3::new(v[0], v[1], v[2]);
-            if z.norm() < MIN_NORM {
+            if !usable_length(z.norm()) {
                 return Err(zero("z axis"));
             }
             Ok(z_to(&z.normalize()))

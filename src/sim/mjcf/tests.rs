@@ -362,3 +362,18 @@ fn deep_nesting_is_an_error_not_a_stack_overflow() {
     let (kind, _) = error_of(&xml);
     assert!(matches!(kind, MjcfErrorKind::Unsupported(_)), "{kind:?}");
 }
+
+#[test]
+fn overflowing_axes_and_quaternions_are_errors() {
+    for world in [
+        r#"<body><joint axis="1e308 1e308 0"/><geom size="1"/></body>"#,
+        r#"<body quat="1e308 1e308 1e308 1e308"><joint/><geom size="1"/></body>"#,
+        r#"<body><joint/><geom size="1" axisangle="1e308 1e308 0 1"/></body>"#,
+    ] {
+        let (kind, _) = error_of(&model("", world));
+        assert!(
+            matches!(kind, MjcfErrorKind::BadOrientation { .. }),
+            "{kind:?}"
+        );
+    }
+}
