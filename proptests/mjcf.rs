@@ -226,9 +226,6 @@ fn assert_well_formed(m: &Model) -> Result<(), TestCaseError> {
     for a in &m.actuators {
         prop_assert!(a.dof < m.nv);
     }
-    for c in &m.contacts {
-        prop_assert!(c.link < m.links.len());
-    }
     Ok(())
 }
 
@@ -396,6 +393,7 @@ fn mass_properties_match_mujoco() {
 }
 
 use shac::sim::mjcf::BuiltinModel;
+use shac::sim::model::ShapeKind;
 
 /// Joint names in link order (fixed links left out).
 fn joint_names(m: &Model) -> Vec<&str> {
@@ -427,14 +425,14 @@ fn builtin_models_have_the_specified_structure() {
         .collect();
     let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     // (model, joints, actuated dofs, spec mass (kg), half-width of the spec's rounding (kg),
-    // contact points)
+    // spheres, capsules, boxes)
     type Case = (
         BuiltinModel,
         Vec<String>,
         std::ops::Range<usize>,
         f64,
         f64,
-        usize,
+        [usize; 3],
     );
     let cases: Vec<Case> = vec![
         (
@@ -443,7 +441,7 @@ fn builtin_models_have_the_specified_structure() {
             0..1,
             52.5,
             1e-12,
-            16,
+            [0, 0, 2],
         ),
         (
             BuiltinModel::Hopper,
@@ -458,7 +456,7 @@ fn builtin_models_have_the_specified_structure() {
             3..6,
             15.8,
             0.05,
-            8,
+            [0, 4, 0],
         ),
         (
             BuiltinModel::HalfCheetah,
@@ -469,12 +467,19 @@ fn builtin_models_have_the_specified_structure() {
             3..9,
             21.2,
             0.05,
-            16,
+            [0, 8, 0],
         ),
-        (BuiltinModel::Ant, ant, 6..14, 182.0, 0.5, 25),
-        (BuiltinModel::Humanoid, humanoid, 6..27, 40.8, 0.05, 35),
+        (BuiltinModel::Ant, ant, 6..14, 182.0, 0.5, [1, 12, 0]),
+        (
+            BuiltinModel::Humanoid,
+            humanoid,
+            6..27,
+            40.8,
+            0.05,
+            [3, 16, 0],
+        ),
     ];
-    for (which, joints, actuated, mass, tol, contacts) in cases {
+    for (which, joints, actuated, mass, tol, shapes) in cases {
         let m = which.load().unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(joint_names(&m), joints, "{which:?}: joint order");
         let dofs: Vec<usize> = m.actuators.iter().map(|a| a.dof).collect();
@@ -488,7 +493,25 @@ fn builtin_models_have_the_specified_structure() {
             "{which:?}: mass {} vs the spec's {mass}",
             m.total_mass()
         );
-        assert_eq!(m.contacts.len(), contacts, "{which:?}: contact points");
+        // The spec's contact-point counts (Ant 25, Hopper 8, Cheetah 16, Humanoid 35) are one per
+        // sphere and two per capsule of these shapes.
+        let count = |f: fn(&ShapeKind) -> bool| {
+            m.links
+                .iter()
+                .flat_map(|l| &l.shapes)
+                .filter(|s| f(&s.kind))
+                .count()
+        };
+        let found = [
+            count(|k| matches!(k, ShapeKind::Sphere { .. })),
+            count(|k| matches!(k, ShapeKind::Capsule { .. })),
+            count(|k| matches!(k, ShapeKind::Box { .. })),
+        ];
+        assert_eq!(found, shapes, "{which:?}: spheres, capsules, boxes");
+        assert!(
+            m.contacts.is_empty(),
+            "{which:?}: the ground is off in a loaded model"
+        );
         assert_eq!(m.gravity, nalgebra::Vector3::new(0.0, 0.0, -9.81));
     }
     // The cart-pole's bodies exactly (spec §2.1): cart 0.5×0.5×0.2 m and pole 0.05×0.05×1 m at
@@ -631,6 +654,84 @@ fn link_chains_reproduce_mujoco_kinematics() {
                     "{}: state {k}, body {name}: ours {body:?} vs MuJoCo {p:?} {qm:?}",
                     file.display()
                 );
+            }
+        }
+    }
+}
+
+/// Every shape sits where MuJoCo puts its geom: sphere centres, capsule end points
+/// (pos ± R(quat)·(0, 0, h) in MuJoCo, where our capsules run along their local x), box poses,
+/// and the sizes. Cylinders and ellipsoids have no shape.
+///
+/// Tolerance 1e-12 (m and rotation entries): MuJoCo and we resolve `fromto` and orientations
+/// with the same formulas; only rounding differs.
+#[test]
+fn shapes_match_mujoco_geoms() {
+    use nalgebra::{Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+    for (file, fx, model) in fixtures() {
+        for b in fx["bodies"].as_array().unwrap() {
+            let name = b["name"].as_str().unwrap();
+            let Some(link) = model.links.iter().rposition(|l| l.name == name) else {
+                continue;
+            };
+            let to_body = Translation3::from(Vector3::from_vec(numbers(&b["last_joint_pos"])));
+            let geoms: Vec<&serde_json::Value> = b["geoms"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter(|g| matches!(g["type"].as_str(), Some("sphere" | "capsule" | "box")))
+                .collect();
+            let shapes = &model.links[link].shapes;
+            let what = format!("{}: body {name}", file.display());
+            assert_eq!(shapes.len(), geoms.len(), "{what}: shape count");
+            for (shape, g) in shapes.iter().zip(geoms) {
+                let size = numbers(&g["size"]);
+                let pos = Vector3::from_vec(numbers(&g["pos"]));
+                let q = numbers(&g["quat"]);
+                let r = UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]));
+                let pose = to_body * shape.pose;
+                let at = |p: Vector3<f64>| pose.transform_point(&Point3::from(p)).coords;
+                let near = |a: Vector3<f64>, b: Vector3<f64>| (a - b).norm() <= 1e-12;
+                match shape.kind {
+                    ShapeKind::Sphere { radius } => {
+                        assert_eq!(g["type"], "sphere", "{what}");
+                        assert!(
+                            (radius - size[0]).abs() <= 1e-12 && near(at(Vector3::zeros()), pos),
+                            "{what}: sphere"
+                        );
+                    }
+                    ShapeKind::Capsule {
+                        radius,
+                        half_length,
+                    } => {
+                        assert_eq!(g["type"], "capsule", "{what}");
+                        let axis = r * Vector3::z() * size[1];
+                        let ends = (
+                            at(Vector3::x() * half_length),
+                            at(-Vector3::x() * half_length),
+                        );
+                        assert!(
+                            (radius - size[0]).abs() <= 1e-12
+                                && (half_length - size[1]).abs() <= 1e-12
+                                && near(ends.0, pos + axis)
+                                && near(ends.1, pos - axis),
+                            "{what}: capsule ends {ends:?} vs MuJoCo {:?}",
+                            (pos + axis, pos - axis)
+                        );
+                    }
+                    ShapeKind::Box { half_extents } => {
+                        assert_eq!(g["type"], "box", "{what}");
+                        let rot_err = (pose.rotation.to_rotation_matrix().into_inner()
+                            - r.to_rotation_matrix().into_inner())
+                        .norm();
+                        assert!(
+                            near(half_extents, Vector3::from_vec(size.clone()))
+                                && near(at(Vector3::zeros()), pos)
+                                && rot_err <= 1e-12,
+                            "{what}: box"
+                        );
+                    }
+                }
             }
         }
     }

@@ -134,7 +134,8 @@ pub(super) fn parse_geom<'a>(
         Some(f) => {
             let a = Vector3::new(f[0], f[1], f[2]);
             let b = Vector3::new(f[3], f[4], f[5]);
-            let d = b - a;
+            // MuJoCo points the geom's z axis from the second point to the first.
+            let d = a - b;
             if !usable_length(d.norm()) {
                 let raw = reader.raw(el, "fromto").expect("fromto was read above");
                 return Err(reader.error(

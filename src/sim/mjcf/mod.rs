@@ -20,7 +20,8 @@
 //! - `<geom>`: sphere, capsule and cylinder (`size` with `fromto`, or with `pos`/orientation and
 //!   a half-length), box, ellipsoid; `density` (default 1000 kg/m³) or `mass`; `group`. Planes
 //!   only on static bodies. Mass and inertia follow MuJoCo's compiler exactly (module `inertia`).
-//!   Cylinders and ellipsoids have no [`ShapeKind`], so they add inertia but no shape.
+//!   Cylinders and ellipsoids have no [`crate::sim::model::ShapeKind`], so they add inertia
+//!   but no shape.
 //! - `<inertial>` (`pos`, orientation, `mass`, `diaginertia` or `fullinertia`), used unless
 //!   `inertiafromgeom="true"` (an inertial that is discarded is not read).
 //! - `<actuator>`: `<motor joint gear>`, and `<general>` with the motor's gain and bias
@@ -41,9 +42,12 @@
 //! aₖ − aₖ₋₁; the body's mass, inertia and shapes go to the last link, shifted by −aₙ, and the
 //! other links are massless. This reproduces MuJoCo's kinematics, in which each joint moves
 //! the body frame about its anchor in the order written. Free joints: `x_pj` is the identity and
-//! `qpos0` holds the body pose (`pos`, `quat` w x y z). Every shape gives ground-contact points
-//! (dflex's rule, spec §3.8); contact and limit penalty parameters are not MJCF's and are left
-//! 0 for the task to set.
+//! `qpos0` holds the body pose (`pos`, `quat` w x y z).
+//!
+//! The ground is off in a loaded model: `contacts` is empty, and the contact and limit penalty
+//! parameters (not MJCF's) are 0. A task that wants the ground derives the points from the
+//! shapes with the contact module's rule (dflex's, spec §3.8: sphere centres, capsule end
+//! points, box corners) and sets the parameters.
 //!
 //! Errors name the source, the line and column, and the reason; no input panics.
 
@@ -69,8 +73,7 @@ use self::inertia::{combine, MassPart};
 use self::joint::{parse_joint, JointSpec};
 use self::orientation::{orientation, AngleConvention};
 use crate::sim::model::{
-    Actuator, BodyInertia, ContactParams, ContactPoint, Joint, JointType, Link, Model, Shape,
-    ShapeKind,
+    Actuator, BodyInertia, ContactParams, Joint, JointType, Link, Model, Shape,
 };
 
 /// Loads a model from MJCF text. `source_name` is used in error messages only (a file name,
@@ -690,18 +693,12 @@ impl<'a, 'input> Builder<'a, 'input> {
                 link.inertia.inertia *= scale;
             }
         }
-        let contacts = self
-            .links
-            .iter()
-            .enumerate()
-            .flat_map(|(i, link)| link.shapes.iter().flat_map(move |s| contact_points(i, s)))
-            .collect();
         Ok(Model {
             nq: self.qpos0.len(),
             nv: self.nv,
             links: self.links,
             gravity: self.gravity,
-            contacts,
+            contacts: Vec::new(),
             contact: ContactParams {
                 ke: 0.0,
                 kd: 0.0,
@@ -713,34 +710,6 @@ impl<'a, 'input> Builder<'a, 'input> {
             timestep: self.timestep,
             qpos0: self.qpos0,
         })
-    }
-}
-
-/// dflex's contact points of a shape (spec §3.8): a sphere's centre (offset r), a capsule's two
-/// end points (offset r), a box's eight corners (offset 0).
-fn contact_points(link: usize, shape: &Shape) -> Vec<ContactPoint> {
-    let at = |p: Vector3<f64>, offset: f64| ContactPoint {
-        link,
-        local: shape.pose * nalgebra::Point3::from(p).coords,
-        offset,
-    };
-    match shape.kind {
-        ShapeKind::Sphere { radius } => vec![at(Vector3::zeros(), radius)],
-        ShapeKind::Capsule {
-            radius,
-            half_length,
-        } => {
-            vec![
-                at(Vector3::new(-half_length, 0.0, 0.0), radius),
-                at(Vector3::new(half_length, 0.0, 0.0), radius),
-            ]
-        }
-        ShapeKind::Box { half_extents: h } => (0..8)
-            .map(|c| {
-                let s = |bit: usize| if c & bit == 0 { -1.0 } else { 1.0 };
-                at(Vector3::new(s(1) * h.x, s(2) * h.y, s(4) * h.z), 0.0)
-            })
-            .collect(),
     }
 }
 

@@ -77,7 +77,7 @@ fn several_joints_make_a_chain_with_mass_on_the_last_link() {
         m.links[1].shapes[0].pose.translation.vector,
         Vector3::zeros()
     );
-    assert_eq!(m.contacts.len(), 1);
+    assert!(m.contacts.is_empty(), "the ground is off in a loaded model");
 }
 
 #[test]
@@ -98,7 +98,6 @@ fn free_joint_pose_goes_to_qpos0_and_welded_bodies_are_fixed_links() {
         assert_relative_eq!(*a, b, epsilon = 1e-15);
     }
     assert_eq!(m.links[1].shapes.len(), 1);
-    assert_eq!(m.contacts.len(), 1 + 8);
 }
 
 #[test]
