@@ -4,6 +4,7 @@
 mod estimators;
 mod loss;
 mod probe;
+mod mjcf;
 mod scalar;
 mod sim_local;
 mod toys;

@@ -6,3 +6,4 @@ pub mod integrate;
 pub mod joint;
 pub mod model;
 pub mod muscle;
+pub mod mjcf;
