@@ -28,6 +28,7 @@ pub struct CheckOutcome {
 pub fn registry() -> Vec<NamedCheck> {
     let mut checks = Vec::new();
     checks.extend(oracle_checks());
+    checks.extend(crate::nn::selfchecks());
     checks
 }
 

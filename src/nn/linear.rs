@@ -1,0 +1,99 @@
+//! The affine layer y = x·Wᵀ + b on a batch, and its adjoint.
+//!
+//! Shapes (row-major throughout, as PyTorch's `nn.Linear`): the batch `x` is B×n_in (row b is
+//! one sample), `weight` is n_out×n_in, `bias` has n_out entries, `y` is B×n_out.
+//!
+//! Adjoint, for a cotangent ȳ (B×n_out):
+//! - x̄ = ȳ·W (B×n_in),
+//! - W̄ += ȳᵀ·x (n_out×n_in),
+//! - b̄ += Σ_b ȳ_b.
+
+use faer::{Accum, MatMut, MatRef, Par};
+
+use crate::scalar::Real;
+
+/// y[b, o] = bias[o] + Σ_i weight[o, i]·x[b, i], generic over the scalar (the oracle's path).
+///
+/// The batch size is `x.len() / n_in`. Source: the definition of `torch.nn.Linear`.
+pub fn linear_forward<T: Real>(
+    weight: &[T],
+    bias: &[T],
+    x: &[T],
+    y: &mut [T],
+    n_in: usize,
+    n_out: usize,
+) {
+    check_shapes(weight.len(), bias.len(), x.len(), y.len(), n_in, n_out);
+    for (x_row, y_row) in x.chunks_exact(n_in).zip(y.chunks_exact_mut(n_out)) {
+        for ((y_o, w_row), b_o) in y_row.iter_mut().zip(weight.chunks_exact(n_in)).zip(bias) {
+            let mut acc = *b_o;
+            for (w, xi) in w_row.iter().zip(x_row) {
+                acc += *w * *xi;
+            }
+            *y_o = acc;
+        }
+    }
+}
+
+/// The same y = x·Wᵀ + b on `f64` with a faer GEMM (the fast path). Equal to
+/// [`linear_forward`] up to the rounding of a reordered sum (tested in `proptests/nn.rs`).
+pub fn linear_forward_gemm(
+    weight: &[f64],
+    bias: &[f64],
+    x: &[f64],
+    y: &mut [f64],
+    n_in: usize,
+    n_out: usize,
+) {
+    check_shapes(weight.len(), bias.len(), x.len(), y.len(), n_in, n_out);
+    let batch = x.len() / n_in;
+    for y_row in y.chunks_exact_mut(n_out) {
+        y_row.copy_from_slice(bias);
+    }
+    let x_m = MatRef::from_row_major_slice(x, batch, n_in);
+    let w_m = MatRef::from_row_major_slice(weight, n_out, n_in);
+    let y_m = MatMut::from_row_major_slice_mut(y, batch, n_out);
+    faer::linalg::matmul::matmul(y_m, Accum::Add, x_m, w_m.transpose(), 1.0, Par::Seq);
+}
+
+/// The adjoint of the affine layer at input `x` for the cotangent `y_bar` (B×n_out):
+/// writes x̄ = ȳ·W into `x_bar` when given, and ADDS W̄ = ȳᵀ·x to `weight_bar` and
+/// b̄ = Σ_b ȳ_b to `bias_bar`.
+#[allow(clippy::too_many_arguments)]
+pub fn linear_vjp(
+    weight: &[f64],
+    x: &[f64],
+    y_bar: &[f64],
+    x_bar: Option<&mut [f64]>,
+    weight_bar: &mut [f64],
+    bias_bar: &mut [f64],
+    n_in: usize,
+    n_out: usize,
+) {
+    check_shapes(weight.len(), bias_bar.len(), x.len(), y_bar.len(), n_in, n_out);
+    assert_eq!(weight_bar.len(), weight.len(), "linear_vjp: weight_bar has the wrong length");
+    let batch = x.len() / n_in;
+    let x_m = MatRef::from_row_major_slice(x, batch, n_in);
+    let yb_m = MatRef::from_row_major_slice(y_bar, batch, n_out);
+    let w_m = MatRef::from_row_major_slice(weight, n_out, n_in);
+    if let Some(x_bar) = x_bar {
+        assert_eq!(x_bar.len(), x.len(), "linear_vjp: x_bar has the wrong length");
+        let xb_m = MatMut::from_row_major_slice_mut(x_bar, batch, n_in);
+        faer::linalg::matmul::matmul(xb_m, Accum::Replace, yb_m, w_m, 1.0, Par::Seq);
+    }
+    let wb_m = MatMut::from_row_major_slice_mut(weight_bar, n_out, n_in);
+    faer::linalg::matmul::matmul(wb_m, Accum::Add, yb_m.transpose(), x_m, 1.0, Par::Seq);
+    for yb_row in y_bar.chunks_exact(n_out) {
+        for (bb, yb) in bias_bar.iter_mut().zip(yb_row) {
+            *bb += yb;
+        }
+    }
+}
+
+fn check_shapes(w: usize, b: usize, x: usize, y: usize, n_in: usize, n_out: usize) {
+    assert!(n_in > 0 && n_out > 0, "linear layer: widths must be positive");
+    assert_eq!(w, n_in * n_out, "linear layer: weight must be n_out×n_in");
+    assert_eq!(b, n_out, "linear layer: bias must have n_out entries");
+    assert_eq!(x % n_in, 0, "linear layer: x is not a whole number of rows");
+    assert_eq!(y, (x / n_in) * n_out, "linear layer: y must be B×n_out");
+}

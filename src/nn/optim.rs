@@ -1,0 +1,120 @@
+//! Training helpers that act on a flat parameter vector: Adam, global-norm gradient clipping
+//! and the linear learning-rate decay of SHAC (`algorithms/shac.py`, PyTorch's `optim.Adam` and
+//! `nn.utils.clip_grad_norm_`).
+
+use serde::{Deserialize, Serialize};
+
+use super::NnError;
+
+/// Adam's settings. [`AdamConfig::default`] is PyTorch's (β = (0.9, 0.999), ε = 1e-8);
+/// [`AdamConfig::shac`] has SHAC's betas (0.7, 0.95).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdamConfig {
+    /// The learning rate α.
+    pub lr: f64,
+    /// β₁, the decay of the first-moment average.
+    pub beta1: f64,
+    /// β₂, the decay of the second-moment average.
+    pub beta2: f64,
+    /// ε, added to √v̂.
+    pub eps: f64,
+}
+
+impl Default for AdamConfig {
+    fn default() -> Self {
+        AdamConfig { lr: 1e-3, beta1: 0.9, beta2: 0.999, eps: 1e-8 }
+    }
+}
+
+impl AdamConfig {
+    /// SHAC's optimiser: betas (0.7, 0.95), PyTorch's ε, the given learning rate.
+    pub fn shac(lr: f64) -> Self {
+        AdamConfig { lr, beta1: 0.7, beta2: 0.95, ..Self::default() }
+    }
+}
+
+/// Adam (Kingma & Ba 2015) on a flat vector, with PyTorch's arithmetic: at step t,
+/// m ← β₁m + (1−β₁)g, v ← β₂v + (1−β₂)g², and
+/// θ ← θ − (α/(1−β₁ᵗ)) · m / (√v/√(1−β₂ᵗ) + ε).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Adam {
+    /// The settings; `config.lr` may be changed between steps (learning-rate schedule).
+    pub config: AdamConfig,
+    step: u64,
+    m: Vec<f64>,
+    v: Vec<f64>,
+}
+
+impl Adam {
+    /// A fresh optimiser for `n` parameters (moments zero, step 0).
+    pub fn new(n: usize, config: AdamConfig) -> Self {
+        Adam { config, step: 0, m: vec![0.0; n], v: vec![0.0; n] }
+    }
+
+    /// The number of steps taken.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// One update of `params` with gradient `grad`.
+    pub fn step(&mut self, params: &mut [f64], grad: &[f64]) {
+        assert_eq!(params.len(), self.m.len(), "Adam: params has the wrong length");
+        assert_eq!(grad.len(), self.m.len(), "Adam: grad has the wrong length");
+        self.step += 1;
+        let AdamConfig { lr, beta1, beta2, eps } = self.config;
+        let t = self.step as i32;
+        let step_size = lr / (1.0 - beta1.powi(t));
+        let sqrt_bc2 = (1.0 - beta2.powi(t)).sqrt();
+        for ((p, g), (m, v)) in params.iter_mut().zip(grad).zip(self.m.iter_mut().zip(&mut self.v)) {
+            *m = beta1 * *m + (1.0 - beta1) * g;
+            *v = beta2 * *v + (1.0 - beta2) * g * g;
+            *p -= step_size * *m / (v.sqrt() / sqrt_bc2 + eps);
+        }
+    }
+}
+
+/// Global-norm clipping as `clip_grad_norm_`: n = ‖g‖₂; if n > max_norm, g ← g·max_norm/(n + 1e-6).
+/// Returns the norm BEFORE clipping. A NaN or infinite norm (including overflow of Σg²) is
+/// returned as [`NnError::NonFiniteGradient`] and `grad` is left untouched.
+pub fn clip_grad_norm(grad: &mut [f64], max_norm: f64) -> Result<f64, NnError> {
+    let norm = grad.iter().map(|g| g * g).sum::<f64>().sqrt();
+    if !norm.is_finite() {
+        return Err(NnError::NonFiniteGradient { norm });
+    }
+    let coef = max_norm / (norm + 1e-6);
+    if coef < 1.0 {
+        for g in grad.iter_mut() {
+            *g *= coef;
+        }
+    }
+    Ok(norm)
+}
+
+/// The final learning rate of SHAC's linear schedule.
+pub const LR_FLOOR: f64 = 1e-5;
+
+/// SHAC's linear learning-rate decay, lr(e) = lr₀ + (floor − lr₀)·e/max_epochs.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LinearLrDecay {
+    initial: f64,
+    floor: f64,
+    max_epochs: usize,
+}
+
+impl LinearLrDecay {
+    /// The schedule from `initial` towards `floor` (SHAC: [`LR_FLOOR`]) over `max_epochs` ≥ 1.
+    pub fn new(initial: f64, floor: f64, max_epochs: usize) -> Result<Self, NnError> {
+        if max_epochs == 0 {
+            return Err(NnError::ZeroEpochs);
+        }
+        if !(initial.is_finite() && floor.is_finite()) {
+            return Err(NnError::NonFiniteLearningRate);
+        }
+        Ok(LinearLrDecay { initial, floor, max_epochs })
+    }
+
+    /// The learning rate at `epoch` (0-based).
+    pub fn at(&self, epoch: usize) -> f64 {
+        self.initial + (self.floor - self.initial) * epoch as f64 / self.max_epochs as f64
+    }
+}
