@@ -6,7 +6,7 @@
 
 use proptest::prelude::*;
 use rand_chacha::ChaCha8Rng;
-use shac::nn::elu::{elu_in_place, elu_vjp_in_place};
+use shac::nn::elu::{elu_in_place, elu_in_place_f64, elu_vjp_in_place, expm1_nonpositive};
 use shac::nn::layer_norm::{layer_norm_forward, layer_norm_vjp};
 use shac::nn::linear::{linear_forward, linear_forward_gemm, linear_vjp};
 use shac::nn::oracle::{random_mlp_params, ActorFunction, CriticFunction, MlpFunction};
@@ -125,7 +125,11 @@ impl GenericFunction for NormalizeFn {
 }
 
 fn widths() -> impl Strategy<Value = (usize, Vec<usize>, usize)> {
-    (1usize..=6, proptest::collection::vec(1usize..=8, 0..=3), 1usize..=4)
+    (
+        1usize..=6,
+        proptest::collection::vec(1usize..=8, 0..=3),
+        1usize..=4,
+    )
 }
 
 fn rng_from(s: u64) -> ChaCha8Rng {
@@ -182,6 +186,26 @@ proptest! {
             g
         };
         dot_product_test_random(&f, vjp, &x, &mut rng, &DotOptions::default())?;
+    }
+
+    /// The vectorisable expm1 of the fast path agrees with the C library's `expm1` to 4 ulp of
+    /// the result (~2 ulp by the analysis in `expm1_nonpositive`'s comment, plus libm's ≤ 1),
+    /// on tiny, moderate and saturating inputs; so the fast ELU equals the generic one.
+    #[test]
+    fn fast_expm1_matches_libm(k in 0u32..=1_000_000, s in seed()) {
+        let mut rng = rng_from(s);
+        let zs = [-(k as f64) * 5e-5, -(k as f64) * 1e-12, standard_normal_vec(&mut rng, 1)[0].abs() * -3.0];
+        for z in zs {
+            let (fast, libm) = (expm1_nonpositive(z), z.exp_m1());
+            prop_assert!((fast - libm).abs() <= 4.0 * f64::EPSILON * libm.abs(), "z = {z:e}: {fast:e} vs {libm:e}");
+        }
+        let mut v = standard_normal_vec(&mut rng, 9);
+        let mut g = v.clone();
+        elu_in_place(&mut g);
+        elu_in_place_f64(&mut v);
+        for (a, b) in v.iter().zip(&g) {
+            prop_assert!((a - b).abs() <= 4.0 * f64::EPSILON * b.abs());
+        }
     }
 
     /// LayerNorm: adjoint = dual = FD, w.r.t. gain, bias and input (widths ≥ 2: a width-1 row
@@ -367,7 +391,10 @@ proptest! {
 }
 
 fn run_actor_and_critic(threads: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
     pool.install(|| {
         let mut rng = seeded_rng(7);
         let batch = 3 * CHUNK_ROWS + 17;
@@ -381,7 +408,13 @@ fn run_actor_and_critic(threads: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f6
         let a_bar = standard_normal_vec(&mut rng, batch * 3);
         let mut obs_bar = vec![0.0; batch * 9];
         let mut theta_bar = vec![0.0; actor.num_params()];
-        actor.vjp(&tape, &a_bar, Some(&mut obs_bar), &mut theta_bar, &mut ActorWorkspace::new());
+        actor.vjp(
+            &tape,
+            &a_bar,
+            Some(&mut obs_bar),
+            &mut theta_bar,
+            &mut ActorWorkspace::new(),
+        );
         let mut ctape = MlpTape::new();
         let mut out = critic.forward(&obs, &mut ctape).to_vec();
         let mut phi_bar = vec![0.0; critic.num_params()];
@@ -401,8 +434,16 @@ fn thread_count_does_not_change_a_bit() {
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&one.0), bits(&two.0), "forward values differ");
     assert_eq!(bits(&one.1), bits(&two.1), "observation gradients differ");
-    assert_eq!(bits(&one.2), bits(&two.2), "actor parameter gradients differ");
-    assert_eq!(bits(&one.3), bits(&two.3), "critic parameter gradients differ");
+    assert_eq!(
+        bits(&one.2),
+        bits(&two.2),
+        "actor parameter gradients differ"
+    );
+    assert_eq!(
+        bits(&one.3),
+        bits(&two.3),
+        "critic parameter gradients differ"
+    );
 }
 
 /// Adam against torch.optim.Adam (float64), two steps from θ = (0.5, −1, 2) with gradients
@@ -417,8 +458,17 @@ fn thread_count_does_not_change_a_bit() {
 #[test]
 fn adam_matches_pytorch_two_steps() {
     let cases = [
-        (AdamConfig { lr: 0.01, ..AdamConfig::default() }, [0.4873366309403391, -0.9936610356546037, 1.981289360565053]),
-        (AdamConfig::shac(0.01), [0.4885002895695314, -0.994799645577606, 1.981759977669742]),
+        (
+            AdamConfig {
+                lr: 0.01,
+                ..AdamConfig::default()
+            },
+            [0.4873366309403391, -0.9936610356546037, 1.981289360565053],
+        ),
+        (
+            AdamConfig::shac(0.01),
+            [0.4885002895695314, -0.994799645577606, 1.981759977669742],
+        ),
     ];
     for (config, expected) in cases {
         let mut p = vec![0.5, -1.0, 2.0];
@@ -427,11 +477,19 @@ fn adam_matches_pytorch_two_steps() {
         // By hand, step 1: m̂ = g and v̂ = g², so θ₁ = θ₀ − lr·g/(|g| + ε).
         for (i, (p1, g)) in p.iter().zip([0.1f64, -0.2, 3.0]).enumerate() {
             let by_hand = [0.5, -1.0, 2.0][i] - 0.01 * g / (g.abs() + 1e-8);
-            assert!((p1 - by_hand).abs() <= 1e-15, "step 1, entry {i}: {p1} vs {by_hand}");
+            assert!(
+                (p1 - by_hand).abs() <= 1e-15,
+                "step 1, entry {i}: {p1} vs {by_hand}"
+            );
         }
         adam.step(&mut p, &[-0.05, 0.4, 1.0]);
         for i in 0..3 {
-            assert!((p[i] - expected[i]).abs() <= 1e-15, "step 2, entry {i}: {} vs {}", p[i], expected[i]);
+            assert!(
+                (p[i] - expected[i]).abs() <= 1e-15,
+                "step 2, entry {i}: {} vs {}",
+                p[i],
+                expected[i]
+            );
         }
         assert_eq!(adam.steps(), 2);
     }
@@ -449,7 +507,9 @@ fn mlp_matches_pytorch() {
     let weight_like = |k: usize| {
         let b = &mlp.blocks()[0];
         let out = &mlp.blocks()[1];
-        (k < b.bias) || (b.norm.is_some_and(|g| k >= g && k < g + 4)) || (k >= out.weight && k < out.bias)
+        (k < b.bias)
+            || (b.norm.is_some_and(|g| k >= g && k < g + 4))
+            || (k >= out.weight && k < out.bias)
     };
     let params: Vec<f64> = (0..mlp.num_params())
         .map(|k| (1.0 + k as f64).sin() * if weight_like(k) { 1.5 } else { 0.7 })
@@ -458,13 +518,28 @@ fn mlp_matches_pytorch() {
         .map(|i| 2.0 * (0.3 * i as f64).cos())
         .chain((0..3).map(|i| 2.0 * (0.3 * i as f64 + 1.0).cos() - 1.0))
         .collect();
-    let expected = [0.8098235458634425, -1.9829652835826237, -2.2571730319615733, 1.375692840902591];
+    let expected = [
+        0.8098235458634425,
+        -1.9829652835826237,
+        -2.2571730319615733,
+        1.375692840902591,
+    ];
     let mut tape = MlpTape::new();
     let fast = mlp.forward(&params, &x, &mut tape).to_vec();
     let generic = mlp.forward_generic(&params, &x);
     for i in 0..4 {
-        assert!((fast[i] - expected[i]).abs() <= 1e-14, "fast {i}: {} vs {}", fast[i], expected[i]);
-        assert!((generic[i] - expected[i]).abs() <= 1e-14, "generic {i}: {} vs {}", generic[i], expected[i]);
+        assert!(
+            (fast[i] - expected[i]).abs() <= 1e-14,
+            "fast {i}: {} vs {}",
+            fast[i],
+            expected[i]
+        );
+        assert!(
+            (generic[i] - expected[i]).abs() <= 1e-14,
+            "generic {i}: {} vs {}",
+            generic[i],
+            expected[i]
+        );
     }
 }
 
@@ -478,17 +553,24 @@ fn actor_init_follows_pytorch() {
     let p = a.params();
     for blk in a.mlp().blocks() {
         let bound = 1.0 / (blk.n_in as f64).sqrt();
-        assert!(p[blk.weight..blk.bias + blk.n_out].iter().all(|v| v.abs() <= bound));
+        assert!(p[blk.weight..blk.bias + blk.n_out]
+            .iter()
+            .all(|v| v.abs() <= bound));
         if let Some(g) = blk.norm {
             assert!(p[g..g + blk.n_out].iter().all(|&v| v == 1.0));
-            assert!(p[g + blk.n_out..g + 2 * blk.n_out].iter().all(|&v| v == 0.0));
+            assert!(p[g + blk.n_out..g + 2 * blk.n_out]
+                .iter()
+                .all(|&v| v == 0.0));
         }
     }
     // U(−b, b) has E[(w/b)²] = 1/3. z-test on the 37·128 first-layer weights, false-failure
     // probability 1e-6 (seeded, so in fact deterministic).
     let blk = a.mlp().blocks()[0];
     let bound = 1.0 / (blk.n_in as f64).sqrt();
-    let sq: Vec<f64> = p[blk.weight..blk.bias].iter().map(|w| (w / bound).powi(2)).collect();
+    let sq: Vec<f64> = p[blk.weight..blk.bias]
+        .iter()
+        .map(|w| (w / bound).powi(2))
+        .collect();
     let t = one_sample_mean_test(&sq, 1.0 / 3.0, 1e-6);
     assert!(t.passed, "E[(w/b)²] ≠ 1/3: z = {}", t.z);
 }
@@ -509,7 +591,10 @@ fn critic_init_is_orthogonal_gain_sqrt2() {
             } else {
                 (0..cols).map(|k| w[i * cols + k].powi(2)).sum()
             };
-            assert!((d - CRITIC_INIT_GAIN.powi(2)).abs() <= 1e-12, "block {blk:?}, {i}: {d}");
+            assert!(
+                (d - CRITIC_INIT_GAIN.powi(2)).abs() <= 1e-12,
+                "block {blk:?}, {i}: {d}"
+            );
         }
     }
 }
@@ -533,7 +618,10 @@ fn linear_lr_decay() {
     assert_eq!(s.at(0), 2e-3);
     assert!((s.at(2000) - 1e-5).abs() <= 1e-18);
     assert!((s.at(1000) - (2e-3 + 1e-5) / 2.0).abs() <= 1e-18);
-    assert_eq!(LinearLrDecay::new(1e-3, LR_FLOOR, 0), Err(NnError::ZeroEpochs));
+    assert_eq!(
+        LinearLrDecay::new(1e-3, LR_FLOOR, 0),
+        Err(NnError::ZeroEpochs)
+    );
 }
 
 /// Checkpoints: actor and critic survive a JSON round trip bit for bit; a parameter vector of
@@ -551,7 +639,10 @@ fn serde_round_trip_and_validation() {
     let err = serde_json::from_str::<Critic>(bad).unwrap_err().to_string();
     assert!(err.contains("parameter vector has 2 entries"), "{err}");
     let zero = r#"{"mlp":{"widths":[2,0,1]},"params":[]}"#;
-    assert!(serde_json::from_str::<Critic>(zero).unwrap_err().to_string().contains("width 1 is zero"));
+    assert!(serde_json::from_str::<Critic>(zero)
+        .unwrap_err()
+        .to_string()
+        .contains("width 1 is zero"));
     assert_eq!(Mlp::new(3, &[0], 1), Err(NnError::ZeroWidth { index: 1 }));
 }
 

@@ -59,7 +59,12 @@ impl Actor {
     ) -> Result<Self, NnError> {
         let mlp = Mlp::new(obs_dim, hidden, act_dim)?;
         let mut params = vec![LOGSTD_INIT; mlp.num_params() + act_dim];
-        init_mlp(&mlp, LinearInit::PyTorchDefault, &mut params[..mlp.num_params()], rng);
+        init_mlp(
+            &mlp,
+            LinearInit::PyTorchDefault,
+            &mut params[..mlp.num_params()],
+            rng,
+        );
         Ok(Actor { mlp, params })
     }
 
@@ -67,7 +72,10 @@ impl Actor {
     pub fn from_params(mlp: Mlp, params: Vec<f64>) -> Result<Self, NnError> {
         let expected = mlp.num_params() + mlp.output_dim();
         if params.len() != expected {
-            return Err(NnError::ParamLength { expected, got: params.len() });
+            return Err(NnError::ParamLength {
+                expected,
+                got: params.len(),
+            });
         }
         Ok(Actor { mlp, params })
     }
@@ -108,7 +116,12 @@ impl Actor {
     /// The pre-tanh action a = μ_θ(obs) + exp(logstd) ⊙ ε (B×act_dim), generic over the scalar
     /// (the oracles' path), with `params` in this actor's layout (they need not be this actor's
     /// values). `noise` is ε (B×act_dim), or `None` for the deterministic a = μ.
-    pub fn pre_tanh_generic<T: Real>(&self, params: &[T], obs: &[T], noise: Option<&[f64]>) -> Vec<T> {
+    pub fn pre_tanh_generic<T: Real>(
+        &self,
+        params: &[T],
+        obs: &[T],
+        noise: Option<&[f64]>,
+    ) -> Vec<T> {
         let (net, logstd) = params.split_at(self.logstd_offset());
         let mut a = self.mlp.forward_generic(net, obs);
         if let Some(eps) = noise {
@@ -118,13 +131,26 @@ impl Actor {
     }
 
     /// The action tanh(a) of [`Actor::pre_tanh_generic`], generic over the scalar.
-    pub fn forward_generic<T: Real>(&self, params: &[T], obs: &[T], noise: Option<&[f64]>) -> Vec<T> {
-        self.pre_tanh_generic(params, obs, noise).into_iter().map(|v| v.tanh()).collect()
+    pub fn forward_generic<T: Real>(
+        &self,
+        params: &[T],
+        obs: &[T],
+        noise: Option<&[f64]>,
+    ) -> Vec<T> {
+        self.pre_tanh_generic(params, obs, noise)
+            .into_iter()
+            .map(|v| v.tanh())
+            .collect()
     }
 
     /// The fast forward pass on `f64`: records μ, a = μ + σ ⊙ ε and y = tanh(a) in `tape` and
     /// returns y (B×act_dim). `noise` is ε, or `None` for the deterministic action tanh(μ).
-    pub fn forward<'t>(&self, obs: &[f64], noise: Option<&[f64]>, tape: &'t mut ActorTape) -> &'t [f64] {
+    pub fn forward<'t>(
+        &self,
+        obs: &[f64],
+        noise: Option<&[f64]>,
+        tape: &'t mut ActorTape,
+    ) -> &'t [f64] {
         let (net, logstd) = self.params.split_at(self.logstd_offset());
         let mu = self.mlp.forward(net, obs, &mut tape.mlp);
         tape.pre_tanh.clear();
@@ -150,10 +176,19 @@ impl Actor {
         params_bar: &mut [f64],
         ws: &mut ActorWorkspace,
     ) {
-        assert_eq!(action_bar.len(), tape.action.len(), "Actor::vjp: action_bar must be B×act_dim");
+        assert_eq!(
+            action_bar.len(),
+            tape.action.len(),
+            "Actor::vjp: action_bar must be B×act_dim"
+        );
         let mut pre_tanh_bar = std::mem::take(&mut ws.pre_tanh_bar);
         pre_tanh_bar.clear();
-        pre_tanh_bar.extend(action_bar.iter().zip(&tape.action).map(|(yb, y)| yb * (1.0 - y * y)));
+        pre_tanh_bar.extend(
+            action_bar
+                .iter()
+                .zip(&tape.action)
+                .map(|(yb, y)| yb * (1.0 - y * y)),
+        );
         self.vjp_pre_tanh(tape, &pre_tanh_bar, obs_bar, params_bar, ws);
         ws.pre_tanh_bar = pre_tanh_bar;
     }
@@ -169,19 +204,41 @@ impl Actor {
         params_bar: &mut [f64],
         ws: &mut ActorWorkspace,
     ) {
-        assert_eq!(params_bar.len(), self.params.len(), "Actor: params_bar has the wrong length");
-        assert_eq!(pre_tanh_bar.len(), tape.pre_tanh.len(), "Actor: cotangent must be B×act_dim");
+        assert_eq!(
+            params_bar.len(),
+            self.params.len(),
+            "Actor: params_bar has the wrong length"
+        );
+        assert_eq!(
+            pre_tanh_bar.len(),
+            tape.pre_tanh.len(),
+            "Actor: cotangent must be B×act_dim"
+        );
         let off = self.logstd_offset();
         let (net_bar, logstd_bar) = params_bar.split_at_mut(off);
         if tape.stochastic {
             let act = self.act_dim();
-            for (ab_row, eps_row) in pre_tanh_bar.chunks_exact(act).zip(tape.noise.chunks_exact(act)) {
-                for ((lb, l), (ab, e)) in logstd_bar.iter_mut().zip(self.logstd()).zip(ab_row.iter().zip(eps_row)) {
+            for (ab_row, eps_row) in pre_tanh_bar
+                .chunks_exact(act)
+                .zip(tape.noise.chunks_exact(act))
+            {
+                for ((lb, l), (ab, e)) in logstd_bar
+                    .iter_mut()
+                    .zip(self.logstd())
+                    .zip(ab_row.iter().zip(eps_row))
+                {
                     *lb += ab * l.exp() * e;
                 }
             }
         }
-        self.mlp.vjp(&self.params[..off], &tape.mlp, pre_tanh_bar, obs_bar, net_bar, &mut ws.mlp);
+        self.mlp.vjp(
+            &self.params[..off],
+            &tape.mlp,
+            pre_tanh_bar,
+            obs_bar,
+            net_bar,
+            &mut ws.mlp,
+        );
     }
 }
 

@@ -38,20 +38,36 @@ impl TryFrom<CriticParts> for Critic {
 
 impl Critic {
     /// A freshly initialised critic obs_dim → hidden… → 1 (orthogonal, gain √2, zero bias).
-    pub fn new<R: Rng + ?Sized>(obs_dim: usize, hidden: &[usize], rng: &mut R) -> Result<Self, NnError> {
+    pub fn new<R: Rng + ?Sized>(
+        obs_dim: usize,
+        hidden: &[usize],
+        rng: &mut R,
+    ) -> Result<Self, NnError> {
         let mlp = Mlp::new(obs_dim, hidden, 1)?;
         let mut params = vec![0.0; mlp.num_params()];
-        init_mlp(&mlp, LinearInit::Orthogonal { gain: CRITIC_INIT_GAIN }, &mut params, rng);
+        init_mlp(
+            &mlp,
+            LinearInit::Orthogonal {
+                gain: CRITIC_INIT_GAIN,
+            },
+            &mut params,
+            rng,
+        );
         Ok(Critic { mlp, params })
     }
 
     /// A critic with given parameters; checks that the network has one output and their length.
     pub fn from_params(mlp: Mlp, params: Vec<f64>) -> Result<Self, NnError> {
         if mlp.output_dim() != 1 {
-            return Err(NnError::CriticOutput { got: mlp.output_dim() });
+            return Err(NnError::CriticOutput {
+                got: mlp.output_dim(),
+            });
         }
         if params.len() != mlp.num_params() {
-            return Err(NnError::ParamLength { expected: mlp.num_params(), got: params.len() });
+            return Err(NnError::ParamLength {
+                expected: mlp.num_params(),
+                got: params.len(),
+            });
         }
         Ok(Critic { mlp, params })
     }
@@ -97,6 +113,7 @@ impl Critic {
         params_bar: &mut [f64],
         ws: &mut MlpWorkspace,
     ) {
-        self.mlp.vjp(&self.params, tape, value_bar, obs_bar, params_bar, ws);
+        self.mlp
+            .vjp(&self.params, tape, value_bar, obs_bar, params_bar, ws);
     }
 }

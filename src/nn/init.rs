@@ -27,7 +27,11 @@ pub enum LinearInit {
 /// Fills `params` (in the layout of `mlp`) with a fresh initialisation drawn from `rng`.
 /// Blocks are drawn in forward order, each weight before its bias.
 pub fn init_mlp<R: Rng + ?Sized>(mlp: &Mlp, init: LinearInit, params: &mut [f64], rng: &mut R) {
-    assert_eq!(params.len(), mlp.num_params(), "init_mlp: params has the wrong length");
+    assert_eq!(
+        params.len(),
+        mlp.num_params(),
+        "init_mlp: params has the wrong length"
+    );
     for b in mlp.blocks() {
         let (weight, rest) = params[b.weight..].split_at_mut(b.n_in * b.n_out);
         let bias = &mut rest[..b.n_out];

@@ -26,29 +26,51 @@ pub fn layer_norm_forward<T: Real>(
     rstd: &mut [T],
 ) {
     let width = gain.len();
-    assert!(width > 0 && bias.len() == width, "layer_norm: gain and bias must have the width");
-    assert!(x.len() % width == 0 && y.len() == x.len() && x_hat.len() == x.len());
-    assert_eq!(rstd.len(), x.len() / width, "layer_norm: rstd needs one entry per row");
+    assert!(
+        width > 0 && bias.len() == width,
+        "layer_norm: gain and bias must have the width"
+    );
+    assert!(x.len().is_multiple_of(width) && y.len() == x.len() && x_hat.len() == x.len());
+    assert_eq!(
+        rstd.len(),
+        x.len() / width,
+        "layer_norm: rstd needs one entry per row"
+    );
     let inv_n = c::<T>(1.0 / width as f64);
     let rows = x.chunks_exact(width).zip(y.chunks_exact_mut(width));
     for ((x_row, y_row), (xh_row, r)) in rows.zip(x_hat.chunks_exact_mut(width).zip(rstd)) {
-        let mut mean = T::zero();
-        for v in x_row {
-            mean += *v;
-        }
-        mean *= inv_n;
-        let mut var = T::zero();
-        for v in x_row {
-            let d = *v - mean;
-            var += d * d;
-        }
-        var *= inv_n;
+        let mean = sum_by(x_row, |v| v) * inv_n;
+        let var = sum_by(x_row, |v| (v - mean) * (v - mean)) * inv_n;
         *r = T::one() / (var + c::<T>(LAYER_NORM_EPS)).sqrt();
-        for i in 0..width {
-            xh_row[i] = (x_row[i] - mean) * *r;
-            y_row[i] = gain[i] * xh_row[i] + bias[i];
+        for (((xh, y), v), (g, b)) in xh_row
+            .iter_mut()
+            .zip(y_row)
+            .zip(x_row)
+            .zip(gain.iter().zip(bias))
+        {
+            *xh = (*v - mean) * *r;
+            *y = *g * *xh + *b;
         }
     }
+}
+
+/// Σᵢ f(vᵢ) with four interleaved partial sums (lanes i mod 4), combined pairwise: a
+/// reduction the compiler can vectorise, unlike one running sum. Same order on every scalar.
+#[inline(always)]
+fn sum_by<T: Real>(v: &[T], f: impl Fn(T) -> T) -> T {
+    let mut acc = [T::zero(); 4];
+    let chunks = v.chunks_exact(4);
+    let rest = chunks.remainder();
+    for ch in chunks {
+        for (a, x) in acc.iter_mut().zip(ch) {
+            *a += f(*x);
+        }
+    }
+    let mut total = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for x in rest {
+        total += f(*x);
+    }
+    total
 }
 
 /// The adjoint: from ȳ writes x̄ into `x_bar` and ADDS ḡ and β̄ into `gain_bar`, `bias_bar`.
@@ -67,19 +89,36 @@ pub fn layer_norm_vjp(
     let inv_n = 1.0 / width as f64;
     let rows = x_hat.chunks_exact(width).zip(y_bar.chunks_exact(width));
     for ((xh, yb), (xb, r)) in rows.zip(x_bar.chunks_exact_mut(width).zip(rstd)) {
-        let mut mean_d = 0.0;
-        let mut mean_dx = 0.0;
-        for i in 0..width {
-            gain_bar[i] += yb[i] * xh[i];
-            bias_bar[i] += yb[i];
-            let d = yb[i] * gain[i];
-            mean_d += d;
-            mean_dx += d * xh[i];
+        for (((gb, bb), y), x) in gain_bar.iter_mut().zip(bias_bar.iter_mut()).zip(yb).zip(xh) {
+            *gb += y * x;
+            *bb += y;
         }
-        mean_d *= inv_n;
-        mean_dx *= inv_n;
-        for i in 0..width {
-            xb[i] = r * (yb[i] * gain[i] - mean_d - xh[i] * mean_dx);
+        // d = ȳ ⊙ g, formed in x̄ (overwritten below) to reuse the row.
+        for ((d, y), g) in xb.iter_mut().zip(yb).zip(gain) {
+            *d = y * g;
+        }
+        let mean_d = sum_by(xb, |d| d) * inv_n;
+        let mean_dx = sum_by_pair(xb, xh) * inv_n;
+        for (d, x) in xb.iter_mut().zip(xh) {
+            *d = r * (*d - mean_d - x * mean_dx);
         }
     }
+}
+
+/// Σᵢ aᵢbᵢ with four interleaved partial sums, as [`sum_by`].
+#[inline(always)]
+fn sum_by_pair(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut total = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        total += x * y;
+    }
+    total
 }

@@ -70,14 +70,29 @@ pub fn linear_vjp(
     n_in: usize,
     n_out: usize,
 ) {
-    check_shapes(weight.len(), bias_bar.len(), x.len(), y_bar.len(), n_in, n_out);
-    assert_eq!(weight_bar.len(), weight.len(), "linear_vjp: weight_bar has the wrong length");
+    check_shapes(
+        weight.len(),
+        bias_bar.len(),
+        x.len(),
+        y_bar.len(),
+        n_in,
+        n_out,
+    );
+    assert_eq!(
+        weight_bar.len(),
+        weight.len(),
+        "linear_vjp: weight_bar has the wrong length"
+    );
     let batch = x.len() / n_in;
     let x_m = MatRef::from_row_major_slice(x, batch, n_in);
     let yb_m = MatRef::from_row_major_slice(y_bar, batch, n_out);
     let w_m = MatRef::from_row_major_slice(weight, n_out, n_in);
     if let Some(x_bar) = x_bar {
-        assert_eq!(x_bar.len(), x.len(), "linear_vjp: x_bar has the wrong length");
+        assert_eq!(
+            x_bar.len(),
+            x.len(),
+            "linear_vjp: x_bar has the wrong length"
+        );
         let xb_m = MatMut::from_row_major_slice_mut(x_bar, batch, n_in);
         faer::linalg::matmul::matmul(xb_m, Accum::Replace, yb_m, w_m, 1.0, Par::Seq);
     }
@@ -91,7 +106,10 @@ pub fn linear_vjp(
 }
 
 fn check_shapes(w: usize, b: usize, x: usize, y: usize, n_in: usize, n_out: usize) {
-    assert!(n_in > 0 && n_out > 0, "linear layer: widths must be positive");
+    assert!(
+        n_in > 0 && n_out > 0,
+        "linear layer: widths must be positive"
+    );
     assert_eq!(w, n_in * n_out, "linear layer: weight must be n_out×n_in");
     assert_eq!(b, n_out, "linear layer: bias must have n_out entries");
     assert_eq!(x % n_in, 0, "linear layer: x is not a whole number of rows");

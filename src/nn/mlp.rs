@@ -32,7 +32,7 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::elu::{elu_in_place, elu_vjp_in_place};
+use super::elu::{elu_in_place, elu_in_place_f64, elu_vjp_in_place};
 use super::layer_norm::{layer_norm_forward, layer_norm_vjp};
 use super::linear::{linear_forward, linear_forward_gemm, linear_vjp};
 use super::NnError;
@@ -60,7 +60,12 @@ pub struct BlockLayout {
 impl BlockLayout {
     /// The number of parameters of the block.
     pub fn num_params(&self) -> usize {
-        self.n_out * (self.n_in + 1) + if self.norm.is_some() { 2 * self.n_out } else { 0 }
+        self.n_out * (self.n_in + 1)
+            + if self.norm.is_some() {
+                2 * self.n_out
+            } else {
+                0
+            }
     }
 }
 
@@ -85,7 +90,9 @@ impl TryFrom<MlpWidths> for Mlp {
     fn try_from(w: MlpWidths) -> Result<Self, NnError> {
         match w.widths.as_slice() {
             [input, hidden @ .., output] => Mlp::new(*input, hidden, *output),
-            _ => Err(NnError::TooFewWidths { got: w.widths.len() }),
+            _ => Err(NnError::TooFewWidths {
+                got: w.widths.len(),
+            }),
         }
     }
 }
@@ -120,7 +127,11 @@ impl Mlp {
             offset += block.num_params();
             blocks.push(block);
         }
-        Ok(Mlp { widths, blocks, num_params: offset })
+        Ok(Mlp {
+            widths,
+            blocks,
+            num_params: offset,
+        })
     }
 
     /// The widths [input, hidden…, output].
@@ -147,8 +158,15 @@ impl Mlp {
         *self.widths.iter().max().expect("nonempty")
     }
     fn check(&self, params: usize, x: usize) -> usize {
-        assert_eq!(params, self.num_params, "Mlp: parameter vector has the wrong length");
-        assert_eq!(x % self.input_dim(), 0, "Mlp: input is not a whole number of rows");
+        assert_eq!(
+            params, self.num_params,
+            "Mlp: parameter vector has the wrong length"
+        );
+        assert_eq!(
+            x % self.input_dim(),
+            0,
+            "Mlp: input is not a whole number of rows"
+        );
         x / self.input_dim()
     }
 
@@ -196,16 +214,28 @@ impl Mlp {
         let (out_block, hidden_blocks) = self.blocks.split_last().expect("nonempty");
         for (k, b) in hidden_blocks.iter().enumerate() {
             let (before, rest) = chunk.hidden.split_at_mut(k);
-            let input = before.last().map_or(chunk.input.as_slice(), |r| r.out.as_slice());
+            let input = before
+                .last()
+                .map_or(chunk.input.as_slice(), |r| r.out.as_slice());
             let rec = &mut rest[0];
             let (w, bias) = linear_params(params, b);
             linear_forward_gemm(w, bias, input, &mut rec.h, b.n_in, b.n_out);
-            elu_in_place(&mut rec.h);
+            elu_in_place_f64(&mut rec.h);
             let g = b.norm.expect("hidden block");
             let (gain, beta) = (&params[g..g + b.n_out], &params[g + b.n_out..][..b.n_out]);
-            layer_norm_forward(&rec.h, gain, beta, &mut rec.out, &mut rec.x_hat, &mut rec.rstd);
+            layer_norm_forward(
+                &rec.h,
+                gain,
+                beta,
+                &mut rec.out,
+                &mut rec.x_hat,
+                &mut rec.rstd,
+            );
         }
-        let input = chunk.hidden.last().map_or(chunk.input.as_slice(), |r| r.out.as_slice());
+        let input = chunk
+            .hidden
+            .last()
+            .map_or(chunk.input.as_slice(), |r| r.out.as_slice());
         let (w, bias) = linear_params(params, out_block);
         linear_forward_gemm(w, bias, input, y, out_block.n_in, out_block.n_out);
     }
@@ -222,20 +252,40 @@ impl Mlp {
         params_bar: &mut [f64],
         ws: &mut MlpWorkspace,
     ) {
-        assert_eq!(params.len(), self.num_params, "Mlp::vjp: params has the wrong length");
-        assert_eq!(params_bar.len(), self.num_params, "Mlp::vjp: params_bar has the wrong length");
-        assert!(tape.matches(self), "Mlp::vjp: the tape was recorded by another architecture");
-        assert_eq!(y_bar.len(), tape.output.len(), "Mlp::vjp: y_bar must be B×output");
+        assert_eq!(
+            params.len(),
+            self.num_params,
+            "Mlp::vjp: params has the wrong length"
+        );
+        assert_eq!(
+            params_bar.len(),
+            self.num_params,
+            "Mlp::vjp: params_bar has the wrong length"
+        );
+        assert!(
+            tape.matches(self),
+            "Mlp::vjp: the tape was recorded by another architecture"
+        );
+        assert_eq!(
+            y_bar.len(),
+            tape.output.len(),
+            "Mlp::vjp: y_bar must be B×output"
+        );
         ws.prepare(self, tape.chunks.len());
         let (n_in, n_out) = (self.input_dim(), self.output_dim());
         let chunks = tape.chunks.par_iter().zip(ws.chunks.par_iter_mut());
         let y_bars = y_bar.par_chunks(CHUNK_ROWS * n_out);
         match x_bar {
             Some(x_bar) => {
-                assert_eq!(x_bar.len(), tape.batch * n_in, "Mlp::vjp: x_bar must be B×input");
-                chunks.zip(y_bars).zip(x_bar.par_chunks_mut(CHUNK_ROWS * n_in)).for_each(
-                    |(((c, s), yb), xb)| self.vjp_chunk(params, c, yb, Some(xb), s),
+                assert_eq!(
+                    x_bar.len(),
+                    tape.batch * n_in,
+                    "Mlp::vjp: x_bar must be B×input"
                 );
+                chunks
+                    .zip(y_bars)
+                    .zip(x_bar.par_chunks_mut(CHUNK_ROWS * n_in))
+                    .for_each(|(((c, s), yb), xb)| self.vjp_chunk(params, c, yb, Some(xb), s));
             }
             None => chunks
                 .zip(y_bars)
@@ -270,11 +320,29 @@ impl Mlp {
         let (wb, bb) = linear_params_mut(&mut s.params_bar, out_block);
         let w = linear_params(params, out_block).0;
         if k_out == 0 {
-            linear_vjp(w, input_of(0), y_bar, x_bar, wb, bb, out_block.n_in, out_block.n_out);
+            linear_vjp(
+                w,
+                input_of(0),
+                y_bar,
+                x_bar,
+                wb,
+                bb,
+                out_block.n_in,
+                out_block.n_out,
+            );
             return;
         }
         let grad_a = &mut s.grad_a[..rows * out_block.n_in];
-        linear_vjp(w, input_of(k_out), y_bar, Some(grad_a), wb, bb, out_block.n_in, out_block.n_out);
+        linear_vjp(
+            w,
+            input_of(k_out),
+            y_bar,
+            Some(grad_a),
+            wb,
+            bb,
+            out_block.n_in,
+            out_block.n_out,
+        );
         let mut x_bar = x_bar;
         for k in (0..k_out).rev() {
             let b = &hidden_blocks[k];
@@ -284,12 +352,27 @@ impl Mlp {
             let (gain_bar, beta_bar) = s.params_bar[g..g + 2 * b.n_out].split_at_mut(b.n_out);
             let gain = &params[g..g + b.n_out];
             let a_bar = &s.grad_a[..rows * b.n_out];
-            layer_norm_vjp(&rec.x_hat, &rec.rstd, gain, a_bar, grad_h, gain_bar, beta_bar);
+            layer_norm_vjp(
+                &rec.x_hat, &rec.rstd, gain, a_bar, grad_h, gain_bar, beta_bar,
+            );
             elu_vjp_in_place(&rec.h, grad_h);
             let (wb, bb) = linear_params_mut(&mut s.params_bar, b);
             let w = linear_params(params, b).0;
-            let target = if k == 0 { x_bar.take() } else { Some(&mut s.grad_a[..rows * b.n_in]) };
-            linear_vjp(w, input_of(k), &s.grad_b[..rows * b.n_out], target, wb, bb, b.n_in, b.n_out);
+            let target = if k == 0 {
+                x_bar.take()
+            } else {
+                Some(&mut s.grad_a[..rows * b.n_in])
+            };
+            linear_vjp(
+                w,
+                input_of(k),
+                &s.grad_b[..rows * b.n_out],
+                target,
+                wb,
+                bb,
+                b.n_in,
+                b.n_out,
+            );
         }
     }
 }

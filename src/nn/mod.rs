@@ -98,7 +98,12 @@ pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
         NamedCheck {
             name: "nn: actor tanh(μ + σ⊙ε) VJP w.r.t. observations, weights and logstd",
             run: |rng, opts| {
-                let f = ActorFunction::new(Mlp::new(4, &[6, 5], 3).expect("valid widths"), 3, true, rng);
+                let f = ActorFunction::new(
+                    Mlp::new(4, &[6, 5], 3).expect("valid widths"),
+                    3,
+                    true,
+                    rng,
+                );
                 let x = f.random_point(rng);
                 dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
             },
@@ -106,7 +111,8 @@ pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
         NamedCheck {
             name: "nn: actor pre-tanh μ + σ⊙ε VJP (the estimators' policy VJP)",
             run: |rng, opts| {
-                let f = ActorFunction::new(Mlp::new(4, &[6], 2).expect("valid widths"), 3, false, rng);
+                let f =
+                    ActorFunction::new(Mlp::new(4, &[6], 2).expect("valid widths"), 3, false, rng);
                 let x = f.random_point(rng);
                 dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
             },

@@ -28,7 +28,11 @@ pub struct RunningMeanStd {
 impl RunningMeanStd {
     /// Fresh statistics for `dim` features: mean 0, variance 1, count 1e-4.
     pub fn new(dim: usize) -> Self {
-        RunningMeanStd { mean: vec![0.0; dim], var: vec![1.0; dim], count: INITIAL_COUNT }
+        RunningMeanStd {
+            mean: vec![0.0; dim],
+            var: vec![1.0; dim],
+            count: INITIAL_COUNT,
+        }
     }
     /// The feature width.
     pub fn dim(&self) -> usize {
@@ -50,15 +54,24 @@ impl RunningMeanStd {
     /// Merges a batch (B×dim, row-major, B ≥ 1) with Chan's parallel update.
     pub fn update(&mut self, batch: &[f64]) {
         let dim = self.dim();
-        assert!(dim > 0 && batch.len() % dim == 0 && !batch.is_empty(), "RunningMeanStd: bad batch");
+        assert!(
+            dim > 0 && batch.len().is_multiple_of(dim) && !batch.is_empty(),
+            "RunningMeanStd: bad batch"
+        );
         let m = (batch.len() / dim) as f64;
         let total = self.count + m;
         for j in 0..dim {
             let batch_mean = batch.iter().skip(j).step_by(dim).sum::<f64>() / m;
-            let batch_var =
-                batch.iter().skip(j).step_by(dim).map(|x| (x - batch_mean).powi(2)).sum::<f64>() / m;
+            let batch_var = batch
+                .iter()
+                .skip(j)
+                .step_by(dim)
+                .map(|x| (x - batch_mean).powi(2))
+                .sum::<f64>()
+                / m;
             let delta = batch_mean - self.mean[j];
-            let m2 = self.var[j] * self.count + batch_var * m + delta * delta * self.count * m / total;
+            let m2 =
+                self.var[j] * self.count + batch_var * m + delta * delta * self.count * m / total;
             self.mean[j] += delta * m / total;
             self.var[j] = m2 / total;
         }
@@ -78,14 +91,24 @@ impl RunningMeanStd {
     /// y = (x − μ)/√(σ² + 1e-5) for a batch (B×dim), generic over the scalar (oracles' path).
     pub fn normalize_generic<T: Real>(&self, x: &[T]) -> Vec<T> {
         let dim = self.dim();
-        assert_eq!(x.len() % dim, 0, "RunningMeanStd: input is not a whole number of rows");
-        x.iter().enumerate().map(|(i, v)| self.normalize_entry(*v, i % dim)).collect()
+        assert_eq!(
+            x.len() % dim,
+            0,
+            "RunningMeanStd: input is not a whole number of rows"
+        );
+        x.iter()
+            .enumerate()
+            .map(|(i, v)| self.normalize_entry(*v, i % dim))
+            .collect()
     }
 
     /// The same on `f64`, into `out` (B×dim) without allocating.
     pub fn normalize(&self, x: &[f64], out: &mut [f64]) {
         let dim = self.dim();
-        assert!(x.len() % dim == 0 && out.len() == x.len(), "RunningMeanStd: bad shapes");
+        assert!(
+            x.len().is_multiple_of(dim) && out.len() == x.len(),
+            "RunningMeanStd: bad shapes"
+        );
         for (i, (y, v)) in out.iter_mut().zip(x).enumerate() {
             *y = self.normalize_entry(*v, i % dim);
         }
@@ -94,7 +117,10 @@ impl RunningMeanStd {
     /// The adjoint of [`RunningMeanStd::normalize`] at frozen statistics: x̄ = ȳ/√(σ² + 1e-5).
     pub fn normalize_vjp(&self, y_bar: &[f64], x_bar: &mut [f64]) {
         let dim = self.dim();
-        assert!(y_bar.len() % dim == 0 && x_bar.len() == y_bar.len(), "RunningMeanStd: bad shapes");
+        assert!(
+            y_bar.len().is_multiple_of(dim) && x_bar.len() == y_bar.len(),
+            "RunningMeanStd: bad shapes"
+        );
         for (i, (xb, yb)) in x_bar.iter_mut().zip(y_bar).enumerate() {
             *xb = yb * self.inv_std(i % dim);
         }

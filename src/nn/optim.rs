@@ -22,14 +22,24 @@ pub struct AdamConfig {
 
 impl Default for AdamConfig {
     fn default() -> Self {
-        AdamConfig { lr: 1e-3, beta1: 0.9, beta2: 0.999, eps: 1e-8 }
+        AdamConfig {
+            lr: 1e-3,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        }
     }
 }
 
 impl AdamConfig {
     /// SHAC's optimiser: betas (0.7, 0.95), PyTorch's ε, the given learning rate.
     pub fn shac(lr: f64) -> Self {
-        AdamConfig { lr, beta1: 0.7, beta2: 0.95, ..Self::default() }
+        AdamConfig {
+            lr,
+            beta1: 0.7,
+            beta2: 0.95,
+            ..Self::default()
+        }
     }
 }
 
@@ -48,7 +58,12 @@ pub struct Adam {
 impl Adam {
     /// A fresh optimiser for `n` parameters (moments zero, step 0).
     pub fn new(n: usize, config: AdamConfig) -> Self {
-        Adam { config, step: 0, m: vec![0.0; n], v: vec![0.0; n] }
+        Adam {
+            config,
+            step: 0,
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+        }
     }
 
     /// The number of steps taken.
@@ -58,14 +73,27 @@ impl Adam {
 
     /// One update of `params` with gradient `grad`.
     pub fn step(&mut self, params: &mut [f64], grad: &[f64]) {
-        assert_eq!(params.len(), self.m.len(), "Adam: params has the wrong length");
+        assert_eq!(
+            params.len(),
+            self.m.len(),
+            "Adam: params has the wrong length"
+        );
         assert_eq!(grad.len(), self.m.len(), "Adam: grad has the wrong length");
         self.step += 1;
-        let AdamConfig { lr, beta1, beta2, eps } = self.config;
+        let AdamConfig {
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } = self.config;
         let t = self.step as i32;
         let step_size = lr / (1.0 - beta1.powi(t));
         let sqrt_bc2 = (1.0 - beta2.powi(t)).sqrt();
-        for ((p, g), (m, v)) in params.iter_mut().zip(grad).zip(self.m.iter_mut().zip(&mut self.v)) {
+        for ((p, g), (m, v)) in params
+            .iter_mut()
+            .zip(grad)
+            .zip(self.m.iter_mut().zip(&mut self.v))
+        {
             *m = beta1 * *m + (1.0 - beta1) * g;
             *v = beta2 * *v + (1.0 - beta2) * g * g;
             *p -= step_size * *m / (v.sqrt() / sqrt_bc2 + eps);
@@ -110,7 +138,11 @@ impl LinearLrDecay {
         if !(initial.is_finite() && floor.is_finite()) {
             return Err(NnError::NonFiniteLearningRate);
         }
-        Ok(LinearLrDecay { initial, floor, max_epochs })
+        Ok(LinearLrDecay {
+            initial,
+            floor,
+            max_epochs,
+        })
     }
 
     /// The learning rate at `epoch` (0-based).

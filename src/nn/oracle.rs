@@ -66,7 +66,14 @@ impl MlpFunction {
         self.mlp.forward(params, inputs, &mut tape);
         let mut out = vec![0.0; x.len()];
         let (params_bar, inputs_bar) = out.split_at_mut(self.mlp.num_params());
-        self.mlp.vjp(params, &tape, y_bar, Some(inputs_bar), params_bar, &mut MlpWorkspace::new());
+        self.mlp.vjp(
+            params,
+            &tape,
+            y_bar,
+            Some(inputs_bar),
+            params_bar,
+            &mut MlpWorkspace::new(),
+        );
         out
     }
 }
@@ -105,12 +112,21 @@ impl ActorFunction {
     pub fn with_noise(mlp: Mlp, batch: usize, through_tanh: bool, noise: Option<Vec<f64>>) -> Self {
         let params = vec![0.0; mlp.num_params() + mlp.output_dim()];
         let actor = Actor::from_params(mlp, params).expect("length matches by construction");
-        ActorFunction { actor, batch, noise, through_tanh }
+        ActorFunction {
+            actor,
+            batch,
+            noise,
+            through_tanh,
+        }
     }
     /// A random point [θ | obs]: [`random_mlp_params`], logstd −1 + N(0, 1/4), N(0, 1) obs.
     pub fn random_point<R: Rng + ?Sized>(&self, rng: &mut R) -> Vec<f64> {
         let mut x = random_mlp_params(self.actor.mlp(), rng);
-        x.extend(standard_normal_vec(rng, self.actor.act_dim()).iter().map(|e| LOGSTD_INIT + 0.5 * e));
+        x.extend(
+            standard_normal_vec(rng, self.actor.act_dim())
+                .iter()
+                .map(|e| LOGSTD_INIT + 0.5 * e),
+        );
         x.extend(standard_normal_vec(rng, self.batch * self.actor.obs_dim()));
         x
     }
@@ -161,7 +177,10 @@ impl CriticFunction {
     /// The critic with network `mlp` (one output) on `batch` observations.
     pub fn new(mlp: Mlp, batch: usize) -> Self {
         let params = vec![0.0; mlp.num_params()];
-        CriticFunction { critic: Critic::from_params(mlp, params).expect("one output"), batch }
+        CriticFunction {
+            critic: Critic::from_params(mlp, params).expect("one output"),
+            batch,
+        }
     }
     /// A random point [φ | obs].
     pub fn random_point<R: Rng + ?Sized>(&self, rng: &mut R) -> Vec<f64> {
@@ -173,12 +192,19 @@ impl CriticFunction {
     pub fn vjp(&self, x: &[f64], y_bar: &[f64]) -> Vec<f64> {
         let n = self.critic.num_params();
         let (params, obs) = x.split_at(n);
-        let critic = Critic::from_params(self.critic.mlp().clone(), params.to_vec()).expect("length");
+        let critic =
+            Critic::from_params(self.critic.mlp().clone(), params.to_vec()).expect("length");
         let mut tape = MlpTape::new();
         critic.forward(obs, &mut tape);
         let mut out = vec![0.0; x.len()];
         let (params_bar, obs_bar) = out.split_at_mut(n);
-        critic.vjp(&tape, y_bar, Some(obs_bar), params_bar, &mut MlpWorkspace::new());
+        critic.vjp(
+            &tape,
+            y_bar,
+            Some(obs_bar),
+            params_bar,
+            &mut MlpWorkspace::new(),
+        );
         out
     }
 }
