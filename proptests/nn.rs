@@ -11,9 +11,9 @@ use shac::nn::layer_norm::{layer_norm_forward, layer_norm_vjp};
 use shac::nn::linear::{linear_forward, linear_forward_gemm, linear_vjp};
 use shac::nn::oracle::{random_mlp_params, ActorFunction, CriticFunction, MlpFunction};
 use shac::nn::{
-    clip_grad_norm, orthogonal, standard_normal_fill, Actor, ActorTape, ActorWorkspace, Adam,
-    AdamConfig, Critic, LinearLrDecay, Mlp, MlpTape, MlpWorkspace, NnError, RunningMeanStd,
-    CHUNK_ROWS, CRITIC_INIT_GAIN, LR_FLOOR,
+    clip_grad_norm, orthogonal, polyak_update, standard_normal_fill, Actor, ActorTape,
+    ActorWorkspace, Adam, AdamConfig, Critic, LinearLrDecay, Mlp, MlpTape, MlpWorkspace, NnError,
+    RunningMeanStd, CHUNK_ROWS, CRITIC_INIT_GAIN, LR_FLOOR,
 };
 use shac_oracles::check::{dot_product_test_random, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::{one_sample_mean_test, seeded_rng};
@@ -622,6 +622,28 @@ fn linear_lr_decay() {
         LinearLrDecay::new(1e-3, LR_FLOOR, 0),
         Err(NnError::ZeroEpochs)
     );
+}
+
+/// Polyak averaging: α = 1 keeps the target, α = 0 copies the source, α = 0.2 mixes.
+#[test]
+fn polyak_averaging() {
+    let source = [1.0, -2.0, 4.0];
+    let mut t = [0.0, 1.0, 2.0];
+    polyak_update(&mut t, &source, 1.0);
+    assert_eq!(t, [0.0, 1.0, 2.0]);
+    polyak_update(&mut t, &source, 0.2);
+    let expect = [0.8, 0.2 - 1.6, 0.4 + 3.2];
+    for i in 0..3 {
+        // two products and a sum: ≤ 2 ulp of the O(4) result
+        assert!(
+            (t[i] - expect[i]).abs() <= 2e-15,
+            "{i}: {} vs {}",
+            t[i],
+            expect[i]
+        );
+    }
+    polyak_update(&mut t, &source, 0.0);
+    assert_eq!(t, source);
 }
 
 /// Checkpoints: actor and critic survive a JSON round trip bit for bit; a parameter vector of

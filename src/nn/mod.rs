@@ -8,7 +8,7 @@
 //! | [`init`] | PyTorch's default Linear init, orthogonal init, N(0, 1) noise |
 //! | [`actor`] | the Gaussian-tanh policy tanh(μ_θ(s) + σ ⊙ ε) |
 //! | [`critic`] | the value network V_φ(s) |
-//! | [`optim`] | Adam, global-norm clipping, linear LR decay |
+//! | [`optim`] | Adam, global-norm clipping, linear LR decay, Polyak averaging |
 //! | [`normalizer`] | running mean/std with Chan's update, differentiable normalisation |
 //! | [`oracle`] | the networks as [`shac_oracles::GenericFunction`]s, for the gradient checks |
 //!
@@ -35,7 +35,7 @@ pub use critic::{Critic, CRITIC_INIT_GAIN};
 pub use init::{init_mlp, orthogonal, standard_normal_fill, LinearInit};
 pub use mlp::{BlockLayout, Mlp, MlpTape, MlpWorkspace, CHUNK_ROWS};
 pub use normalizer::RunningMeanStd;
-pub use optim::{clip_grad_norm, Adam, AdamConfig, LinearLrDecay, LR_FLOOR};
+pub use optim::{clip_grad_norm, polyak_update, Adam, AdamConfig, LinearLrDecay, LR_FLOOR};
 
 /// What can go wrong when building or training a network.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

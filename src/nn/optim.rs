@@ -118,6 +118,16 @@ pub fn clip_grad_norm(grad: &mut [f64], max_norm: f64) -> Result<f64, NnError> {
     Ok(norm)
 }
 
+/// Polyak averaging of a target network (SHAC's target critic, once per epoch):
+/// θ_targ ← α·θ_targ + (1 − α)·θ, with α = `target_critic_alpha` (0.2, or 0.995 for the
+/// humanoids; shac-reference.md §1.1 step 6).
+pub fn polyak_update(target: &mut [f64], source: &[f64], alpha: f64) {
+    assert_eq!(target.len(), source.len(), "polyak_update: length mismatch");
+    for (t, s) in target.iter_mut().zip(source) {
+        *t = alpha * *t + (1.0 - alpha) * s;
+    }
+}
+
 /// The final learning rate of SHAC's linear schedule.
 pub const LR_FLOOR: f64 = 1e-5;
 
