@@ -12,7 +12,7 @@ use faer::{Accum, MatMut, MatRef, Par};
 
 use crate::scalar::Real;
 
-/// y[b, o] = bias[o] + Σ_i weight[o, i]·x[b, i], generic over the scalar (the oracle's path).
+/// y_bo = bias_o + Σᵢ weight_oi·x_bi, generic over the scalar (the oracle's path).
 ///
 /// The batch size is `x.len() / n_in`. Source: the definition of `torch.nn.Linear`.
 pub fn linear_forward<T: Real>(
