@@ -168,6 +168,7 @@ impl Actor {
 
     /// The adjoint of [`Actor::forward`] for the cotangent ȳ on the action tanh(a) (B×act_dim):
     /// writes obs̄ into `obs_bar` when given and ADDS θ̄ (μ network and logstd) to `params_bar`.
+    /// The actor's parameters must not have changed since the forward pass.
     pub fn vjp(
         &self,
         tape: &ActorTape,

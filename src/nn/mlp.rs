@@ -243,6 +243,7 @@ impl Mlp {
     /// The adjoint of [`Mlp::forward`] at the recorded tape, for the cotangent ȳ = `y_bar`
     /// (B×output): writes x̄ = (∂y/∂x)ᵀȳ into `x_bar` when given (B×input), and ADDS
     /// θ̄ = (∂y/∂θ)ᵀȳ to `params_bar` (layout above). The Jacobian is never formed.
+    /// `params` must be the parameters the tape was recorded with.
     pub fn vjp(
         &self,
         params: &[f64],
