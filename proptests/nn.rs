@@ -666,6 +666,29 @@ fn serde_round_trip_and_validation() {
         .to_string()
         .contains("width 1 is zero"));
     assert_eq!(Mlp::new(3, &[0], 1), Err(NnError::ZeroWidth { index: 1 }));
+
+    // The training state round-trips too, and inconsistent state is an error, not a panic later.
+    let mut adam = Adam::new(3, AdamConfig::shac(2e-3));
+    adam.step(&mut [0.1, 0.2, 0.3], &[1.0, -1.0, 0.5]);
+    let adam2: Adam = serde_json::from_str(&serde_json::to_string(&adam).unwrap()).unwrap();
+    assert_eq!(adam2, adam);
+    let mut rms = RunningMeanStd::new(2);
+    rms.update(&[1.0, 2.0, 3.0, 5.0]);
+    let rms2: RunningMeanStd = serde_json::from_str(&serde_json::to_string(&rms).unwrap()).unwrap();
+    assert_eq!(rms2, rms);
+    let bad_adam =
+        r#"{"config":{"lr":1e-3,"beta1":0.9,"beta2":0.999,"eps":1e-8},"step":1,"m":[0.0],"v":[]}"#;
+    assert!(serde_json::from_str::<Adam>(bad_adam)
+        .unwrap_err()
+        .to_string()
+        .contains("m has 1 entries, v has 0"));
+    let bad_rms = r#"{"mean":[0.0],"var":[-1.0],"count":1.0}"#;
+    assert!(serde_json::from_str::<RunningMeanStd>(bad_rms)
+        .unwrap_err()
+        .to_string()
+        .contains("var[0]"));
+    let bad_lr = r#"{"initial":1e-3,"floor":1e-5,"max_epochs":0}"#;
+    assert!(serde_json::from_str::<LinearLrDecay>(bad_lr).is_err());
 }
 
 /// Tape and workspace reuse: a second pass with another batch size gives the result of a fresh

@@ -78,6 +78,14 @@ pub enum NnError {
     /// A NaN or infinite learning rate.
     #[error("learning rates must be finite")]
     NonFiniteLearningRate,
+    /// A deserialised state whose parts do not fit together.
+    #[error("inconsistent {what}: {reason}")]
+    InconsistentState {
+        /// What was being loaded.
+        what: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
 }
 
 /// The self-checks of this module for `shac check`: the MLP, actor (through tanh and before it)

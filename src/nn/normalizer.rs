@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::NnError;
 use crate::scalar::{c, Real};
 
 /// The initial count (a pseudo-count that keeps the first update well defined).
@@ -19,10 +20,55 @@ pub const NORMALIZER_EPS: f64 = 1e-5;
 
 /// Running per-feature statistics of observations.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "RunningMeanStdState")]
 pub struct RunningMeanStd {
     mean: Vec<f64>,
     var: Vec<f64>,
     count: f64,
+}
+
+/// The serialised form of [`RunningMeanStd`], checked on load.
+#[derive(Deserialize)]
+struct RunningMeanStdState {
+    mean: Vec<f64>,
+    var: Vec<f64>,
+    count: f64,
+}
+
+impl TryFrom<RunningMeanStdState> for RunningMeanStd {
+    type Error = NnError;
+    fn try_from(s: RunningMeanStdState) -> Result<Self, NnError> {
+        let fail = |reason: String| {
+            Err(NnError::InconsistentState {
+                what: "observation statistics",
+                reason,
+            })
+        };
+        if s.mean.len() != s.var.len() {
+            return fail(format!(
+                "mean has {} entries, var has {}",
+                s.mean.len(),
+                s.var.len()
+            ));
+        }
+        if !(s.count.is_finite() && s.count > 0.0) {
+            return fail(format!(
+                "count must be positive and finite, got {}",
+                s.count
+            ));
+        }
+        if let Some(j) = s.var.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+            return fail(format!(
+                "var[{j}] = {} is not a finite non-negative number",
+                s.var[j]
+            ));
+        }
+        Ok(RunningMeanStd {
+            mean: s.mean,
+            var: s.var,
+            count: s.count,
+        })
+    }
 }
 
 impl RunningMeanStd {

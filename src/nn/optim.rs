@@ -47,12 +47,41 @@ impl AdamConfig {
 /// m ← β₁m + (1−β₁)g, v ← β₂v + (1−β₂)g², and
 /// θ ← θ − (α/(1−β₁ᵗ)) · m / (√v/√(1−β₂ᵗ) + ε).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "AdamState")]
 pub struct Adam {
     /// The settings; `config.lr` may be changed between steps (learning-rate schedule).
     pub config: AdamConfig,
     step: u64,
     m: Vec<f64>,
     v: Vec<f64>,
+}
+
+/// The serialised form of [`Adam`], checked on load.
+#[derive(Deserialize)]
+struct AdamState {
+    config: AdamConfig,
+    step: u64,
+    m: Vec<f64>,
+    v: Vec<f64>,
+}
+
+impl TryFrom<AdamState> for Adam {
+    type Error = NnError;
+    fn try_from(s: AdamState) -> Result<Self, NnError> {
+        if s.m.len() != s.v.len() {
+            let reason = format!("m has {} entries, v has {}", s.m.len(), s.v.len());
+            return Err(NnError::InconsistentState {
+                what: "Adam state",
+                reason,
+            });
+        }
+        Ok(Adam {
+            config: s.config,
+            step: s.step,
+            m: s.m,
+            v: s.v,
+        })
+    }
 }
 
 impl Adam {
@@ -71,7 +100,16 @@ impl Adam {
         self.step
     }
 
-    /// One update of `params` with gradient `grad`.
+    /// The number of parameters it optimises.
+    pub fn len(&self) -> usize {
+        self.m.len()
+    }
+    /// Whether it optimises no parameters.
+    pub fn is_empty(&self) -> bool {
+        self.m.is_empty()
+    }
+
+    /// One update of `params` with gradient `grad` (both of length [`Adam::len`]).
     pub fn step(&mut self, params: &mut [f64], grad: &[f64]) {
         assert_eq!(
             params.len(),
@@ -133,10 +171,25 @@ pub const LR_FLOOR: f64 = 1e-5;
 
 /// SHAC's linear learning-rate decay, lr(e) = lr₀ + (floor − lr₀)·e/max_epochs.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "LinearLrDecayParts")]
 pub struct LinearLrDecay {
     initial: f64,
     floor: f64,
     max_epochs: usize,
+}
+
+#[derive(Deserialize)]
+struct LinearLrDecayParts {
+    initial: f64,
+    floor: f64,
+    max_epochs: usize,
+}
+
+impl TryFrom<LinearLrDecayParts> for LinearLrDecay {
+    type Error = NnError;
+    fn try_from(p: LinearLrDecayParts) -> Result<Self, NnError> {
+        LinearLrDecay::new(p.initial, p.floor, p.max_epochs)
+    }
 }
 
 impl LinearLrDecay {
