@@ -9,7 +9,9 @@ use rand_chacha::ChaCha8Rng;
 use shac::nn::elu::{elu_in_place, elu_in_place_f64, elu_vjp_in_place, expm1_nonpositive};
 use shac::nn::layer_norm::{layer_norm_forward, layer_norm_vjp};
 use shac::nn::linear::{linear_forward, linear_forward_gemm, linear_vjp};
-use shac::nn::oracle::{random_mlp_params, ActorFunction, CriticFunction, MlpFunction};
+use shac::nn::oracle::{
+    kink_distance, random_mlp_params, ActorFunction, CriticFunction, MlpFunction,
+};
 use shac::nn::{
     clip_grad_norm, orthogonal, polyak_update, standard_normal_fill, Actor, ActorTape,
     ActorWorkspace, Adam, AdamConfig, Critic, LinearLrDecay, Mlp, MlpTape, MlpWorkspace, NnError,
@@ -124,6 +126,52 @@ impl GenericFunction for NormalizeFn {
     }
 }
 
+/// The policy as the training loop runs it: x = [θ | raw obs] ↦ tanh(μ_θ(norm(obs)) + σ⊙ε),
+/// the normaliser frozen. Its adjoint chains Actor::vjp and RunningMeanStd::normalize_vjp.
+struct NormalizedPolicyFn {
+    actor: Actor,
+    rms: RunningMeanStd,
+    noise: Vec<f64>,
+    batch: usize,
+}
+impl GenericFunction for NormalizedPolicyFn {
+    fn input_dim(&self) -> usize {
+        self.actor.num_params() + self.batch * self.actor.obs_dim()
+    }
+    fn output_dim(&self) -> usize {
+        self.batch * self.actor.act_dim()
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let (params, obs) = x.split_at(self.actor.num_params());
+        let normed = self.rms.normalize_generic(obs);
+        self.actor
+            .forward_generic(params, &normed, Some(&self.noise))
+    }
+}
+impl NormalizedPolicyFn {
+    fn vjp(&self, x: &[f64], y_bar: &[f64]) -> Vec<f64> {
+        let n = self.actor.num_params();
+        let (params, obs) = x.split_at(n);
+        let actor = Actor::from_params(self.actor.mlp().clone(), params.to_vec()).unwrap();
+        let mut normed = vec![0.0; obs.len()];
+        self.rms.normalize(obs, &mut normed);
+        let mut tape = ActorTape::new();
+        actor.forward(&normed, Some(&self.noise), &mut tape);
+        let mut out = vec![0.0; x.len()];
+        let (params_bar, obs_bar) = out.split_at_mut(n);
+        let mut normed_bar = vec![0.0; obs.len()];
+        actor.vjp(
+            &tape,
+            y_bar,
+            Some(&mut normed_bar),
+            params_bar,
+            &mut ActorWorkspace::new(),
+        );
+        self.rms.normalize_vjp(&normed_bar, obs_bar);
+        out
+    }
+}
+
 fn widths() -> impl Strategy<Value = (usize, Vec<usize>, usize)> {
     (
         1usize..=6,
@@ -136,8 +184,15 @@ fn rng_from(s: u64) -> ChaCha8Rng {
     seeded_rng(s)
 }
 
+/// Points whose pass comes within this distance of ELU's kink at 0 are skipped by the network
+/// dot-product tests: the FD step there is ~1e-5·max|x|/‖u‖∞ and moves a pre-activation by
+/// ≲ 1e-4, so 1e-3 keeps every FD evaluation on one side of the kink with a margin of 10
+/// (without it, ~2 cases in 10⁵ failed FD-vs-dual with the adjoint exact). It rejects ~1–8% of
+/// the points, hence the raised reject limit.
+const KINK_MARGIN: f64 = 1e-3;
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    #![proptest_config(ProptestConfig { max_global_rejects: 1_000_000, ..ProptestConfig::with_cases(256) })]
 
     /// Linear: adjoint = dual = FD, w.r.t. weight, bias and input.
     #[test]
@@ -225,6 +280,7 @@ proptest! {
         let f = MlpFunction::new(Mlp::new(n_in, &hidden, n_out).unwrap(), batch);
         let mut rng = rng_from(s);
         let x = f.random_point(&mut rng);
+        prop_assume!(f.kink_distance(&x) > KINK_MARGIN);
         dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut rng, &DotOptions::default())?;
     }
 
@@ -240,6 +296,30 @@ proptest! {
             _ => ActorFunction::with_noise(mlp, batch, true, None),
         };
         let x = f.random_point(&mut rng);
+        prop_assume!(f.kink_distance(&x) > KINK_MARGIN);
+        dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut rng, &DotOptions::default())?;
+    }
+
+    /// Normaliser and actor composed as in the rollout: gradients reach the raw observations.
+    #[test]
+    fn normalized_policy_dot_product((n_in, hidden, n_out) in widths(), batch in 1usize..=4, s in seed()) {
+        let mut rng = rng_from(s);
+        let actor = Actor::new(n_in, &hidden, n_out, &mut rng).unwrap();
+        let mut rms = RunningMeanStd::new(n_in);
+        let data: Vec<f64> = standard_normal_vec(&mut rng, 6 * n_in).iter().map(|v| 4.0 * v - 1.0).collect();
+        rms.update(&data);
+        let noise = standard_normal_vec(&mut rng, batch * n_out);
+        let f = NormalizedPolicyFn { actor, rms, noise, batch };
+        let mut x = random_mlp_params(f.actor.mlp(), &mut rng);
+        x.extend(f.actor.logstd());
+        x.extend(data.iter().take(batch * n_in).copied().chain(std::iter::repeat(0.5)).take(batch * n_in));
+        let n = f.actor.num_params();
+        let at_x = Actor::from_params(f.actor.mlp().clone(), x[..n].to_vec()).unwrap();
+        let mut normed = vec![0.0; batch * n_in];
+        f.rms.normalize(&x[n..], &mut normed);
+        let mut tape = ActorTape::new();
+        at_x.forward(&normed, None, &mut tape);
+        prop_assume!(kink_distance(tape.mlp_tape()) > KINK_MARGIN);
         dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut rng, &DotOptions::default())?;
     }
 
@@ -249,6 +329,7 @@ proptest! {
         let f = CriticFunction::new(Mlp::new(n_in, &hidden, 1).unwrap(), batch);
         let mut rng = rng_from(s);
         let x = f.random_point(&mut rng);
+        prop_assume!(f.kink_distance(&x) > KINK_MARGIN);
         dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut rng, &DotOptions::default())?;
     }
 

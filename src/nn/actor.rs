@@ -269,6 +269,10 @@ impl ActorTape {
     pub fn new() -> Self {
         Self::default()
     }
+    /// The μ network's tape.
+    pub fn mlp_tape(&self) -> &MlpTape {
+        &self.mlp
+    }
     /// μ (B×act_dim).
     pub fn mean(&self) -> &[f64] {
         self.mlp.output()

@@ -429,6 +429,13 @@ impl MlpTape {
     pub fn output(&self) -> &[f64] {
         &self.output
     }
+    /// The ELU outputs h = elu(z) of every hidden block, every row (for diagnostics: |h| ≈ |z|
+    /// near 0, so the smallest |h| is the distance of the pass from ELU's kink at z = 0).
+    pub fn elu_outputs(&self) -> impl Iterator<Item = f64> + '_ {
+        self.chunks
+            .iter()
+            .flat_map(|c| c.hidden.iter().flat_map(|r| r.h.iter().copied()))
+    }
     fn matches(&self, mlp: &Mlp) -> bool {
         self.widths == mlp.widths
     }

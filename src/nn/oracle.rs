@@ -40,6 +40,14 @@ pub fn random_mlp_params<R: Rng + ?Sized>(mlp: &Mlp, rng: &mut R) -> Vec<f64> {
     p
 }
 
+/// The smallest |h| over the ELU outputs of a recorded pass: how close the pass comes to ELU's
+/// C¹ kink at z = 0, where central differences have an O(h) error their estimate does not
+/// model. Tests skip points closer than a margin; the dual and adjoint are exact there anyway.
+pub fn kink_distance(tape: &MlpTape) -> f64 {
+    tape.elu_outputs()
+        .fold(f64::INFINITY, |m, h| m.min(h.abs()))
+}
+
 /// x = [θ | inputs (batch×input)] ↦ MLP_θ(inputs) (batch×output).
 pub struct MlpFunction {
     /// The architecture.
@@ -58,6 +66,13 @@ impl MlpFunction {
         let mut x = random_mlp_params(&self.mlp, rng);
         x.extend(standard_normal_vec(rng, self.batch * self.mlp.input_dim()));
         x
+    }
+    /// [`kink_distance`] of the forward pass at x.
+    pub fn kink_distance(&self, x: &[f64]) -> f64 {
+        let (params, inputs) = x.split_at(self.mlp.num_params());
+        let mut tape = MlpTape::new();
+        self.mlp.forward(params, inputs, &mut tape);
+        kink_distance(&tape)
     }
     /// [θ̄ | input̄] from the fast forward and [`Mlp::vjp`].
     pub fn vjp(&self, x: &[f64], y_bar: &[f64]) -> Vec<f64> {
@@ -130,6 +145,12 @@ impl ActorFunction {
         x.extend(standard_normal_vec(rng, self.batch * self.actor.obs_dim()));
         x
     }
+    /// [`kink_distance`] of the μ network's pass at x.
+    pub fn kink_distance(&self, x: &[f64]) -> f64 {
+        let n = self.actor.num_params();
+        MlpFunction::new(self.actor.mlp().clone(), self.batch)
+            .kink_distance(&[&x[..self.actor.logstd_offset()], &x[n..]].concat())
+    }
     /// [θ̄ | obs̄] from [`Actor::forward`] and [`Actor::vjp`] (or [`Actor::vjp_pre_tanh`]).
     pub fn vjp(&self, x: &[f64], y_bar: &[f64]) -> Vec<f64> {
         let n = self.actor.num_params();
@@ -187,6 +208,10 @@ impl CriticFunction {
         let mut x = random_mlp_params(self.critic.mlp(), rng);
         x.extend(standard_normal_vec(rng, self.batch * self.critic.obs_dim()));
         x
+    }
+    /// [`kink_distance`] of the pass at x.
+    pub fn kink_distance(&self, x: &[f64]) -> f64 {
+        MlpFunction::new(self.critic.mlp().clone(), self.batch).kink_distance(x)
     }
     /// [φ̄ | obs̄] from [`Critic::forward`] and [`Critic::vjp`].
     pub fn vjp(&self, x: &[f64], y_bar: &[f64]) -> Vec<f64> {
