@@ -8,3 +8,4 @@ mod mjcf;
 mod scalar;
 mod sim_local;
 mod toys;
+mod nn;

@@ -15,6 +15,7 @@ pub mod scalar;
 pub mod estimators;
 pub mod loss;
 pub mod probe;
+pub mod nn;
 pub mod selfcheck;
 pub mod sim;
 pub mod toys;
