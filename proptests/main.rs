@@ -2,3 +2,4 @@
 //! `PROPTEST_CASES` raises the number of cases of every property (default 256).
 
 mod scalar;
+mod spatial;

@@ -1,0 +1,111 @@
+//! Spatial rigid-body inertia (Featherstone 2008, §2.13).
+
+use std::ops::{Add, AddAssign};
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::{Force, Motion};
+use crate::scalar::Real;
+
+/// A rigid-body inertia about a frame's origin O, in that frame's axes:
+///
+/// I = [[I_O, [h]×], [[h]×ᵀ, m·1]],  with h = m·c and I_O = I_c − m[c]×²
+///
+/// (Featherstone eq. 2.63), stored as (m, h, I_O) so that massless links (m = 0, h = 0) are
+/// exact. `rot_inertia` is I_O, the rotational inertia about O (kg·m²), symmetric.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpatialInertia<T: Real> {
+    /// m (kg).
+    pub mass: T,
+    /// h = m·c, the first moment of mass about O (kg·m).
+    pub h: Vector3<T>,
+    /// I_O, the rotational inertia about O (kg·m²).
+    pub rot_inertia: Matrix3<T>,
+}
+
+impl<T: Real> SpatialInertia<T> {
+    /// The zero inertia.
+    pub fn zero() -> Self {
+        SpatialInertia { mass: T::zero(), h: Vector3::zeros(), rot_inertia: Matrix3::zeros() }
+    }
+
+    /// From mass m (kg), centre of mass c (m) and rotational inertia I_c about c (kg·m²):
+    /// h = m c, I_O = I_c + m(|c|²·1 − c cᵀ) (the parallel-axis theorem; Featherstone eq. 2.63).
+    #[inline(always)]
+    pub fn from_mass_com_inertia(mass: T, com: &Vector3<T>, inertia_com: &Matrix3<T>) -> Self {
+        let cc = com.dot(com);
+        let mut i = inertia_com - (com * com.transpose()) * mass;
+        let d = cc * mass;
+        i[(0, 0)] += d;
+        i[(1, 1)] += d;
+        i[(2, 2)] += d;
+        SpatialInertia { mass, h: com * mass, rot_inertia: i }
+    }
+
+    /// I·m: the momentum (n, f) = (I_O ω + h × v, m v − h × ω) of a body moving with twist
+    /// m = (ω, v) (kg·m²/s, kg·m/s).
+    #[inline(always)]
+    pub fn apply(&self, m: &Motion<T>) -> Force<T> {
+        Force {
+            ang: self.rot_inertia * m.ang + self.h.cross(&m.lin),
+            lin: m.lin * self.mass - self.h.cross(&m.ang),
+        }
+    }
+}
+
+impl<T: Real> Add for SpatialInertia<T> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        SpatialInertia { mass: self.mass + o.mass, h: self.h + o.h, rot_inertia: self.rot_inertia + o.rot_inertia }
+    }
+}
+
+impl<T: Real> AddAssign for SpatialInertia<T> {
+    #[inline(always)]
+    fn add_assign(&mut self, o: Self) {
+        self.mass += o.mass;
+        self.h += o.h;
+        self.rot_inertia += o.rot_inertia;
+    }
+}
+
+impl SpatialInertia<f64> {
+    /// Adjoint of [`SpatialInertia::from_mass_com_inertia`]: given Ī (any 3×3 Ī_O), returns
+    /// (m̄, c̄, Ī_c) with S = Ī_O + Ī_Oᵀ, t = tr Ī_O:
+    /// m̄ = c·h̄ + |c|² t − cᵀĪ_O c,  c̄ = m h̄ + m(2t c − S c),  Ī_c = Ī_O.
+    pub fn from_mass_com_inertia_vjp(
+        mass: f64,
+        com: &Vector3<f64>,
+        yb: &SpatialInertia<f64>,
+    ) -> (f64, Vector3<f64>, Matrix3<f64>) {
+        let ib = &yb.rot_inertia;
+        let t = ib.trace();
+        let s = ib + ib.transpose();
+        let mbar = yb.mass + com.dot(&yb.h) + com.dot(com) * t - com.dot(&(ib * com));
+        let cbar = yb.h * mass + (com * (2.0 * t) - s * com) * mass;
+        (mbar, cbar, *ib)
+    }
+
+    /// Adjoint of [`SpatialInertia::apply`] y = I·m: given ȳ = (n̄, f̄), returns (Ī, m̄) with
+    /// Ī_O = n̄ ωᵀ, h̄ = v × n̄ + f̄ × ω, m̄ass = f̄·v,
+    /// ω̄ = I_Oᵀ n̄ + h × f̄, v̄ = n̄ × h + m f̄.
+    #[inline(always)]
+    pub fn apply_vjp(&self, m: &Motion<f64>, yb: &Force<f64>) -> (SpatialInertia<f64>, Motion<f64>) {
+        let ibar = SpatialInertia {
+            mass: yb.lin.dot(&m.lin),
+            h: m.lin.cross(&yb.ang) + yb.lin.cross(&m.ang),
+            rot_inertia: yb.ang * m.ang.transpose(),
+        };
+        let mbar = Motion {
+            ang: self.rot_inertia.transpose() * yb.ang + self.h.cross(&yb.lin),
+            lin: yb.ang.cross(&self.h) + yb.lin * self.mass,
+        };
+        (ibar, mbar)
+    }
+
+    /// The Euclidean pairing m̄·m + h̄·h + ⟨Ī, I⟩_F of a cotangent with an inertia.
+    pub fn euclid_dot(&self, o: &SpatialInertia<f64>) -> f64 {
+        self.mass * o.mass + self.h.dot(&o.h) + self.rot_inertia.component_mul(&o.rot_inertia).sum()
+    }
+}

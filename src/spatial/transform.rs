@@ -1,0 +1,171 @@
+//! Rigid (Plücker) transforms (Featherstone 2008, §2.8, §2.12).
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::{Force, Motion, SpatialInertia};
+use crate::scalar::Real;
+
+/// The pose of a frame C in a frame P: a point with coordinates x in C has coordinates
+/// `rot·x + pos` in P. `rot` is the rotation whose columns are C's axes in P, `pos` is C's origin
+/// in P (m). As a Plücker transform this is ᴾX_C (motion) and ᴾX_C* (force): it takes spatial
+/// vectors expressed in C, about C's origin, to P, about P's origin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transform<T: Real> {
+    /// R: C's axes in P.
+    pub rot: Matrix3<T>,
+    /// p: C's origin in P (m).
+    pub pos: Vector3<T>,
+}
+
+impl<T: Real> Transform<T> {
+    /// The identity.
+    pub fn identity() -> Self {
+        Transform { rot: Matrix3::identity(), pos: Vector3::zeros() }
+    }
+
+    /// From rotation and translation.
+    pub fn new(rot: Matrix3<T>, pos: Vector3<T>) -> Self {
+        Transform { rot, pos }
+    }
+
+    /// The point x (C coordinates) in P: R·x + p.
+    #[inline(always)]
+    pub fn transform_point(&self, x: &Vector3<T>) -> Vector3<T> {
+        self.rot * x + self.pos
+    }
+
+    /// ᴾX_C·m: (R·ω, R·v + p × R·ω) (Featherstone eq. 2.24 with E = Rᵀ and r = −Rᵀp, i.e.
+    /// the same map written for the pose (R, p)).
+    #[inline(always)]
+    pub fn apply_motion(&self, m: &Motion<T>) -> Motion<T> {
+        let w = self.rot * m.ang;
+        Motion { ang: w, lin: self.rot * m.lin + self.pos.cross(&w) }
+    }
+
+    /// ᴾX_C*·f: (R·n + p × R·f, R·f): the moment is transferred to P's origin.
+    #[inline(always)]
+    pub fn apply_force(&self, f: &Force<T>) -> Force<T> {
+        let lin = self.rot * f.lin;
+        Force { ang: self.rot * f.ang + self.pos.cross(&lin), lin }
+    }
+
+    /// The inverse ᶜX_P: (Rᵀ, −Rᵀp).
+    #[inline(always)]
+    pub fn inverse(&self) -> Self {
+        let rt = self.rot.transpose();
+        Transform { pos: -(rt * self.pos), rot: rt }
+    }
+
+    /// The composition self ∘ b = ᴾX_C·ᶜX_B = ᴾX_B: (R_a R_b, R_a p_b + p_a).
+    #[inline(always)]
+    pub fn compose(&self, b: &Transform<T>) -> Self {
+        Transform { rot: self.rot * b.rot, pos: self.rot * b.pos + self.pos }
+    }
+
+    /// ᴾX_C*·I·ᶜX_P, an inertia expressed about C's origin in C, expressed about P's origin in P
+    /// (Featherstone eq. 2.66). With g = R·h:
+    ///
+    /// m' = m,  h' = g + m·p,  I' = R·I·Rᵀ − (p gᵀ + g pᵀ − 2(g·p)·1) − m·(p pᵀ − |p|²·1),
+    ///
+    /// i.e. I' = R I Rᵀ − [g]×[p]× − [p]×[g]× − m[p]×², which stays exact for m = 0.
+    #[inline(always)]
+    pub fn apply_inertia(&self, i: &SpatialInertia<T>) -> SpatialInertia<T> {
+        let p = self.pos;
+        let g = self.rot * i.h;
+        let gp = g.dot(&p);
+        let pp = p.dot(&p);
+        let two = T::one() + T::one();
+        let mut rot_i = self.rot * i.rot_inertia * self.rot.transpose();
+        rot_i -= p * g.transpose() + g * p.transpose() + (p * p.transpose()) * i.mass;
+        let diag = gp * two + pp * i.mass;
+        rot_i[(0, 0)] += diag;
+        rot_i[(1, 1)] += diag;
+        rot_i[(2, 2)] += diag;
+        SpatialInertia { mass: i.mass, h: g + p * i.mass, rot_inertia: rot_i }
+    }
+}
+
+impl Transform<f64> {
+    /// Adjoint of [`Transform::apply_motion`]: given ȳ, returns (X̄, m̄). With w = Rω:
+    /// p̄ = w × ȳ_v, w̄ = ȳ_ω + ȳ_v × p, R̄ = w̄ ωᵀ + ȳ_v vᵀ, m̄ = (Rᵀw̄, Rᵀȳ_v).
+    #[inline(always)]
+    pub fn apply_motion_vjp(&self, m: &Motion<f64>, yb: &Motion<f64>) -> (Transform<f64>, Motion<f64>) {
+        let w = self.rot * m.ang;
+        let wb = yb.ang + yb.lin.cross(&self.pos);
+        let xb = Transform { rot: wb * m.ang.transpose() + yb.lin * m.lin.transpose(), pos: w.cross(&yb.lin) };
+        let rt = self.rot.transpose();
+        (xb, Motion { ang: rt * wb, lin: rt * yb.lin })
+    }
+
+    /// Adjoint of [`Transform::apply_force`]: given ȳ, returns (X̄, f̄). With u = R f:
+    /// p̄ = u × ȳ_n, ū = ȳ_f + ȳ_n × p, R̄ = ȳ_n nᵀ + ū fᵀ, f̄ = (Rᵀȳ_n, Rᵀū).
+    #[inline(always)]
+    pub fn apply_force_vjp(&self, f: &Force<f64>, yb: &Force<f64>) -> (Transform<f64>, Force<f64>) {
+        let u = self.rot * f.lin;
+        let ub = yb.lin + yb.ang.cross(&self.pos);
+        let xb = Transform { rot: yb.ang * f.ang.transpose() + ub * f.lin.transpose(), pos: u.cross(&yb.ang) };
+        let rt = self.rot.transpose();
+        (xb, Force { ang: rt * yb.ang, lin: rt * ub })
+    }
+
+    /// Adjoint of [`Transform::inverse`]: given the cotangent (R̄', p̄') of (Rᵀ, −Rᵀp), returns
+    /// X̄ = (R̄'ᵀ − p p̄'ᵀ, −R p̄').
+    #[inline(always)]
+    pub fn inverse_vjp(&self, yb: &Transform<f64>) -> Transform<f64> {
+        Transform { rot: yb.rot.transpose() - self.pos * yb.pos.transpose(), pos: -(self.rot * yb.pos) }
+    }
+
+    /// Adjoint of [`Transform::compose`] y = a ∘ b: given ȳ, returns (ā, b̄) with
+    /// R̄_a = R̄ R_bᵀ + p̄ p_bᵀ, p̄_a = p̄, R̄_b = R_aᵀ R̄, p̄_b = R_aᵀ p̄.
+    #[inline(always)]
+    pub fn compose_vjp(&self, b: &Transform<f64>, yb: &Transform<f64>) -> (Transform<f64>, Transform<f64>) {
+        let rt = self.rot.transpose();
+        (
+            Transform { rot: yb.rot * b.rot.transpose() + yb.pos * b.pos.transpose(), pos: yb.pos },
+            Transform { rot: rt * yb.rot, pos: rt * yb.pos },
+        )
+    }
+
+    /// Adjoint of [`Transform::transform_point`]: given ȳ, returns (X̄, x̄) = ((ȳxᵀ, ȳ), Rᵀȳ).
+    #[inline(always)]
+    pub fn transform_point_vjp(&self, x: &Vector3<f64>, yb: &Vector3<f64>) -> (Transform<f64>, Vector3<f64>) {
+        (Transform { rot: yb * x.transpose(), pos: *yb }, self.rot.transpose() * yb)
+    }
+
+    /// Adjoint of [`Transform::apply_inertia`]: given Ī' (any 3×3, not necessarily symmetric),
+    /// returns (X̄, Ī). With g = R h, S = Ī'_I + Ī'_Iᵀ and t = tr Ī'_I:
+    /// ḡ = h̄' − S p + 2t p,  p̄ = −S g + 2t g + m(2t p − S p) + m h̄',
+    /// m̄ = m̄' + p·h̄' − (pᵀĪ'_I p − |p|² t),  R̄ = Ī'_I R Iᵀ + Ī'_Iᵀ R I + ḡ hᵀ,
+    /// Ī_I = Rᵀ Ī'_I R,  h̄ = Rᵀ ḡ.
+    pub fn apply_inertia_vjp(&self, i: &SpatialInertia<f64>, yb: &SpatialInertia<f64>) -> (Transform<f64>, SpatialInertia<f64>) {
+        let (r, p, m) = (&self.rot, &self.pos, i.mass);
+        let g = r * i.h;
+        let ib = &yb.rot_inertia;
+        let s = ib + ib.transpose();
+        let t = ib.trace();
+        let sp = s * p;
+        let gbar = yb.h - sp + p * (2.0 * t);
+        let pbar = -(s * g) + g * (2.0 * t) + (p * (2.0 * t) - sp) * m + yb.h * m;
+        let mbar = yb.mass + p.dot(&yb.h) - (p.dot(&(ib * p)) - p.dot(p) * t);
+        let rbar = ib * r * i.rot_inertia.transpose() + ib.transpose() * r * i.rot_inertia + gbar * i.h.transpose();
+        let rt = r.transpose();
+        (
+            Transform { rot: rbar, pos: pbar },
+            SpatialInertia { mass: mbar, h: rt * gbar, rot_inertia: rt * ib * r },
+        )
+    }
+}
+
+impl Transform<f64> {
+    /// The zero cotangent.
+    pub fn zero_cotangent() -> Self {
+        Transform { rot: Matrix3::zeros(), pos: Vector3::zeros() }
+    }
+
+    /// Accumulates another cotangent into this one.
+    #[inline(always)]
+    pub fn accumulate(&mut self, o: &Transform<f64>) {
+        self.rot += o.rot;
+        self.pos += o.pos;
+    }
+}
