@@ -1,5 +1,6 @@
 //! The property-test suite: one module per layer, named after it. Run with `cargo test`.
 //! `PROPTEST_CASES` raises the number of cases of every property (default 256).
 
+mod linalg;
 mod scalar;
 mod spatial;

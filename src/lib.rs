@@ -13,5 +13,6 @@
 
 pub mod scalar;
 pub mod spatial;
+pub mod linalg;
 pub mod selfcheck;
 pub mod sim;
