@@ -3,4 +3,5 @@
 
 mod linalg;
 mod scalar;
+mod sim_dynamics;
 mod spatial;

@@ -19,10 +19,10 @@ fn force<T: RealField + Copy>(x: &[T]) -> Force<T> {
     Force::from_slice(&x[..6])
 }
 /// Twelve numbers → a transform: R row-major (9), then p (3).
-fn transform<T: RealField + Copy>(x: &[T]) -> Transform<T> {
+pub(crate) fn transform<T: RealField + Copy>(x: &[T]) -> Transform<T> {
     Transform::new(Matrix3::from_row_slice(&x[..9]), Vector3::new(x[9], x[10], x[11]))
 }
-fn push_transform<T: RealField + Copy>(out: &mut Vec<T>, t: &Transform<T>) {
+pub(crate) fn push_transform<T: RealField + Copy>(out: &mut Vec<T>, t: &Transform<T>) {
     for i in 0..3 {
         for j in 0..3 {
             out.push(t.rot[(i, j)]);
@@ -31,10 +31,10 @@ fn push_transform<T: RealField + Copy>(out: &mut Vec<T>, t: &Transform<T>) {
     out.extend_from_slice(t.pos.as_slice());
 }
 /// Thirteen numbers → an inertia: m, h (3), I_O row-major (9).
-fn inertia<T: RealField + Copy>(x: &[T]) -> SpatialInertia<T> {
+pub(crate) fn inertia<T: RealField + Copy>(x: &[T]) -> SpatialInertia<T> {
     SpatialInertia { mass: x[0], h: Vector3::new(x[1], x[2], x[3]), rot_inertia: Matrix3::from_row_slice(&x[4..13]) }
 }
-fn push_inertia<T: RealField + Copy>(out: &mut Vec<T>, i: &SpatialInertia<T>) {
+pub(crate) fn push_inertia<T: RealField + Copy>(out: &mut Vec<T>, i: &SpatialInertia<T>) {
     out.push(i.mass);
     out.extend_from_slice(i.h.as_slice());
     for r in 0..3 {

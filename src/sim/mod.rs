@@ -1,4 +1,8 @@
 //! The differentiable articulated-body simulator (reduced coordinates, semi-implicit Euler,
 //! ground penalty contact), after dflex as described in spec/shac-reference §3.
 
+pub mod builder;
+pub mod dynamics;
+pub mod kinematics;
 pub mod model;
+pub mod state;

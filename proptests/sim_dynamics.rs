@@ -1,0 +1,451 @@
+//! The simulator's differentiable core on random articulated trees: forward kinematics, body
+//! velocities, bias forces, the mass matrix and q̈(q, q̇, τ, f_ext), each against its adjoint
+//! by the dot-product test (both oracles); and the physics they must obey: H symmetric positive
+//! definite, ½q̇ᵀHq̇ = kinetic energy, twists = d/dt of the poses, bias at rest = ∇ potential,
+//! momentum conservation of a floating tree.
+
+use nalgebra::{DMatrix, RealField, Vector3};
+use num_dual::Dual64;
+use proptest::prelude::*;
+use shac::sim::builder::{random_state, random_tree, random_tree_with, RandomTree};
+use shac::sim::dynamics::{
+    bias_forces, bias_forces_vjp, forward_dynamics, forward_dynamics_vjp, mass_matrix, mass_matrix_vjp, BiasForces,
+    DynamicsScratch, ForwardDynamics, ForwardDynamicsBar, MassMatrixMode,
+};
+use shac::sim::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, Kinematics, KinematicsBar};
+use shac::sim::model::{JointType, Model};
+use shac::spatial::{Force, Motion, SpatialInertia};
+use shac_oracles::check::{dot_product_test, standard_normal_vec, DotOptions};
+use shac_oracles::montecarlo::seeded_rng;
+use shac_oracles::strategies::seed;
+use shac_oracles::GenericFunction;
+
+use super::spatial::{inertia, push_inertia, push_transform, transform};
+
+/// Which stage is under test, and its flattened inputs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Stage {
+    /// q ↦ (poses (12 per link), S (6 per dof), I (13 per link)).
+    Kinematics,
+    /// (q, q̇) ↦ twists (6 per link).
+    Velocities,
+    /// (q, q̇, f_ext) ↦ c.
+    Bias,
+    /// q ↦ H's lower triangle.
+    MassMatrix,
+    /// (q, q̇, τ, f_ext) ↦ q̈.
+    Acceleration,
+    /// (q₀, q, q̇, τ) ↦ q̈ with H and its factor formed at q₀ (the cached mass matrix).
+    CachedAcceleration,
+}
+
+struct StageFn {
+    model: Model,
+    stage: Stage,
+}
+
+fn tri(n: usize) -> usize {
+    n * (n + 1) / 2
+}
+
+impl StageFn {
+    fn sizes(&self) -> (usize, usize, usize) {
+        (self.model.nq, self.model.nv, self.model.links.len())
+    }
+}
+
+fn forces<T: RealField + Copy>(x: &[T], n: usize) -> Vec<Force<T>> {
+    (0..n).map(|i| Force::from_slice(&x[6 * i..6 * i + 6])).collect()
+}
+
+impl GenericFunction for StageFn {
+    fn input_dim(&self) -> usize {
+        let (nq, nv, nl) = self.sizes();
+        match self.stage {
+            Stage::Kinematics | Stage::MassMatrix => nq,
+            Stage::Velocities => nq + nv,
+            Stage::Bias => nq + nv + 6 * nl,
+            Stage::Acceleration => nq + 2 * nv + 6 * nl,
+            Stage::CachedAcceleration => 2 * nq + 2 * nv,
+        }
+    }
+    fn output_dim(&self) -> usize {
+        let (_, nv, nl) = self.sizes();
+        match self.stage {
+            Stage::Kinematics => 25 * nl + 6 * nv,
+            Stage::Velocities => 6 * nl,
+            Stage::Bias | Stage::Acceleration | Stage::CachedAcceleration => nv,
+            Stage::MassMatrix => tri(nv),
+        }
+    }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let m = &self.model;
+        let (nq, nv, nl) = self.sizes();
+        let mut kin = Kinematics::new(m);
+        let mut out = Vec::new();
+        match self.stage {
+            Stage::Kinematics => {
+                forward_kinematics(m, x, &mut kin).unwrap();
+                kin.pose.iter().for_each(|p| push_transform(&mut out, p));
+                kin.subspace.iter().for_each(|s| out.extend(s.to_array()));
+                kin.inertia.iter().for_each(|i| push_inertia(&mut out, i));
+            }
+            Stage::Velocities => {
+                forward_kinematics(m, &x[..nq], &mut kin).unwrap();
+                let mut v = vec![Motion::zero(); nl];
+                body_velocities(m, &kin, &x[nq..], &mut v).unwrap();
+                v.iter().for_each(|v| out.extend(v.to_array()));
+            }
+            Stage::Bias => {
+                forward_kinematics(m, &x[..nq], &mut kin).unwrap();
+                let mut b = BiasForces::new(m);
+                bias_forces(m, &kin, &x[nq..nq + nv], &forces(&x[nq + nv..], nl), &mut b).unwrap();
+                out = b.bias;
+            }
+            Stage::MassMatrix => {
+                forward_kinematics(m, x, &mut kin).unwrap();
+                let mut h = vec![T::zero(); nv * nv];
+                mass_matrix(m, &kin, &mut vec![SpatialInertia::zero(); nl], &mut h).unwrap();
+                out = (0..nv).flat_map(|i| (0..=i).map(move |j| (i, j))).map(|(i, j)| h[i * nv + j]).collect();
+            }
+            Stage::Acceleration => {
+                let mut d = ForwardDynamics::new(m);
+                let (q, rest) = x.split_at(nq);
+                let (qd, rest) = rest.split_at(nv);
+                let (tau, fe) = rest.split_at(nv);
+                forward_dynamics(m, q, qd, tau, &forces(fe, nl), MassMatrixMode::Refresh, &mut d).unwrap();
+                out = d.qdd;
+            }
+            Stage::CachedAcceleration => {
+                let mut d = ForwardDynamics::new(m);
+                let (q0, rest) = x.split_at(nq);
+                let (q, rest) = rest.split_at(nq);
+                let (qd, tau) = rest.split_at(nv);
+                let zero = vec![T::zero(); nv];
+                forward_dynamics(m, q0, &zero, &zero, &[], MassMatrixMode::Refresh, &mut d).unwrap();
+                forward_dynamics(m, q, qd, tau, &[], MassMatrixMode::Cached, &mut d).unwrap();
+                out = d.qdd;
+            }
+        }
+        out
+    }
+}
+
+/// The adjoint of each stage, composed from the library's VJPs.
+fn stage_vjp(f: &StageFn, x: &[f64], yb: &[f64]) -> Vec<f64> {
+    let m = &f.model;
+    let (nq, nv, nl) = f.sizes();
+    let mut kin = Kinematics::new(m);
+    let mut kb = KinematicsBar::new(m);
+    let mut scratch = DynamicsScratch::new(m);
+    let mut out = vec![0.0; x.len()];
+    match f.stage {
+        Stage::Kinematics => {
+            forward_kinematics(m, x, &mut kin).unwrap();
+            for i in 0..nl {
+                kb.pose[i] = transform(&yb[12 * i..]);
+                kb.inertia[i] = inertia(&yb[12 * nl + 6 * nv + 13 * i..]);
+            }
+            for k in 0..nv {
+                kb.subspace[k] = Motion::from_slice(&yb[12 * nl + 6 * k..]);
+            }
+            forward_kinematics_vjp(m, x, &kin, &mut kb, &mut out).unwrap();
+        }
+        Stage::Velocities => {
+            let (q, qd) = x.split_at(nq);
+            forward_kinematics(m, q, &mut kin).unwrap();
+            let mut vb: Vec<Motion<f64>> = (0..nl).map(|i| Motion::from_slice(&yb[6 * i..])).collect();
+            let (oq, oqd) = out.split_at_mut(nq);
+            body_velocities_vjp(m, &kin, qd, &mut vb, &mut kb.subspace, oqd).unwrap();
+            forward_kinematics_vjp(m, q, &kin, &mut kb, oq).unwrap();
+        }
+        Stage::Bias => {
+            let (q, rest) = x.split_at(nq);
+            let (qd, fe) = rest.split_at(nv);
+            forward_kinematics(m, q, &mut kin).unwrap();
+            let mut b = BiasForces::new(m);
+            bias_forces(m, &kin, qd, &forces(fe, nl), &mut b).unwrap();
+            let mut feb = vec![Force::zero(); nl];
+            let (oq, rest) = out.split_at_mut(nq);
+            let (oqd, ofe) = rest.split_at_mut(nv);
+            bias_forces_vjp(m, &kin, qd, &b, yb, &mut kb, oqd, &mut feb, &mut scratch).unwrap();
+            forward_kinematics_vjp(m, q, &kin, &mut kb, oq).unwrap();
+            for i in 0..nl {
+                ofe[6 * i..6 * i + 6].copy_from_slice(&feb[i].to_array());
+            }
+        }
+        Stage::MassMatrix => {
+            forward_kinematics(m, x, &mut kin).unwrap();
+            let mut h = vec![0.0; nv * nv];
+            let mut comp = vec![SpatialInertia::zero(); nl];
+            mass_matrix(m, &kin, &mut comp, &mut h).unwrap();
+            let mut hb = vec![0.0; nv * nv];
+            let mut k = 0;
+            for i in 0..nv {
+                for j in 0..=i {
+                    hb[i * nv + j] = yb[k];
+                    k += 1;
+                }
+            }
+            mass_matrix_vjp(m, &kin, &comp, &hb, &mut kb, &mut scratch).unwrap();
+            forward_kinematics_vjp(m, x, &kin, &mut kb, &mut out).unwrap();
+        }
+        Stage::Acceleration => {
+            let (q, rest) = x.split_at(nq);
+            let (qd, rest) = rest.split_at(nv);
+            let (tau, fe) = rest.split_at(nv);
+            let mut d = ForwardDynamics::new(m);
+            forward_dynamics(m, q, qd, tau, &forces(fe, nl), MassMatrixMode::Refresh, &mut d).unwrap();
+            let mut bar = ForwardDynamicsBar::new(m);
+            forward_dynamics_vjp(m, q, qd, &d, yb, MassMatrixMode::Refresh, &mut bar).unwrap();
+            out[..nq].copy_from_slice(&bar.q);
+            out[nq..nq + nv].copy_from_slice(&bar.qd);
+            out[nq + nv..nq + 2 * nv].copy_from_slice(&bar.tau);
+            for i in 0..nl {
+                out[nq + 2 * nv + 6 * i..nq + 2 * nv + 6 * i + 6].copy_from_slice(&bar.f_ext[i].to_array());
+            }
+        }
+        Stage::CachedAcceleration => {
+            let (q0, rest) = x.split_at(nq);
+            let (q, rest) = rest.split_at(nq);
+            let (qd, tau) = rest.split_at(nv);
+            let zero = vec![0.0; nv];
+            let mut d = ForwardDynamics::new(m);
+            forward_dynamics(m, q0, &zero, &zero, &[], MassMatrixMode::Refresh, &mut d).unwrap();
+            let at_q0 = d.clone();
+            forward_dynamics(m, q, qd, tau, &[], MassMatrixMode::Cached, &mut d).unwrap();
+            let mut bar = ForwardDynamicsBar::new(m);
+            // Reverse sweep: the later (cached) substep first, then the one that formed H.
+            forward_dynamics_vjp(m, q, qd, &d, yb, MassMatrixMode::Cached, &mut bar).unwrap();
+            out[nq..2 * nq].copy_from_slice(&bar.q);
+            out[2 * nq..2 * nq + nv].copy_from_slice(&bar.qd);
+            out[2 * nq + nv..].copy_from_slice(&bar.tau);
+            bar.q.iter_mut().for_each(|v| *v = 0.0);
+            forward_dynamics_vjp(m, q0, &zero, &at_q0, &zero, MassMatrixMode::Refresh, &mut bar).unwrap();
+            out[..nq].copy_from_slice(&bar.q);
+        }
+    }
+    out
+}
+
+/// A random tree, a random state and, per stage, the flattened input point.
+fn random_input(f: &StageFn, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
+    let m = &f.model;
+    let s = random_state(m, rng);
+    let nl = m.links.len();
+    let mut x = s.q.clone();
+    match f.stage {
+        Stage::Kinematics | Stage::MassMatrix => {}
+        Stage::Velocities => x.extend(&s.qd),
+        Stage::Bias => {
+            x.extend(&s.qd);
+            x.extend(standard_normal_vec(rng, 6 * nl));
+        }
+        Stage::Acceleration => {
+            x.extend(&s.qd);
+            x.extend(standard_normal_vec(rng, m.nv));
+            x.extend(standard_normal_vec(rng, 6 * nl));
+        }
+        Stage::CachedAcceleration => {
+            let s1 = random_state(m, rng);
+            x.extend(&s1.q);
+            x.extend(&s1.qd);
+            x.extend(standard_normal_vec(rng, m.nv));
+        }
+    }
+    x
+}
+
+/// The dot-product test of one stage. One degenerate case is told apart: H(q) is constant for
+/// some trees (a single hinge, translations only: no relative orientation changes), so its
+/// Jacobian is analytically zero and both exact numbers are pure rounding noise, which the
+/// harness's relative tolerance (relative to that same noise) cannot judge. For the mass matrix
+/// only, if the dual oracle finds ⟨ȳ, J·u⟩ zero to working precision — below 1e-12 ≈ 4500ε of
+/// the forward scale ‖ȳ‖₁‖H‖_∞‖u‖₁ — the adjoint must be zero to that same precision.
+fn check_stage(f: &StageFn, x: &[f64], rng: &mut rand_chacha::ChaCha8Rng) -> Result<(), TestCaseError> {
+    let u = standard_normal_vec(rng, f.input_dim());
+    let yb = standard_normal_vec(rng, f.output_dim());
+    let vjp = |x: &[f64], yb: &[f64]| stage_vjp(f, x, yb);
+    match dot_product_test(f, vjp, x, &u, &yb, &DotOptions::default()) {
+        Ok(_) => Ok(()),
+        Err(e) if f.stage == Stage::MassMatrix => {
+            let y = f.eval_f64(x);
+            let l1 = |v: &[f64]| v.iter().map(|a| a.abs()).sum::<f64>();
+            let scale = l1(&yb) * y.iter().fold(0.0f64, |m, a| m.max(a.abs())) * l1(&u);
+            let (_, ju) = shac_oracles::dual::jvp(f, x, &u);
+            let dual: f64 = yb.iter().zip(&ju).map(|(a, b)| a * b).sum();
+            let adjoint: f64 = vjp(x, &yb).iter().zip(&u).map(|(a, b)| a * b).sum();
+            if dual.abs() <= 1e-12 * scale && adjoint.abs() <= 1e-12 * scale {
+                Ok(())
+            } else {
+                Err(TestCaseError::fail(e.to_string()))
+            }
+        }
+        Err(e) => Err(TestCaseError::fail(e.to_string())),
+    }
+}
+
+const STAGES: [Stage; 6] =
+    [Stage::Kinematics, Stage::Velocities, Stage::Bias, Stage::MassMatrix, Stage::Acceleration, Stage::CachedAcceleration];
+
+/// dq/dt as a function of (q, q̇) under the convention of `sim::kinematics`: quaṫ = ½(0, ω)⊗quat
+/// for ball and free joints, ṗ = v + ω × p for a free joint, q̇ itself otherwise. Written here
+/// independently of the library, so the velocity tests check the documented convention.
+fn position_derivative(m: &Model, q: &[f64], qd: &[f64]) -> Vec<f64> {
+    let mut dq = vec![0.0; m.nq];
+    let quat_rate = |quat: &[f64], w: Vector3<f64>, out: &mut [f64]| {
+        let v = Vector3::new(quat[1], quat[2], quat[3]);
+        let d = v.cross(&w) * -1.0 + w * quat[0];
+        out[0] = -0.5 * w.dot(&v);
+        out[1] = 0.5 * d.x;
+        out[2] = 0.5 * d.y;
+        out[3] = 0.5 * d.z;
+    };
+    for l in &m.links {
+        let j = &l.joint;
+        let (qs, vs) = (j.q_start, j.v_start);
+        match j.kind {
+            JointType::Free => {
+                let w = Vector3::new(qd[vs], qd[vs + 1], qd[vs + 2]);
+                let p = Vector3::new(q[qs], q[qs + 1], q[qs + 2]);
+                let pd = Vector3::new(qd[vs + 3], qd[vs + 4], qd[vs + 5]) + w.cross(&p);
+                dq[qs..qs + 3].copy_from_slice(pd.as_slice());
+                quat_rate(&q[qs + 3..qs + 7], w, &mut dq[qs + 3..qs + 7]);
+            }
+            JointType::Ball => quat_rate(&q[qs..qs + 4], Vector3::new(qd[vs], qd[vs + 1], qd[vs + 2]), &mut dq[qs..qs + 4]),
+            JointType::Revolute | JointType::Prismatic => dq[qs] = qd[vs],
+            JointType::Fixed => {}
+        }
+    }
+    dq
+}
+
+/// Forward kinematics on dual numbers along q + ε·dq.
+fn kinematics_along(m: &Model, q: &[f64], dq: &[f64]) -> Kinematics<Dual64> {
+    let qd: Vec<Dual64> = q.iter().zip(dq).map(|(a, b)| Dual64::new(*a, *b)).collect();
+    let mut kin = Kinematics::new(m);
+    forward_kinematics(m, &qd, &mut kin).unwrap();
+    kin
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Every stage and the composed q̈ (fresh and cached H) pass the dot-product test against
+    /// both oracles on a random tree of 1–6 links and a random state.
+    #[test]
+    fn stages_pass_dot_product_test(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let model = random_tree(&mut rng, 6);
+        for stage in STAGES {
+            let f = StageFn { model: model.clone(), stage };
+            let x = random_input(&f, &mut rng);
+            check_stage(&f, &x, &mut rng)?;
+        }
+    }
+
+    /// H is symmetric positive definite, and ½q̇ᵀ(H − diag armature)q̇ = Σ ½ vᵢᵀIᵢvᵢ.
+    /// Tolerance: both sides sum O(nv²) products of O(1) numbers; 1e-11 relative.
+    #[test]
+    fn mass_matrix_is_spd_and_kinetic_energy_hessian(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let m = random_tree(&mut rng, 6);
+        let st = random_state(&m, &mut rng);
+        let nv = m.nv;
+        let mut kin = Kinematics::new(&m);
+        forward_kinematics(&m, &st.q, &mut kin).unwrap();
+        let mut h = vec![0.0; nv * nv];
+        mass_matrix(&m, &kin, &mut vec![SpatialInertia::zero(); m.links.len()], &mut h).unwrap();
+        let hm = DMatrix::from_row_slice(nv, nv, &h);
+        prop_assert_eq!(&hm, &hm.transpose());
+        let eig = hm.clone().symmetric_eigenvalues();
+        prop_assert!(eig.min() > 0.0, "H not positive definite: eigenvalues {eig:?}");
+        let mut v = vec![Motion::zero(); m.links.len()];
+        body_velocities(&m, &kin, &st.qd, &mut v).unwrap();
+        let ke: f64 = (0..m.links.len()).map(|i| 0.5 * v[i].dot(&kin.inertia[i].apply(&v[i]))).sum();
+        let mut arm = vec![0.0; nv];
+        for l in &m.links {
+            for k in 0..l.joint.kind.nv() {
+                arm[l.joint.v_start + k] = l.joint.armature;
+            }
+        }
+        let qhq: f64 = (0..nv).map(|i| (0..nv).map(|j| st.qd[i] * (h[i * nv + j] - if i == j { arm[i] } else { 0.0 }) * st.qd[j]).sum::<f64>()).sum();
+        let scale: f64 = (0..nv).map(|i| (0..nv).map(|j| (st.qd[i] * h[i * nv + j] * st.qd[j]).abs()).sum::<f64>()).sum();
+        prop_assert!((0.5 * qhq - ke).abs() <= 1e-11 * (scale + ke.abs()), "½q̇ᵀHq̇ = {} but KE = {}", 0.5 * qhq, ke);
+    }
+
+    /// The twists are the time derivatives of the poses along dq/dt(q, q̇) of the documented
+    /// convention: ω = vee(Ṙ Rᵀ), v = ṗ − ω × p (dual numbers; agreement to 1e-12 relative).
+    #[test]
+    fn twists_are_pose_derivatives(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let m = random_tree(&mut rng, 6);
+        let st = random_state(&m, &mut rng);
+        let dk = kinematics_along(&m, &st.q, &position_derivative(&m, &st.q, &st.qd));
+        let mut kin = Kinematics::new(&m);
+        forward_kinematics(&m, &st.q, &mut kin).unwrap();
+        let mut v = vec![Motion::zero(); m.links.len()];
+        body_velocities(&m, &kin, &st.qd, &mut v).unwrap();
+        for (i, pose) in dk.pose.iter().enumerate() {
+            let r = pose.rot.map(|d| d.re);
+            let rdot = pose.rot.map(|d| d.eps);
+            let w = rdot * r.transpose();
+            let omega = Vector3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
+            let p = pose.pos.map(|d| d.re);
+            let vel = pose.pos.map(|d| d.eps) - omega.cross(&p);
+            let tol = 1e-12 * (1.0 + v[i].ang.norm() + v[i].lin.norm()) * (1.0 + p.norm()) * 10.0;
+            prop_assert!((omega - v[i].ang).norm() <= tol, "link {i}: ω {omega:?} vs {:?}", v[i].ang);
+            prop_assert!((vel - v[i].lin).norm() <= tol, "link {i}: v {vel:?} vs {:?}", v[i].lin);
+        }
+    }
+
+    /// With q̇ = 0 the bias is the gravity force g(q), and g(q)·q̇ = dU/dt along dq/dt(q, q̇) for
+    /// U = −Σ mᵢ g·cᵢ(q) (dual numbers; 1e-12 relative to Σ|terms|).
+    #[test]
+    fn bias_at_rest_is_potential_gradient(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let m = random_tree(&mut rng, 6);
+        let st = random_state(&m, &mut rng);
+        let mut kin = Kinematics::new(&m);
+        forward_kinematics(&m, &st.q, &mut kin).unwrap();
+        let mut b = BiasForces::new(&m);
+        bias_forces(&m, &kin, &vec![0.0; m.nv], &[], &mut b).unwrap();
+        let power: f64 = b.bias.iter().zip(&st.qd).map(|(g, v)| g * v).sum();
+        let mag: f64 = b.bias.iter().zip(&st.qd).map(|(g, v)| (g * v).abs()).sum();
+        let dk = kinematics_along(&m, &st.q, &position_derivative(&m, &st.q, &st.qd));
+        let g = m.gravity.map(Dual64::from);
+        let du: Dual64 = m.links.iter().enumerate().map(|(i, l)| {
+            let com = dk.pose[i].transform_point(&l.inertia.com.map(Dual64::from));
+            -g.dot(&com) * l.inertia.mass
+        }).fold(Dual64::from(0.0), |a, b| a + b);
+        prop_assert!((power - du.eps).abs() <= 1e-12 * (mag + du.eps.abs()) * 10.0 + 1e-14, "g·q̇ = {power}, dU/dt = {}", du.eps);
+    }
+
+    /// Free flight of a floating tree without gravity or armature conserves the spatial momentum
+    /// Σ Iᵢvᵢ: its time derivative along (dq/dt(q, q̇), q̈) from forward dynamics is zero (dual
+    /// numbers; 1e-10 relative to the size of the terms Iᵢv̇ᵢ, which carry the solve's rounding).
+    #[test]
+    fn floating_tree_conserves_momentum(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let opts = RandomTree { max_links: 6, free_root: true, armature: false, massless_links: false, gravity: Vector3::zeros() };
+        let m = random_tree_with(&mut rng, &opts);
+        let st = random_state(&m, &mut rng);
+        let mut d = ForwardDynamics::new(&m);
+        let zero = vec![0.0; m.nv];
+        forward_dynamics(&m, &st.q, &st.qd, &zero, &[], MassMatrixMode::Refresh, &mut d).unwrap();
+        let dk = kinematics_along(&m, &st.q, &position_derivative(&m, &st.q, &st.qd));
+        let qd: Vec<Dual64> = st.qd.iter().zip(&d.qdd).map(|(a, b)| Dual64::new(*a, *b)).collect();
+        let mut v = vec![Motion::zero(); m.links.len()];
+        body_velocities(&m, &dk, &qd, &mut v).unwrap();
+        let mut h = Force::<Dual64>::zero();
+        let mut mag = 0.0;
+        for i in 0..m.links.len() {
+            let hi = dk.inertia[i].apply(&v[i]);
+            mag += hi.to_array().iter().map(|x| x.eps.abs() + x.re.abs()).sum::<f64>();
+            h += hi;
+        }
+        for x in h.to_array() {
+            prop_assert!(x.eps.abs() <= 1e-10 * mag, "dh/dt = {} (scale {mag})", x.eps);
+        }
+    }
+}

@@ -1,0 +1,466 @@
+//! Bias forces (Newton–Euler), the joint-space mass matrix (composite rigid bodies) with
+//! armature, and forward dynamics q̈ = H⁻¹(τ − c), with their adjoints. World-frame spatial
+//! vectors throughout (see `sim::kinematics` for the convention).
+//!
+//! The stages follow MuJoCo's split and name their outputs:
+//! 1. [`forward_kinematics`] (position stage) → [`Kinematics`]: poses, S, I;
+//! 2. [`bias_forces`] (velocity stage) → c(q, q̇) − Jᵀf_ext, by RNEA with q̈ = 0;
+//! 3. [`mass_matrix`] → H(q) + diag(armature), by CRBA;
+//! 4. the Cholesky factor of H and the solve for q̈.
+//!
+//! [`forward_dynamics`] runs them all; it can keep H and its factor from an earlier call
+//! ([`MassMatrixMode::Cached`]), as the reference refreshes them only every K substeps.
+//! [`forward_dynamics_vjp`] is its adjoint; with a cached factor it accumulates H̄ until the
+//! call at the substep where H was formed flushes it into q̄.
+
+use super::kinematics::{
+    body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, joint_velocity,
+    joint_velocity_vjp, Kinematics, KinematicsBar,
+};
+use super::model::Model;
+use super::state::{check_len, StateError};
+use crate::linalg::cholesky::{factor_in_place, solve_in_place, solve_vjp, CholeskyError};
+use crate::scalar::{c, Real};
+use crate::spatial::{Force, Motion, SpatialInertia};
+
+/// Why forward dynamics failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DynamicsError {
+    /// A state, force or cotangent vector has the wrong length.
+    #[error(transparent)]
+    State(#[from] StateError),
+    /// The mass matrix is not positive definite (e.g. a massless link without armature).
+    #[error("mass matrix: {0}")]
+    MassMatrix(#[from] CholeskyError),
+}
+
+/// The Newton–Euler intermediates of [`bias_forces`], kept for its adjoint.
+#[derive(Clone, Debug)]
+pub struct BiasForces<T: Real> {
+    /// v_i, link twists (world frame).
+    pub velocity: Vec<Motion<T>>,
+    /// a_i, link accelerations with q̈ = 0, gravity included as a base acceleration −g.
+    pub acceleration: Vec<Motion<T>>,
+    /// After the backward pass, the force transmitted across each link's joint (its subtree's
+    /// net inertial force minus external forces, world frame).
+    pub force: Vec<Force<T>>,
+    /// c = C(q, q̇)q̇ + g(q) − Σ Jᵢᵀ f_ext,i, one entry per dof (N or N·m).
+    pub bias: Vec<T>,
+}
+
+impl<T: Real> BiasForces<T> {
+    /// Storage for `model`.
+    pub fn new(model: &Model) -> Self {
+        let n = model.links.len();
+        BiasForces {
+            velocity: vec![Motion::zero(); n],
+            acceleration: vec![Motion::zero(); n],
+            force: vec![Force::zero(); n],
+            bias: vec![T::zero(); model.nv],
+        }
+    }
+}
+
+/// The base acceleration (0, −g) that puts gravity into the Newton–Euler pass (Featherstone
+/// 2008 §5.3): a world frame accelerating upward at −g.
+fn base_acceleration<T: Real>(model: &Model) -> Motion<T> {
+    let g = &model.gravity;
+    Motion::new(nalgebra::Vector3::zeros(), nalgebra::Vector3::new(c(-g.x), c(-g.y), c(-g.z)))
+}
+
+/// Bias forces by the recursive Newton–Euler algorithm with q̈ = 0 (Featherstone 2008, Table
+/// 5.1, in world coordinates; spec/shac-reference §3.3 steps 2 and 5):
+///
+/// v_i = v_p + S_i q̇_i,  a_i = a_p + v_i ×ₘ (S_i q̇_i),  a_root's parent = (0, −g),
+/// f_i = I_i a_i + v_i ×_f (I_i v_i) − f_ext,i,  then from the leaves: f_p += f_i,  c_k = S_kᵀ f_i.
+///
+/// So c = C(q, q̇)q̇ + g(q) − Σ Jᵢᵀ f_ext,i (N, N·m), and H q̈ = τ − c. `f_ext` (world-frame
+/// wrenches about the world origin, one per link, e.g. contact and muscle forces) may be empty.
+pub fn bias_forces<T: Real>(
+    model: &Model,
+    kin: &Kinematics<T>,
+    qd: &[T],
+    f_ext: &[Force<T>],
+    out: &mut BiasForces<T>,
+) -> Result<(), StateError> {
+    check_len("qd", model.nv, qd.len())?;
+    if !f_ext.is_empty() {
+        check_len("f_ext", model.links.len(), f_ext.len())?;
+    }
+    body_velocities(model, kin, qd, &mut out.velocity)?;
+    let a0 = base_acceleration::<T>(model);
+    for (i, link) in model.links.iter().enumerate() {
+        let (s, e) = (link.joint.v_start, link.joint.v_start + link.joint.kind.nv());
+        let vj = joint_velocity(&kin.subspace[s..e], &qd[s..e]);
+        let ap = match link.parent {
+            Some(p) => out.acceleration[p],
+            None => a0,
+        };
+        let v = out.velocity[i];
+        let a = ap + v.cross_motion(&vj);
+        let inertia = &kin.inertia[i];
+        let mut f = inertia.apply(&a) + v.cross_force(&inertia.apply(&v));
+        if !f_ext.is_empty() {
+            f = f - f_ext[i];
+        }
+        out.acceleration[i] = a;
+        out.force[i] = f;
+    }
+    for (i, link) in model.links.iter().enumerate().rev() {
+        let f = out.force[i];
+        for k in link.joint.v_start..link.joint.v_start + link.joint.kind.nv() {
+            out.bias[k] = kin.subspace[k].dot(&f);
+        }
+        if let Some(p) = link.parent {
+            out.force[p] += f;
+        }
+    }
+    Ok(())
+}
+
+/// Per-link cotangent storage for the adjoints of this module (no allocation on the hot path).
+#[derive(Clone, Debug)]
+pub struct DynamicsScratch {
+    velocity: Vec<Motion<f64>>,
+    acceleration: Vec<Motion<f64>>,
+    force: Vec<Force<f64>>,
+    composite: Vec<SpatialInertia<f64>>,
+}
+
+impl DynamicsScratch {
+    /// Storage for `model`.
+    pub fn new(model: &Model) -> Self {
+        let n = model.links.len();
+        DynamicsScratch {
+            velocity: vec![Motion::zero(); n],
+            acceleration: vec![Motion::zero(); n],
+            force: vec![Force::zero(); n],
+            composite: vec![SpatialInertia::zero(); n],
+        }
+    }
+}
+
+/// Adjoint of [`bias_forces`]: given c̄, **adds** S̄ and Ī into `kin_bar`, q̇̄ into `qd_bar`,
+/// and (if `f_ext_bar` is non-empty) f̄_ext,i = −f̄_i. `fwd` is the forward result. Sweeps
+/// the backward pass's adjoint root-to-leaves, then the forward pass's leaves-to-root.
+pub fn bias_forces_vjp(
+    model: &Model,
+    kin: &Kinematics<f64>,
+    qd: &[f64],
+    fwd: &BiasForces<f64>,
+    bias_bar: &[f64],
+    kin_bar: &mut KinematicsBar,
+    qd_bar: &mut [f64],
+    f_ext_bar: &mut [Force<f64>],
+    scratch: &mut DynamicsScratch,
+) -> Result<(), StateError> {
+    check_len("qd", model.nv, qd.len())?;
+    check_len("bias_bar", model.nv, bias_bar.len())?;
+    check_len("qd_bar", model.nv, qd_bar.len())?;
+    if !f_ext_bar.is_empty() {
+        check_len("f_ext_bar", model.links.len(), f_ext_bar.len())?;
+    }
+    let (vb, ab, fb) = (&mut scratch.velocity, &mut scratch.acceleration, &mut scratch.force);
+    // Backward pass, adjoint (parents first): f̄_i = f̄_p + Σ c̄_k S_k, S̄_k += c̄_k f_i.
+    for (i, link) in model.links.iter().enumerate() {
+        let mut f = match link.parent {
+            Some(p) => fb[p],
+            None => Force::zero(),
+        };
+        for k in link.joint.v_start..link.joint.v_start + link.joint.kind.nv() {
+            f += kin.subspace[k].as_cotangent().scale(bias_bar[k]);
+            kin_bar.subspace[k] += fwd.force[i].as_cotangent().scale(bias_bar[k]);
+        }
+        fb[i] = f;
+    }
+    // Link forces, adjoint: f_i = I a + v ×_f (I v) − f_ext.
+    for i in 0..model.links.len() {
+        let (v, a, f) = (&fwd.velocity[i], &fwd.acceleration[i], &fb[i]);
+        let inertia = &kin.inertia[i];
+        let (i_bar_a, a_bar) = inertia.apply_vjp(a, f);
+        let (v_bar_cross, h_bar) = Motion::cross_force_vjp(v, &inertia.apply(v), f);
+        let (i_bar_v, v_bar_h) = inertia.apply_vjp(v, &h_bar);
+        kin_bar.inertia[i] += i_bar_a + i_bar_v;
+        ab[i] = a_bar;
+        vb[i] = v_bar_cross + v_bar_h;
+        if !f_ext_bar.is_empty() {
+            f_ext_bar[i] += -*f;
+        }
+    }
+    // Acceleration pass, adjoint (leaves first): a_i = a_p + v_i ×ₘ v_J,i.
+    for (i, link) in model.links.iter().enumerate().rev() {
+        let (s, nv) = (link.joint.v_start, link.joint.kind.nv());
+        let vj = joint_velocity(&kin.subspace[s..s + nv], &qd[s..s + nv]);
+        let (v_bar, vj_bar) = Motion::cross_motion_vjp(&fwd.velocity[i], &vj, &ab[i]);
+        vb[i] += v_bar;
+        joint_velocity_vjp(&kin.subspace, qd, s, nv, &vj_bar, &mut kin_bar.subspace, qd_bar);
+        if let Some(p) = link.parent {
+            let a_bar = ab[i];
+            ab[p] += a_bar;
+        }
+    }
+    // Velocity pass, adjoint.
+    body_velocities_vjp(model, kin, qd, vb, &mut kin_bar.subspace, qd_bar)
+}
+
+/// The joint-space mass matrix H(q) + diag(armature), row-major nv×nv with both triangles
+/// filled, by the composite-rigid-body algorithm in world coordinates (Featherstone 2008,
+/// Table 6.2; world-frame inertias need no transforms):
+///
+/// I^c_i = I_i + Σ_{children} I^c_j,  F = I^c_i S_k,  H_kl = H_lk = S_lᵀ F for every dof l of
+/// link i or an ancestor (l ≤ k within link i),  H_kk += armature_k (kg·m², kg).
+///
+/// This equals the reference's Jᵀ M J (spec §3.6) at O(nv·depth) instead of O(n²·nv) cost.
+/// `composite` (one per link) is scratch.
+pub fn mass_matrix<T: Real>(
+    model: &Model,
+    kin: &Kinematics<T>,
+    composite: &mut [SpatialInertia<T>],
+    h: &mut [T],
+) -> Result<(), StateError> {
+    let nv = model.nv;
+    check_len("mass matrix", nv * nv, h.len())?;
+    check_len("composite inertias", model.links.len(), composite.len())?;
+    composite.copy_from_slice(&kin.inertia);
+    for (i, link) in model.links.iter().enumerate().rev() {
+        if let Some(p) = link.parent {
+            let ic = composite[i];
+            composite[p] += ic;
+        }
+    }
+    h.iter_mut().for_each(|x| *x = T::zero());
+    for (i, link) in model.links.iter().enumerate() {
+        let j = &link.joint;
+        for k in j.v_start..j.v_start + j.kind.nv() {
+            let f = composite[i].apply(&kin.subspace[k]);
+            for l in j.v_start..=k {
+                let v = kin.subspace[l].dot(&f);
+                h[k * nv + l] = v;
+                h[l * nv + k] = v;
+            }
+            h[k * nv + k] += c(j.armature);
+            let mut anc = link.parent;
+            while let Some(a) = anc {
+                let ja = &model.links[a].joint;
+                for l in ja.v_start..ja.v_start + ja.kind.nv() {
+                    let v = kin.subspace[l].dot(&f);
+                    h[k * nv + l] = v;
+                    h[l * nv + k] = v;
+                }
+                anc = model.links[a].parent;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Adjoint of [`mass_matrix`] as a function of H's lower triangle (the convention of
+/// `linalg::cholesky`): given H̄ in the lower triangle of `h_bar` (upper ignored), **adds** S̄
+/// and Ī into `kin_bar`. For each computed H_kl: S̄_l += H̄_kl F, F̄ += H̄_kl S_l, then
+/// (Ī^c_i, S̄_k) += I^cᵀ-adjoint of F = I^c_i S_k; finally Ī_i = Σ over the ancestors-or-self
+/// of Ī^c. `kin.inertia` must be the forward's; `composite` as the forward left it.
+pub fn mass_matrix_vjp(
+    model: &Model,
+    kin: &Kinematics<f64>,
+    composite: &[SpatialInertia<f64>],
+    h_bar: &[f64],
+    kin_bar: &mut KinematicsBar,
+    scratch: &mut DynamicsScratch,
+) -> Result<(), StateError> {
+    let nv = model.nv;
+    check_len("mass matrix cotangent", nv * nv, h_bar.len())?;
+    let cb = &mut scratch.composite;
+    for (i, link) in model.links.iter().enumerate() {
+        let j = &link.joint;
+        let mut ic_bar = SpatialInertia::zero();
+        for k in j.v_start..j.v_start + j.kind.nv() {
+            let f = composite[i].apply(&kin.subspace[k]);
+            let mut f_bar = Force::zero();
+            let mut visit = |l: usize, w: f64, kin_bar: &mut KinematicsBar| {
+                kin_bar.subspace[l] += f.as_cotangent().scale(w);
+                f_bar += kin.subspace[l].as_cotangent().scale(w);
+            };
+            for l in j.v_start..=k {
+                visit(l, h_bar[k * nv + l], kin_bar);
+            }
+            let mut anc = link.parent;
+            while let Some(a) = anc {
+                let ja = &model.links[a].joint;
+                for l in ja.v_start..ja.v_start + ja.kind.nv() {
+                    visit(l, h_bar[k * nv + l], kin_bar);
+                }
+                anc = model.links[a].parent;
+            }
+            let (i_bar, s_bar) = composite[i].apply_vjp(&kin.subspace[k], &f_bar);
+            ic_bar += i_bar;
+            kin_bar.subspace[k] += s_bar;
+        }
+        cb[i] = ic_bar;
+    }
+    for (i, link) in model.links.iter().enumerate() {
+        if let Some(p) = link.parent {
+            let parent_bar = cb[p];
+            cb[i] += parent_bar;
+        }
+        kin_bar.inertia[i] += cb[i];
+    }
+    Ok(())
+}
+
+/// Whether [`forward_dynamics`] forms and factors H at this call or reuses the last one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MassMatrixMode {
+    /// Form H(q) + diag(armature) and its Cholesky factor now.
+    Refresh,
+    /// Reuse H and L from the last `Refresh` call (the reference's `MM_caching_frequency`).
+    Cached,
+}
+
+/// The forward-dynamics workspace and results (MuJoCo's `mjData` for these stages). Allocated
+/// once per model with [`ForwardDynamics::new`]; every call reuses it.
+#[derive(Clone, Debug)]
+pub struct ForwardDynamics<T: Real> {
+    /// Position stage at the current q.
+    pub kinematics: Kinematics<T>,
+    /// Velocity stage: the Newton–Euler intermediates and c.
+    pub bias: BiasForces<T>,
+    /// Composite inertias I^c at the q where H was last formed.
+    pub composite: Vec<SpatialInertia<T>>,
+    /// H + diag(armature) (row-major, full), as last formed.
+    pub mass_matrix: Vec<T>,
+    /// Its Cholesky factor L (lower triangle).
+    pub factor: Vec<T>,
+    /// q̈ (rad/s², m/s²).
+    pub qdd: Vec<T>,
+}
+
+impl<T: Real> ForwardDynamics<T> {
+    /// Storage for `model`.
+    pub fn new(model: &Model) -> Self {
+        let nv = model.nv;
+        ForwardDynamics {
+            kinematics: Kinematics::new(model),
+            bias: BiasForces::new(model),
+            composite: vec![SpatialInertia::zero(); model.links.len()],
+            mass_matrix: vec![T::zero(); nv * nv],
+            factor: vec![T::zero(); nv * nv],
+            qdd: vec![T::zero(); nv],
+        }
+    }
+}
+
+/// Forward dynamics q̈ = H(q)⁻¹(τ − c(q, q̇) + Σ Jᵢᵀ f_ext,i) (spec §3.3 steps 1, 2, 5–7):
+/// forward kinematics, Newton–Euler bias forces, and, with [`MassMatrixMode::Refresh`], the
+/// mass matrix with armature and its Cholesky factor; then the solve. `tau` is the generalised
+/// force (N, N·m) per dof; `f_ext` world-frame wrenches per link, or empty. Results in `data`.
+pub fn forward_dynamics<T: Real>(
+    model: &Model,
+    q: &[T],
+    qd: &[T],
+    tau: &[T],
+    f_ext: &[Force<T>],
+    mode: MassMatrixMode,
+    data: &mut ForwardDynamics<T>,
+) -> Result<(), DynamicsError> {
+    check_len("tau", model.nv, tau.len())?;
+    forward_kinematics(model, q, &mut data.kinematics)?;
+    bias_forces(model, &data.kinematics, qd, f_ext, &mut data.bias)?;
+    if mode == MassMatrixMode::Refresh {
+        mass_matrix(model, &data.kinematics, &mut data.composite, &mut data.mass_matrix)?;
+        data.factor.copy_from_slice(&data.mass_matrix);
+        factor_in_place(&mut data.factor, model.nv)?;
+    }
+    for k in 0..model.nv {
+        data.qdd[k] = tau[k] - data.bias.bias[k];
+    }
+    solve_in_place(&data.factor, model.nv, &mut data.qdd)?;
+    Ok(())
+}
+
+/// Cotangents of [`forward_dynamics`]'s inputs, and the scratch its adjoint needs.
+#[derive(Clone, Debug)]
+pub struct ForwardDynamicsBar {
+    /// q̄ (accumulated).
+    pub q: Vec<f64>,
+    /// q̇̄ (accumulated).
+    pub qd: Vec<f64>,
+    /// τ̄ (accumulated).
+    pub tau: Vec<f64>,
+    /// f̄_ext per link (accumulated).
+    pub f_ext: Vec<Force<f64>>,
+    /// H̄ (lower triangle) accumulated over the calls that used the current cached factor;
+    /// flushed into q̄ of the call that formed it.
+    pub mass_matrix: Vec<f64>,
+    /// Cotangents of the position stage (scratch of each call).
+    pub kinematics: KinematicsBar,
+    scratch: DynamicsScratch,
+    b_bar: Vec<f64>,
+}
+
+impl ForwardDynamicsBar {
+    /// Zero cotangents for `model`.
+    pub fn new(model: &Model) -> Self {
+        let nv = model.nv;
+        ForwardDynamicsBar {
+            q: vec![0.0; model.nq],
+            qd: vec![0.0; nv],
+            tau: vec![0.0; nv],
+            f_ext: vec![Force::zero(); model.links.len()],
+            mass_matrix: vec![0.0; nv * nv],
+            kinematics: KinematicsBar::new(model),
+            scratch: DynamicsScratch::new(model),
+            b_bar: vec![0.0; nv],
+        }
+    }
+
+    /// Resets every cotangent to zero.
+    pub fn clear(&mut self) {
+        self.q.iter_mut().for_each(|x| *x = 0.0);
+        self.qd.iter_mut().for_each(|x| *x = 0.0);
+        self.tau.iter_mut().for_each(|x| *x = 0.0);
+        self.f_ext.iter_mut().for_each(|x| *x = Force::zero());
+        self.mass_matrix.iter_mut().for_each(|x| *x = 0.0);
+        self.kinematics.clear();
+    }
+}
+
+/// Adjoint of [`forward_dynamics`] at (q, q̇) with `data` its forward result: given q̈̄, adds
+/// into `bar`: τ̄ += b̄ and c̄ = −b̄ with b̄ = H⁻¹q̈̄, H̄ += −sym(b̄ q̈ᵀ) (into `bar.mass_matrix`),
+/// then the bias-force adjoint (q̄, q̇̄, f̄_ext). If `mode` is `Refresh` (H was formed at this
+/// q), the accumulated H̄ is also pushed through [`mass_matrix_vjp`] into q̄ and cleared; with
+/// `Cached`, H̄ waits for the `Refresh` call (sweep the substeps in reverse).
+pub fn forward_dynamics_vjp(
+    model: &Model,
+    q: &[f64],
+    qd: &[f64],
+    data: &ForwardDynamics<f64>,
+    qdd_bar: &[f64],
+    mode: MassMatrixMode,
+    bar: &mut ForwardDynamicsBar,
+) -> Result<(), DynamicsError> {
+    let nv = model.nv;
+    check_len("qdd_bar", nv, qdd_bar.len())?;
+    solve_vjp(&data.factor, nv, &data.qdd, qdd_bar, &mut bar.b_bar, &mut bar.mass_matrix)?;
+    for k in 0..nv {
+        bar.tau[k] += bar.b_bar[k];
+        bar.b_bar[k] = -bar.b_bar[k];
+    }
+    bar.kinematics.clear();
+    bias_forces_vjp(
+        model,
+        &data.kinematics,
+        qd,
+        &data.bias,
+        &bar.b_bar,
+        &mut bar.kinematics,
+        &mut bar.qd,
+        &mut bar.f_ext,
+        &mut bar.scratch,
+    )?;
+    if mode == MassMatrixMode::Refresh {
+        mass_matrix_vjp(model, &data.kinematics, &data.composite, &bar.mass_matrix, &mut bar.kinematics, &mut bar.scratch)?;
+        bar.mass_matrix.iter_mut().for_each(|x| *x = 0.0);
+    }
+    forward_kinematics_vjp(model, q, &data.kinematics, &mut bar.kinematics, &mut bar.q)?;
+    Ok(())
+}

@@ -1,0 +1,313 @@
+//! Joint kinematics, forward kinematics and body velocities, with their adjoints.
+//!
+//! # Frame convention (dflex's; spec/shac-reference §3.2)
+//!
+//! All spatial quantities the simulator computes are **world-frame spatial vectors**: expressed
+//! in world coordinates and taken **about the world origin**, angular first. In particular:
+//!
+//! - a link twist v_i = (ω, v) has v = the velocity of the body-fixed point at the world origin,
+//!   so a point p (world) of the link moves with v + ω × p;
+//! - the motion-subspace columns S (one per dof) and the link inertias I_i are world-frame;
+//! - wrenches (contact, muscles) are (p × F, F) for a force F at a world point p.
+//!
+//! With link i's joint frame in world X_a = X_parent · x_pj (the *anchor*) and the joint
+//! transform X_J(q), the link pose is X_i = X_a · X_J(q), and S_i = X_a · S_J with S_J constant
+//! in the joint frame:
+//!
+//! | joint | q | X_J(q) | S_J (columns) | q̇ means |
+//! |---|---|---|---|---|
+//! | free | p, quat (w,x,y,z) | (R(quat), p) | the six unit vectors | twist (ω, v) in the anchor frame, about its origin; for a root (x_pj = 1) the world twist, v at the world origin |
+//! | ball | quat (w,x,y,z) | (R(quat), 0) | (e_k, 0), k = x, y, z | ω in the anchor (parent joint) frame |
+//! | revolute | θ (rad) | (Rot(a, θ), 0) | (a, 0) | θ̇ |
+//! | prismatic | d (m) | (1, a·d) | (0, a) | ḋ |
+//! | fixed | — | 1 | — | — |
+//!
+//! So for ball and free joints the quaternion obeys quaṫ = ½ (0, ω) ⊗ quat with ω in the
+//! anchor frame (the "spatial" angular velocity), and a root free joint's position obeys
+//! ṗ = v + ω × p — exactly dflex's integrator (§3.7). R(quat) is the standard polynomial map
+//! (MuJoCo's `mju_quat2Mat`), used without normalisation.
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::model::{Joint, JointType, Link, Model};
+use super::state::{check_len, StateError};
+use crate::scalar::{c, Real};
+use crate::spatial::{skew, Motion, SpatialInertia, Transform};
+
+/// The position-stage quantities of every link (MuJoCo's `mj_kinematics` + `mj_comPos`), all in
+/// world coordinates about the world origin.
+#[derive(Clone, Debug)]
+pub struct Kinematics<T: Real> {
+    /// X_a = X_parent · x_pj: each link's joint frame in world, before the joint moves.
+    pub anchor: Vec<Transform<T>>,
+    /// X_i = X_a · X_J(q): each link frame in world.
+    pub pose: Vec<Transform<T>>,
+    /// S: one motion-subspace column per dof (index = dof), world frame.
+    pub subspace: Vec<Motion<T>>,
+    /// I_i: each link's spatial inertia, world frame about the world origin.
+    pub inertia: Vec<SpatialInertia<T>>,
+}
+
+impl<T: Real> Kinematics<T> {
+    /// Storage for `model` (identity poses, zero subspace and inertia).
+    pub fn new(model: &Model) -> Self {
+        let n = model.links.len();
+        Kinematics {
+            anchor: vec![Transform::identity(); n],
+            pose: vec![Transform::identity(); n],
+            subspace: vec![Motion::zero(); model.nv],
+            inertia: vec![SpatialInertia::zero(); n],
+        }
+    }
+}
+
+fn vec3<T: Real>(v: &Vector3<f64>) -> Vector3<T> {
+    Vector3::new(c(v.x), c(v.y), c(v.z))
+}
+
+/// A constant f64 transform as a `T` transform.
+pub fn transform_from_isometry<T: Real>(x: &nalgebra::Isometry3<f64>) -> Transform<T> {
+    let r = x.rotation.to_rotation_matrix();
+    Transform::new(r.matrix().map(c), vec3(&x.translation.vector))
+}
+
+/// The link's inertia about its own origin in its own frame (from mass, com, I_c).
+pub fn link_inertia_local<T: Real>(link: &Link) -> SpatialInertia<T> {
+    let b = &link.inertia;
+    SpatialInertia::from_mass_com_inertia(c(b.mass), &vec3(&b.com), &b.inertia.map(c))
+}
+
+/// R(quat) for quat = (w, x, y, z): the standard polynomial map, exact for unit quaternions
+/// (Featherstone 2008 eq. 4.12 transposed to a pose; MuJoCo `mju_quat2Mat`).
+pub fn quat_to_rotation<T: Real>(q: &[T]) -> Matrix3<T> {
+    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    let one = T::one();
+    let two = one + one;
+    Matrix3::new(
+        one - two * (y * y + z * z),
+        two * (x * y - w * z),
+        two * (x * z + w * y),
+        two * (x * y + w * z),
+        one - two * (x * x + z * z),
+        two * (y * z - w * x),
+        two * (x * z - w * y),
+        two * (y * z + w * x),
+        one - two * (x * x + y * y),
+    )
+}
+
+/// Adjoint of [`quat_to_rotation`]: adds ∂⟨R̄, R(quat)⟩/∂quat to `q_bar`.
+pub fn quat_to_rotation_vjp(q: &[f64], rb: &Matrix3<f64>, q_bar: &mut [f64]) {
+    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    let r = |i: usize, j: usize| rb[(i, j)];
+    q_bar[0] += 2.0 * (-z * r(0, 1) + y * r(0, 2) + z * r(1, 0) - x * r(1, 2) - y * r(2, 0) + x * r(2, 1));
+    q_bar[1] += 2.0 * (y * r(0, 1) + z * r(0, 2) + y * r(1, 0) - w * r(1, 2) + z * r(2, 0) + w * r(2, 1))
+        - 4.0 * x * (r(1, 1) + r(2, 2));
+    q_bar[2] += 2.0 * (x * r(0, 1) + w * r(0, 2) + x * r(1, 0) + z * r(1, 2) - w * r(2, 0) + z * r(2, 1))
+        - 4.0 * y * (r(0, 0) + r(2, 2));
+    q_bar[3] += 2.0 * (-w * r(0, 1) + x * r(0, 2) + w * r(1, 0) + y * r(1, 2) + x * r(2, 0) + y * r(2, 1))
+        - 4.0 * z * (r(0, 0) + r(1, 1));
+}
+
+/// X_J(q), the joint transform (the child's link frame in its joint frame); `q` is the joint's
+/// own slice of q (length `kind.nq()`). Revolute: Rodrigues, Rot(a, θ) = 1 + sin θ [a]× +
+/// (1 − cos θ)[a]×² (Featherstone eq. 2.19 for the pose).
+pub fn joint_transform<T: Real>(joint: &Joint, q: &[T]) -> Transform<T> {
+    match joint.kind {
+        JointType::Free => Transform::new(quat_to_rotation(&q[3..7]), Vector3::new(q[0], q[1], q[2])),
+        JointType::Ball => Transform::new(quat_to_rotation(&q[0..4]), Vector3::zeros()),
+        JointType::Revolute => {
+            let k = skew(&vec3::<T>(&joint.axis));
+            let (s, co) = (q[0].sin(), q[0].cos());
+            Transform::new(Matrix3::identity() + k * s + k * k * (T::one() - co), Vector3::zeros())
+        }
+        JointType::Prismatic => Transform::new(Matrix3::identity(), vec3::<T>(&joint.axis) * q[0]),
+        JointType::Fixed => Transform::identity(),
+    }
+}
+
+/// Adjoint of [`joint_transform`]: adds ∂⟨X̄, X_J(q)⟩/∂q to `q_bar` (the joint's slice).
+/// Revolute: θ̄ = ⟨R̄, cos θ [a]× + sin θ [a]×²⟩; prismatic: d̄ = a·p̄.
+pub fn joint_transform_vjp(joint: &Joint, q: &[f64], xb: &Transform<f64>, q_bar: &mut [f64]) {
+    match joint.kind {
+        JointType::Free => {
+            q_bar[0] += xb.pos.x;
+            q_bar[1] += xb.pos.y;
+            q_bar[2] += xb.pos.z;
+            quat_to_rotation_vjp(&q[3..7], &xb.rot, &mut q_bar[3..7]);
+        }
+        JointType::Ball => quat_to_rotation_vjp(&q[0..4], &xb.rot, &mut q_bar[0..4]),
+        JointType::Revolute => {
+            let k = skew(&joint.axis);
+            let d = k * q[0].cos() + k * k * q[0].sin();
+            q_bar[0] += xb.rot.component_mul(&d).sum();
+        }
+        JointType::Prismatic => q_bar[0] += joint.axis.dot(&xb.pos),
+        JointType::Fixed => {}
+    }
+}
+
+/// Column `k` of the joint's motion subspace S_J in the joint frame (see the module table).
+pub fn joint_subspace_local<T: Real>(joint: &Joint, k: usize) -> Motion<T> {
+    let mut s = [T::zero(); 6];
+    match joint.kind {
+        JointType::Free => s[k] = T::one(),
+        JointType::Ball => s[k] = T::one(),
+        JointType::Revolute => s[..3].copy_from_slice(vec3::<T>(&joint.axis).as_slice()),
+        JointType::Prismatic => s[3..].copy_from_slice(vec3::<T>(&joint.axis).as_slice()),
+        JointType::Fixed => unreachable!("a fixed joint has no motion subspace"),
+    }
+    Motion::from_slice(&s)
+}
+
+/// Forward kinematics: for each link in order, X_a = X_parent · x_pj, X_i = X_a · X_J(q_i),
+/// S_i = X_a · S_J, I_i = X_i* · I_local · X_i⁻¹ (world frame; spec/shac-reference §3.3 step 1).
+/// No allocation: writes into `kin`, sized by [`Kinematics::new`].
+pub fn forward_kinematics<T: Real>(model: &Model, q: &[T], kin: &mut Kinematics<T>) -> Result<(), StateError> {
+    check_len("q", model.nq, q.len())?;
+    for (i, link) in model.links.iter().enumerate() {
+        let j = &link.joint;
+        let x_pj = transform_from_isometry::<T>(&link.x_pj);
+        let anchor = match link.parent {
+            Some(p) => kin.pose[p].compose(&x_pj),
+            None => x_pj,
+        };
+        let pose = anchor.compose(&joint_transform(j, &q[j.q_start..j.q_start + j.kind.nq()]));
+        for k in 0..j.kind.nv() {
+            kin.subspace[j.v_start + k] = anchor.apply_motion(&joint_subspace_local(j, k));
+        }
+        kin.inertia[i] = pose.apply_inertia(&link_inertia_local(link));
+        kin.anchor[i] = anchor;
+        kin.pose[i] = pose;
+    }
+    Ok(())
+}
+
+/// Cotangents of the [`Kinematics`] outputs (same layout), for [`forward_kinematics_vjp`].
+#[derive(Clone, Debug)]
+pub struct KinematicsBar {
+    /// X̄_i, the cotangent of each link pose (R̄ any 3×3, p̄).
+    pub pose: Vec<Transform<f64>>,
+    /// S̄, one per dof.
+    pub subspace: Vec<Motion<f64>>,
+    /// Ī_i, per link.
+    pub inertia: Vec<SpatialInertia<f64>>,
+}
+
+impl KinematicsBar {
+    /// Zero cotangents for `model`.
+    pub fn new(model: &Model) -> Self {
+        KinematicsBar {
+            pose: vec![Transform::zero_cotangent(); model.links.len()],
+            subspace: vec![Motion::zero(); model.nv],
+            inertia: vec![SpatialInertia::zero(); model.links.len()],
+        }
+    }
+
+    /// Resets every cotangent to zero.
+    pub fn clear(&mut self) {
+        self.pose.iter_mut().for_each(|x| *x = Transform::zero_cotangent());
+        self.subspace.iter_mut().for_each(|x| *x = Motion::zero());
+        self.inertia.iter_mut().for_each(|x| *x = SpatialInertia::zero());
+    }
+}
+
+/// Adjoint of [`forward_kinematics`]: adds (∂⟨bar, Kinematics(q)⟩/∂q) to `q_bar`, sweeping
+/// the links in reverse. `kin` must be the forward result at `q`. `bar.pose` is used as the
+/// accumulator of the pose cotangents (children add into their parents), so it is consumed.
+pub fn forward_kinematics_vjp(
+    model: &Model,
+    q: &[f64],
+    kin: &Kinematics<f64>,
+    bar: &mut KinematicsBar,
+    q_bar: &mut [f64],
+) -> Result<(), StateError> {
+    check_len("q", model.nq, q.len())?;
+    check_len("q_bar", model.nq, q_bar.len())?;
+    for (i, link) in model.links.iter().enumerate().rev() {
+        let j = &link.joint;
+        let (anchor, pose) = (&kin.anchor[i], &kin.pose[i]);
+        let (inertia_x_bar, _) = pose.apply_inertia_vjp(&link_inertia_local(link), &bar.inertia[i]);
+        let mut pose_bar = bar.pose[i];
+        pose_bar.accumulate(&inertia_x_bar);
+        let qj = &q[j.q_start..j.q_start + j.kind.nq()];
+        let (mut anchor_bar, joint_bar) = anchor.compose_vjp(&joint_transform(j, qj), &pose_bar);
+        for k in 0..j.kind.nv() {
+            let (xb, _) = anchor.apply_motion_vjp(&joint_subspace_local(j, k), &bar.subspace[j.v_start + k]);
+            anchor_bar.accumulate(&xb);
+        }
+        joint_transform_vjp(j, qj, &joint_bar, &mut q_bar[j.q_start..j.q_start + j.kind.nq()]);
+        if let Some(p) = link.parent {
+            let (parent_bar, _) = kin.pose[p].compose_vjp(&transform_from_isometry(&link.x_pj), &anchor_bar);
+            bar.pose[p].accumulate(&parent_bar);
+        }
+    }
+    Ok(())
+}
+
+/// The joint's velocity v_J = Σ_k S_k q̇_k over its columns `s` and rates `qd` (world frame).
+#[inline(always)]
+pub fn joint_velocity<T: Real>(s: &[Motion<T>], qd: &[T]) -> Motion<T> {
+    let mut v = Motion::zero();
+    for (sk, &qk) in s.iter().zip(qd) {
+        v += sk.scale(qk);
+    }
+    v
+}
+
+/// Body twists v_i = v_parent + S_i q̇_i (world frame about the world origin; Featherstone
+/// eq. 3.29 in world coordinates; spec §3.3 step 2). Writes one twist per link into `v`.
+pub fn body_velocities<T: Real>(model: &Model, kin: &Kinematics<T>, qd: &[T], v: &mut [Motion<T>]) -> Result<(), StateError> {
+    check_len("qd", model.nv, qd.len())?;
+    check_len("velocities", model.links.len(), v.len())?;
+    for (i, link) in model.links.iter().enumerate() {
+        let (a, b) = (link.joint.v_start, link.joint.v_start + link.joint.kind.nv());
+        let vj = joint_velocity(&kin.subspace[a..b], &qd[a..b]);
+        v[i] = match link.parent {
+            Some(p) => v[p] + vj,
+            None => vj,
+        };
+    }
+    Ok(())
+}
+
+/// Adjoint of [`body_velocities`]: given v̄ per link (consumed: used as the accumulator that
+/// children add into their parents), adds S̄_k += q̇_k·v̄_i and q̇̄_k += S_k·v̄_i.
+pub fn body_velocities_vjp(
+    model: &Model,
+    kin: &Kinematics<f64>,
+    qd: &[f64],
+    v_bar: &mut [Motion<f64>],
+    subspace_bar: &mut [Motion<f64>],
+    qd_bar: &mut [f64],
+) -> Result<(), StateError> {
+    check_len("qd", model.nv, qd.len())?;
+    check_len("qd_bar", model.nv, qd_bar.len())?;
+    check_len("velocity cotangents", model.links.len(), v_bar.len())?;
+    for (i, link) in model.links.iter().enumerate().rev() {
+        let vb = v_bar[i];
+        joint_velocity_vjp(&kin.subspace, qd, link.joint.v_start, link.joint.kind.nv(), &vb, subspace_bar, qd_bar);
+        if let Some(p) = link.parent {
+            v_bar[p] += vb;
+        }
+    }
+    Ok(())
+}
+
+/// Adjoint of [`joint_velocity`] over dofs `start..start + nv`: S̄_k += q̇_k v̄_J,
+/// q̇̄_k += ⟨S_k, v̄_J⟩.
+#[inline(always)]
+pub fn joint_velocity_vjp(
+    subspace: &[Motion<f64>],
+    qd: &[f64],
+    start: usize,
+    nv: usize,
+    vj_bar: &Motion<f64>,
+    subspace_bar: &mut [Motion<f64>],
+    qd_bar: &mut [f64],
+) {
+    for k in start..start + nv {
+        subspace_bar[k] += vj_bar.scale(qd[k]);
+        qd_bar[k] += subspace[k].euclid_dot(vj_bar);
+    }
+}
