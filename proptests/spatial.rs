@@ -18,30 +18,19 @@ fn motion<T: RealField + Copy>(x: &[T]) -> Motion<T> {
 fn force<T: RealField + Copy>(x: &[T]) -> Force<T> {
     Force::from_slice(&x[..6])
 }
-/// Twelve numbers → a transform: R row-major (9), then p (3).
+/// Twelve numbers → a transform (R row-major, p).
 pub(crate) fn transform<T: RealField + Copy>(x: &[T]) -> Transform<T> {
-    Transform::new(Matrix3::from_row_slice(&x[..9]), Vector3::new(x[9], x[10], x[11]))
+    Transform::from_flat(x)
 }
 pub(crate) fn push_transform<T: RealField + Copy>(out: &mut Vec<T>, t: &Transform<T>) {
-    for i in 0..3 {
-        for j in 0..3 {
-            out.push(t.rot[(i, j)]);
-        }
-    }
-    out.extend_from_slice(t.pos.as_slice());
+    t.push_flat(out)
 }
 /// Thirteen numbers → an inertia: m, h (3), I_O row-major (9).
 pub(crate) fn inertia<T: RealField + Copy>(x: &[T]) -> SpatialInertia<T> {
-    SpatialInertia { mass: x[0], h: Vector3::new(x[1], x[2], x[3]), rot_inertia: Matrix3::from_row_slice(&x[4..13]) }
+    SpatialInertia::from_flat(x)
 }
 pub(crate) fn push_inertia<T: RealField + Copy>(out: &mut Vec<T>, i: &SpatialInertia<T>) {
-    out.push(i.mass);
-    out.extend_from_slice(i.h.as_slice());
-    for r in 0..3 {
-        for c in 0..3 {
-            out.push(i.rot_inertia[(r, c)]);
-        }
-    }
+    i.push_flat(out)
 }
 
 /// One spatial operation, flattened for the oracles.

@@ -28,6 +28,9 @@ pub struct CheckOutcome {
 pub fn registry() -> Vec<NamedCheck> {
     let mut checks = Vec::new();
     checks.extend(oracle_checks());
+    checks.extend(crate::spatial::selfchecks());
+    checks.extend(crate::linalg::cholesky::selfchecks());
+    checks.extend(crate::sim::dynamics::selfchecks());
     checks
 }
 

@@ -254,7 +254,9 @@ pub fn random_unit_quaternion<R: Rng + ?Sized>(rng: &mut R) -> UnitQuaternion<f6
 /// What [`random_tree_with`] draws.
 #[derive(Clone, Copy, Debug)]
 pub struct RandomTree {
-    /// Links are drawn from 1…`max_links`.
+    /// Links are drawn from `min_links`…`max_links` (at least 1).
+    pub min_links: usize,
+    /// See `min_links`.
     pub max_links: usize,
     /// Force the root joint to be free (a floating base).
     pub free_root: bool,
@@ -268,7 +270,7 @@ pub struct RandomTree {
 
 impl Default for RandomTree {
     fn default() -> Self {
-        RandomTree { max_links: 6, free_root: false, armature: true, massless_links: true, gravity: Vector3::new(0.0, 0.0, -9.81) }
+        RandomTree { min_links: 1, max_links: 6, free_root: false, armature: true, massless_links: true, gravity: Vector3::new(0.0, 0.0, -9.81) }
     }
 }
 
@@ -289,7 +291,8 @@ pub fn random_tree<R: Rng + ?Sized>(rng: &mut R, max_links: usize) -> Model {
 /// H is then positive definite: without massless links every link has a full-rank inertia, so
 /// Σ vᵢᵀIᵢvᵢ > 0 for q̇ ≠ 0; a massless link's dofs carry armature.
 pub fn random_tree_with<R: Rng + ?Sized>(rng: &mut R, opts: &RandomTree) -> Model {
-    let n = rng.random_range(1..=opts.max_links.max(1));
+    let lo = opts.min_links.max(1);
+    let n = rng.random_range(lo..=opts.max_links.max(lo));
     let mut b = ModelBuilder::new().gravity(opts.gravity);
     let mut massless_prev = false;
     for i in 0..n {

@@ -464,3 +464,61 @@ pub fn forward_dynamics_vjp(
     forward_kinematics_vjp(model, q, &data.kinematics, &mut bar.kinematics, &mut bar.q)?;
     Ok(())
 }
+
+/// q̈(q, q̇, τ) of a model as one flat function, for the gradient checks: input (q, q̇, τ),
+/// output q̈, with the mass matrix formed at q. [`ForwardDynamicsFn::vjp`] is its adjoint,
+/// composed of [`forward_dynamics_vjp`].
+pub struct ForwardDynamicsFn {
+    /// The model.
+    pub model: Model,
+}
+
+impl shac_oracles::GenericFunction for ForwardDynamicsFn {
+    fn input_dim(&self) -> usize {
+        self.model.nq + 2 * self.model.nv
+    }
+    fn output_dim(&self) -> usize {
+        self.model.nv
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let (nq, nv) = (self.model.nq, self.model.nv);
+        let mut d = ForwardDynamics::new(&self.model);
+        // A failure (non-SPD H) yields NaN, which every oracle reports.
+        match forward_dynamics(&self.model, &x[..nq], &x[nq..nq + nv], &x[nq + nv..], &[], MassMatrixMode::Refresh, &mut d) {
+            Ok(()) => d.qdd,
+            Err(_) => vec![c(f64::NAN); nv],
+        }
+    }
+}
+
+impl ForwardDynamicsFn {
+    /// (q̄, q̇̄, τ̄) = Jᵀ q̈̄ at x = (q, q̇, τ).
+    pub fn vjp(&self, x: &[f64], qdd_bar: &[f64]) -> Result<Vec<f64>, DynamicsError> {
+        let m = &self.model;
+        let (nq, nv) = (m.nq, m.nv);
+        check_len("x", nq + 2 * nv, x.len())?;
+        let (q, qd, tau) = (&x[..nq], &x[nq..nq + nv], &x[nq + nv..]);
+        let mut d = ForwardDynamics::new(m);
+        forward_dynamics(m, q, qd, tau, &[], MassMatrixMode::Refresh, &mut d)?;
+        let mut bar = ForwardDynamicsBar::new(m);
+        forward_dynamics_vjp(m, q, qd, &d, qdd_bar, MassMatrixMode::Refresh, &mut bar)?;
+        Ok([bar.q, bar.qd, bar.tau].concat())
+    }
+}
+
+/// The dynamics layer's check for `shac check`: q̈(q, q̇, τ) on a random tree of 1–6 links and
+/// a random state, against its adjoint.
+pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+    vec![crate::selfcheck::NamedCheck {
+        name: "sim: forward dynamics q̈(q, q̇, τ) on a random 1–6 link tree",
+        run: |rng, opts| {
+            let model = super::builder::random_tree(rng, 6);
+            let s = super::builder::random_state(&model, rng);
+            let tau = shac_oracles::check::standard_normal_vec(rng, model.nv);
+            let x = [s.q, s.qd, tau].concat();
+            let f = ForwardDynamicsFn { model };
+            let vjp = |x: &[f64], yb: &[f64]| f.vjp(x, yb).unwrap_or_else(|_| vec![f64::NAN; x.len()]);
+            shac_oracles::check::dot_product_test_random(&f, vjp, &x, rng, opts)
+        },
+    }]
+}

@@ -109,3 +109,21 @@ impl SpatialInertia<f64> {
         self.mass * o.mass + self.h.dot(&o.h) + self.rot_inertia.component_mul(&o.rot_inertia).sum()
     }
 }
+
+impl<T: Real> SpatialInertia<T> {
+    /// From 13 numbers: m, h (3), I_O row-major (9) (the flat layout of the gradient checks).
+    pub fn from_flat(x: &[T]) -> Self {
+        SpatialInertia { mass: x[0], h: Vector3::new(x[1], x[2], x[3]), rot_inertia: Matrix3::from_row_slice(&x[4..13]) }
+    }
+
+    /// Appends the 13 numbers of [`SpatialInertia::from_flat`]'s layout to `out`.
+    pub fn push_flat(&self, out: &mut Vec<T>) {
+        out.push(self.mass);
+        out.extend_from_slice(self.h.as_slice());
+        for r in 0..3 {
+            for c in 0..3 {
+                out.push(self.rot_inertia[(r, c)]);
+            }
+        }
+    }
+}

@@ -169,3 +169,20 @@ impl Transform<f64> {
         self.pos += o.pos;
     }
 }
+
+impl<T: Real> Transform<T> {
+    /// From 12 numbers: R row-major (9), then p (3) (the flat layout of the gradient checks).
+    pub fn from_flat(x: &[T]) -> Self {
+        Transform::new(Matrix3::from_row_slice(&x[..9]), Vector3::new(x[9], x[10], x[11]))
+    }
+
+    /// Appends the 12 numbers of [`Transform::from_flat`]'s layout to `out`.
+    pub fn push_flat(&self, out: &mut Vec<T>) {
+        for i in 0..3 {
+            for j in 0..3 {
+                out.push(self.rot[(i, j)]);
+            }
+        }
+        out.extend_from_slice(self.pos.as_slice());
+    }
+}
