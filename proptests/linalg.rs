@@ -5,7 +5,8 @@ use nalgebra::{DMatrix, RealField};
 use proptest::prelude::*;
 use rand::Rng;
 use shac::linalg::cholesky::{
-    factor_in_place, factor_vjp, factor_vjp_scratch_len, solve_in_place, solve_vjp, solve_vjp_factor, CholeskyError,
+    factor_in_place, factor_vjp, factor_vjp_scratch_len, ltl_factor_in_place, ltl_solve_in_place, ltl_solve_vjp,
+    solve_in_place, solve_vjp, solve_vjp_factor, CholeskyError,
 };
 use shac_oracles::check::{dot_product_test_random, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
@@ -128,6 +129,62 @@ fn solve_l_adjoint(n: usize, x: &[f64], yb: &[f64]) -> Vec<f64> {
     out
 }
 
+/// A random tree over n indices (parent[k] < k or a root) and a random A = LᵀL with L
+/// tree-structured (L_ki ≠ 0 only for i an ancestor-or-self of k), diag L ∈ [0.5, 1.5], so A
+/// has branch-induced sparsity and is SPD.
+fn random_tree_spd(rng: &mut impl Rng, n: usize) -> (Vec<Option<usize>>, Vec<f64>, Vec<f64>) {
+    let parent: Vec<Option<usize>> =
+        (0..n).map(|k| if k == 0 || rng.random_range(0.0..1.0) < 0.2 { None } else { Some(rng.random_range(0..k)) }).collect();
+    let mut l = vec![0.0; n * n];
+    for k in 0..n {
+        l[k * n + k] = rng.random_range(0.5..1.5);
+        let mut i = parent[k];
+        while let Some(ii) = i {
+            l[k * n + ii] = rng.random_range(-0.5..0.5);
+            i = parent[ii];
+        }
+    }
+    let mut a = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            a[i * n + j] = (0..n).map(|k| l[k * n + i] * l[k * n + j]).sum();
+        }
+    }
+    (parent, l, a)
+}
+
+/// (A lower, b) ↦ A⁻¹b through the tree factorisation LᵀL.
+struct SolveTree(Vec<Option<usize>>);
+impl GenericFunction for SolveTree {
+    fn input_dim(&self) -> usize {
+        tri(self.0.len()) + self.0.len()
+    }
+    fn output_dim(&self) -> usize {
+        self.0.len()
+    }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let n = self.0.len();
+        let mut a = unpack_lower(x, n);
+        ltl_factor_in_place(&mut a, n, &self.0).expect("SPD input");
+        let mut b = x[tri(n)..].to_vec();
+        ltl_solve_in_place(&a, n, &self.0, &mut b).unwrap();
+        b
+    }
+}
+
+fn solve_tree_adjoint(parent: &[Option<usize>], x: &[f64], yb: &[f64]) -> Vec<f64> {
+    let n = parent.len();
+    let mut l = unpack_lower(x, n);
+    ltl_factor_in_place(&mut l, n, parent).unwrap();
+    let mut sol = x[tri(n)..].to_vec();
+    ltl_solve_in_place(&l, n, parent, &mut sol).unwrap();
+    let (mut bb, mut ab) = (vec![0.0; n], vec![0.0; n * n]);
+    ltl_solve_vjp(&l, n, parent, &sol, yb, &mut bb, &mut ab).unwrap();
+    let mut out = pack_lower(&ab, n);
+    out.extend(bb);
+    out
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -197,5 +254,42 @@ proptest! {
             other => prop_assert!(false, "expected NonPositivePivot at {k}, got {other:?}"),
         }
         prop_assert_eq!(factor_in_place(&mut vec![1.0; n * n + 1], n), Err(CholeskyError::DimensionMismatch { expected: n * n, found: n * n + 1 }));
+    }
+
+    /// The tree factorisation recovers the structured L exactly (it is unique), its solve agrees
+    /// with the dense one, and its adjoint passes the dot-product test against both oracles.
+    /// Tolerances: O(n·d) rounding on O(1) numbers with cond(A) ≤ ~10², 1e-12 and 1e-11 relative.
+    #[test]
+    fn tree_factorisation(s in seed(), n in 1usize..=16) {
+        let mut rng = seeded_rng(s);
+        let (parent, l_true, a) = random_tree_spd(&mut rng, n);
+        let mut l = a.clone();
+        ltl_factor_in_place(&mut l, n, &parent).unwrap();
+        for k in 0..n {
+            prop_assert!((l[k * n + k] - l_true[k * n + k]).abs() <= 1e-12 * n as f64);
+            let mut i = parent[k];
+            while let Some(ii) = i {
+                prop_assert!((l[k * n + ii] - l_true[k * n + ii]).abs() <= 1e-12 * n as f64);
+                i = parent[ii];
+            }
+        }
+        let b = standard_normal_vec(&mut rng, n);
+        let (mut x_tree, mut x_dense) = (b.clone(), b.clone());
+        ltl_solve_in_place(&l, n, &parent, &mut x_tree).unwrap();
+        let mut ld = a.clone();
+        factor_in_place(&mut ld, n).unwrap();
+        solve_in_place(&ld, n, &mut x_dense).unwrap();
+        let xmax = x_dense.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        for k in 0..n {
+            prop_assert!((x_tree[k] - x_dense[k]).abs() <= 1e-11 * xmax, "x[{k}]: {} vs {}", x_tree[k], x_dense[k]);
+        }
+        let mut x = pack_lower(&a, n);
+        x.extend(b);
+        let f = SolveTree(parent.clone());
+        dot_product_test_random(&f, |x: &[f64], yb: &[f64]| solve_tree_adjoint(&parent, x, yb), &x, &mut rng, &DotOptions::default())?;
+        prop_assert_eq!(
+            ltl_factor_in_place(&mut vec![1.0; 4], 2, &[None, Some(1)]),
+            Err(CholeskyError::BadParent { index: 1, parent: 1 })
+        );
     }
 }

@@ -266,7 +266,17 @@ fn check_stage(f: &StageFn, x: &[f64], rng: &mut rand_chacha::ChaCha8Rng) -> Res
     let u = standard_normal_vec(rng, f.input_dim());
     let yb = standard_normal_vec(rng, f.output_dim());
     let vjp = |x: &[f64], yb: &[f64]| stage_vjp(f, x, yb);
-    match dot_product_test(f, vjp, x, &u, &yb, &DotOptions::default()) {
+    let mut opts = DotOptions::default();
+    if matches!(f.stage, Stage::Acceleration | Stage::CachedAcceleration) {
+        // q̈ comes out of a solve with H, which amplifies the rounding of each evaluation by up
+        // to κ(H) (backward-stable Cholesky: relative forward error ≲ c·n·ε·κ(H), Higham,
+        // *Accuracy and Stability of Numerical Algorithms*, 2nd ed., Thm 10.4). Random trees
+        // reach κ ~ 10⁵ (light links far from the world origin, about which the free-joint
+        // twists are taken), so the finite-difference noise level η is scaled by κ(H) at the
+        // configuration where H is formed (the first nq inputs of both stages).
+        opts.fd.relative_noise *= condition_number(&f.model, &x[..f.model.nq]).max(1.0);
+    }
+    match dot_product_test(f, vjp, x, &u, &yb, &opts) {
         Ok(_) => Ok(()),
         Err(e) if f.stage == Stage::MassMatrix => {
             let y = f.eval_f64(x);
@@ -283,6 +293,16 @@ fn check_stage(f: &StageFn, x: &[f64], rng: &mut rand_chacha::ChaCha8Rng) -> Res
         }
         Err(e) => Err(TestCaseError::fail(e.to_string())),
     }
+}
+
+/// κ(H(q)) = λ_max/λ_min of the mass matrix.
+fn condition_number(m: &Model, q: &[f64]) -> f64 {
+    let mut kin = Kinematics::new(m);
+    forward_kinematics(m, q, &mut kin).unwrap();
+    let mut h = vec![0.0; m.nv * m.nv];
+    mass_matrix(m, &kin, &mut vec![SpatialInertia::zero(); m.links.len()], &mut h).unwrap();
+    let e = DMatrix::from_row_slice(m.nv, m.nv, &h).symmetric_eigenvalues();
+    e.max() / e.min()
 }
 
 const STAGES: [Stage; 6] =

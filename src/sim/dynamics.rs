@@ -19,7 +19,7 @@ use super::kinematics::{
 };
 use super::model::Model;
 use super::state::{check_len, StateError};
-use crate::linalg::cholesky::{factor_in_place, solve_in_place, solve_vjp, CholeskyError};
+use crate::linalg::cholesky::{ltl_factor_in_place, ltl_solve_in_place, ltl_solve_vjp, CholeskyError};
 use crate::scalar::{c, Real};
 use crate::spatial::{Force, Motion, SpatialInertia};
 
@@ -207,8 +207,10 @@ pub fn bias_forces_vjp(
 /// filled, by the composite-rigid-body algorithm in world coordinates (Featherstone 2008,
 /// Table 6.2; world-frame inertias need no transforms):
 ///
-/// I^c_i = I_i + Σ_{children} I^c_j,  F = I^c_i S_k,  H_kl = H_lk = S_lᵀ F for every dof l of
-/// link i or an ancestor (l ≤ k within link i),  H_kk += armature_k (kg·m², kg).
+/// I^c_i = I_i + Σ_{children} I^c_j,  F = I^c_i S_k,  H_kl = H_lk = S_lᵀ F for k and every
+/// ancestor dof l of k (`Model::dof_parents`),  H_kk += armature_k (kg·m², kg).
+///
+/// The other entries are zero (branch-induced sparsity), which the tree factorisation uses.
 ///
 /// This equals the reference's Jᵀ M J (spec §3.6) at O(nv·depth) instead of O(n²·nv) cost.
 /// `composite` (one per link) is scratch.
@@ -233,22 +235,14 @@ pub fn mass_matrix<T: Real>(
         let j = &link.joint;
         for k in j.v_start..j.v_start + j.kind.nv() {
             let f = composite[i].apply(&kin.subspace[k]);
-            for l in j.v_start..=k {
-                let v = kin.subspace[l].dot(&f);
-                h[k * nv + l] = v;
-                h[l * nv + k] = v;
+            let mut l = Some(k);
+            while let Some(ll) = l {
+                let v = kin.subspace[ll].dot(&f);
+                h[k * nv + ll] = v;
+                h[ll * nv + k] = v;
+                l = kin.dof_parent[ll];
             }
             h[k * nv + k] += c(j.armature);
-            let mut anc = link.parent;
-            while let Some(a) = anc {
-                let ja = &model.links[a].joint;
-                for l in ja.v_start..ja.v_start + ja.kind.nv() {
-                    let v = kin.subspace[l].dot(&f);
-                    h[k * nv + l] = v;
-                    h[l * nv + k] = v;
-                }
-                anc = model.links[a].parent;
-            }
         }
     }
     Ok(())
@@ -276,20 +270,12 @@ pub fn mass_matrix_vjp(
         for k in j.v_start..j.v_start + j.kind.nv() {
             let f = composite[i].apply(&kin.subspace[k]);
             let mut f_bar = Force::zero();
-            let mut visit = |l: usize, w: f64, kin_bar: &mut KinematicsBar| {
-                kin_bar.subspace[l] += f.as_cotangent().scale(w);
-                f_bar += kin.subspace[l].as_cotangent().scale(w);
-            };
-            for l in j.v_start..=k {
-                visit(l, h_bar[k * nv + l], kin_bar);
-            }
-            let mut anc = link.parent;
-            while let Some(a) = anc {
-                let ja = &model.links[a].joint;
-                for l in ja.v_start..ja.v_start + ja.kind.nv() {
-                    visit(l, h_bar[k * nv + l], kin_bar);
-                }
-                anc = model.links[a].parent;
+            let mut l = Some(k);
+            while let Some(ll) = l {
+                let w = h_bar[k * nv + ll];
+                kin_bar.subspace[ll] += f.as_cotangent().scale(w);
+                f_bar += kin.subspace[ll].as_cotangent().scale(w);
+                l = kin.dof_parent[ll];
             }
             let (i_bar, s_bar) = composite[i].apply_vjp(&kin.subspace[k], &f_bar);
             ic_bar += i_bar;
@@ -328,7 +314,7 @@ pub struct ForwardDynamics<T: Real> {
     pub composite: Vec<SpatialInertia<T>>,
     /// H + diag(armature) (row-major, full), as last formed.
     pub mass_matrix: Vec<T>,
-    /// Its Cholesky factor L (lower triangle).
+    /// Its tree-sparse Cholesky factor L, H = LᵀL (lower triangle; `linalg::cholesky::ltl_*`).
     pub factor: Vec<T>,
     /// q̈ (rad/s², m/s²).
     pub qdd: Vec<T>,
@@ -368,12 +354,12 @@ pub fn forward_dynamics<T: Real>(
     if mode == MassMatrixMode::Refresh {
         mass_matrix(model, &data.kinematics, &mut data.composite, &mut data.mass_matrix)?;
         data.factor.copy_from_slice(&data.mass_matrix);
-        factor_in_place(&mut data.factor, model.nv)?;
+        ltl_factor_in_place(&mut data.factor, model.nv, &data.kinematics.dof_parent)?;
     }
     for k in 0..model.nv {
         data.qdd[k] = tau[k] - data.bias.bias[k];
     }
-    solve_in_place(&data.factor, model.nv, &mut data.qdd)?;
+    ltl_solve_in_place(&data.factor, model.nv, &data.kinematics.dof_parent, &mut data.qdd)?;
     Ok(())
 }
 
@@ -440,7 +426,7 @@ pub fn forward_dynamics_vjp(
 ) -> Result<(), DynamicsError> {
     let nv = model.nv;
     check_len("qdd_bar", nv, qdd_bar.len())?;
-    solve_vjp(&data.factor, nv, &data.qdd, qdd_bar, &mut bar.b_bar, &mut bar.mass_matrix)?;
+    ltl_solve_vjp(&data.factor, nv, &data.kinematics.dof_parent, &data.qdd, qdd_bar, &mut bar.b_bar, &mut bar.mass_matrix)?;
     for k in 0..nv {
         bar.tau[k] += bar.b_bar[k];
         bar.b_bar[k] = -bar.b_bar[k];

@@ -46,10 +46,17 @@ pub struct Kinematics<T: Real> {
     pub subspace: Vec<Motion<T>>,
     /// I_i: each link's spatial inertia, world frame about the world origin.
     pub inertia: Vec<SpatialInertia<T>>,
+    /// Model constant: x_pj of each link as a transform.
+    pub x_pj: Vec<Transform<T>>,
+    /// Model constant: each link's inertia about its origin in its frame.
+    pub local_inertia: Vec<SpatialInertia<T>>,
+    /// Model constant: [`Model::dof_parents`].
+    pub dof_parent: Vec<Option<usize>>,
 }
 
 impl<T: Real> Kinematics<T> {
-    /// Storage for `model` (identity poses, zero subspace and inertia).
+    /// Storage for `model` (identity poses, zero subspace and inertia) with the model's
+    /// constants converted once; use it only with this model.
     pub fn new(model: &Model) -> Self {
         let n = model.links.len();
         Kinematics {
@@ -57,6 +64,9 @@ impl<T: Real> Kinematics<T> {
             pose: vec![Transform::identity(); n],
             subspace: vec![Motion::zero(); model.nv],
             inertia: vec![SpatialInertia::zero(); n],
+            x_pj: model.links.iter().map(|l| transform_from_isometry(&l.x_pj)).collect(),
+            local_inertia: model.links.iter().map(link_inertia_local).collect(),
+            dof_parent: model.dof_parents(),
         }
     }
 }
@@ -162,21 +172,20 @@ pub fn joint_subspace_local<T: Real>(joint: &Joint, k: usize) -> Motion<T> {
 
 /// Forward kinematics: for each link in order, X_a = X_parent · x_pj, X_i = X_a · X_J(q_i),
 /// S_i = X_a · S_J, I_i = X_i* · I_local · X_i⁻¹ (world frame; spec/shac-reference §3.3 step 1).
-/// No allocation: writes into `kin`, sized by [`Kinematics::new`].
+/// No allocation: writes into `kin`, made by [`Kinematics::new`] for this model.
 pub fn forward_kinematics<T: Real>(model: &Model, q: &[T], kin: &mut Kinematics<T>) -> Result<(), StateError> {
     check_len("q", model.nq, q.len())?;
     for (i, link) in model.links.iter().enumerate() {
         let j = &link.joint;
-        let x_pj = transform_from_isometry::<T>(&link.x_pj);
         let anchor = match link.parent {
-            Some(p) => kin.pose[p].compose(&x_pj),
-            None => x_pj,
+            Some(p) => kin.pose[p].compose(&kin.x_pj[i]),
+            None => kin.x_pj[i],
         };
         let pose = anchor.compose(&joint_transform(j, &q[j.q_start..j.q_start + j.kind.nq()]));
         for k in 0..j.kind.nv() {
             kin.subspace[j.v_start + k] = anchor.apply_motion(&joint_subspace_local(j, k));
         }
-        kin.inertia[i] = pose.apply_inertia(&link_inertia_local(link));
+        kin.inertia[i] = pose.apply_inertia(&kin.local_inertia[i]);
         kin.anchor[i] = anchor;
         kin.pose[i] = pose;
     }
@@ -227,7 +236,7 @@ pub fn forward_kinematics_vjp(
     for (i, link) in model.links.iter().enumerate().rev() {
         let j = &link.joint;
         let (anchor, pose) = (&kin.anchor[i], &kin.pose[i]);
-        let (inertia_x_bar, _) = pose.apply_inertia_vjp(&link_inertia_local(link), &bar.inertia[i]);
+        let (inertia_x_bar, _) = pose.apply_inertia_vjp(&kin.local_inertia[i], &bar.inertia[i]);
         let mut pose_bar = bar.pose[i];
         pose_bar.accumulate(&inertia_x_bar);
         let qj = &q[j.q_start..j.q_start + j.kind.nq()];
@@ -238,7 +247,7 @@ pub fn forward_kinematics_vjp(
         }
         joint_transform_vjp(j, qj, &joint_bar, &mut q_bar[j.q_start..j.q_start + j.kind.nq()]);
         if let Some(p) = link.parent {
-            let (parent_bar, _) = kin.pose[p].compose_vjp(&transform_from_isometry(&link.x_pj), &anchor_bar);
+            let (parent_bar, _) = kin.pose[p].compose_vjp(&kin.x_pj[i], &anchor_bar);
             bar.pose[p].accumulate(&parent_bar);
         }
     }

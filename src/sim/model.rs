@@ -233,6 +233,23 @@ impl Model {
         self.links.iter().position(|l| l.name == name)
     }
 
+    /// The parent of each degree of freedom (MuJoCo's `dof_parentid`): the previous dof of the
+    /// same joint, else the last dof of the nearest ancestor link that has one, else `None`.
+    /// Every parent precedes its child, so H has branch-induced sparsity over this tree.
+    pub fn dof_parents(&self) -> Vec<Option<usize>> {
+        let mut last: Vec<Option<usize>> = vec![None; self.links.len()];
+        let mut out = vec![None; self.nv];
+        for (i, link) in self.links.iter().enumerate() {
+            let mut prev = link.parent.and_then(|p| last[p]);
+            for k in link.joint.v_start..link.joint.v_start + link.joint.kind.nv() {
+                out[k] = prev;
+                prev = Some(k);
+            }
+            last[i] = prev;
+        }
+        out
+    }
+
     /// The joint (link index) whose joint name is `name`.
     pub fn joint_by_name(&self, name: &str) -> Option<usize> {
         self.links.iter().position(|l| l.joint.name == name)

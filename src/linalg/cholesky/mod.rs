@@ -10,12 +10,17 @@
 //! Ā_ij = G_ij + G_ji for i > j and Ā_ii = G_ii.
 //!
 //! **Invariant of a factor.** L is lower triangular with a strictly positive diagonal and
-//! L·Lᵀ = A up to rounding.
+//! L·Lᵀ = A up to rounding ([`factor_in_place`], dense), or LᵀL = A ([`ltl_factor_in_place`],
+//! for the branch-induced sparsity of a kinematic tree's mass matrix: no fill-in, O(n·d²)).
 
 mod factor;
+mod ltl_factor;
+mod ltl_solve;
 mod solve;
 
 pub use factor::{factor_in_place, factor_vjp, factor_vjp_scratch_len};
+pub use ltl_factor::ltl_factor_in_place;
+pub use ltl_solve::{ltl_solve_in_place, ltl_solve_vjp};
 pub use solve::{solve_in_place, solve_vjp, solve_vjp_factor};
 
 /// Why a factorisation failed.
@@ -30,6 +35,14 @@ pub enum CholeskyError {
         /// The pivot's value (its real part).
         value: f64,
     },
+    /// A tree parent array names an index that is not smaller than its child's.
+    #[error("Cholesky: parent {parent} of index {index} does not precede it")]
+    BadParent {
+        /// The child index.
+        index: usize,
+        /// Its parent.
+        parent: usize,
+    },
     /// A slice had the wrong length for an n×n matrix or an n-vector.
     #[error("Cholesky: expected {expected} entries, found {found}")]
     DimensionMismatch {
@@ -38,6 +51,28 @@ pub enum CholeskyError {
         /// The slice's length.
         found: usize,
     },
+}
+
+/// Checks that `len` is n.
+fn check_vector(len: usize, n: usize) -> Result<(), CholeskyError> {
+    if len == n {
+        Ok(())
+    } else {
+        Err(CholeskyError::DimensionMismatch { expected: n, found: len })
+    }
+}
+
+/// Checks a tree parent array: n entries, each parent smaller than its child.
+fn check_parents(parent: &[Option<usize>], n: usize) -> Result<(), CholeskyError> {
+    check_vector(parent.len(), n)?;
+    for (k, p) in parent.iter().enumerate() {
+        if let Some(p) = *p {
+            if p >= k {
+                return Err(CholeskyError::BadParent { index: k, parent: p });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Checks that `a` holds an n×n matrix.

@@ -1,15 +1,7 @@
 //! x = A⁻¹b = L⁻ᵀL⁻¹b, in place, and its adjoints (with respect to b and A, or to b and L).
 
-use super::{check_square, CholeskyError};
+use super::{check_square, check_vector, CholeskyError};
 use crate::scalar::Real;
-
-fn check_vector(len: usize, n: usize) -> Result<(), CholeskyError> {
-    if len == n {
-        Ok(())
-    } else {
-        Err(CholeskyError::DimensionMismatch { expected: n, found: len })
-    }
-}
 
 /// Overwrites b with x = (L·Lᵀ)⁻¹ b: forward substitution L y = b, then back substitution
 /// Lᵀ x = y (Golub & Van Loan §4.2). Reads only L's lower triangle. O(2n²) flops, no allocation.
