@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use shac::sim::builder::{random_state, random_tree_with, RandomTree};
-use shac::linalg::cholesky::factor_in_place;
+use shac::linalg::cholesky::{factor_in_place, ltl_factor_in_place};
 use shac::sim::dynamics::{
     bias_forces, forward_dynamics, forward_dynamics_vjp, mass_matrix, BiasForces, ForwardDynamics, ForwardDynamicsBar,
     MassMatrixMode,
@@ -22,7 +22,8 @@ use shac_oracles::montecarlo::seeded_rng;
 
 fn setup() -> (Model, State<f64>, Vec<f64>) {
     let mut rng = seeded_rng(15);
-    let opts = RandomTree { min_links: 15, max_links: 15, free_root: true, ..RandomTree::default() };
+    // A floating base with hinges, slides, balls and welds below it, like the task models.
+    let opts = RandomTree { min_links: 15, max_links: 15, free_root: true, nested_free: false, ..RandomTree::default() };
     let model = random_tree_with(&mut rng, &opts);
     let state = random_state(&model, &mut rng);
     let tau = vec![0.1; model.nv];
@@ -66,15 +67,28 @@ fn bench(c: &mut Criterion) {
     });
     let mut comp = vec![SpatialInertia::zero(); m.links.len()];
     let mut h = vec![0.0; m.nv * m.nv];
+    mass_matrix(&m, &kin, &mut comp, &mut h).unwrap();
     c.bench_function(&format!("sim stage: mass matrix [{name}]"), |b| {
         b.iter(|| mass_matrix(&m, black_box(&kin), &mut comp, &mut h).unwrap())
     });
     let mut l = h.clone();
-    c.bench_function(&format!("sim stage: Cholesky factor [{name}]"), |b| {
+    let mut work = vec![0; m.nv];
+    c.bench_function(&format!("sim stage: tree Cholesky LᵀL [{name}]"), |b| {
+        b.iter(|| {
+            l.copy_from_slice(black_box(&h));
+            ltl_factor_in_place(&mut l, m.nv, &kin.dof_parent, &mut work).unwrap()
+        })
+    });
+    c.bench_function(&format!("sim stage: dense Cholesky LLᵀ [{name}]"), |b| {
         b.iter(|| {
             l.copy_from_slice(black_box(&h));
             factor_in_place(&mut l, m.nv).unwrap()
         })
+    });
+    // Baseline: nalgebra's dense Cholesky of the same matrix.
+    let hm = nalgebra::DMatrix::from_row_slice(m.nv, m.nv, &h);
+    c.bench_function(&format!("baseline: nalgebra Cholesky [{name}]"), |b| {
+        b.iter(|| nalgebra::Cholesky::new(black_box(hm.clone())).unwrap())
     });
 
     // The ratio in one run: interleaved rounds, median of per-round ratios.

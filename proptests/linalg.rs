@@ -165,7 +165,7 @@ impl GenericFunction for SolveTree {
     fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
         let n = self.0.len();
         let mut a = unpack_lower(x, n);
-        ltl_factor_in_place(&mut a, n, &self.0).expect("SPD input");
+        ltl_factor_in_place(&mut a, n, &self.0, &mut vec![0; n]).expect("SPD input");
         let mut b = x[tri(n)..].to_vec();
         ltl_solve_in_place(&a, n, &self.0, &mut b).unwrap();
         b
@@ -175,7 +175,7 @@ impl GenericFunction for SolveTree {
 fn solve_tree_adjoint(parent: &[Option<usize>], x: &[f64], yb: &[f64]) -> Vec<f64> {
     let n = parent.len();
     let mut l = unpack_lower(x, n);
-    ltl_factor_in_place(&mut l, n, parent).unwrap();
+    ltl_factor_in_place(&mut l, n, parent, &mut vec![0; n]).unwrap();
     let mut sol = x[tri(n)..].to_vec();
     ltl_solve_in_place(&l, n, parent, &mut sol).unwrap();
     let (mut bb, mut ab) = (vec![0.0; n], vec![0.0; n * n]);
@@ -264,7 +264,7 @@ proptest! {
         let mut rng = seeded_rng(s);
         let (parent, l_true, a) = random_tree_spd(&mut rng, n);
         let mut l = a.clone();
-        ltl_factor_in_place(&mut l, n, &parent).unwrap();
+        ltl_factor_in_place(&mut l, n, &parent, &mut vec![0; n]).unwrap();
         for k in 0..n {
             prop_assert!((l[k * n + k] - l_true[k * n + k]).abs() <= 1e-12 * n as f64);
             let mut i = parent[k];
@@ -288,7 +288,7 @@ proptest! {
         let f = SolveTree(parent.clone());
         dot_product_test_random(&f, |x: &[f64], yb: &[f64]| solve_tree_adjoint(&parent, x, yb), &x, &mut rng, &DotOptions::default())?;
         prop_assert_eq!(
-            ltl_factor_in_place(&mut vec![1.0; 4], 2, &[None, Some(1)]),
+            ltl_factor_in_place(&mut vec![1.0; 4], 2, &[None, Some(1)], &mut vec![0; 2]),
             Err(CholeskyError::BadParent { index: 1, parent: 1 })
         );
     }

@@ -447,7 +447,7 @@ proptest! {
     #[test]
     fn floating_tree_conserves_momentum(s in seed()) {
         let mut rng = seeded_rng(s);
-        let opts = RandomTree { min_links: 1, max_links: 6, free_root: true, armature: false, massless_links: false, gravity: Vector3::zeros() };
+        let opts = RandomTree { min_links: 1, max_links: 6, free_root: true, nested_free: true, armature: false, massless_links: false, gravity: Vector3::zeros() };
         let m = random_tree_with(&mut rng, &opts);
         let st = random_state(&m, &mut rng);
         let mut d = ForwardDynamics::new(&m);

@@ -260,6 +260,8 @@ pub struct RandomTree {
     pub max_links: usize,
     /// Force the root joint to be free (a floating base).
     pub free_root: bool,
+    /// Allow free joints below the root (floating bodies on floating bodies).
+    pub nested_free: bool,
     /// Armature ∈ [0.01, 0.1] on every non-free dof (else none).
     pub armature: bool,
     /// Allow massless intermediate links (multi-joint chains); needs `armature`.
@@ -270,7 +272,7 @@ pub struct RandomTree {
 
 impl Default for RandomTree {
     fn default() -> Self {
-        RandomTree { min_links: 1, max_links: 6, free_root: false, armature: true, massless_links: true, gravity: Vector3::new(0.0, 0.0, -9.81) }
+        RandomTree { min_links: 1, max_links: 6, free_root: false, nested_free: true, armature: true, massless_links: true, gravity: Vector3::new(0.0, 0.0, -9.81) }
     }
 }
 
@@ -310,6 +312,9 @@ pub fn random_tree_with<R: Rng + ?Sized>(rng: &mut R, opts: &RandomTree) -> Mode
             7 | 8 => JointType::Prismatic,
             _ => JointType::Fixed,
         };
+        if i > 0 && kind == JointType::Free && !opts.nested_free {
+            kind = JointType::Ball;
+        }
         if (i + 1 == n && b.model.nv == 0 && kind == JointType::Fixed) || (i == 0 && opts.free_root) {
             kind = if i == 0 && opts.free_root { JointType::Free } else { JointType::Revolute };
         }

@@ -19,7 +19,7 @@ use super::kinematics::{
 };
 use super::model::Model;
 use super::state::{check_len, StateError};
-use crate::linalg::cholesky::{ltl_factor_in_place, ltl_solve_in_place, ltl_solve_vjp, CholeskyError};
+use crate::linalg::cholesky::{ltl_factor_in_place, ltl_factor_work_len, ltl_solve_in_place, ltl_solve_vjp, CholeskyError};
 use crate::scalar::{c, Real};
 use crate::spatial::{Force, Motion, SpatialInertia};
 
@@ -318,6 +318,8 @@ pub struct ForwardDynamics<T: Real> {
     pub factor: Vec<T>,
     /// q̈ (rad/s², m/s²).
     pub qdd: Vec<T>,
+    /// Scratch of the factorisation.
+    factor_work: Vec<usize>,
 }
 
 impl<T: Real> ForwardDynamics<T> {
@@ -331,6 +333,7 @@ impl<T: Real> ForwardDynamics<T> {
             mass_matrix: vec![T::zero(); nv * nv],
             factor: vec![T::zero(); nv * nv],
             qdd: vec![T::zero(); nv],
+            factor_work: vec![0; ltl_factor_work_len(nv)],
         }
     }
 }
@@ -354,7 +357,7 @@ pub fn forward_dynamics<T: Real>(
     if mode == MassMatrixMode::Refresh {
         mass_matrix(model, &data.kinematics, &mut data.composite, &mut data.mass_matrix)?;
         data.factor.copy_from_slice(&data.mass_matrix);
-        ltl_factor_in_place(&mut data.factor, model.nv, &data.kinematics.dof_parent)?;
+        ltl_factor_in_place(&mut data.factor, model.nv, &data.kinematics.dof_parent, &mut data.factor_work)?;
     }
     for k in 0..model.nv {
         data.qdd[k] = tau[k] - data.bias.bias[k];

@@ -14,23 +14,39 @@ use crate::scalar::{re, Real};
 pub fn factor_in_place<T: Real>(a: &mut [T], n: usize) -> Result<(), CholeskyError> {
     check_square(a.len(), n)?;
     for i in 0..n {
-        for j in 0..=i {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= a[i * n + k] * a[j * n + k];
-            }
-            if i == j {
-                let v = re(s);
-                if !(v > 0.0 && v.is_finite()) {
-                    return Err(CholeskyError::NonPositivePivot { index: i, value: v });
-                }
-                a[i * n + i] = s.sqrt();
-            } else {
-                a[i * n + j] = s / a[j * n + j];
-            }
+        let (head, tail) = a.split_at_mut(i * n);
+        let row_i = &mut tail[..n];
+        for j in 0..i {
+            let s = row_i[j] - dot(&row_i[..j], &head[j * n..j * n + j]);
+            row_i[j] = s / head[j * n + j];
         }
+        let s = row_i[i] - dot(&row_i[..i], &row_i[..i]);
+        let v = re(s);
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(CholeskyError::NonPositivePivot { index: i, value: v });
+        }
+        row_i[i] = s.sqrt();
     }
     Ok(())
+}
+
+/// Σ xₖyₖ with four independent partial sums (summed in a fixed order, so the result is
+/// deterministic), which hides the add latency of a single running sum.
+#[inline(always)]
+fn dot<T: Real>(x: &[T], y: &[T]) -> T {
+    let mut acc = [T::zero(); 4];
+    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
+    let (xr, yr) = (xc.remainder(), yc.remainder());
+    for (a, b) in xc.zip(yc) {
+        acc[0] += a[0] * b[0];
+        acc[1] += a[1] * b[1];
+        acc[2] += a[2] * b[2];
+        acc[3] += a[3] * b[3];
+    }
+    for (a, b) in xr.iter().zip(yr) {
+        acc[0] += *a * *b;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
 /// Scratch (number of f64) that [`factor_vjp`] needs for an n×n factor: n².

@@ -13,10 +13,19 @@ use crate::scalar::{re, Real};
 /// touches only the structural entries and creates no fill-in: O(n·d²) for depth d instead of
 /// O(n³/3). The joint-space mass matrix of a kinematic tree has this structure with λ the dof
 /// parent array. Fails with [`CholeskyError::NonPositivePivot`] at the first non-positive pivot
-/// (on the real part, so f64 and dual numbers branch alike).
-pub fn ltl_factor_in_place<T: Real>(a: &mut [T], n: usize, parent: &[Option<usize>]) -> Result<(), CholeskyError> {
+/// (on the real part, so f64 and dual numbers branch alike). `work` holds
+/// [`ltl_factor_work_len`]`(n)` indices; no allocation.
+pub fn ltl_factor_in_place<T: Real>(
+    a: &mut [T],
+    n: usize,
+    parent: &[Option<usize>],
+    work: &mut [usize],
+) -> Result<(), CholeskyError> {
     check_square(a.len(), n)?;
     super::check_parents(parent, n)?;
+    if work.len() < n {
+        return Err(CholeskyError::DimensionMismatch { expected: n, found: work.len() });
+    }
     for k in (0..n).rev() {
         let d = a[k * n + k];
         let v = re(d);
@@ -25,21 +34,43 @@ pub fn ltl_factor_in_place<T: Real>(a: &mut [T], n: usize, parent: &[Option<usiz
         }
         let lkk = d.sqrt();
         a[k * n + k] = lkk;
+        // The ancestors of k, nearest first: the ancestors-or-self of anc[p] are anc[p..].
+        let mut depth = 0;
         let mut i = parent[k];
         while let Some(ii) = i {
+            work[depth] = ii;
+            depth += 1;
             a[k * n + ii] /= lkk;
             i = parent[ii];
         }
-        let mut i = parent[k];
-        while let Some(ii) = i {
-            let lki = a[k * n + ii];
-            let mut j = Some(ii);
-            while let Some(jj) = j {
-                a[ii * n + jj] -= lki * a[k * n + jj];
-                j = parent[jj];
+        let anc = &work[..depth];
+        // anc[p0..] is a run of consecutive indices (chains and multi-dof joints make long
+        // runs), so there the update is a contiguous, vectorisable axpy.
+        let mut p0 = depth.saturating_sub(1);
+        while p0 > 0 && anc[p0 - 1] == anc[p0] + 1 {
+            p0 -= 1;
+        }
+        let (head, tail) = a.split_at_mut(k * n);
+        let row_k = &tail[..n];
+        for (p, &ii) in anc.iter().enumerate() {
+            let lki = row_k[ii];
+            let row_i = &mut head[ii * n..ii * n + ii + 1];
+            if p >= p0 {
+                let lo = anc[depth - 1];
+                for (x, y) in row_i[lo..=ii].iter_mut().zip(&row_k[lo..=ii]) {
+                    *x -= lki * *y;
+                }
+            } else {
+                for &jj in &anc[p..] {
+                    row_i[jj] -= lki * row_k[jj];
+                }
             }
-            i = parent[ii];
         }
     }
     Ok(())
+}
+
+/// Scratch (number of usize) that [`ltl_factor_in_place`] needs: n (one ancestor list).
+pub fn ltl_factor_work_len(n: usize) -> usize {
+    n
 }

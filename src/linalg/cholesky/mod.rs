@@ -19,7 +19,7 @@ mod ltl_solve;
 mod solve;
 
 pub use factor::{factor_in_place, factor_vjp, factor_vjp_scratch_len};
-pub use ltl_factor::ltl_factor_in_place;
+pub use ltl_factor::{ltl_factor_in_place, ltl_factor_work_len};
 pub use ltl_solve::{ltl_solve_in_place, ltl_solve_vjp};
 pub use solve::{solve_in_place, solve_vjp, solve_vjp_factor};
 
