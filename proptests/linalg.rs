@@ -288,7 +288,7 @@ proptest! {
         let f = SolveTree(parent.clone());
         dot_product_test_random(&f, |x: &[f64], yb: &[f64]| solve_tree_adjoint(&parent, x, yb), &x, &mut rng, &DotOptions::default())?;
         prop_assert_eq!(
-            ltl_factor_in_place(&mut vec![1.0; 4], 2, &[None, Some(1)], &mut vec![0; 2]),
+            ltl_factor_in_place(&mut [1.0; 4], 2, &[None, Some(1)], &mut [0; 2]),
             Err(CholeskyError::BadParent { index: 1, parent: 1 })
         );
     }

@@ -14,6 +14,7 @@ use shac::sim::dynamics::{
 };
 use shac::sim::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, Kinematics, KinematicsBar};
 use shac::sim::model::{JointType, Model};
+use shac::linalg::cholesky::CholeskyError;
 use shac::spatial::{Force, Motion, SpatialInertia};
 use shac_oracles::check::{dot_product_test, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
@@ -459,8 +460,8 @@ proptest! {
         body_velocities(&m, &dk, &qd, &mut v).unwrap();
         let mut h = Force::<Dual64>::zero();
         let mut mag = 0.0;
-        for i in 0..m.links.len() {
-            let hi = dk.inertia[i].apply(&v[i]);
+        for (inertia, vi) in dk.inertia.iter().zip(&v) {
+            let hi = inertia.apply(vi);
             mag += hi.to_array().iter().map(|x| x.eps.abs() + x.re.abs()).sum::<f64>();
             h += hi;
         }
@@ -468,4 +469,38 @@ proptest! {
             prop_assert!(x.eps.abs() <= 1e-10 * mag, "dh/dt = {} (scale {mag})", x.eps);
         }
     }
+}
+
+/// The builder rejects bad links with errors that name the link and the reason, and the
+/// dynamics reject bad lengths and non-finite states instead of panicking.
+#[test]
+fn bad_input_is_reported() {
+    use nalgebra::Matrix3;
+    use shac::sim::builder::{BuildError, LinkSpec, ModelBuilder};
+    use shac::sim::dynamics::DynamicsError;
+    use shac::sim::state::StateError;
+    let mut b = ModelBuilder::new();
+    assert!(matches!(b.add_link(LinkSpec::new("a", Some(0), JointType::Revolute)), Err(BuildError::BadParent { parent: 0, count: 0, .. })));
+    assert!(matches!(
+        b.add_link(LinkSpec::new("a", None, JointType::Revolute).axis(Vector3::zeros())),
+        Err(BuildError::BadAxis { .. })
+    ));
+    let bad_inertia = LinkSpec::new("a", None, JointType::Ball).inertia(1.0, Vector3::zeros(), -Matrix3::identity());
+    assert!(matches!(b.add_link(bad_inertia), Err(BuildError::BadInertia { .. })));
+    let neg_mass = LinkSpec::new("a", None, JointType::Ball).inertia(-1.0, Vector3::zeros(), Matrix3::identity());
+    assert!(matches!(b.add_link(neg_mass), Err(BuildError::BadInertia { .. })));
+    b.add_link(LinkSpec::new("a", None, JointType::Revolute).armature(0.1)).unwrap();
+    let m = b.build();
+    let mut d = ForwardDynamics::new(&m);
+    let err = forward_dynamics(&m, &[0.0, 0.0], &[0.0], &[0.0], &[], MassMatrixMode::Refresh, &mut d).unwrap_err();
+    assert_eq!(err, DynamicsError::State(StateError::WrongLength { what: "q", expected: 1, found: 2 }));
+    let err = forward_dynamics(&m, &[f64::NAN], &[0.0], &[0.0], &[], MassMatrixMode::Refresh, &mut d).unwrap_err();
+    assert!(matches!(err, DynamicsError::MassMatrix(_) | DynamicsError::NonFinite { .. }), "{err}");
+    // A massless link without armature has a singular mass matrix.
+    let mut b = ModelBuilder::new();
+    b.add_link(LinkSpec::new("a", None, JointType::Revolute).inertia(0.0, Vector3::zeros(), Matrix3::zeros())).unwrap();
+    let m = b.build();
+    let mut d = ForwardDynamics::new(&m);
+    let err = forward_dynamics(&m, &[0.0], &[0.0], &[0.0], &[], MassMatrixMode::Refresh, &mut d).unwrap_err();
+    assert!(matches!(err, DynamicsError::MassMatrix(CholeskyError::NonPositivePivot { index: 0, .. })), "{err}");
 }

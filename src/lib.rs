@@ -5,6 +5,9 @@
 //! | module | what it holds |
 //! |---|---|
 //! | [`scalar`] | the `Real` trait that `f64` and dual numbers satisfy |
+//! | [`spatial`] | 6-D motion and force vectors, transforms, inertias (Featherstone), with adjoints |
+//! | [`linalg`] | Cholesky factor and solve (dense, and tree-sparse for mass matrices), with adjoints |
+//! | [`sim`] | the articulated-body simulator: model, kinematics, dynamics, builder |
 //! | [`selfcheck`] | the registry of gradient checks that `shac check` runs |
 //!
 //! Every differentiable piece is a pair: a forward function generic over [`scalar::Real`], and

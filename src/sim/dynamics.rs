@@ -20,7 +20,7 @@ use super::kinematics::{
 use super::model::Model;
 use super::state::{check_len, StateError};
 use crate::linalg::cholesky::{ltl_factor_in_place, ltl_factor_work_len, ltl_solve_in_place, ltl_solve_vjp, CholeskyError};
-use crate::scalar::{c, Real};
+use crate::scalar::{c, re, Real};
 use crate::spatial::{Force, Motion, SpatialInertia};
 
 /// Why forward dynamics failed.
@@ -32,6 +32,24 @@ pub enum DynamicsError {
     /// The mass matrix is not positive definite (e.g. a massless link without armature).
     #[error("mass matrix: {0}")]
     MassMatrix(#[from] CholeskyError),
+    /// A result is NaN or infinite (a non-finite input, or a state far outside the model's range).
+    #[error("{quantity}[{index}] is {value}, not finite")]
+    NonFinite {
+        /// Which result (q̈, q̄, q̇̄, τ̄).
+        quantity: &'static str,
+        /// Its first non-finite entry.
+        index: usize,
+        /// That entry's value (its real part).
+        value: f64,
+    },
+}
+
+/// `Ok` if every entry of `v` is finite (on the real part), else [`DynamicsError::NonFinite`].
+fn check_finite<T: Real>(quantity: &'static str, v: &[T]) -> Result<(), DynamicsError> {
+    match v.iter().position(|x| !re(*x).is_finite()) {
+        None => Ok(()),
+        Some(index) => Err(DynamicsError::NonFinite { quantity, index, value: re(v[index]) }),
+    }
 }
 
 /// The Newton–Euler intermediates of [`bias_forces`], kept for its adjoint.
@@ -143,6 +161,7 @@ impl DynamicsScratch {
 /// Adjoint of [`bias_forces`]: given c̄, **adds** S̄ and Ī into `kin_bar`, q̇̄ into `qd_bar`,
 /// and (if `f_ext_bar` is non-empty) f̄_ext,i = −f̄_i. `fwd` is the forward result. Sweeps
 /// the backward pass's adjoint root-to-leaves, then the forward pass's leaves-to-root.
+#[allow(clippy::too_many_arguments)] // the forward's inputs, its tape, and one cotangent per input
 pub fn bias_forces_vjp(
     model: &Model,
     kin: &Kinematics<f64>,
@@ -167,9 +186,10 @@ pub fn bias_forces_vjp(
             Some(p) => fb[p],
             None => Force::zero(),
         };
-        for k in link.joint.v_start..link.joint.v_start + link.joint.kind.nv() {
-            f += kin.subspace[k].as_cotangent().scale(bias_bar[k]);
-            kin_bar.subspace[k] += fwd.force[i].as_cotangent().scale(bias_bar[k]);
+        let dofs = link.joint.v_start..link.joint.v_start + link.joint.kind.nv();
+        for ((s, sb), &w) in kin.subspace[dofs.clone()].iter().zip(&mut kin_bar.subspace[dofs.clone()]).zip(&bias_bar[dofs]) {
+            f += s.as_cotangent().scale(w);
+            *sb += fwd.force[i].as_cotangent().scale(w);
         }
         fb[i] = f;
     }
@@ -342,6 +362,7 @@ impl<T: Real> ForwardDynamics<T> {
 /// forward kinematics, Newton–Euler bias forces, and, with [`MassMatrixMode::Refresh`], the
 /// mass matrix with armature and its Cholesky factor; then the solve. `tau` is the generalised
 /// force (N, N·m) per dof; `f_ext` world-frame wrenches per link, or empty. Results in `data`.
+/// Errors: wrong lengths, a mass matrix that is not positive definite, a non-finite q̈.
 pub fn forward_dynamics<T: Real>(
     model: &Model,
     q: &[T],
@@ -359,11 +380,11 @@ pub fn forward_dynamics<T: Real>(
         data.factor.copy_from_slice(&data.mass_matrix);
         ltl_factor_in_place(&mut data.factor, model.nv, &data.kinematics.dof_parent, &mut data.factor_work)?;
     }
-    for k in 0..model.nv {
-        data.qdd[k] = tau[k] - data.bias.bias[k];
+    for ((a, t), c) in data.qdd.iter_mut().zip(tau).zip(&data.bias.bias) {
+        *a = *t - *c;
     }
     ltl_solve_in_place(&data.factor, model.nv, &data.kinematics.dof_parent, &mut data.qdd)?;
-    Ok(())
+    check_finite("qdd", &data.qdd)
 }
 
 /// Cotangents of [`forward_dynamics`]'s inputs, and the scratch its adjoint needs.
@@ -451,7 +472,9 @@ pub fn forward_dynamics_vjp(
         bar.mass_matrix.iter_mut().for_each(|x| *x = 0.0);
     }
     forward_kinematics_vjp(model, q, &data.kinematics, &mut bar.kinematics, &mut bar.q)?;
-    Ok(())
+    check_finite("q_bar", &bar.q)?;
+    check_finite("qd_bar", &bar.qd)?;
+    check_finite("tau_bar", &bar.tau)
 }
 
 /// q̈(q, q̇, τ) of a model as one flat function, for the gradient checks: input (q, q̇, τ),

@@ -241,8 +241,8 @@ impl Model {
         let mut out = vec![None; self.nv];
         for (i, link) in self.links.iter().enumerate() {
             let mut prev = link.parent.and_then(|p| last[p]);
-            for k in link.joint.v_start..link.joint.v_start + link.joint.kind.nv() {
-                out[k] = prev;
+            for (k, slot) in out.iter_mut().enumerate().skip(link.joint.v_start).take(link.joint.kind.nv()) {
+                *slot = prev;
                 prev = Some(k);
             }
             last[i] = prev;
