@@ -9,8 +9,9 @@ use num_dual::Dual64;
 use proptest::prelude::*;
 use shac::sim::builder::{random_state, random_tree, random_tree_with, RandomTree};
 use shac::sim::dynamics::{
-    bias_forces, bias_forces_vjp, forward_dynamics, forward_dynamics_vjp, mass_matrix, mass_matrix_vjp, BiasForces,
-    DynamicsScratch, ForwardDynamics, ForwardDynamicsBar, MassMatrixMode,
+    acceleration_stage_vjp, bias_forces, bias_forces_vjp, forward_dynamics, forward_dynamics_vjp, mass_matrix,
+    mass_matrix_vjp, position_stage_vjp, velocity_stage_vjp, BiasForces, DynamicsScratch, ForwardDynamics,
+    ForwardDynamicsBar, MassMatrixMode,
 };
 use shac::sim::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, Kinematics, KinematicsBar};
 use shac::sim::model::{JointType, Model};
@@ -34,7 +35,8 @@ enum Stage {
     Bias,
     /// q ↦ H's lower triangle.
     MassMatrix,
-    /// (q, q̇, τ, f_ext) ↦ q̈.
+    /// (q, q̇, τ, f_ext) ↦ (q̈, link poses, link twists): the three stages, with the poses and
+    /// twists as further outputs, as contact and observations consume them.
     Acceleration,
     /// (q₀, q, q̇, τ) ↦ q̈ with H and its factor formed at q₀ (the cached mass matrix).
     CachedAcceleration,
@@ -75,7 +77,8 @@ impl GenericFunction for StageFn {
         match self.stage {
             Stage::Kinematics => 25 * nl + 6 * nv,
             Stage::Velocities => 6 * nl,
-            Stage::Bias | Stage::Acceleration | Stage::CachedAcceleration => nv,
+            Stage::Acceleration => nv + 18 * nl,
+            Stage::Bias | Stage::CachedAcceleration => nv,
             Stage::MassMatrix => tri(nv),
         }
     }
@@ -115,7 +118,9 @@ impl GenericFunction for StageFn {
                 let (qd, rest) = rest.split_at(nv);
                 let (tau, fe) = rest.split_at(nv);
                 forward_dynamics(m, q, qd, tau, &forces(fe, nl), MassMatrixMode::Refresh, &mut d).unwrap();
-                out = d.qdd;
+                out = d.qdd.clone();
+                d.kinematics.pose.iter().for_each(|p| push_transform(&mut out, p));
+                d.bias.velocity.iter().for_each(|v| out.extend(v.to_array()));
             }
             Stage::CachedAcceleration => {
                 let mut d = ForwardDynamics::new(m);
@@ -198,7 +203,17 @@ fn stage_vjp(f: &StageFn, x: &[f64], yb: &[f64]) -> Vec<f64> {
             let mut d = ForwardDynamics::new(m);
             forward_dynamics(m, q, qd, tau, &forces(fe, nl), MassMatrixMode::Refresh, &mut d).unwrap();
             let mut bar = ForwardDynamicsBar::new(m);
-            forward_dynamics_vjp(m, q, qd, &d, yb, MassMatrixMode::Refresh, &mut bar).unwrap();
+            // The stages' adjoints in reverse, with the pose and twist cotangents injected the
+            // way contact's adjoint injects them.
+            acceleration_stage_vjp(m, qd, &d, &yb[..nv], MassMatrixMode::Refresh, &mut bar).unwrap();
+            for i in 0..nl {
+                bar.velocity[i] += Motion::from_slice(&yb[nv + 12 * nl + 6 * i..]);
+            }
+            velocity_stage_vjp(m, qd, &d, &mut bar).unwrap();
+            for i in 0..nl {
+                bar.kinematics.pose[i].accumulate(&transform(&yb[nv + 12 * i..]));
+            }
+            position_stage_vjp(m, q, &d, &mut bar).unwrap();
             out[..nq].copy_from_slice(&bar.q);
             out[nq..nq + nv].copy_from_slice(&bar.qd);
             out[nq + nv..nq + 2 * nv].copy_from_slice(&bar.tau);

@@ -101,11 +101,23 @@ pub fn bias_forces<T: Real>(
     f_ext: &[Force<T>],
     out: &mut BiasForces<T>,
 ) -> Result<(), StateError> {
+    body_velocities(model, kin, qd, &mut out.velocity)?;
+    bias_forces_given_velocities(model, kin, qd, f_ext, out)
+}
+
+/// [`bias_forces`] after its first pass: `out.velocity` must already hold the link twists of
+/// (kin, qd) (from [`body_velocities`]), e.g. because contact forces were computed from them.
+pub fn bias_forces_given_velocities<T: Real>(
+    model: &Model,
+    kin: &Kinematics<T>,
+    qd: &[T],
+    f_ext: &[Force<T>],
+    out: &mut BiasForces<T>,
+) -> Result<(), StateError> {
     check_len("qd", model.nv, qd.len())?;
     if !f_ext.is_empty() {
         check_len("f_ext", model.links.len(), f_ext.len())?;
     }
-    body_velocities(model, kin, qd, &mut out.velocity)?;
     let a0 = base_acceleration::<T>(model);
     for (i, link) in model.links.iter().enumerate() {
         let (s, e) = (link.joint.v_start, link.joint.v_start + link.joint.kind.nv());
@@ -159,8 +171,7 @@ impl DynamicsScratch {
 }
 
 /// Adjoint of [`bias_forces`]: given c̄, **adds** S̄ and Ī into `kin_bar`, q̇̄ into `qd_bar`,
-/// and (if `f_ext_bar` is non-empty) f̄_ext,i = −f̄_i. `fwd` is the forward result. Sweeps
-/// the backward pass's adjoint root-to-leaves, then the forward pass's leaves-to-root.
+/// and (if `f_ext_bar` is non-empty) f̄_ext,i = −f̄_i. `fwd` is the forward result.
 #[allow(clippy::too_many_arguments)] // the forward's inputs, its tape, and one cotangent per input
 pub fn bias_forces_vjp(
     model: &Model,
@@ -173,13 +184,40 @@ pub fn bias_forces_vjp(
     f_ext_bar: &mut [Force<f64>],
     scratch: &mut DynamicsScratch,
 ) -> Result<(), StateError> {
+    let mut velocity_bar = std::mem::take(&mut scratch.velocity);
+    velocity_bar.iter_mut().for_each(|v| *v = Motion::zero());
+    let result = bias_forces_given_velocities_vjp(model, kin, qd, fwd, bias_bar, kin_bar, qd_bar, f_ext_bar, &mut velocity_bar, scratch)
+        .and_then(|()| body_velocities_vjp(model, kin, qd, &mut velocity_bar, &mut kin_bar.subspace, qd_bar));
+    scratch.velocity = velocity_bar;
+    result
+}
+
+/// Adjoint of [`bias_forces_given_velocities`]: given c̄, **adds** S̄ and Ī into `kin_bar`, q̇̄
+/// into `qd_bar`, f̄_ext,i = −f̄_i into `f_ext_bar` (if non-empty), and the cotangents of the
+/// link twists `fwd.velocity` into `velocity_bar` (to be pushed through
+/// [`body_velocities_vjp`] together with any other consumer's). Sweeps the backward pass's
+/// adjoint root-to-leaves, then the acceleration pass's leaves-to-root.
+#[allow(clippy::too_many_arguments)] // the forward's inputs, its tape, and one cotangent per input
+pub fn bias_forces_given_velocities_vjp(
+    model: &Model,
+    kin: &Kinematics<f64>,
+    qd: &[f64],
+    fwd: &BiasForces<f64>,
+    bias_bar: &[f64],
+    kin_bar: &mut KinematicsBar,
+    qd_bar: &mut [f64],
+    f_ext_bar: &mut [Force<f64>],
+    velocity_bar: &mut [Motion<f64>],
+    scratch: &mut DynamicsScratch,
+) -> Result<(), StateError> {
     check_len("qd", model.nv, qd.len())?;
     check_len("bias_bar", model.nv, bias_bar.len())?;
     check_len("qd_bar", model.nv, qd_bar.len())?;
+    check_len("velocity_bar", model.links.len(), velocity_bar.len())?;
     if !f_ext_bar.is_empty() {
         check_len("f_ext_bar", model.links.len(), f_ext_bar.len())?;
     }
-    let (vb, ab, fb) = (&mut scratch.velocity, &mut scratch.acceleration, &mut scratch.force);
+    let (vb, ab, fb) = (velocity_bar, &mut scratch.acceleration, &mut scratch.force);
     // Backward pass, adjoint (parents first): f̄_i = f̄_p + Σ c̄_k S_k, S̄_k += c̄_k f_i.
     for (i, link) in model.links.iter().enumerate() {
         let mut f = match link.parent {
@@ -202,7 +240,7 @@ pub fn bias_forces_vjp(
         let (i_bar_v, v_bar_h) = inertia.apply_vjp(v, &h_bar);
         kin_bar.inertia[i] += i_bar_a + i_bar_v;
         ab[i] = a_bar;
-        vb[i] = v_bar_cross + v_bar_h;
+        vb[i] += v_bar_cross + v_bar_h;
         if !f_ext_bar.is_empty() {
             f_ext_bar[i] += -*f;
         }
@@ -219,8 +257,7 @@ pub fn bias_forces_vjp(
             ab[p] += a_bar;
         }
     }
-    // Velocity pass, adjoint.
-    body_velocities_vjp(model, kin, qd, vb, &mut kin_bar.subspace, qd_bar)
+    Ok(())
 }
 
 /// The joint-space mass matrix H(q) + diag(armature), row-major nv×nv with both triangles
@@ -358,11 +395,11 @@ impl<T: Real> ForwardDynamics<T> {
     }
 }
 
-/// Forward dynamics q̈ = H(q)⁻¹(τ − c(q, q̇) + Σ Jᵢᵀ f_ext,i) (spec §3.3 steps 1, 2, 5–7):
-/// forward kinematics, Newton–Euler bias forces, and, with [`MassMatrixMode::Refresh`], the
-/// mass matrix with armature and its Cholesky factor; then the solve. `tau` is the generalised
-/// force (N, N·m) per dof; `f_ext` world-frame wrenches per link, or empty. Results in `data`.
-/// Errors: wrong lengths, a mass matrix that is not positive definite, a non-finite q̈.
+/// Forward dynamics q̈ = H(q)⁻¹(τ − c(q, q̇) + Σ Jᵢᵀ f_ext,i) (spec §3.3 steps 1, 2, 5–7): the
+/// three stages [`position_stage`], [`velocity_stage`] and [`acceleration_stage`] in a row.
+/// `tau` is the generalised force (N, N·m) per dof; `f_ext` world-frame wrenches per link, or
+/// empty. Results in `data`. Errors: wrong lengths, a mass matrix that is not positive
+/// definite, a non-finite q̈.
 pub fn forward_dynamics<T: Real>(
     model: &Model,
     q: &[T],
@@ -372,9 +409,37 @@ pub fn forward_dynamics<T: Real>(
     mode: MassMatrixMode,
     data: &mut ForwardDynamics<T>,
 ) -> Result<(), DynamicsError> {
+    position_stage(model, q, data)?;
+    velocity_stage(model, qd, data)?;
+    acceleration_stage(model, qd, tau, f_ext, mode, data)
+}
+
+/// Position stage: forward kinematics at q into `data.kinematics` (link poses
+/// `data.kinematics.pose`, world frame).
+pub fn position_stage<T: Real>(model: &Model, q: &[T], data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
+    Ok(forward_kinematics(model, q, &mut data.kinematics)?)
+}
+
+/// Velocity stage: the link twists at (q, q̇) into `data.bias.velocity` (world frame about the
+/// world origin). Needs the position stage.
+pub fn velocity_stage<T: Real>(model: &Model, qd: &[T], data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
+    Ok(body_velocities(model, &data.kinematics, qd, &mut data.bias.velocity)?)
+}
+
+/// Acceleration stage: bias forces with the external wrenches `f_ext` (computed by the caller,
+/// e.g. from `data.kinematics.pose` and `data.bias.velocity`), then with
+/// [`MassMatrixMode::Refresh`] the mass matrix with armature and its tree Cholesky factor, then
+/// the solve for `data.qdd`. Needs the position and velocity stages.
+pub fn acceleration_stage<T: Real>(
+    model: &Model,
+    qd: &[T],
+    tau: &[T],
+    f_ext: &[Force<T>],
+    mode: MassMatrixMode,
+    data: &mut ForwardDynamics<T>,
+) -> Result<(), DynamicsError> {
     check_len("tau", model.nv, tau.len())?;
-    forward_kinematics(model, q, &mut data.kinematics)?;
-    bias_forces(model, &data.kinematics, qd, f_ext, &mut data.bias)?;
+    bias_forces_given_velocities(model, &data.kinematics, qd, f_ext, &mut data.bias)?;
     if mode == MassMatrixMode::Refresh {
         mass_matrix(model, &data.kinematics, &mut data.composite, &mut data.mass_matrix)?;
         data.factor.copy_from_slice(&data.mass_matrix);
@@ -401,8 +466,13 @@ pub struct ForwardDynamicsBar {
     /// H̄ (lower triangle) accumulated over the calls that used the current cached factor;
     /// flushed into q̄ of the call that formed it.
     pub mass_matrix: Vec<f64>,
-    /// Cotangents of the position stage (scratch of each call).
+    /// Cotangents of the position stage. Other consumers of the poses `data.kinematics.pose`
+    /// (contact, muscles, observations) add theirs into `kinematics.pose` before
+    /// [`position_stage_vjp`], which consumes everything and leaves it zero.
     pub kinematics: KinematicsBar,
+    /// Cotangents of the link twists `data.bias.velocity`: [`acceleration_stage_vjp`] adds the
+    /// dynamics' share, other consumers add theirs, [`velocity_stage_vjp`] consumes them.
+    pub velocity: Vec<Motion<f64>>,
     scratch: DynamicsScratch,
     b_bar: Vec<f64>,
 }
@@ -418,6 +488,7 @@ impl ForwardDynamicsBar {
             f_ext: vec![Force::zero(); model.links.len()],
             mass_matrix: vec![0.0; nv * nv],
             kinematics: KinematicsBar::new(model),
+            velocity: vec![Motion::zero(); model.links.len()],
             scratch: DynamicsScratch::new(model),
             b_bar: vec![0.0; nv],
         }
@@ -431,17 +502,36 @@ impl ForwardDynamicsBar {
         self.f_ext.iter_mut().for_each(|x| *x = Force::zero());
         self.mass_matrix.iter_mut().for_each(|x| *x = 0.0);
         self.kinematics.clear();
+        self.velocity.iter_mut().for_each(|x| *x = Motion::zero());
     }
 }
 
-/// Adjoint of [`forward_dynamics`] at (q, q̇) with `data` its forward result: given q̈̄, adds
-/// into `bar`: τ̄ += b̄ and c̄ = −b̄ with b̄ = H⁻¹q̈̄, H̄ += −sym(b̄ q̈ᵀ) (into `bar.mass_matrix`),
-/// then the bias-force adjoint (q̄, q̇̄, f̄_ext). If `mode` is `Refresh` (H was formed at this
-/// q), the accumulated H̄ is also pushed through [`mass_matrix_vjp`] into q̄ and cleared; with
-/// `Cached`, H̄ waits for the `Refresh` call (sweep the substeps in reverse).
+/// Adjoint of [`forward_dynamics`] (all three stages) at (q, q̇) with `data` its forward
+/// result: [`acceleration_stage_vjp`], [`velocity_stage_vjp`], [`position_stage_vjp`] in a row.
+/// Use the three separately when other consumers of the poses or twists (contact, muscles)
+/// must add their cotangents in between.
 pub fn forward_dynamics_vjp(
     model: &Model,
     q: &[f64],
+    qd: &[f64],
+    data: &ForwardDynamics<f64>,
+    qdd_bar: &[f64],
+    mode: MassMatrixMode,
+    bar: &mut ForwardDynamicsBar,
+) -> Result<(), DynamicsError> {
+    acceleration_stage_vjp(model, qd, data, qdd_bar, mode, bar)?;
+    velocity_stage_vjp(model, qd, data, bar)?;
+    position_stage_vjp(model, q, data, bar)
+}
+
+/// Adjoint of [`acceleration_stage`]: given q̈̄, adds into `bar`: τ̄ += b̄ with b̄ = H⁻¹q̈̄;
+/// H̄ += −sym(b̄ q̈ᵀ) (into `bar.mass_matrix`); with c̄ = −b̄ the bias-force adjoint: f̄_ext
+/// (into `bar.f_ext`), q̇̄, S̄ and Ī (into `bar.kinematics`) and the twist cotangents (into
+/// `bar.velocity`). If `mode` is `Refresh` (H was formed at this call), the accumulated H̄ is
+/// also pushed through [`mass_matrix_vjp`] and cleared; with `Cached`, H̄ waits for the
+/// `Refresh` call (sweep the substeps in reverse).
+pub fn acceleration_stage_vjp(
+    model: &Model,
     qd: &[f64],
     data: &ForwardDynamics<f64>,
     qdd_bar: &[f64],
@@ -455,8 +545,7 @@ pub fn forward_dynamics_vjp(
         bar.tau[k] += bar.b_bar[k];
         bar.b_bar[k] = -bar.b_bar[k];
     }
-    bar.kinematics.clear();
-    bias_forces_vjp(
+    bias_forces_given_velocities_vjp(
         model,
         &data.kinematics,
         qd,
@@ -465,16 +554,32 @@ pub fn forward_dynamics_vjp(
         &mut bar.kinematics,
         &mut bar.qd,
         &mut bar.f_ext,
+        &mut bar.velocity,
         &mut bar.scratch,
     )?;
     if mode == MassMatrixMode::Refresh {
         mass_matrix_vjp(model, &data.kinematics, &data.composite, &bar.mass_matrix, &mut bar.kinematics, &mut bar.scratch)?;
         bar.mass_matrix.iter_mut().for_each(|x| *x = 0.0);
     }
-    forward_kinematics_vjp(model, q, &data.kinematics, &mut bar.kinematics, &mut bar.q)?;
-    check_finite("q_bar", &bar.q)?;
     check_finite("qd_bar", &bar.qd)?;
     check_finite("tau_bar", &bar.tau)
+}
+
+/// Adjoint of [`velocity_stage`]: pushes the twist cotangents in `bar.velocity` (from the
+/// acceleration stage's adjoint and any other consumer) into S̄ and q̇̄, and leaves
+/// `bar.velocity` zero.
+pub fn velocity_stage_vjp(model: &Model, qd: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) -> Result<(), DynamicsError> {
+    body_velocities_vjp(model, &data.kinematics, qd, &mut bar.velocity, &mut bar.kinematics.subspace, &mut bar.qd)?;
+    bar.velocity.iter_mut().for_each(|x| *x = Motion::zero());
+    check_finite("qd_bar", &bar.qd)
+}
+
+/// Adjoint of [`position_stage`]: pushes `bar.kinematics` (poses, including any other
+/// consumer's cotangents, S̄ and Ī) into q̄, and leaves `bar.kinematics` zero.
+pub fn position_stage_vjp(model: &Model, q: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) -> Result<(), DynamicsError> {
+    forward_kinematics_vjp(model, q, &data.kinematics, &mut bar.kinematics, &mut bar.q)?;
+    bar.kinematics.clear();
+    check_finite("q_bar", &bar.q)
 }
 
 /// q̈(q, q̇, τ) of a model as one flat function, for the gradient checks: input (q, q̇, τ),
