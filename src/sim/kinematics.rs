@@ -24,8 +24,10 @@
 //!
 //! So for ball and free joints the quaternion obeys quaṫ = ½ (0, ω) ⊗ quat with ω in the
 //! anchor frame (the "spatial" angular velocity), and a root free joint's position obeys
-//! ṗ = v + ω × p — exactly dflex's integrator (§3.7). R(quat) is the standard polynomial map
-//! (MuJoCo's `mju_quat2Mat`), used without normalisation.
+//! ṗ = v + ω × p — exactly dflex's integrator (§3.7). A quaternion is normalised before use,
+//! R(quat/‖quat‖), as MuJoCo's `mj_kinematics` does: every q then gives proper rotations (so H
+//! stays positive definite off the unit sphere, e.g. under finite-difference probes), and the
+//! derivative along quat itself is zero.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -119,13 +121,32 @@ pub fn quat_to_rotation_vjp(q: &[f64], rb: &Matrix3<f64>, q_bar: &mut [f64]) {
         - 4.0 * z * (r(0, 0) + r(1, 1));
 }
 
+/// R(quat/‖quat‖): the rotation of the normalised quaternion (w, x, y, z).
+pub fn unit_quat_to_rotation<T: Real>(q: &[T]) -> Matrix3<T> {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    quat_to_rotation(&[q[0] / n, q[1] / n, q[2] / n, q[3] / n])
+}
+
+/// Adjoint of [`unit_quat_to_rotation`]: with q̂ = q/‖q‖ and ḡ = ∂⟨R̄, R(q̂)⟩/∂q̂, adds
+/// (ḡ − q̂(q̂·ḡ))/‖q‖ to `q_bar`.
+pub fn unit_quat_to_rotation_vjp(q: &[f64], rb: &Matrix3<f64>, q_bar: &mut [f64]) {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    let u = [q[0] / n, q[1] / n, q[2] / n, q[3] / n];
+    let mut g = [0.0; 4];
+    quat_to_rotation_vjp(&u, rb, &mut g);
+    let ug: f64 = u.iter().zip(&g).map(|(a, b)| a * b).sum();
+    for k in 0..4 {
+        q_bar[k] += (g[k] - u[k] * ug) / n;
+    }
+}
+
 /// X_J(q), the joint transform (the child's link frame in its joint frame); `q` is the joint's
 /// own slice of q (length `kind.nq()`). Revolute: Rodrigues, Rot(a, θ) = 1 + sin θ [a]× +
 /// (1 − cos θ)[a]×² (Featherstone eq. 2.19 for the pose).
 pub fn joint_transform<T: Real>(joint: &Joint, q: &[T]) -> Transform<T> {
     match joint.kind {
-        JointType::Free => Transform::new(quat_to_rotation(&q[3..7]), Vector3::new(q[0], q[1], q[2])),
-        JointType::Ball => Transform::new(quat_to_rotation(&q[0..4]), Vector3::zeros()),
+        JointType::Free => Transform::new(unit_quat_to_rotation(&q[3..7]), Vector3::new(q[0], q[1], q[2])),
+        JointType::Ball => Transform::new(unit_quat_to_rotation(&q[0..4]), Vector3::zeros()),
         JointType::Revolute => {
             let k = skew(&vec3::<T>(&joint.axis));
             let (s, co) = (q[0].sin(), q[0].cos());
@@ -144,9 +165,9 @@ pub fn joint_transform_vjp(joint: &Joint, q: &[f64], xb: &Transform<f64>, q_bar:
             q_bar[0] += xb.pos.x;
             q_bar[1] += xb.pos.y;
             q_bar[2] += xb.pos.z;
-            quat_to_rotation_vjp(&q[3..7], &xb.rot, &mut q_bar[3..7]);
+            unit_quat_to_rotation_vjp(&q[3..7], &xb.rot, &mut q_bar[3..7]);
         }
-        JointType::Ball => quat_to_rotation_vjp(&q[0..4], &xb.rot, &mut q_bar[0..4]),
+        JointType::Ball => unit_quat_to_rotation_vjp(&q[0..4], &xb.rot, &mut q_bar[0..4]),
         JointType::Revolute => {
             let k = skew(&joint.axis);
             let d = k * q[0].cos() + k * k * q[0].sin();

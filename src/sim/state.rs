@@ -10,8 +10,8 @@
 use super::model::Model;
 use crate::scalar::Real;
 
-/// q and q̇ of one system. Quaternions in q are expected to be unit; the forward maps use them
-/// as given (no normalisation), the integrator renormalises.
+/// q and q̇ of one system. Quaternions in q should be unit (the integrator renormalises);
+/// kinematics normalises them before use, so any nonzero quaternion is a valid input.
 #[derive(Clone, Debug, PartialEq)]
 pub struct State<T: Real> {
     /// Generalised coordinates q (length `Model::nq`).
