@@ -8,7 +8,9 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use shac::sim::builder::{random_state, random_tree_with, RandomTree};
+use nalgebra::{Isometry3, Matrix3, Vector3};
+use shac::sim::builder::{random_state, random_tree_with, LinkSpec, ModelBuilder, RandomTree};
+use shac::sim::model::JointType;
 use shac::linalg::cholesky::{factor_in_place, ltl_factor_in_place};
 use shac::sim::dynamics::{
     bias_forces, forward_dynamics, forward_dynamics_vjp, mass_matrix, BiasForces, ForwardDynamics, ForwardDynamicsBar,
@@ -20,14 +22,37 @@ use shac::sim::model::Model;
 use shac::sim::state::State;
 use shac_oracles::montecarlo::seeded_rng;
 
-fn setup() -> (Model, State<f64>, Vec<f64>) {
-    let mut rng = seeded_rng(15);
-    // A floating base with hinges, slides, balls and welds below it, like the task models.
+/// A random 15-link tree: a floating base with hinges, slides, balls and welds below it.
+fn random_15() -> Model {
     let opts = RandomTree { min_links: 15, max_links: 15, free_root: true, nested_free: false, ..RandomTree::default() };
-    let model = random_tree_with(&mut rng, &opts);
-    let state = random_state(&model, &mut rng);
-    let tau = vec![0.1; model.nv];
-    (model, state, tau)
+    random_tree_with(&mut seeded_rng(15), &opts)
+}
+
+/// A humanoid-shaped tree (the MuJoCo humanoid's topology, nv = 26): a free torso; a 2-hinge
+/// abdomen; legs of hip ball, knee hinge, 2-hinge ankle; arms of 2-hinge shoulder and elbow.
+/// Multi-hinge joints are chains with massless intermediate links, as the MJCF loader makes them.
+fn humanoid_like() -> Model {
+    let mut b = ModelBuilder::new();
+    let inertia = |spec: LinkSpec, m: f64| spec.inertia(m, Vector3::new(0.0, 0.0, -0.15), Matrix3::from_diagonal(&Vector3::new(0.02, 0.02, 0.005)) * m);
+    let at = |x: f64, y: f64, z: f64| Isometry3::translation(x, y, z);
+    let torso = b.add_link(inertia(LinkSpec::new("torso", None, JointType::Free), 8.0)).unwrap();
+    let add = |b: &mut ModelBuilder, name: &str, parent: usize, kind: JointType, axis: Vector3<f64>, x: Isometry3<f64>, m: f64| {
+        let spec = LinkSpec::new(name, Some(parent), kind).axis(axis).x_pj(x).armature(0.02);
+        let spec = if m > 0.0 { inertia(spec, m) } else { spec.inertia(0.0, Vector3::zeros(), Matrix3::zeros()) };
+        b.add_link(spec).unwrap()
+    };
+    let az = add(&mut b, "abdomen_z", torso, JointType::Revolute, Vector3::z(), at(0.0, 0.0, -0.3), 0.0);
+    let pelvis = add(&mut b, "abdomen_y", az, JointType::Revolute, Vector3::y(), Isometry3::identity(), 6.0);
+    for side in [-1.0, 1.0] {
+        let thigh = add(&mut b, "hip", pelvis, JointType::Ball, Vector3::z(), at(0.0, 0.1 * side, -0.1), 4.0);
+        let shin = add(&mut b, "knee", thigh, JointType::Revolute, Vector3::y(), at(0.0, 0.0, -0.4), 2.5);
+        let ax = add(&mut b, "ankle_x", shin, JointType::Revolute, Vector3::x(), at(0.0, 0.0, -0.4), 0.0);
+        add(&mut b, "ankle_y", ax, JointType::Revolute, Vector3::y(), Isometry3::identity(), 1.0);
+        let s1 = add(&mut b, "shoulder1", torso, JointType::Revolute, Vector3::x(), at(0.0, 0.2 * side, 0.2), 0.0);
+        let upper = add(&mut b, "shoulder2", s1, JointType::Revolute, Vector3::y(), Isometry3::identity(), 1.5);
+        add(&mut b, "elbow", upper, JointType::Revolute, Vector3::y(), at(0.0, 0.0, -0.3), 1.0);
+    }
+    b.build()
 }
 
 fn forward(m: &Model, s: &State<f64>, tau: &[f64], d: &mut ForwardDynamics<f64>, mode: MassMatrixMode) {
@@ -41,11 +66,18 @@ fn forward_and_vjp(m: &Model, s: &State<f64>, tau: &[f64], d: &mut ForwardDynami
 }
 
 fn bench(c: &mut Criterion) {
-    let (m, s, tau) = setup();
+    bench_model(c, "random tree", &random_15());
+    bench_model(c, "humanoid-like", &humanoid_like());
+}
+
+fn bench_model(c: &mut Criterion, label: &str, m: &Model) {
+    let s = random_state(m, &mut seeded_rng(7));
+    let tau = vec![0.1; m.nv];
+    let m = m.clone();
     let mut d = ForwardDynamics::new(&m);
     let mut bar = ForwardDynamicsBar::new(&m);
     let qdd_bar = vec![1.0; m.nv];
-    let name = format!("{} links, nv = {}", m.links.len(), m.nv);
+    let name = format!("{label}, {} links, nv = {}", m.links.len(), m.nv);
     c.bench_function(&format!("sim forward dynamics (refresh H) [{name}]"), |b| {
         b.iter(|| forward(&m, black_box(&s), &tau, &mut d, MassMatrixMode::Refresh))
     });
@@ -94,8 +126,13 @@ fn bench(c: &mut Criterion) {
     // The ratio in one run: interleaved rounds, median of per-round ratios.
     let reps = 2000;
     let mut ratios = Vec::new();
-    let (mut tf, mut tv) = (Vec::new(), Vec::new());
+    let (mut tf, mut tv, mut tc) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..15 {
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            forward(&m, black_box(&s), &tau, &mut d, MassMatrixMode::Cached);
+        }
+        tc.push(t0.elapsed().as_secs_f64() / reps as f64);
         let t0 = Instant::now();
         for _ in 0..reps {
             forward(&m, black_box(&s), &tau, &mut d, MassMatrixMode::Refresh);
@@ -114,11 +151,15 @@ fn bench(c: &mut Criterion) {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
+    let (f, v, cached) = (median(&mut tf), median(&mut tv), median(&mut tc));
     println!(
-        "sim [{name}]: forward {:.2} µs, forward+VJP {:.2} µs, ratio (forward+VJP)/forward = {:.2}",
-        median(&mut tf) * 1e6,
-        median(&mut tv) * 1e6,
-        median(&mut ratios)
+        "sim [{name}]: forward {:.2} µs, forward+VJP {:.2} µs, ratio (forward+VJP)/forward = {:.2}; \
+         cached-H forward {:.2} µs, so a substep with H refreshed every 16 costs {:.2} µs",
+        f * 1e6,
+        v * 1e6,
+        median(&mut ratios),
+        cached * 1e6,
+        (f + 15.0 * cached) / 16.0 * 1e6
     );
 }
 
