@@ -15,9 +15,9 @@ use shac::sim::dynamics::{
 };
 use shac::sim::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, Kinematics, KinematicsBar};
 use shac::sim::model::{JointType, Model};
-use shac::linalg::cholesky::CholeskyError;
+use shac::linalg::cholesky::{ltl_factor_in_place, ltl_solve_in_place, CholeskyError};
 use shac::spatial::{Force, Motion, SpatialInertia};
-use shac_oracles::check::{dot_product_test, standard_normal_vec, DotOptions};
+use shac_oracles::check::{dot_product_test, dot_product_test_random, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::seed;
 use shac_oracles::GenericFunction;
@@ -483,6 +483,71 @@ proptest! {
         for x in h.to_array() {
             prop_assert!(x.eps.abs() <= 1e-10 * mag, "dh/dt = {} (scale {mag})", x.eps);
         }
+    }
+}
+
+/// q̈ as a function of the joints' armatures (model parameters), for the armature cotangent.
+struct ArmatureFn {
+    model: Model,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    tau: Vec<f64>,
+}
+impl GenericFunction for ArmatureFn {
+    fn input_dim(&self) -> usize {
+        self.model.links.len()
+    }
+    fn output_dim(&self) -> usize {
+        self.model.nv
+    }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        // H + diag(armature) with the armatures as inputs: form H with zero armature in the
+        // model, add x on the diagonal, factor and solve, exactly as `acceleration_stage` does.
+        let mut m = self.model.clone();
+        m.links.iter_mut().for_each(|l| l.joint.armature = 0.0);
+        let lift = |v: &[f64]| v.iter().map(|a| T::from_subset(a)).collect::<Vec<T>>();
+        let nv = m.nv;
+        let mut kin = Kinematics::new(&m);
+        forward_kinematics(&m, &lift(&self.q), &mut kin).unwrap();
+        let mut bias = BiasForces::new(&m);
+        bias_forces(&m, &kin, &lift(&self.qd), &[], &mut bias).unwrap();
+        let mut h = vec![T::zero(); nv * nv];
+        mass_matrix(&m, &kin, &mut vec![SpatialInertia::zero(); m.links.len()], &mut h).unwrap();
+        for (i, l) in m.links.iter().enumerate() {
+            for k in l.joint.v_start..l.joint.v_start + l.joint.kind.nv() {
+                h[k * nv + k] += x[i];
+            }
+        }
+        let mut b: Vec<T> = (0..nv).map(|k| lift(&self.tau)[k] - bias.bias[k]).collect();
+        ltl_factor_in_place(&mut h, nv, &kin.dof_parent, &mut vec![0; nv]).unwrap();
+        ltl_solve_in_place(&h, nv, &kin.dof_parent, &mut b).unwrap();
+        b
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// The armature cotangent `ForwardDynamicsBar::armature` (summed over each joint's dofs)
+    /// passes the dot-product test against both oracles, and the forward with the model's
+    /// armature equals the one with armature as an input (bitwise: the same operations).
+    #[test]
+    fn armature_cotangent(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let model = random_tree(&mut rng, 6);
+        let st = random_state(&model, &mut rng);
+        let tau = standard_normal_vec(&mut rng, model.nv);
+        let x: Vec<f64> = model.links.iter().map(|l| l.joint.armature).collect();
+        let f = ArmatureFn { model: model.clone(), q: st.q.clone(), qd: st.qd.clone(), tau: tau.clone() };
+        let mut d = ForwardDynamics::new(&model);
+        forward_dynamics(&model, &st.q, &st.qd, &tau, &[], MassMatrixMode::Refresh, &mut d).unwrap();
+        prop_assert_eq!(&f.eval_f64(&x), &d.qdd);
+        let vjp = |_: &[f64], yb: &[f64]| {
+            let mut bar = ForwardDynamicsBar::new(&model);
+            forward_dynamics_vjp(&model, &st.q, &st.qd, &d, yb, MassMatrixMode::Refresh, &mut bar).unwrap();
+            model.links.iter().map(|l| (l.joint.v_start..l.joint.v_start + l.joint.kind.nv()).map(|k| bar.armature[k]).sum()).collect()
+        };
+        dot_product_test_random(&f, vjp, &x, &mut rng, &DotOptions::default())?;
     }
 }
 

@@ -466,6 +466,9 @@ pub struct ForwardDynamicsBar {
     /// H̄ (lower triangle) accumulated over the calls that used the current cached factor;
     /// flushed into q̄ of the call that formed it.
     pub mass_matrix: Vec<f64>,
+    /// The armature's cotangent per dof (accumulated): H_kk = … + armature_k, so at each flush
+    /// armature̅_k += H̄_kk. A joint's armature cotangent is the sum over its dofs.
+    pub armature: Vec<f64>,
     /// Cotangents of the position stage. Other consumers of the poses `data.kinematics.pose`
     /// (contact, muscles, observations) add theirs into `kinematics.pose` before
     /// [`position_stage_vjp`], which consumes everything and leaves it zero.
@@ -487,6 +490,7 @@ impl ForwardDynamicsBar {
             tau: vec![0.0; nv],
             f_ext: vec![Force::zero(); model.links.len()],
             mass_matrix: vec![0.0; nv * nv],
+            armature: vec![0.0; nv],
             kinematics: KinematicsBar::new(model),
             velocity: vec![Motion::zero(); model.links.len()],
             scratch: DynamicsScratch::new(model),
@@ -501,6 +505,7 @@ impl ForwardDynamicsBar {
         self.tau.iter_mut().for_each(|x| *x = 0.0);
         self.f_ext.iter_mut().for_each(|x| *x = Force::zero());
         self.mass_matrix.iter_mut().for_each(|x| *x = 0.0);
+        self.armature.iter_mut().for_each(|x| *x = 0.0);
         self.kinematics.clear();
         self.velocity.iter_mut().for_each(|x| *x = Motion::zero());
     }
@@ -528,7 +533,7 @@ pub fn forward_dynamics_vjp(
 /// H̄ += −sym(b̄ q̈ᵀ) (into `bar.mass_matrix`); with c̄ = −b̄ the bias-force adjoint: f̄_ext
 /// (into `bar.f_ext`), q̇̄, S̄ and Ī (into `bar.kinematics`) and the twist cotangents (into
 /// `bar.velocity`). If `mode` is `Refresh` (H was formed at this call), the accumulated H̄ is
-/// also pushed through [`mass_matrix_vjp`] and cleared; with `Cached`, H̄ waits for the
+/// also pushed through [`mass_matrix_vjp`] and into `bar.armature`, and cleared; with `Cached`, H̄ waits for the
 /// `Refresh` call (sweep the substeps in reverse).
 pub fn acceleration_stage_vjp(
     model: &Model,
@@ -559,6 +564,9 @@ pub fn acceleration_stage_vjp(
     )?;
     if mode == MassMatrixMode::Refresh {
         mass_matrix_vjp(model, &data.kinematics, &data.composite, &bar.mass_matrix, &mut bar.kinematics, &mut bar.scratch)?;
+        for k in 0..nv {
+            bar.armature[k] += bar.mass_matrix[k * nv + k];
+        }
         bar.mass_matrix.iter_mut().for_each(|x| *x = 0.0);
     }
     check_finite("qd_bar", &bar.qd)?;
