@@ -75,6 +75,8 @@ fn bench_model(c: &mut Criterion, label: &str, m: &Model) {
     let tau = vec![0.1; m.nv];
     let m = m.clone();
     let mut d = ForwardDynamics::new(&m);
+    // Form H and its factor once, so that the cached-H runs have one whatever the filter.
+    forward(&m, &s, &tau, &mut d, MassMatrixMode::Refresh);
     let mut bar = ForwardDynamicsBar::new(&m);
     let qdd_bar = vec![1.0; m.nv];
     let name = format!("{label}, {} links, nv = {}", m.links.len(), m.nv);

@@ -8,7 +8,7 @@ use crate::scalar::{re, Real};
 /// `parent[k]` = λ(k) < k the parent of index k in a tree (None for a root), A_kl may be nonzero
 /// only if one of k, l is an ancestor-or-self of the other. Working from the last row up,
 ///
-/// L_kk = √A_kk,  L_ki = A_ki / L_kk (i ∈ ancestors of k),  A_ij −= L_ki L_kj (i, j ancestors, j ≤ i),
+/// L_kk = √A_kk,  L_ki = A_ki · (1/L_kk) (i ∈ ancestors of k),  A_ij −= L_ki L_kj (i, j ancestors, j ≤ i),
 ///
 /// touches only the structural entries and creates no fill-in: O(n·d²) for depth d instead of
 /// O(n³/3). The joint-space mass matrix of a kinematic tree has this structure with λ the dof
@@ -34,13 +34,14 @@ pub fn ltl_factor_in_place<T: Real>(
         }
         let lkk = d.sqrt();
         a[k * n + k] = lkk;
+        let inv = T::one() / lkk;
         // The ancestors of k, nearest first: the ancestors-or-self of anc[p] are anc[p..].
         let mut depth = 0;
         let mut i = parent[k];
         while let Some(ii) = i {
             work[depth] = ii;
             depth += 1;
-            a[k * n + ii] /= lkk;
+            a[k * n + ii] *= inv;
             i = parent[ii];
         }
         let anc = &work[..depth];

@@ -56,12 +56,18 @@ pub fn solve_vjp(
     Ok(())
 }
 
+/// Scratch (number of f64) that [`solve_vjp_factor`] needs: 2n.
+pub fn solve_vjp_factor_work_len(n: usize) -> usize {
+    2 * n
+}
+
 /// Adjoint of x = (L Lᵀ)⁻¹b with respect to L, given b̄ = A⁻¹x̄ (from [`solve_vjp`]): **adds**
 ///
 /// L̄ += −tril(b̄ (Lᵀx)ᵀ + x (Lᵀb̄)ᵀ)
 ///
 /// to the lower triangle of `l_bar`. Derivation: dx = −A⁻¹(dL Lᵀ + L dLᵀ)x, so
-/// ⟨x̄, dx⟩ = −⟨b̄ (Lᵀx)ᵀ + x (Lᵀb̄)ᵀ, dL⟩ over the lower triangle. O(n²); `work` holds 2n numbers.
+/// ⟨x̄, dx⟩ = −⟨b̄ (Lᵀx)ᵀ + x (Lᵀb̄)ᵀ, dL⟩ over the lower triangle. O(n²); `work` holds
+/// [`solve_vjp_factor_work_len`]`(n)` numbers.
 pub fn solve_vjp_factor(
     l: &[f64],
     n: usize,
