@@ -1,7 +1,13 @@
 //! The property-test suite: one module per layer, named after it. Run with `cargo test`.
 //! `PROPTEST_CASES` raises the number of cases of every property (default 256).
 
+mod estimators;
 mod linalg;
+mod loss;
+mod mjcf;
+mod probe;
 mod scalar;
 mod sim_dynamics;
+mod sim_local;
 mod spatial;
+mod toys;

@@ -15,7 +15,11 @@
 //! dual numbers and finite differences; see `proptests/` for the property suite.
 
 pub mod scalar;
-pub mod spatial;
+pub mod estimators;
 pub mod linalg;
+pub mod loss;
+pub mod probe;
+pub mod spatial;
 pub mod selfcheck;
 pub mod sim;
+pub mod toys;

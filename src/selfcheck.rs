@@ -31,6 +31,11 @@ pub fn registry() -> Vec<NamedCheck> {
     checks.extend(crate::spatial::selfchecks());
     checks.extend(crate::linalg::cholesky::selfchecks());
     checks.extend(crate::sim::dynamics::selfchecks());
+    checks.extend(crate::sim::joint::selfchecks());
+    checks.extend(crate::sim::contact::selfchecks());
+    checks.extend(crate::sim::integrate::selfchecks());
+    checks.extend(crate::sim::muscle::selfchecks());
+    checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
     checks
 }
 

@@ -2,7 +2,12 @@
 //! ground penalty contact), after dflex as described in spec/shac-reference §3.
 
 pub mod builder;
+pub mod contact;
 pub mod dynamics;
+pub mod integrate;
+pub mod joint;
 pub mod kinematics;
+pub mod mjcf;
 pub mod model;
+pub mod muscle;
 pub mod state;
