@@ -4,7 +4,7 @@
 //! definite, ½q̇ᵀHq̇ = kinetic energy, twists = d/dt of the poses, bias at rest = ∇ potential,
 //! momentum conservation of a floating tree.
 
-use nalgebra::{DMatrix, RealField, Vector3};
+use nalgebra::{DMatrix, DVector, RealField, Vector3};
 use num_dual::Dual64;
 use proptest::prelude::*;
 use shac::sim::builder::{random_state, random_tree, random_tree_with, RandomTree};
@@ -583,4 +583,101 @@ fn bad_input_is_reported() {
     let mut d = ForwardDynamics::new(&m);
     let err = forward_dynamics(&m, &[0.0], &[0.0], &[0.0], &[], MassMatrixMode::Refresh, &mut d).unwrap_err();
     assert!(matches!(err, DynamicsError::MassMatrix(CholeskyError::NonPositivePivot { index: 0, .. })), "{err}");
+}
+
+/// The map T(q) from our velocities to MuJoCo's, q̇_mj = T q̇_ours, dof by dof (see
+/// fixtures/mujoco/README.md): hinge and slide 1; ball ω_body = R_Jᵀ ω_anchor; free (ω, v at the
+/// world origin) ↦ (v + ω × p, Rᵀω) with p and R the body's position and rotation.
+fn velocity_map<T: RealField + Copy>(m: &Model, q: &[T]) -> DMatrix<T> {
+    use shac::sim::kinematics::unit_quat_to_rotation;
+    let mut t = DMatrix::<T>::zeros(m.nv, m.nv);
+    for l in &m.links {
+        let (qs, vs) = (l.joint.q_start, l.joint.v_start);
+        match l.joint.kind {
+            JointType::Revolute | JointType::Prismatic => t[(vs, vs)] = T::one(),
+            JointType::Ball => {
+                let r = unit_quat_to_rotation(&q[qs..qs + 4]);
+                t.view_mut((vs, vs), (3, 3)).copy_from(&r.transpose());
+            }
+            JointType::Free => {
+                let r = unit_quat_to_rotation(&q[qs + 3..qs + 7]);
+                let p = Vector3::new(q[qs], q[qs + 1], q[qs + 2]);
+                t.view_mut((vs, vs), (3, 3)).copy_from(&(-shac::spatial::skew(&p)));
+                t.view_mut((vs, vs + 3), (3, 3)).copy_from(&nalgebra::Matrix3::identity());
+                t.view_mut((vs + 3, vs), (3, 3)).copy_from(&r.transpose());
+            }
+            JointType::Fixed => {}
+        }
+    }
+    t
+}
+
+fn fixture_numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().expect("a JSON array").iter().map(|x| x.as_f64().expect("a number")).collect()
+}
+
+/// The mass matrix and bias forces agree with MuJoCo's (`mj_fullM`, `qfrc_bias`) on every
+/// fixture model and state (fixtures/mujoco: the task models and six random trees with hinge,
+/// slide, ball and free joints and random gravity), after mapping MuJoCo's velocity convention
+/// to ours: H − A = Tᵀ(M − A)T and c = Tᵀ(c_mj + (M − A)Ṫq̇) with q̇_mj = T q̇ and A the
+/// armature (which MuJoCo adds in its own coordinates), Ṫ from dual numbers along dq/dt(q, q̇).
+///
+/// Tolerance 1e-9 relative to the norm (floor 1): both sides are exact formulas evaluated in
+/// double precision (rounding ≈ 1e-14); MuJoCo's principal-axes inertia round trip contributes
+/// ≈ 1e-12 (see `mass_properties_match_mujoco`). An error in the dynamics is of order 1.
+#[test]
+fn dynamics_match_mujoco() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/mujoco");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .expect("fixtures/mujoco exists")
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 11, "fixtures missing: run fixtures/mujoco/make_fixtures.py");
+    let mut compared = 0;
+    for file in files {
+        let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        let source = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(fx["source"].as_str().unwrap());
+        let m = shac::sim::mjcf::load_file(source).unwrap_or_else(|e| panic!("{e}"));
+        let nv = m.nv;
+        let mut arm = vec![0.0; nv];
+        for l in &m.links {
+            for k in 0..l.joint.kind.nv() {
+                arm[l.joint.v_start + k] = l.joint.armature;
+            }
+        }
+        for (s, state) in fx["states"].as_array().unwrap().iter().enumerate() {
+            let q = fixture_numbers(&state["qpos"]);
+            let qvel = DVector::from_vec(fixture_numbers(&state["qvel"]));
+            let rows: Vec<f64> = state["mass_matrix"].as_array().unwrap().iter().flat_map(fixture_numbers).collect();
+            let m_phys = DMatrix::from_row_slice(nv, nv, &rows) - DMatrix::from_diagonal(&DVector::from_vec(arm.clone()));
+            let c_mj = DVector::from_vec(fixture_numbers(&state["qfrc_bias"]));
+            let t = velocity_map::<f64>(&m, &q);
+            let qd = t.clone().lu().solve(&qvel).expect("T is invertible");
+            let dq = position_derivative(&m, &q, qd.as_slice());
+            let qdual: Vec<Dual64> = q.iter().zip(&dq).map(|(a, b)| Dual64::new(*a, *b)).collect();
+            let tdot = velocity_map::<Dual64>(&m, &qdual).map(|d| d.eps);
+            let h_expected = t.transpose() * &m_phys * &t;
+            let c_expected = t.transpose() * (c_mj + &m_phys * tdot * &qd);
+
+            let mut d = ForwardDynamics::new(&m);
+            forward_dynamics(&m, &q, qd.as_slice(), &vec![0.0; nv], &[], MassMatrixMode::Refresh, &mut d).unwrap();
+            let h = DMatrix::from_row_slice(nv, nv, &d.mass_matrix) - DMatrix::from_diagonal(&DVector::from_vec(arm.clone()));
+            let c = DVector::from_vec(d.bias.bias.clone());
+            let (eh, ec) = ((&h - &h_expected).norm(), (&c - &c_expected).norm());
+            assert!(
+                eh <= 1e-9 * h_expected.norm().max(1.0),
+                "{} state {s}: mass matrix differs from MuJoCo's by {eh:e}\nours {h:.6}\nMuJoCo {h_expected:.6}",
+                file.display()
+            );
+            assert!(
+                ec <= 1e-9 * c_expected.norm().max(1.0),
+                "{} state {s}: bias forces differ from MuJoCo's by {ec:e}\nours {c:.6}\nMuJoCo {c_expected:.6}",
+                file.display()
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared >= 33, "compared only {compared} states");
 }
