@@ -622,9 +622,13 @@ fn fixture_numbers(v: &serde_json::Value) -> Vec<f64> {
 /// to ours: H − A = Tᵀ(M − A)T and c = Tᵀ(c_mj + (M − A)Ṫq̇) with q̇_mj = T q̇ and A the
 /// armature (which MuJoCo adds in its own coordinates), Ṫ from dual numbers along dq/dt(q, q̇).
 ///
+/// For the hinge-and-slide models (cartpole, hopper, half-cheetah) q̈ with τ = qfrc_passive is
+/// compared with MuJoCo's qacc as well.
+///
 /// Tolerance 1e-9 relative to the norm (floor 1): both sides are exact formulas evaluated in
-/// double precision (rounding ≈ 1e-14); MuJoCo's principal-axes inertia round trip contributes
-/// ≈ 1e-12 (see `mass_properties_match_mujoco`). An error in the dynamics is of order 1.
+/// double precision (rounding ≈ 1e-14, times κ(M) ≲ 10⁴ for q̈); MuJoCo's principal-axes inertia
+/// round trip contributes ≈ 1e-12 (see `mass_properties_match_mujoco`). An error in the dynamics
+/// is of order 1.
 #[test]
 fn dynamics_match_mujoco() {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/mujoco");
@@ -635,7 +639,7 @@ fn dynamics_match_mujoco() {
         .collect();
     files.sort();
     assert!(files.len() >= 11, "fixtures missing: run fixtures/mujoco/make_fixtures.py");
-    let mut compared = 0;
+    let (mut compared, mut compared_qacc) = (0, 0);
     for file in files {
         let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
         let source = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(fx["source"].as_str().unwrap());
@@ -676,8 +680,19 @@ fn dynamics_match_mujoco() {
                 "{} state {s}: bias forces differ from MuJoCo's by {ec:e}\nours {c:.6}\nMuJoCo {c_expected:.6}",
                 file.display()
             );
+            // With hinges and slides only, the conventions coincide (T = 1) and armature means the
+            // same, so the accelerations compare directly: q̈ = M⁻¹(qfrc_passive − c).
+            if m.links.iter().all(|l| matches!(l.joint.kind, JointType::Revolute | JointType::Prismatic | JointType::Fixed)) {
+                let tau = fixture_numbers(&state["qfrc_passive"]);
+                forward_dynamics(&m, &q, qd.as_slice(), &tau, &[], MassMatrixMode::Refresh, &mut d).unwrap();
+                let qacc = DVector::from_vec(fixture_numbers(&state["qacc"]));
+                let e = (DVector::from_vec(d.qdd.clone()) - &qacc).norm();
+                assert!(e <= 1e-9 * qacc.norm().max(1.0), "{} state {s}: q̈ differs from MuJoCo's qacc by {e:e}", file.display());
+                compared_qacc += 1;
+            }
             compared += 1;
         }
     }
     assert!(compared >= 33, "compared only {compared} states");
+    assert!(compared_qacc >= 9, "compared q̈ in only {compared_qacc} states");
 }
