@@ -2,16 +2,21 @@
 //! armature, and forward dynamics q̈ = H⁻¹(τ − c), with their adjoints. World-frame spatial
 //! vectors throughout (see `sim::kinematics` for the convention).
 //!
-//! The stages follow MuJoCo's split and name their outputs:
-//! 1. [`forward_kinematics`] (position stage) → [`Kinematics`]: poses, S, I;
-//! 2. [`bias_forces`] (velocity stage) → c(q, q̇) − Jᵀf_ext, by RNEA with q̈ = 0;
-//! 3. [`mass_matrix`] → H(q) + diag(armature), by CRBA;
-//! 4. the Cholesky factor of H and the solve for q̈.
+//! The stages follow MuJoCo's split, each reading and writing named fields of
+//! [`ForwardDynamics`]:
+//! 1. [`position_stage`]: forward kinematics → `kinematics` (poses, S, world inertias);
+//! 2. [`velocity_stage`]: link twists → `bias.velocity`;
+//! 3. (the caller computes external wrenches f_ext from the poses and twists: contact, muscles);
+//! 4. [`acceleration_stage`]: Newton–Euler bias c(q, q̇) − Σ Jᵢᵀ f_ext,i → `bias.bias`; with
+//!    [`MassMatrixMode::Refresh`] the CRBA mass matrix H + diag(armature) → `mass_matrix` and its
+//!    tree Cholesky factor H = LᵀL → `factor`; then q̈ = H⁻¹(τ − c) → `qdd`.
 //!
-//! [`forward_dynamics`] runs them all; it can keep H and its factor from an earlier call
-//! ([`MassMatrixMode::Cached`]), as the reference refreshes them only every K substeps.
-//! [`forward_dynamics_vjp`] is its adjoint; with a cached factor it accumulates H̄ until the
-//! call at the substep where H was formed flushes it into q̄.
+//! [`forward_dynamics`] runs stages 1, 2, 4 (f_ext given). The adjoints run in reverse:
+//! [`acceleration_stage_vjp`] (yields f̄_ext and the twists' cotangents), then the caller's
+//! contact/muscle adjoints add pose and twist cotangents into [`ForwardDynamicsBar`], then
+//! [`velocity_stage_vjp`] and [`position_stage_vjp`] give q̇̄ and q̄. With a cached factor,
+//! H̄ accumulates in `ForwardDynamicsBar::mass_matrix` until the adjoint of the substep that
+//! formed H (mode `Refresh`) pushes it into that substep's q̄ (and the armature's cotangent).
 
 use super::kinematics::{
     body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, joint_velocity,
