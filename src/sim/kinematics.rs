@@ -141,8 +141,8 @@ pub fn unit_quat_to_rotation_vjp(q: &[f64], rb: &Matrix3<f64>, q_bar: &mut [f64]
 }
 
 /// X_J(q), the joint transform (the child's link frame in its joint frame); `q` is the joint's
-/// own slice of q (length `kind.nq()`). Revolute: Rodrigues, Rot(a, θ) = 1 + sin θ [a]× +
-/// (1 − cos θ)[a]×² (Featherstone eq. 2.19 for the pose).
+/// own slice of q (length `kind.nq()`). Revolute: Rodrigues, Rot(a, θ) = 1 + sin θ \[a\]× +
+/// (1 − cos θ)\[a\]×² (Featherstone eq. 2.19 for the pose).
 pub fn joint_transform<T: Real>(joint: &Joint, q: &[T]) -> Transform<T> {
     match joint.kind {
         JointType::Free => Transform::new(unit_quat_to_rotation(&q[3..7]), Vector3::new(q[0], q[1], q[2])),
@@ -158,7 +158,7 @@ pub fn joint_transform<T: Real>(joint: &Joint, q: &[T]) -> Transform<T> {
 }
 
 /// Adjoint of [`joint_transform`]: adds ∂⟨X̄, X_J(q)⟩/∂q to `q_bar` (the joint's slice).
-/// Revolute: θ̄ = ⟨R̄, cos θ [a]× + sin θ [a]×²⟩; prismatic: d̄ = a·p̄.
+/// Revolute: θ̄ = ⟨R̄, cos θ \[a\]× + sin θ \[a\]×²⟩; prismatic: d̄ = a·p̄.
 pub fn joint_transform_vjp(joint: &Joint, q: &[f64], xb: &Transform<f64>, q_bar: &mut [f64]) {
     match joint.kind {
         JointType::Free => {

@@ -9,7 +9,7 @@ use crate::scalar::Real;
 
 /// A rigid-body inertia about a frame's origin O, in that frame's axes:
 ///
-/// I = [[I_O, [h]×], [[h]×ᵀ, m·1]],  with h = m·c and I_O = I_c − m[c]×²
+/// I = [[I_O, \[h\]×], [\[h\]×ᵀ, m·1]],  with h = m·c and I_O = I_c − m\[c\]×²
 ///
 /// (Featherstone eq. 2.63), stored as (m, h, I_O) so that massless links (m = 0, h = 0) are
 /// exact. `rot_inertia` is I_O, the rotational inertia about O (kg·m²), symmetric.

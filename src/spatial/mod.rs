@@ -9,7 +9,7 @@
 //! - The spatial cross products ×ₘ ([`Motion::cross_motion`], `crm`) and ×_f
 //!   ([`Motion::cross_force`], `crf`).
 //!
-//! Every operation is generic over [`Real`](crate::scalar::Real) and has a hand-written adjoint
+//! Every operation is generic over [`Real`] and has a hand-written adjoint
 //! (`*_vjp`) on `f64`. A cotangent of a spatial quantity is held in the same type as the
 //! quantity: the pairing is the Euclidean inner product of its components (for a `Transform`,
 //! Σ R̄ᵢⱼRᵢⱼ + p̄·p over the 9 + 3 numbers; for a `SpatialInertia`, m̄m + h̄·h + ⟨Ī, I⟩_F). Each
@@ -27,7 +27,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::scalar::Real;
 
-/// [a]×, the skew-symmetric matrix with [a]×b = a × b.
+/// \[a\]×, the skew-symmetric matrix with \[a\]×b = a × b.
 #[inline(always)]
 pub fn skew<T: Real>(a: &Vector3<T>) -> Matrix3<T> {
     let z = T::zero();

@@ -67,7 +67,7 @@ impl<T: Real> Transform<T> {
     ///
     /// m' = m,  h' = g + m·p,  I' = R·I·Rᵀ − (p gᵀ + g pᵀ − 2(g·p)·1) − m·(p pᵀ − |p|²·1),
     ///
-    /// i.e. I' = R I Rᵀ − [g]×[p]× − [p]×[g]× − m[p]×², which stays exact for m = 0.
+    /// i.e. I' = R I Rᵀ − \[g\]×\[p\]× − \[p\]×\[g\]× − m\[p\]×², which stays exact for m = 0.
     #[inline(always)]
     pub fn apply_inertia(&self, i: &SpatialInertia<T>) -> SpatialInertia<T> {
         let p = self.pos;
