@@ -1,0 +1,77 @@
+//! H = LᵀL for a matrix with branch-induced sparsity, in place, without fill-in.
+
+use super::{check_square, CholeskyError};
+use crate::scalar::{re, Real};
+
+/// Overwrites the lower triangle of the row-major n×n matrix `a` with L such that A = LᵀL,
+/// for a matrix with **branch-induced sparsity** (Featherstone 2008, §6.5, Table 6.3): with
+/// `parent[k]` = λ(k) < k the parent of index k in a tree (None for a root), A_kl may be nonzero
+/// only if one of k, l is an ancestor-or-self of the other. Working from the last row up,
+///
+/// L_kk = √A_kk,  L_ki = A_ki · (1/L_kk) (i ∈ ancestors of k),  A_ij −= L_ki L_kj (i, j ancestors, j ≤ i),
+///
+/// touches only the structural entries and creates no fill-in: O(n·d²) for depth d instead of
+/// O(n³/3). The joint-space mass matrix of a kinematic tree has this structure with λ the dof
+/// parent array. Fails with [`CholeskyError::NonPositivePivot`] at the first non-positive pivot
+/// (on the real part, so f64 and dual numbers branch alike). `work` holds
+/// [`ltl_factor_work_len`]`(n)` indices; no allocation.
+pub fn ltl_factor_in_place<T: Real>(
+    a: &mut [T],
+    n: usize,
+    parent: &[Option<usize>],
+    work: &mut [usize],
+) -> Result<(), CholeskyError> {
+    check_square(a.len(), n)?;
+    super::check_parents(parent, n)?;
+    if work.len() < n {
+        return Err(CholeskyError::DimensionMismatch { expected: n, found: work.len() });
+    }
+    for k in (0..n).rev() {
+        let d = a[k * n + k];
+        let v = re(d);
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(CholeskyError::NonPositivePivot { index: k, value: v });
+        }
+        let lkk = d.sqrt();
+        a[k * n + k] = lkk;
+        let inv = T::one() / lkk;
+        // The ancestors of k, nearest first: the ancestors-or-self of anc[p] are anc[p..].
+        let mut depth = 0;
+        let mut i = parent[k];
+        while let Some(ii) = i {
+            work[depth] = ii;
+            depth += 1;
+            a[k * n + ii] *= inv;
+            i = parent[ii];
+        }
+        let anc = &work[..depth];
+        // anc[p0..] is a run of consecutive indices (chains and multi-dof joints make long
+        // runs), so there the update is a contiguous, vectorisable axpy.
+        let mut p0 = depth.saturating_sub(1);
+        while p0 > 0 && anc[p0 - 1] == anc[p0] + 1 {
+            p0 -= 1;
+        }
+        let (head, tail) = a.split_at_mut(k * n);
+        let row_k = &tail[..n];
+        for (p, &ii) in anc.iter().enumerate() {
+            let lki = row_k[ii];
+            let row_i = &mut head[ii * n..ii * n + ii + 1];
+            if p >= p0 {
+                let lo = anc[depth - 1];
+                for (x, y) in row_i[lo..=ii].iter_mut().zip(&row_k[lo..=ii]) {
+                    *x -= lki * *y;
+                }
+            } else {
+                for &jj in &anc[p..] {
+                    row_i[jj] -= lki * row_k[jj];
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Scratch (number of usize) that [`ltl_factor_in_place`] needs: n (one ancestor list).
+pub fn ltl_factor_work_len(n: usize) -> usize {
+    n
+}
