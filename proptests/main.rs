@@ -1,4 +1,5 @@
 //! The property-test suite: one module per layer, named after it. Run with `cargo test`.
 //! `PROPTEST_CASES` raises the number of cases of every property (default 256).
 
+mod envs;
 mod scalar;

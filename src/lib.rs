@@ -12,5 +12,6 @@
 //! dual numbers and finite differences; see `proptests/` for the property suite.
 
 pub mod scalar;
+pub mod envs;
 pub mod selfcheck;
 pub mod sim;
