@@ -3,3 +3,4 @@
 
 mod envs;
 mod scalar;
+mod train;

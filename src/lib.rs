@@ -14,4 +14,5 @@
 pub mod scalar;
 pub mod envs;
 pub mod selfcheck;
+pub mod train;
 pub mod sim;

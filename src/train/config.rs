@@ -1,0 +1,278 @@
+//! Training configuration: one TOML file per task × variant under `configs/`, every key
+//! overridable with `--set key=value`, validated before anything runs.
+//!
+//! Defaults are the reference's common SHAC settings (shac-reference §1.6) with CartPole's
+//! per-task values; each file under `configs/` states every key explicitly.
+
+use std::path::{Path, PathBuf};
+
+
+use serde::{Deserialize, Serialize};
+
+/// The gradient estimator / actor loss of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algo {
+    /// SHAC's short-horizon loss L₀ through the simulator (FoBG).
+    Shac,
+    /// The blend α·L₀ + (1−α)·L_λ with α = `td_blend_alpha`.
+    ShacTd,
+    /// AoBG: FoBG blended with Suh's action-space ZoBG by the α rule.
+    AobgTheo,
+    /// AoBG with the weight-space cGSG as the zeroth-order estimate.
+    AobgEmp,
+    /// Action-space ZoBG alone (α = 0).
+    ZobgTheo,
+    /// Weight-space cGSG alone (α = 0).
+    ZobgEmp,
+}
+
+impl Algo {
+    /// The name used on the command line and in file names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Shac => "shac",
+            Algo::ShacTd => "shac-td",
+            Algo::AobgTheo => "aobg-theo",
+            Algo::AobgEmp => "aobg-emp",
+            Algo::ZobgTheo => "zobg-theo",
+            Algo::ZobgEmp => "zobg-emp",
+        }
+    }
+}
+
+/// Every setting of a training run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Task name: `cartpole`.
+    pub env: String,
+    /// Estimator / loss variant.
+    pub algo: Algo,
+    /// Run seed: networks, policy noise, environment streams.
+    pub seed: u64,
+    /// Training epochs (`max_epochs`).
+    pub epochs: usize,
+    /// N, parallel environments (`num_actors`).
+    pub num_envs: usize,
+    /// h, the short-horizon window in control steps (`steps_num`).
+    pub horizon: usize,
+    /// γ, discount.
+    pub gamma: f64,
+    /// λ of the TD(λ) critic targets and of L_λ.
+    pub lambda: f64,
+    /// Initial actor learning rate.
+    pub actor_lr: f64,
+    /// Initial critic learning rate.
+    pub critic_lr: f64,
+    /// Learning rate the linear schedule moves toward (1e-5 in the reference).
+    pub lr_end: f64,
+    /// Polyak coefficient α of the target critic: θ′ ← α θ′ + (1−α) θ.
+    pub target_alpha: f64,
+    /// Passes over the critic dataset per epoch.
+    pub critic_iterations: usize,
+    /// Sequential minibatches per critic pass.
+    pub num_batch: usize,
+    /// Adam (β₁, β₂) for actor and critic.
+    pub betas: [f64; 2],
+    /// Global L2 norm the gradients are clipped to.
+    pub grad_norm: f64,
+    /// Actor hidden widths.
+    pub actor_hidden: Vec<usize>,
+    /// Critic hidden widths.
+    pub critic_hidden: Vec<usize>,
+    /// Initial log σ of the Gaussian policy.
+    pub actor_logstd_init: f64,
+    /// Randomised start states.
+    pub stochastic_init: bool,
+    /// A checkpoint every this many epochs (and at the end).
+    pub save_interval: usize,
+    /// α of the `shac-td` blend α·L₀ + (1−α)·L_λ.
+    pub td_blend_alpha: f64,
+    /// σ of the action-space noise (`aobg-theo`, `zobg-theo`).
+    pub zobg_sigma: f64,
+    /// σ of the weight-space perturbation (`aobg-emp`, `zobg-emp`).
+    pub cgsg_sigma: f64,
+    /// cGSG queries per window.
+    pub cgsg_queries: usize,
+    /// γ − ε of the α rule (the bound on α·B).
+    pub alpha_bound: f64,
+    /// Episodes `eval` rolls out by default.
+    pub eval_episodes: usize,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            env: "cartpole".into(),
+            algo: Algo::Shac,
+            seed: 0,
+            epochs: 500,
+            num_envs: 64,
+            horizon: 32,
+            gamma: 0.99,
+            lambda: 0.95,
+            actor_lr: 1e-2,
+            critic_lr: 1e-3,
+            lr_end: 1e-5,
+            target_alpha: 0.2,
+            critic_iterations: 16,
+            num_batch: 4,
+            betas: [0.7, 0.95],
+            grad_norm: 1.0,
+            actor_hidden: vec![64, 64],
+            critic_hidden: vec![64, 64],
+            actor_logstd_init: -1.0,
+            stochastic_init: true,
+            save_interval: 100,
+            td_blend_alpha: 0.83,
+            zobg_sigma: 0.1,
+            cgsg_sigma: 0.1,
+            cgsg_queries: 5,
+            alpha_bound: 0.2,
+            eval_episodes: 4,
+        }
+    }
+}
+
+/// Why a configuration was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML, or a key is unknown or has the wrong type.
+    #[error("config {path}: {message}")]
+    Parse {
+        /// The file (or `--set` for overrides).
+        path: PathBuf,
+        /// toml's message, with line and column.
+        message: String,
+    },
+    /// An override is not of the form `key=value`.
+    #[error("--set {0:?}: expected key=value")]
+    Override(String),
+    /// A value is out of its range.
+    #[error("config key `{key}`: {reason}")]
+    Invalid {
+        /// The key.
+        key: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+/// Parses one `--set` value as TOML (number, boolean, array, quoted string); a bare word that
+/// is not TOML is taken as a string, so `--set algo=shac-td` works.
+fn override_value(raw: &str) -> toml::Value {
+    match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.into()),
+    }
+}
+
+impl TrainConfig {
+    /// Reads the TOML file at `path`, applies `overrides` (`key=value` strings, in order) and
+    /// validates the result.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.into(), source })?;
+        Self::from_toml(&text, path, overrides)
+    }
+
+    /// Parses TOML `text` (named `origin` in errors), applies `overrides` and validates.
+    pub fn from_toml(text: &str, origin: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
+        let parse_err = |e: toml::de::Error| ConfigError::Parse { path: origin.into(), message: e.to_string() };
+        // Parse the file alone first, straight from the text, so that its errors carry lines.
+        toml::from_str::<Self>(text).map_err(parse_err)?;
+        let mut table = toml::from_str::<toml::Table>(text).map_err(parse_err)?;
+        for o in overrides {
+            let (k, v) = o.split_once('=').ok_or_else(|| ConfigError::Override(o.clone()))?;
+            table.insert(k.trim().to_string(), override_value(v.trim()));
+        }
+        let cfg = Self::from_table(table, Path::new("--set"))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    fn from_table(table: toml::Table, origin: &Path) -> Result<Self, ConfigError> {
+        toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse { path: origin.into(), message: e.to_string() })
+    }
+
+    /// Checks every range; the first violation is returned.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |key, reason: &str| Err(ConfigError::Invalid { key, reason: reason.to_string() });
+        let positive = [
+            ("actor_lr", self.actor_lr),
+            ("critic_lr", self.critic_lr),
+            ("lr_end", self.lr_end),
+            ("grad_norm", self.grad_norm),
+            ("zobg_sigma", self.zobg_sigma),
+            ("cgsg_sigma", self.cgsg_sigma),
+            ("alpha_bound", self.alpha_bound),
+        ];
+        for (key, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(key, &format!("must be a finite number > 0, got {v}"));
+            }
+        }
+        let counts = [
+            ("epochs", self.epochs),
+            ("num_envs", self.num_envs),
+            ("horizon", self.horizon),
+            ("critic_iterations", self.critic_iterations),
+            ("num_batch", self.num_batch),
+            ("save_interval", self.save_interval),
+            ("cgsg_queries", self.cgsg_queries),
+            ("eval_episodes", self.eval_episodes),
+        ];
+        for (key, v) in counts {
+            if v == 0 {
+                return bad(key, "must be at least 1");
+            }
+        }
+        let unit = [
+            ("lambda", self.lambda),
+            ("target_alpha", self.target_alpha),
+            ("td_blend_alpha", self.td_blend_alpha),
+        ];
+        for (key, v) in unit {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(key, &format!("must lie in [0, 1], got {v}"));
+            }
+        }
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return bad("gamma", &format!("must lie in (0, 1], got {}", self.gamma));
+        }
+        if self.betas.iter().any(|b| !(0.0..1.0).contains(b)) {
+            return bad("betas", &format!("each must lie in [0, 1), got {:?}", self.betas));
+        }
+        if !self.actor_logstd_init.is_finite() {
+            return bad("actor_logstd_init", "must be finite");
+        }
+        if self.num_batch > self.num_envs * self.horizon {
+            return bad("num_batch", "must not exceed num_envs × horizon (the critic dataset size)");
+        }
+        if self.actor_hidden.contains(&0) || self.actor_hidden.is_empty() {
+            return bad("actor_hidden", "needs at least one layer, each of width ≥ 1");
+        }
+        if self.critic_hidden.contains(&0) || self.critic_hidden.is_empty() {
+            return bad("critic_hidden", "needs at least one layer, each of width ≥ 1");
+        }
+        if self.env != "cartpole" {
+            return bad("env", &format!("unknown task {:?} (available: cartpole)", self.env));
+        }
+        Ok(())
+    }
+
+    /// lr(epoch) = lr₀ + (lr_end − lr₀)·epoch/epochs, the reference's linear schedule (§1.1).
+    pub fn learning_rate(&self, lr0: f64, epoch: usize) -> f64 {
+        lr0 + (self.lr_end - lr0) * epoch as f64 / self.epochs as f64
+    }
+}

@@ -1,0 +1,10 @@
+//! Training runs: configuration, metrics, plots (and, with the networks and losses, the SHAC
+//! loop, checkpoints and evaluation).
+
+pub mod config;
+pub mod metrics;
+pub mod plot;
+
+pub use config::{Algo, ConfigError, TrainConfig};
+pub mod atomic;
+pub mod presets;

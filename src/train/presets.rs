@@ -1,0 +1,15 @@
+//! The configuration files under `configs/`, embedded so that `shac train --env E --algo A`
+//! works from any directory.
+
+use super::config::Algo;
+
+/// (task, variant, TOML text) for every shipped configuration.
+pub const PRESETS: &[(&str, Algo, &str)] = &[
+    ("cartpole", Algo::Shac, include_str!("../../configs/cartpole_shac.toml")),
+    ("cartpole", Algo::ShacTd, include_str!("../../configs/cartpole_shac_td.toml")),
+];
+
+/// The shipped TOML for `env` × `algo`, if there is one.
+pub fn preset(env: &str, algo: Algo) -> Option<&'static str> {
+    PRESETS.iter().find(|(e, a, _)| *e == env && *a == algo).map(|p| p.2)
+}
