@@ -11,8 +11,9 @@
 //! a hand-written adjoint (VJP) on `f64`. The `shac-oracles` crate judges each pair with
 //! dual numbers and finite differences; see `proptests/` for the property suite.
 
-pub mod scalar;
 pub mod envs;
+pub mod nn;
+pub mod scalar;
 pub mod selfcheck;
-pub mod train;
 pub mod sim;
+pub mod train;
