@@ -2,5 +2,6 @@
 //! `PROPTEST_CASES` raises the number of cases of every property (default 256).
 
 mod envs;
+mod loss;
 mod scalar;
 mod train;

@@ -12,6 +12,7 @@
 //! dual numbers and finite differences; see `proptests/` for the property suite.
 
 pub mod envs;
+pub mod loss;
 pub mod nn;
 pub mod scalar;
 pub mod selfcheck;
