@@ -53,15 +53,6 @@ fn bad_configs_are_refused() {
     assert!(err.contains("f.toml") && err.contains("bogus") && err.contains("line 2"), "{err}");
 }
 
-/// The linear schedule starts at lr₀ and reaches lr_end only after the last epoch.
-#[test]
-fn learning_rate_schedule() {
-    let c = cartpole(&["epochs=10"]).unwrap();
-    assert_eq!(c.learning_rate(1e-2, 0), 1e-2);
-    assert!((c.learning_rate(1e-2, 10) - 1e-5).abs() < 1e-15);
-    assert!(c.learning_rate(1e-2, 9) > 1e-5);
-}
-
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 

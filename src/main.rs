@@ -2,7 +2,12 @@
 
 use std::process::ExitCode;
 
+use std::path::PathBuf;
+
 use clap::{Parser, Subcommand};
+use shac::train::config::{Algo, TrainConfig};
+use shac::train::presets::preset;
+use shac::train::run::{self, TrainOptions};
 
 #[derive(Parser)]
 #[command(name = "shac", version, about = "SHAC through a differentiable simulator, every gradient checked")]
@@ -23,13 +28,138 @@ enum Command {
         #[arg(long, default_value_t = 8)]
         trials: usize,
     },
+    /// Train a policy: `shac train --env cartpole --algo shac --seed 0 --out runs/cartpole`, or
+    /// continue one with `shac train --resume runs/cartpole`.
+    Train {
+        /// Task (with --algo, selects the shipped config `configs/<env>_<algo>.toml`).
+        #[arg(long, default_value = "cartpole")]
+        env: String,
+        /// Variant: shac, shac-td, aobg-theo, aobg-emp, zobg-theo, zobg-emp.
+        #[arg(long, default_value = "shac")]
+        algo: String,
+        /// A TOML config file instead of the shipped one.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Run seed (overrides the config's).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Epochs (overrides the config's).
+        #[arg(long)]
+        epochs: Option<usize>,
+        /// Override any config key: --set key=value (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        overrides: Vec<String>,
+        /// The run folder.
+        #[arg(long, default_value = "runs/run")]
+        out: PathBuf,
+        /// Continue the run in this folder from its checkpoint.
+        #[arg(long, conflicts_with_all = ["config", "seed", "epochs", "overrides"])]
+        resume: Option<PathBuf>,
+        /// Stop after this many epochs of this invocation (resume later with --resume).
+        #[arg(long)]
+        stop_after: Option<usize>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Roll out a trained run's deterministic policy and print its mean return.
+    Eval {
+        /// The run folder.
+        run: PathBuf,
+        /// Episodes (default: the config's eval_episodes).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Print {"mean_return","std_return","episodes"} as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Overlay learning curves (each path a run folder or a folder of seed runs; mean ± std).
+    Plot {
+        /// Run folders.
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// The PNG to write.
+        #[arg(long, default_value = "learning_curves.png")]
+        out: PathBuf,
+    },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Check { seed, trials } => run_check(seed, trials),
+        Command::Train { env, algo, config, seed, epochs, overrides, out, resume, stop_after, quiet } => {
+            let opts = TrainOptions { stop_after, progress: !quiet };
+            report(train(env, algo, config, seed, epochs, overrides, out, resume, &opts))
+        }
+        Command::Eval { run, episodes, json } => report(eval(run, episodes, json)),
+        Command::Plot { runs, out } => report(run::plot_runs(&runs, &out).map(|()| println!("wrote {}", out.display())).map_err(Into::into)),
     }
+}
+
+fn report(r: Result<(), Box<dyn std::error::Error>>) -> ExitCode {
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn train(
+    env: String,
+    algo: String,
+    config: Option<PathBuf>,
+    seed: Option<u64>,
+    epochs: Option<usize>,
+    mut overrides: Vec<String>,
+    out: PathBuf,
+    resume: Option<PathBuf>,
+    opts: &TrainOptions,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let state = if let Some(dir) = resume {
+        run::resume(&dir, opts)?
+    } else {
+        overrides.extend(seed.map(|s| format!("seed={s}")));
+        overrides.extend(epochs.map(|e| format!("epochs={e}")));
+        let cfg = match config {
+            Some(path) => TrainConfig::load(&path, &overrides)?,
+            None => {
+                let a: Algo = toml::Value::String(algo.clone())
+                    .try_into()
+                    .map_err(|_| format!("unknown --algo {algo:?} (shac, shac-td, aobg-theo, aobg-emp, zobg-theo, zobg-emp)"))?;
+                let text = preset(&env, a).ok_or_else(|| format!("no shipped config for --env {env} --algo {algo}; pass --config"))?;
+                TrainConfig::from_toml(text, std::path::Path::new(&format!("configs/{env}_{}.toml", algo.replace('-', "_"))), &overrides)?
+            }
+        };
+        run::train(cfg, &out, opts)?
+    };
+    let last = state.metrics.last();
+    println!(
+        "epoch {}/{}  env_steps {}  episode_reward {}  wall {:.1}s",
+        state.epoch,
+        state.config.epochs,
+        state.env_steps,
+        last.and_then(|m| m.episode_reward).map_or("–".into(), |r| format!("{r:.2}")),
+        state.wall_seconds
+    );
+    Ok(())
+}
+
+fn eval(dir: PathBuf, episodes: Option<usize>, json: bool) -> Result<(), Box<dyn std::error::Error>> {
+    let episodes = match episodes {
+        Some(k) => k,
+        None => run::load_checkpoint(&dir)?.config.eval_episodes,
+    };
+    let r = run::eval(&dir, episodes)?;
+    if json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!("mean return {:.3} ± {:.3} over {} episodes", r.mean_return, r.std_return, r.episodes);
+    }
+    Ok(())
 }
 
 fn run_check(seed: u64, trials: usize) -> ExitCode {

@@ -270,9 +270,4 @@ impl TrainConfig {
         }
         Ok(())
     }
-
-    /// lr(epoch) = lr₀ + (lr_end − lr₀)·epoch/epochs, the reference's linear schedule (§1.1).
-    pub fn learning_rate(&self, lr0: f64, epoch: usize) -> f64 {
-        lr0 + (self.lr_end - lr0) * epoch as f64 / self.epochs as f64
-    }
 }

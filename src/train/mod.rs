@@ -8,3 +8,9 @@ pub mod plot;
 pub use config::{Algo, ConfigError, TrainConfig};
 pub mod atomic;
 pub mod presets;
+pub mod critic_fit;
+pub mod rollout;
+pub mod trainer;
+
+pub use trainer::{Trainer, TrainerState, TrainError};
+pub mod run;

@@ -1,0 +1,205 @@
+//! One short-horizon window: the differentiable rollout of the stochastic policy through the
+//! batched environment (design.md, "How data flows through one training epoch", steps 1–3),
+//! and its reverse sweep.
+//!
+//! Forward, for t = 0 … h−1 (shac-reference §1.3):
+//!   aₜ = tanh(μ_θ(norm(oₜ)) + σ ⊙ εₜ), (sₜ₊₁, oₜ₊₁, rₜ) = step(sₜ, aₜ),
+//!   V̂ₜ = V′(norm(ōₜ₊₁)) with ōₜ₊₁ the pre-reset observation,
+//! where `norm` is the normaliser frozen at the window start and V′ the target critic. The live
+//! normaliser is updated with o₀ and with every returned (post-reset) oₜ₊₁.
+//!
+//! Reverse, for t = h−1 … 0, given ∂L/∂rₜ and ∂L/∂V̂ₜ:
+//!   value VJP → observation VJP → environment step VJP → policy VJP.
+//! The cotangents of sₜ and oₜ carry to step t−1 only for environments not reset at t−1: a
+//! reset (and the window start) cuts the gradient, as the reference's state cloning does.
+
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::envs::{BatchedEnv, StepCotangents, Task};
+use crate::nn::{standard_normal_fill, Actor, ActorTape, ActorWorkspace, Critic, MlpTape, MlpWorkspace, RunningMeanStd};
+
+/// What a window keeps for its loss, its reverse sweep and the critic's dataset.
+/// Per-step arrays are indexed `[t]` and hold N rows; loss arrays are env-major (`env·h + t`).
+#[derive(Default)]
+pub struct WindowRecord {
+    /// N.
+    pub num_envs: usize,
+    /// h.
+    pub horizon: usize,
+    /// The normaliser frozen at the window start.
+    pub frozen: Option<RunningMeanStd>,
+    /// sₜ before each step (N × state_dim).
+    pub states: Vec<Vec<f64>>,
+    /// norm(oₜ), the actor's inputs (N × obs_dim): the critic's dataset inputs.
+    pub norm_obs: Vec<Vec<f64>>,
+    /// The actor's tapes (hold aₜ = tanh(…)).
+    pub actor_tapes: Vec<ActorTape>,
+    /// The target critic's tapes at norm(ōₜ₊₁).
+    pub value_tapes: Vec<MlpTape>,
+    /// done (terminated or truncated) at step t, per environment.
+    pub done: Vec<Vec<bool>>,
+    /// invalid (NaN/explosion) at step t, per environment.
+    pub invalid: Vec<Vec<bool>>,
+    /// rₜ, env-major.
+    pub rewards: Vec<f64>,
+    /// V̂ₜ, env-major.
+    pub next_values: Vec<f64>,
+    /// terminated, env-major.
+    pub terminated: Vec<bool>,
+    /// truncated, env-major.
+    pub truncated: Vec<bool>,
+    /// How many steps were flagged invalid.
+    pub invalid_steps: usize,
+}
+
+/// The largest |V̂| the reference accepts before it stops with an error.
+pub const VALUE_LIMIT: f64 = 1e6;
+
+/// Rolls the policy out for h steps (module doc). `noise`: draw εₜ from `rng` (stochastic
+/// policy, as in training), or use ε = 0. `on_step` sees each step's rewards and done flags
+/// (episode bookkeeping). Reuses `rec`'s buffers.
+#[allow(clippy::too_many_arguments)]
+pub fn rollout<K: Task>(
+    env: &mut BatchedEnv<K>,
+    actor: &Actor,
+    target_critic: &Critic,
+    obs_rms: &mut RunningMeanStd,
+    rng: &mut ChaCha8Rng,
+    horizon: usize,
+    rec: &mut WindowRecord,
+    mut on_step: impl FnMut(&[f64], &dyn Fn(usize) -> bool),
+) {
+    let n = env.num_envs();
+    let (sd, od, ad) = (env.task().state_dim(), env.task().obs_dim(), env.task().act_dim());
+    let frozen = obs_rms.clone();
+    rec.num_envs = n;
+    rec.horizon = horizon;
+    rec.states.resize(horizon, Vec::new());
+    rec.norm_obs.resize(horizon, Vec::new());
+    rec.actor_tapes.resize_with(horizon, ActorTape::new);
+    rec.value_tapes.resize_with(horizon, MlpTape::new);
+    rec.done.resize(horizon, Vec::new());
+    rec.invalid.resize(horizon, Vec::new());
+    for v in [&mut rec.rewards, &mut rec.next_values] {
+        v.clear();
+        v.resize(n * horizon, 0.0);
+    }
+    for v in [&mut rec.terminated, &mut rec.truncated] {
+        v.clear();
+        v.resize(n * horizon, false);
+    }
+    rec.invalid_steps = 0;
+    let obs0 = env.observations();
+    obs_rms.update(&obs0);
+    let mut nobs = vec![0.0; n * od];
+    frozen.normalize(&obs0, &mut nobs);
+    let mut eps = vec![0.0; n * ad];
+    for t in 0..horizon {
+        rec.states[t].clear();
+        rec.states[t].extend_from_slice(env.states());
+        debug_assert_eq!(rec.states[t].len(), n * sd);
+        standard_normal_fill(rng, &mut eps);
+        let actions = actor.forward(&nobs, Some(&eps), &mut rec.actor_tapes[t]).to_vec();
+        rec.norm_obs[t].clone_from(&nobs);
+        let out = env.step(&actions);
+        obs_rms.update(&out.obs);
+        frozen.normalize(&out.obs, &mut nobs);
+        // V′ at the pre-reset observation; an invalid one (NaN or exploded) is replaced by the
+        // post-reset observation, whose value the loss never uses (the step is terminated).
+        let mut pre = out.obs_before_reset.clone();
+        for i in (0..n).filter(|&i| out.invalid[i]) {
+            pre[i * od..(i + 1) * od].copy_from_slice(&out.obs[i * od..(i + 1) * od]);
+        }
+        let mut npre = vec![0.0; n * od];
+        frozen.normalize(&pre, &mut npre);
+        let values = target_critic.forward(&npre, &mut rec.value_tapes[t]);
+        for i in 0..n {
+            let k = i * horizon + t;
+            rec.rewards[k] = out.rewards[i];
+            rec.next_values[k] = values[i];
+            rec.terminated[k] = out.terminated[i];
+            rec.truncated[k] = out.truncated[i];
+        }
+        rec.done[t] = (0..n).map(|i| out.done(i)).collect();
+        rec.invalid_steps += out.invalid.iter().filter(|&&b| b).count();
+        rec.invalid[t] = out.invalid;
+        on_step(&out.rewards, &|i| rec.done[t][i]);
+    }
+    rec.frozen = Some(frozen);
+}
+
+/// Scratch buffers of the reverse sweep.
+#[derive(Default)]
+pub struct SweepWorkspace {
+    actor: ActorWorkspace,
+    critic: MlpWorkspace,
+    target_bar: Vec<f64>,
+}
+
+/// The reverse sweep of [`rollout`]: given ∂L/∂rₜ and ∂L/∂V̂ₜ (env-major, from the loss's
+/// adjoint), ADDS ∂L/∂θ to `grad` (the actor's flat layout). See the module doc.
+#[allow(clippy::too_many_arguments)]
+pub fn reverse_sweep<K: Task>(
+    task: &K,
+    actor: &Actor,
+    target_critic: &Critic,
+    rec: &WindowRecord,
+    d_rewards: &[f64],
+    d_next_values: &[f64],
+    grad: &mut [f64],
+    ws: &mut SweepWorkspace,
+) {
+    let (n, h) = (rec.num_envs, rec.horizon);
+    let (sd, od, ad) = (task.state_dim(), task.obs_dim(), task.act_dim());
+    let frozen = rec.frozen.as_ref().expect("reverse_sweep after rollout");
+    ws.target_bar.clear();
+    ws.target_bar.resize(target_critic.num_params(), 0.0);
+    let mut carry_state = vec![0.0; n * sd];
+    let mut carry_obs = vec![0.0; n * od];
+    let mut nobs_bar = vec![0.0; n * od];
+    let mut obs_bar = vec![0.0; n * od];
+    for t in (0..h).rev() {
+        // Value VJP: V̄ₜ → norm(ōₜ₊₁)̄ (the target critic's own parameters are not trained here).
+        let value_bar: Vec<f64> = (0..n).map(|i| d_next_values[i * h + t]).collect();
+        target_critic.vjp(&rec.value_tapes[t], &value_bar, Some(&mut nobs_bar), &mut ws.target_bar, &mut ws.critic);
+        // Observation VJP through the frozen normaliser, plus what later steps sent back.
+        frozen.normalize_vjp(&nobs_bar, &mut obs_bar);
+        for (o, c) in obs_bar.iter_mut().zip(&carry_obs) {
+            *o += c;
+        }
+        // Environment step VJP, per environment in parallel; an invalid step passes nothing.
+        let actions = rec.actor_tapes[t].action();
+        let states = &rec.states[t];
+        let cots: Vec<StepCotangents> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                if rec.invalid[t][i] {
+                    return StepCotangents { state: vec![0.0; sd], action: vec![0.0; ad] };
+                }
+                task.step_vjp(
+                    &states[i * sd..(i + 1) * sd],
+                    &actions[i * ad..(i + 1) * ad],
+                    &carry_state[i * sd..(i + 1) * sd],
+                    &obs_bar[i * od..(i + 1) * od],
+                    d_rewards[i * h + t],
+                )
+            })
+            .collect();
+        // Policy VJP: āₜ → θ̄ (accumulated) and norm(oₜ)̄.
+        let action_bar: Vec<f64> = cots.iter().flat_map(|c| c.action.iter().copied()).collect();
+        actor.vjp(&rec.actor_tapes[t], &action_bar, Some(&mut nobs_bar), grad, &mut ws.actor);
+        frozen.normalize_vjp(&nobs_bar, &mut carry_obs);
+        // Carry sₜ̄, oₜ̄ into step t−1 unless environment i was reset there (or t is the start).
+        for (i, c) in cots.iter().enumerate() {
+            let cut = t == 0 || rec.done[t - 1][i];
+            let s = &mut carry_state[i * sd..(i + 1) * sd];
+            if cut {
+                s.fill(0.0);
+                carry_obs[i * od..(i + 1) * od].fill(0.0);
+            } else {
+                s.copy_from_slice(&c.state);
+            }
+        }
+    }
+}
