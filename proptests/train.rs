@@ -107,3 +107,190 @@ fn metrics_files_and_plot() {
     assert_eq!(&bytes[1..4], b"PNG");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+mod window_gradient {
+    //! The whole SHAC actor gradient of one window — rollout through CartPole, frozen
+    //! normaliser, target-critic bootstrap, L₀/L_λ blend, resets inside the window — against
+    //! both oracles: the generic forward below re-runs the window on dual numbers from the
+    //! recorded start states, noise and reset pattern; the adjoint under test is
+    //! `rollout::reverse_sweep` fed by `loss::actor_loss_vjp`.
+
+    use proptest::prelude::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use shac::envs::{BatchedEnv, CartPole, Task};
+    use shac::loss::{actor_loss, actor_loss_vjp, LossParams, LossWeights, Window};
+    use shac::nn::{Actor, Critic, RunningMeanStd};
+    use shac::train::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord};
+    use shac_oracles::check::{dot_product_test_random, DotOptions};
+    use shac_oracles::strategies::{float_in, seed};
+    use shac_oracles::GenericFunction;
+
+    struct WindowLoss<'a> {
+        actor: &'a Actor,
+        critic: &'a Critic,
+        rec: &'a WindowRecord,
+        noise: Vec<Vec<f64>>,
+        params: LossParams,
+    }
+
+    impl GenericFunction for WindowLoss<'_> {
+        fn input_dim(&self) -> usize {
+            self.actor.num_params()
+        }
+        fn output_dim(&self) -> usize {
+            1
+        }
+        fn eval<T: nalgebra::RealField + Copy>(&self, theta: &[T]) -> Vec<T> {
+            let task = CartPole;
+            let (n, h, sd) = (self.rec.num_envs, self.rec.horizon, task.state_dim());
+            let frozen = self.rec.frozen.as_ref().unwrap();
+            let crit: Vec<T> = self.critic.params().iter().map(|p| shac::scalar::c(*p)).collect();
+            let konst = |v: &[f64]| v.iter().map(|x| shac::scalar::c::<T>(*x)).collect::<Vec<T>>();
+            let mut states: Vec<Vec<T>> = (0..n).map(|i| konst(&self.rec.states[0][i * sd..(i + 1) * sd])).collect();
+            let (mut rewards, mut values) = (vec![T::zero(); n * h], vec![T::zero(); n * h]);
+            for t in 0..h {
+                let obs: Vec<T> = states.iter().flat_map(|s| task.observation(s)).collect();
+                let actions = self.actor.forward_generic(theta, &frozen.normalize_generic(&obs), Some(&self.noise[t]));
+                for i in 0..n {
+                    let next = task.dynamics(&states[i], &actions[i..i + 1]);
+                    rewards[i * h + t] = task.reward(&next, &actions[i..i + 1]);
+                    let nobs = frozen.normalize_generic(&task.observation(&next));
+                    values[i * h + t] = self.critic.forward_generic(&crit, &nobs)[0];
+                    // A reset replaces the state by a constant (the gradient is cut).
+                    states[i] = if self.rec.done[t][i] && t + 1 < h {
+                        konst(&self.rec.states[t + 1][i * sd..(i + 1) * sd])
+                    } else {
+                        next
+                    };
+                }
+            }
+            let w = Window::new(n, h, &rewards, &values, &self.rec.terminated, &self.rec.truncated).unwrap();
+            vec![actor_loss(&w, &self.params).loss]
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// N = 3 environments, h = 5 steps; environments 0 and 1 time out inside the window
+        /// (at steps 1 and 3), so the reset cut and the time-out bootstrap are exercised.
+        #[test]
+        fn shac_window_gradient_dot_product(s in seed(), alpha in float_in(0.0, 1.0)) {
+            let mut rng = ChaCha8Rng::seed_from_u64(s);
+            let task = CartPole;
+            let actor = Actor::new(5, &[6, 5], 1, &mut rng).unwrap();
+            let critic = Critic::new(5, &[6], &mut rng).unwrap();
+            let mut env = BatchedEnv::new(CartPole, 3, s, true);
+            let mut snap = env.snapshot();
+            snap.progress = vec![238, 236, 3];
+            env.restore(&snap).unwrap();
+            let mut obs_rms = RunningMeanStd::new(5);
+            let warm: Vec<f64> = (0..40).map(|k| ((k * 37 % 17) as f64 - 8.0) * 0.3).collect();
+            obs_rms.update(&warm);
+            let mut rec = WindowRecord::default();
+            rollout(&mut env, &actor, &critic, &mut obs_rms, &mut rng, 5, &mut rec, |_, _| {});
+            prop_assert!(rec.done[1][0] && rec.done[3][1] && !rec.done.iter().any(|d| d[2]));
+            let params = LossParams::new(0.99, 0.95, LossWeights::blend(alpha)).unwrap();
+            let noise = rec.actor_tapes.iter().map(|t| t.noise().unwrap().to_vec()).collect();
+            let f = WindowLoss { actor: &actor, critic: &critic, rec: &rec, noise, params };
+            let w = Window::new(3, 5, &rec.rewards, &rec.next_values, &rec.terminated, &rec.truncated).unwrap();
+            let d = actor_loss_vjp(&w, &params, 1.0);
+            let mut grad = vec![0.0; actor.num_params()];
+            reverse_sweep(&task, &actor, &critic, &rec, &d.d_rewards, &d.d_next_values, &mut grad, &mut SweepWorkspace::default());
+            let theta = actor.params().to_vec();
+            let vjp = |x: &[f64], yb: &[f64]| {
+                assert_eq!(x, &theta[..], "the adjoint is evaluated at the recorded parameters");
+                grad.iter().map(|g| g * yb[0]).collect()
+            };
+            dot_product_test_random(&f, vjp, &theta, &mut rng, &DotOptions::default())?;
+        }
+    }
+}
+
+mod runs {
+    //! Whole runs: bitwise determinism across thread counts, exact resume from a checkpoint,
+    //! evaluation output.
+
+    use std::path::{Path, PathBuf};
+
+    use shac::envs::CartPole;
+    use shac::train::config::TrainConfig;
+    use shac::train::metrics::EpochMetrics;
+    use shac::train::presets::preset;
+    use shac::train::run::{self, TrainOptions};
+    use shac::train::{Algo, Trainer, TrainerState};
+
+    /// A small but complete configuration: 4 environments × 32 steps for 8 epochs (256 steps,
+    /// so every episode times out and resets once), small networks, 2 critic passes.
+    fn small(algo: Algo) -> TrainConfig {
+        let text = preset("cartpole", algo).unwrap();
+        let o = ["num_envs=4", "epochs=8", "actor_hidden=[16, 16]", "critic_hidden=[16]", "critic_iterations=2", "save_interval=3"];
+        TrainConfig::from_toml(text, Path::new("small"), &o.map(String::from)).unwrap()
+    }
+
+    fn without_wall(m: &[EpochMetrics]) -> Vec<EpochMetrics> {
+        m.iter().cloned().map(|r| EpochMetrics { wall_seconds: 0.0, ..r }).collect()
+    }
+
+    fn comparable(mut s: TrainerState) -> TrainerState {
+        s.wall_seconds = 0.0;
+        s.metrics = without_wall(&s.metrics);
+        s
+    }
+
+    fn temp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("shac-runs-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    /// The same seed and configuration give bitwise-identical metrics and parameters on 1 and
+    /// 2 rayon threads, for SHAC and for the TD(λ) blend.
+    #[test]
+    fn deterministic_across_thread_counts() {
+        for algo in [Algo::Shac, Algo::ShacTd] {
+            let run = |threads| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                pool.install(|| {
+                    let mut t = Trainer::new(CartPole, small(algo)).unwrap();
+                    for _ in 0..3 {
+                        t.run_epoch().unwrap();
+                    }
+                    comparable(t.state())
+                })
+            };
+            let (a, b) = (run(1), run(2));
+            assert!(a.metrics.iter().all(|m| m.actor_loss.is_finite() && m.grad_norm > 0.0));
+            assert_eq!(a, b, "{algo:?}");
+        }
+    }
+
+    /// Training 8 epochs equals 4 epochs, a checkpoint on disk, and `resume` for the other 4:
+    /// identical metrics files (but wall time), parameters, optimiser moments, normaliser,
+    /// environment states and random streams.
+    #[test]
+    fn resume_matches_uninterrupted_run() {
+        let (a, b) = (temp("a"), temp("b"));
+        let full = run::train(small(Algo::Shac), &a, &TrainOptions::default()).unwrap();
+        let half = run::train(small(Algo::Shac), &b, &TrainOptions { stop_after: Some(4), progress: false }).unwrap();
+        assert_eq!(half.epoch, 4);
+        let resumed = run::resume(&b, &TrainOptions::default()).unwrap();
+        assert_eq!(comparable(resumed), comparable(full));
+        let csv = |d: &Path| {
+            let text = std::fs::read_to_string(d.join("metrics.csv")).unwrap();
+            text.lines().map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 2).map(|(_, c)| c.to_string()).collect::<Vec<_>>()).collect::<Vec<_>>()
+        };
+        assert_eq!(csv(&a).len(), 9);
+        assert_eq!(csv(&a), csv(&b));
+        assert!(a.join(run::CURVE).is_file());
+        let e = run::eval(&a, 3).unwrap();
+        assert_eq!(e.episodes, 3);
+        assert!(e.mean_return.is_finite() && e.std_return >= 0.0);
+        // A second fresh run into a used folder is refused rather than overwriting it.
+        assert!(run::train(small(Algo::Shac), &a, &TrainOptions::default()).is_err());
+        for d in [a, b] {
+            std::fs::remove_dir_all(d).unwrap();
+        }
+    }
+}
