@@ -3,5 +3,6 @@
 
 mod envs;
 mod loss;
+mod nn;
 mod scalar;
 mod train;
