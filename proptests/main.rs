@@ -2,7 +2,10 @@
 //! `PROPTEST_CASES` raises the number of cases of every property (default 256).
 
 mod envs;
+mod estimators;
 mod loss;
 mod nn;
+mod probe;
 mod scalar;
+mod toys;
 mod train;

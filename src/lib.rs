@@ -12,9 +12,12 @@
 //! dual numbers and finite differences; see `proptests/` for the property suite.
 
 pub mod envs;
+pub mod estimators;
 pub mod loss;
 pub mod nn;
+pub mod probe;
 pub mod scalar;
 pub mod selfcheck;
 pub mod sim;
+pub mod toys;
 pub mod train;

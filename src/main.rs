@@ -1,8 +1,7 @@
 //! The `shac` command line.
 
-use std::process::ExitCode;
-
 use std::path::PathBuf;
+use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use shac::train::config::{Algo, TrainConfig};
@@ -82,6 +81,13 @@ enum Command {
         #[arg(long, default_value = "learning_curves.png")]
         out: PathBuf,
     },
+    /// Read one JSON object on stdin, write one JSON object on stdout (schemas in
+    /// docs/probes.md). Exit code 2 on invalid input.
+    Probe {
+        /// Which probe: `actor-loss` (L₀, L_λ, critic targets, gradient) or `aobg` (α rule).
+        #[arg(value_enum)]
+        kind: shac::probe::ProbeKind,
+    },
 }
 
 fn main() -> ExitCode {
@@ -94,6 +100,7 @@ fn main() -> ExitCode {
         }
         Command::Eval { run, episodes, json } => report(eval(run, episodes, json)),
         Command::Plot { runs, out } => report(run::plot_runs(&runs, &out).map(|()| println!("wrote {}", out.display())).map_err(Into::into)),
+        Command::Probe { kind } => shac::probe::main(kind),
     }
 }
 
