@@ -189,7 +189,7 @@ mod window_gradient {
             let warm: Vec<f64> = (0..40).map(|k| ((k * 37 % 17) as f64 - 8.0) * 0.3).collect();
             obs_rms.update(&warm);
             let mut rec = WindowRecord::default();
-            rollout(&mut env, &actor, &critic, &mut obs_rms, &mut rng, 5, &mut rec, |_, _| {});
+            rollout(&mut env, &actor, &critic, &mut obs_rms, &mut rng, 5, true, &mut rec, |_, _| {});
             prop_assert!(rec.done[1][0] && rec.done[3][1] && !rec.done.iter().any(|d| d[2]));
             let params = LossParams::new(0.99, 0.95, LossWeights::blend(alpha)).unwrap();
             let noise = rec.actor_tapes.iter().map(|t| t.noise().unwrap().to_vec()).collect();
@@ -197,7 +197,15 @@ mod window_gradient {
             let w = Window::new(3, 5, &rec.rewards, &rec.next_values, &rec.terminated, &rec.truncated).unwrap();
             let d = actor_loss_vjp(&w, &params, 1.0);
             let mut grad = vec![0.0; actor.num_params()];
-            reverse_sweep(&task, &actor, &critic, &rec, &d.d_rewards, &d.d_next_values, &mut grad, &mut SweepWorkspace::default());
+            let mut per_env = vec![vec![0.0; actor.num_params()]; 3];
+            reverse_sweep(&task, &actor, &critic, &rec, &d.d_rewards, &d.d_next_values, &mut grad, Some(&mut per_env), &mut SweepWorkspace::default());
+            // The per-environment shares sum to the batch gradient: they are the same products
+            // summed in another order, so they agree to rounding (1e-12 relative to ‖grad‖₁).
+            let l1: f64 = grad.iter().map(|g| g.abs()).sum();
+            for (k, g) in grad.iter().enumerate() {
+                let s: f64 = per_env.iter().map(|p| p[k]).sum();
+                prop_assert!((s - g).abs() <= 1e-12 * l1.max(1e-300), "coordinate {k}: {s} vs {g}");
+            }
             let theta = actor.params().to_vec();
             let vjp = |x: &[f64], yb: &[f64]| {
                 assert_eq!(x, &theta[..], "the adjoint is evaluated at the recorded parameters");
@@ -246,10 +254,10 @@ mod runs {
     }
 
     /// The same seed and configuration give bitwise-identical metrics and parameters on 1 and
-    /// 2 rayon threads, for SHAC and for the TD(λ) blend.
+    /// 2 rayon threads, for every variant; the estimator variants log α, σ̂₀², σ̂₁², B.
     #[test]
     fn deterministic_across_thread_counts() {
-        for algo in [Algo::Shac, Algo::ShacTd] {
+        for algo in [Algo::Shac, Algo::ShacTd, Algo::AobgTheo, Algo::AobgEmp, Algo::ZobgTheo, Algo::ZobgEmp] {
             let run = |threads| {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
                 pool.install(|| {
@@ -262,6 +270,16 @@ mod runs {
             };
             let (a, b) = (run(1), run(2));
             assert!(a.metrics.iter().all(|m| m.actor_loss.is_finite() && m.grad_norm > 0.0));
+            let estimated = !matches!(algo, Algo::Shac | Algo::ShacTd);
+            for m in &a.metrics {
+                assert_eq!(m.alpha.is_some() && m.sigma0_sq.is_some() && m.sigma1_sq.is_some() && m.bias_norm.is_some(), estimated);
+                if let Some(al) = m.alpha {
+                    assert!((0.0..=1.0).contains(&al));
+                    if matches!(algo, Algo::ZobgTheo | Algo::ZobgEmp) {
+                        assert_eq!(al, 0.0);
+                    }
+                }
+            }
             assert_eq!(a, b, "{algo:?}");
         }
     }

@@ -89,8 +89,6 @@ pub struct TrainConfig {
     pub save_interval: usize,
     /// α of the `shac-td` blend α·L₀ + (1−α)·L_λ.
     pub td_blend_alpha: f64,
-    /// σ of the action-space noise (`aobg-theo`, `zobg-theo`).
-    pub zobg_sigma: f64,
     /// σ of the weight-space perturbation (`aobg-emp`, `zobg-emp`).
     pub cgsg_sigma: f64,
     /// cGSG queries per window.
@@ -126,7 +124,6 @@ impl Default for TrainConfig {
             stochastic_init: true,
             save_interval: 100,
             td_blend_alpha: 0.83,
-            zobg_sigma: 0.1,
             cgsg_sigma: 0.1,
             cgsg_queries: 5,
             alpha_bound: 0.2,
@@ -213,7 +210,6 @@ impl TrainConfig {
             ("critic_lr", self.critic_lr),
             ("lr_end", self.lr_end),
             ("grad_norm", self.grad_norm),
-            ("zobg_sigma", self.zobg_sigma),
             ("cgsg_sigma", self.cgsg_sigma),
             ("alpha_bound", self.alpha_bound),
         ];

@@ -14,3 +14,4 @@ pub mod trainer;
 
 pub use trainer::{Trainer, TrainerState, TrainError};
 pub mod run;
+pub mod estimate;

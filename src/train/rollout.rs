@@ -56,9 +56,10 @@ pub struct WindowRecord {
 /// The largest |V̂| the reference accepts before it stops with an error.
 pub const VALUE_LIMIT: f64 = 1e6;
 
-/// Rolls the policy out for h steps (module doc). `noise`: draw εₜ from `rng` (stochastic
-/// policy, as in training), or use ε = 0. `on_step` sees each step's rewards and done flags
-/// (episode bookkeeping). Reuses `rec`'s buffers.
+/// Rolls the policy out for h steps (module doc). With `stochastic`, εₜ is drawn from `rng`
+/// (the training rollout); without, ε = 0 and `rng` is untouched (the noise-free baselines of
+/// the estimators). `on_step` sees each step's rewards and done flags (episode bookkeeping).
+/// Reuses `rec`'s buffers.
 #[allow(clippy::too_many_arguments)]
 pub fn rollout<K: Task>(
     env: &mut BatchedEnv<K>,
@@ -67,6 +68,7 @@ pub fn rollout<K: Task>(
     obs_rms: &mut RunningMeanStd,
     rng: &mut ChaCha8Rng,
     horizon: usize,
+    stochastic: bool,
     rec: &mut WindowRecord,
     mut on_step: impl FnMut(&[f64], &dyn Fn(usize) -> bool),
 ) {
@@ -99,7 +101,9 @@ pub fn rollout<K: Task>(
         rec.states[t].clear();
         rec.states[t].extend_from_slice(env.states());
         debug_assert_eq!(rec.states[t].len(), n * sd);
-        standard_normal_fill(rng, &mut eps);
+        if stochastic {
+            standard_normal_fill(rng, &mut eps);
+        }
         let actions = actor.forward(&nobs, Some(&eps), &mut rec.actor_tapes[t]).to_vec();
         rec.norm_obs[t].clone_from(&nobs);
         let out = env.step(&actions);
@@ -139,6 +143,10 @@ pub struct SweepWorkspace {
 
 /// The reverse sweep of [`rollout`]: given ∂L/∂rₜ and ∂L/∂V̂ₜ (env-major, from the loss's
 /// adjoint), ADDS ∂L/∂θ to `grad` (the actor's flat layout). See the module doc.
+///
+/// With `per_env`, also ADDS each environment's own share of ∂L/∂θ to `per_env[i]` (the
+/// per-sample first-order gradients the estimators need; their sum is `grad` up to rounding):
+/// the policy VJP is replayed row by row from the recorded inputs and noise.
 #[allow(clippy::too_many_arguments)]
 pub fn reverse_sweep<K: Task>(
     task: &K,
@@ -148,6 +156,7 @@ pub fn reverse_sweep<K: Task>(
     d_rewards: &[f64],
     d_next_values: &[f64],
     grad: &mut [f64],
+    mut per_env: Option<&mut [Vec<f64>]>,
     ws: &mut SweepWorkspace,
 ) {
     let (n, h) = (rec.num_envs, rec.horizon);
@@ -189,6 +198,14 @@ pub fn reverse_sweep<K: Task>(
         // Policy VJP: āₜ → θ̄ (accumulated) and norm(oₜ)̄.
         let action_bar: Vec<f64> = cots.iter().flat_map(|c| c.action.iter().copied()).collect();
         actor.vjp(&rec.actor_tapes[t], &action_bar, Some(&mut nobs_bar), grad, &mut ws.actor);
+        if let Some(pe) = per_env.as_deref_mut() {
+            let (inputs, noise) = (&rec.norm_obs[t], rec.actor_tapes[t].noise());
+            pe.par_iter_mut().enumerate().for_each(|(i, g)| {
+                let (mut tape, mut aws) = (ActorTape::new(), ActorWorkspace::new());
+                actor.forward(&inputs[i * od..(i + 1) * od], noise.map(|e| &e[i * ad..(i + 1) * ad]), &mut tape);
+                actor.vjp(&tape, &action_bar[i * ad..(i + 1) * ad], None, g, &mut aws);
+            });
+        }
         frozen.normalize_vjp(&nobs_bar, &mut carry_obs);
         // Carry sₜ̄, oₜ̄ into step t−1 unless environment i was reset there (or t is the start).
         for (i, c) in cots.iter().enumerate() {

@@ -10,10 +10,12 @@ use serde::{Deserialize, Serialize};
 
 use super::config::{Algo, TrainConfig};
 use super::critic_fit::{fit_critic, polyak_update};
+use super::estimate::{blend, cgsg_empirical, first_order, zobg_theoretical, WindowStart};
 use super::metrics::{EpisodeTracker, EpochMetrics};
 use super::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord, VALUE_LIMIT};
 use crate::envs::rng::RngSnapshot;
 use crate::envs::{BatchSnapshot, BatchedEnv, Task};
+use crate::estimators::EstimatorError;
 use crate::loss::{actor_loss, actor_loss_vjp, LossError, LossParams, LossWeights, Window};
 use crate::nn::{clip_grad_norm, Actor, Adam, AdamConfig, Critic, LinearLrDecay, NnError, RunningMeanStd};
 
@@ -55,9 +57,14 @@ pub enum TrainError {
         /// The network's error.
         source: NnError,
     },
-    /// The variant is not implemented yet.
-    #[error("algo `{0}` is not available in this build (available: shac, shac-td)")]
-    Unavailable(&'static str),
+    /// A gradient estimator refused its samples (too few, non-finite).
+    #[error("epoch {epoch}: {source}")]
+    Estimator {
+        /// The epoch.
+        epoch: usize,
+        /// The estimator's error.
+        source: EstimatorError,
+    },
     /// A checkpoint does not fit the configuration.
     #[error("checkpoint: {0}")]
     Checkpoint(String),
@@ -227,11 +234,11 @@ impl<K: Task> Trainer<K> {
         &self.obs_rms
     }
 
-    fn loss_weights(&self) -> Result<LossWeights, TrainError> {
+    /// The actor loss: the TD(λ) blend for `shac-td`, L₀ for every other variant.
+    fn loss_weights(&self) -> LossWeights {
         match self.config.algo {
-            Algo::Shac => Ok(LossWeights::blend(1.0)),
-            Algo::ShacTd => Ok(LossWeights::blend(self.config.td_blend_alpha)),
-            other => Err(TrainError::Unavailable(other.name())),
+            Algo::ShacTd => LossWeights::blend(self.config.td_blend_alpha),
+            _ => LossWeights::blend(1.0),
         }
     }
 
@@ -241,7 +248,9 @@ impl<K: Task> Trainer<K> {
         let epoch = self.epoch;
         let cfg = self.config.clone();
         let nn_err = |source| TrainError::Nn { epoch, source };
-        let weights = self.loss_weights()?;
+        let weights = self.loss_weights();
+        let estimated = !matches!(cfg.algo, Algo::Shac | Algo::ShacTd);
+        let window_start = estimated.then(|| (self.env.snapshot(), self.obs_rms.clone()));
         // 1. Learning rates.
         let decay = |lr0| LinearLrDecay::new(lr0, cfg.lr_end, cfg.epochs).map(|d| d.at(epoch)).map_err(nn_err);
         self.actor_opt.config.lr = decay(cfg.actor_lr)?;
@@ -255,6 +264,7 @@ impl<K: Task> Trainer<K> {
             &mut self.obs_rms,
             &mut self.rng,
             cfg.horizon,
+            true,
             &mut self.record,
             |rewards, done| tracker.record(rewards, done),
         );
@@ -269,6 +279,7 @@ impl<K: Task> Trainer<K> {
         let loss = actor_loss(&window, &params);
         let dloss = actor_loss_vjp(&window, &params, 1.0);
         let mut grad = vec![0.0; self.actor.num_params()];
+        let mut per_env = estimated.then(|| vec![vec![0.0; self.actor.num_params()]; cfg.num_envs]);
         reverse_sweep(
             self.env.task(),
             &self.actor,
@@ -277,8 +288,35 @@ impl<K: Task> Trainer<K> {
             &dloss.d_rewards,
             &dloss.d_next_values,
             &mut grad,
+            per_env.as_deref_mut(),
             &mut self.sweep,
         );
+        let est_err = |source| TrainError::Estimator { epoch, source };
+        let stats = match (per_env, window_start) {
+            (Some(per_env), Some((start, rms))) => {
+                let first = first_order(&per_env).map_err(est_err)?;
+                let after = self.env.snapshot();
+                let mut from = WindowStart {
+                    env: &mut self.env,
+                    start: &start,
+                    obs_rms: &rms,
+                    target_critic: &self.target_critic,
+                    horizon: cfg.horizon,
+                    params: &params,
+                };
+                let zeroth = match cfg.algo {
+                    Algo::AobgTheo | Algo::ZobgTheo => zobg_theoretical(&mut from, &self.actor, rec),
+                    _ => cgsg_empirical(&mut from, &self.actor, cfg.cgsg_sigma, cfg.cgsg_queries, &mut self.rng),
+                }
+                .map_err(est_err)?;
+                self.env.restore(&after).map_err(TrainError::Checkpoint)?;
+                let fixed = matches!(cfg.algo, Algo::ZobgTheo | Algo::ZobgEmp).then_some(0.0);
+                let (g, stats) = blend(&first, &zeroth, cfg.alpha_bound, fixed).map_err(est_err)?;
+                grad = g;
+                Some(stats)
+            }
+            _ => None,
+        };
         let norm = match clip_grad_norm(&mut grad, cfg.grad_norm) {
             Ok(n) if n <= GRAD_NORM_LIMIT => n,
             Ok(n) => return Err(TrainError::GradientExplosion { epoch, norm: n }),
@@ -306,10 +344,10 @@ impl<K: Task> Trainer<K> {
             actor_loss: loss.loss,
             critic_loss,
             grad_norm: norm,
-            alpha: None,
-            sigma0_sq: None,
-            sigma1_sq: None,
-            bias_norm: None,
+            alpha: stats.map(|s| s.alpha),
+            sigma0_sq: stats.map(|s| s.sigma0_sq),
+            sigma1_sq: stats.map(|s| s.sigma1_sq),
+            bias_norm: stats.map(|s| s.bias_norm),
             policy_sigma: logstd.iter().map(|l| l.exp()).sum::<f64>() / logstd.len() as f64,
             invalid_steps: rec.invalid_steps,
         });
