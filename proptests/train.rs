@@ -238,7 +238,7 @@ mod runs {
     }
 
     fn without_wall(m: &[EpochMetrics]) -> Vec<EpochMetrics> {
-        m.iter().cloned().map(|r| EpochMetrics { wall_seconds: 0.0, ..r }).collect()
+        m.iter().map(|r| EpochMetrics { wall_seconds: 0.0, ..r.clone() }).collect()
     }
 
     fn comparable(mut s: TrainerState) -> TrainerState {

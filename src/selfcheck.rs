@@ -29,6 +29,7 @@ pub fn registry() -> Vec<NamedCheck> {
     let mut checks = Vec::new();
     checks.extend(oracle_checks());
     checks.extend(crate::nn::selfchecks());
+    checks.extend(crate::envs::selfchecks());
     checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
     checks
 }

@@ -100,6 +100,7 @@ pub fn plot_learning_curves(groups: &[CurveGroup], title: &str, out: &Path) -> R
     chart
         .configure_mesh()
         .x_desc("environment steps")
+        .x_label_formatter(&|x| format!("{:.2}M", x / 1e6))
         .y_desc("episode reward (mean of last 100)")
         .label_style(("sans-serif", 16))
         .draw()

@@ -118,10 +118,10 @@ pub fn rollout<K: Task>(
         let mut npre = vec![0.0; n * od];
         frozen.normalize(&pre, &mut npre);
         let values = target_critic.forward(&npre, &mut rec.value_tapes[t]);
-        for i in 0..n {
+        for (i, v) in values.iter().enumerate() {
             let k = i * horizon + t;
             rec.rewards[k] = out.rewards[i];
-            rec.next_values[k] = values[i];
+            rec.next_values[k] = *v;
             rec.terminated[k] = out.terminated[i];
             rec.truncated[k] = out.truncated[i];
         }

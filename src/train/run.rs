@@ -135,7 +135,7 @@ fn drive<K: Task>(mut trainer: Trainer<K>, dir: &Path, opts: &TrainOptions) -> R
         let reward = row.episode_reward.map_or("–".to_string(), |r| format!("{r:.1}"));
         bar.set_message(format!("reward {reward}  {sps:.0} steps/s"));
         bar.inc(1);
-        if trainer.epoch() % trainer.config.save_interval == 0 {
+        if trainer.epoch().is_multiple_of(trainer.config.save_interval) {
             save(&trainer.state(), dir)?;
         }
     }

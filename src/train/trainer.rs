@@ -269,7 +269,7 @@ impl<K: Task> Trainer<K> {
             |rewards, done| tracker.record(rewards, done),
         );
         let rec = &self.record;
-        if let Some(v) = rec.next_values.iter().find(|v| !(v.abs() <= VALUE_LIMIT)) {
+        if let Some(v) = rec.next_values.iter().find(|v| v.is_nan() || v.abs() > VALUE_LIMIT) {
             return Err(TrainError::ValueExplosion { epoch, value: *v });
         }
         let loss_err = |source| TrainError::Loss { epoch, source };
