@@ -8,7 +8,7 @@ use proptest::prelude::*;
 use rand::RngExt;
 use shac::estimators::{
     alpha_gamma, aobg, bernstein_epsilon, cgsg, fobg, zobg, zobg_samples, AlphaBranch, AobgParams,
-    BatchedGradient, Confidence, EstimatorError, ZobgRollout,
+    BatchedGradient, Confidence, EstimatorError, NoiseStd, ZobgRollout,
 };
 use shac::toys::{
     first_order_samples, zeroth_order_samples, BallWall, Heaviside, LinearQuadratic, Objective, Quadratic,
@@ -169,7 +169,7 @@ fn zobg_policy_form_is_the_formula() {
     let m = |i: usize| [[1.0, 0.0, 2.0, -1.0], [0.5, 1.0, 0.0, 0.0], [0.0, -1.0, 1.0, i as f64]];
     let vjp = |i: usize, c: &[f64]| m(i).iter().map(|row| row.iter().zip(c).map(|(a, b)| a * b).sum()).collect();
     let sigma = 0.5;
-    let samples = zobg_samples(&rollouts, sigma, &vjp).unwrap();
+    let samples = zobg_samples(&rollouts, sigma.into(), &vjp).unwrap();
     for (i, r) in rollouts.iter().enumerate() {
         let scale = (r.value_noisy - r.value_baseline) / (sigma * sigma);
         let expect: Vec<f64> = vjp(i, r.noise).into_iter().map(|x: f64| x * scale).collect();
@@ -177,9 +177,39 @@ fn zobg_policy_form_is_the_formula() {
             assert!((a - e).abs() <= 1e-15 * (1.0 + e.abs()), "sample {i}: {a} vs {e}");
         }
     }
-    let batch = zobg(&rollouts, sigma, &vjp).unwrap();
+    let batch = zobg(&rollouts, sigma.into(), &vjp).unwrap();
     assert_eq!(batch.mean, mean_vector(&samples));
-    assert!(zobg(&rollouts, 0.0, &vjp).is_err());
+    assert!(zobg(&rollouts, 0.0.into(), &vjp).is_err());
+    // Per-coordinate σ: equal entries reproduce the isotropic estimate; a wrong length is an error.
+    let same = zobg_samples(&rollouts, NoiseStd::PerCoordinate(&[sigma; 4]), &vjp).unwrap();
+    assert_eq!(same, samples);
+    assert!(zobg(&rollouts, NoiseStd::PerCoordinate(&[sigma; 3]), &vjp).is_err());
+    let mut bad = noise[0].clone();
+    bad[1] = f64::INFINITY;
+    let r = [ZobgRollout { noise: &bad, ..rollouts[0] }, rollouts[1]];
+    assert!(matches!(zobg(&r, sigma.into(), &vjp), Err(EstimatorError::NonFinite { coordinate: 1, .. })));
+}
+
+/// Anisotropic noise w ~ N(0, diag(σⱼ²)), σ = (0.05, 0.1, 0.2), on a quadratic (trajectory form,
+/// identity policy): E[(f(θ+w) − f(θ)) Σ⁻¹w] = ∇F = Aθ + b. z-test, p = 10⁻⁶ (Bonferroni).
+#[test]
+fn zobg_per_coordinate_noise_unbiased() {
+    let quad = Quadratic { hessian: vec![2.0, 0.5, 0.0, 0.5, 1.0, -0.3, 0.0, -0.3, 3.0], linear: vec![1.0, -1.0, 0.5] };
+    let theta = [0.2, -0.4, 0.1];
+    let sigma = [0.05, 0.1, 0.2];
+    let mut rng = seeded_rng(31);
+    let noise: Vec<Vec<f64>> =
+        (0..20_000).map(|_| standard_normal_vec(&mut rng, 3).iter().zip(&sigma).map(|(z, s)| z * s).collect()).collect();
+    let base = quad.value(&theta);
+    let rollouts: Vec<ZobgRollout> = noise
+        .iter()
+        .map(|w| {
+            let x: Vec<f64> = theta.iter().zip(w).map(|(t, wi)| t + wi).collect();
+            ZobgRollout { value_noisy: quad.value(&x), value_baseline: base, noise: w }
+        })
+        .collect();
+    let samples = zobg_samples(&rollouts, NoiseStd::PerCoordinate(&sigma), &|_: usize, c: &[f64]| c.to_vec()).unwrap();
+    assert_mean(&samples, &quad.gradient(&theta), 1e-6, "anisotropic ZoBG");
 }
 
 /// Per-coordinate z-tests of `samples` against `expected`, with Bonferroni over coordinates.
@@ -203,25 +233,17 @@ fn smooth_problems_unbiased_and_fobg_less_variable() {
     let theta = [0.2, -0.4, 0.1];
     let sine = Sine { dim: 2, frequency: 3.0 };
     let theta_s = [0.3, -0.2];
-    let cases: [(&dyn Fn(&mut rand_chacha::ChaCha8Rng) -> (Vec<Vec<f64>>, Vec<Vec<f64>>), Vec<f64>, &str); 2] = [
-        (
-            &|rng| (first_order_samples(&quad, &theta, sigma, 4000, rng), zeroth_order_samples(&quad, &theta, sigma, 4000, rng).unwrap()),
-            quad.gradient(&theta),
-            "quadratic",
-        ),
-        (
-            &|rng| (first_order_samples(&sine, &theta_s, sigma, 4000, rng), zeroth_order_samples(&sine, &theta_s, sigma, 4000, rng).unwrap()),
-            sine.smoothed_gradient(&theta_s, sigma),
-            "sine",
-        ),
-    ];
-    for (draw, grad, name) in cases {
-        let (first, zeroth) = draw(&mut rng);
-        assert_mean(&first, &grad, 1e-6, &format!("{name} FoBG"));
-        assert_mean(&zeroth, &grad, 1e-6, &format!("{name} ZoBG"));
-        let (s1, s0) = (trace_variance(&first), trace_variance(&zeroth));
-        assert!(10.0 * s1 < s0, "{name}: σ̂₁² = {s1}, σ̂₀² = {s0}");
-    }
+    check_smooth(&quad, &theta, sigma, &quad.gradient(&theta), "quadratic", &mut rng);
+    check_smooth(&sine, &theta_s, sigma, &sine.smoothed_gradient(&theta_s, sigma), "sine", &mut rng);
+}
+
+fn check_smooth<P: Objective>(p: &P, theta: &[f64], sigma: f64, grad: &[f64], name: &str, rng: &mut rand_chacha::ChaCha8Rng) {
+    let first = first_order_samples(p, theta, sigma, 4000, rng);
+    let zeroth = zeroth_order_samples(p, theta, sigma, 4000, rng).unwrap();
+    assert_mean(&first, grad, 1e-6, &format!("{name} FoBG"));
+    assert_mean(&zeroth, grad, 1e-6, &format!("{name} ZoBG"));
+    let (s1, s0) = (trace_variance(&first), trace_variance(&zeroth));
+    assert!(10.0 * s1 < s0, "{name}: σ̂₁² = {s1}, σ̂₀² = {s0}");
 }
 
 /// The policy form on a smooth rollout: LQR with a linear policy u = Kx + w, start states
@@ -253,7 +275,7 @@ fn lqr_policy_form_zobg_matches_fobg() {
         .map(|(x0, w)| ZobgRollout { value_noisy: lqr.cost(&k, x0, w), value_baseline: lqr.cost(&k, x0, &zeros), noise: w })
         .collect();
     let vjp = |i: usize, c: &[f64]| lqr.policy_vjp(&k, &draws[i].0, &draws[i].1, c);
-    let zeroth = zobg_samples(&rollouts, sigma, &vjp).unwrap();
+    let zeroth = zobg_samples(&rollouts, sigma.into(), &vjp).unwrap();
     for j in 0..k.len() {
         let (a, b): (Vec<f64>, Vec<f64>) = first.iter().zip(&zeroth).map(|(f, z)| (f[j], z[j])).unzip();
         let t = two_sample_mean_test(&a, &b, 0.5e-6);
@@ -417,20 +439,23 @@ fn zobg_and_cgsg_unbiased_for_smoothed_objective() {
     for k in 0..2 {
         assert!((h_grad[k] - closed[k]).abs() <= h_err, "quadrature {} vs closed form {}", h_grad[k], closed[k]);
     }
-    let problems: [(&dyn Fn(&[f64]) -> f64, &[f64], f64, Vec<f64>, f64, &str); 2] = [
-        (&|x| ball.value(x), &[0.65], 0.1, ball_grad, ball_err, "ball and wall"),
-        (&|x| heavi.value(x), &[0.1, -0.05], 0.2, h_grad, h_err, "2-D Heaviside"),
-    ];
-    for (f, theta, sigma, grad, err, name) in problems {
-        let c = cgsg(theta, sigma, 20_000, f, &mut rng).unwrap();
-        assert_batch_near(&c, &grad, err, 1e-6, &format!("{name} cGSG"));
-        let z = match theta.len() {
-            1 => BatchedGradient::from_samples("ZoBG", &zeroth_order_samples(&ball, theta, sigma, 20_000, &mut rng).unwrap()),
-            _ => BatchedGradient::from_samples("ZoBG", &zeroth_order_samples(&heavi, theta, sigma, 20_000, &mut rng).unwrap()),
-        }
-        .unwrap();
-        assert_batch_near(&z, &grad, err, 1e-6, &format!("{name} ZoBG"));
-    }
+    check_unbiased(&ball, &[0.65], 0.1, &ball_grad, ball_err, "ball and wall", &mut rng);
+    check_unbiased(&heavi, &[0.1, -0.05], 0.2, &h_grad, h_err, "2-D Heaviside", &mut rng);
+}
+
+fn check_unbiased<P: Objective>(
+    p: &P,
+    theta: &[f64],
+    sigma: f64,
+    grad: &[f64],
+    err: f64,
+    name: &str,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) {
+    let c = cgsg(theta, sigma, 20_000, |x| p.value(x), rng).unwrap();
+    assert_batch_near(&c, grad, err, 1e-6, &format!("{name} cGSG"));
+    let z = BatchedGradient::from_samples("ZoBG", &zeroth_order_samples(p, theta, sigma, 20_000, rng).unwrap()).unwrap();
+    assert_batch_near(&z, grad, err, 1e-6, &format!("{name} ZoBG"));
 }
 
 /// Gradient descent on the ball and wall from θ = 0.1 (σ = 0.1, N = 1000 per step, step 2,
@@ -470,4 +495,27 @@ fn ball_wall_descent_end_points() {
     assert!((0.45..=0.55).contains(&fo), "FoBG ended at {fo}");
     assert!((0.78..=0.92).contains(&zo), "ZoBG ended at {zo}");
     assert!((0.78..=0.92).contains(&ao), "AoBG ended at {ao}");
+}
+
+/// Pushing (Suh's "curling"), open-loop controls uₜ = 0.1, σ = 0.1, N = 100 of each estimator:
+/// with soft contact (k = 10) the FoBG's variance is far below the ZoBG's and the inverse-variance
+/// weight α∞ picks the FoBG; with stiff contact (k = 1000) it is far above and α∞ picks the ZoBG.
+/// In 300 seeded repetitions σ̂₁²/σ̂₀² ranged over [5·10⁻⁶, 1.5·10⁻⁵] (soft) and [64, 4·10⁴]
+/// (stiff), so the thresholds α∞ > 0.999 (ratio < 10⁻³) and α∞ < 0.1 (ratio > 9) have an
+/// estimated false-failure probability below 1/300 (an empirical estimate, not a bound).
+#[test]
+fn pushing_stiffness_decides_the_estimator() {
+    let mut rng = seeded_rng(13);
+    let params = AobgParams { gamma: f64::INFINITY, confidence: Confidence::Fixed(0.0) };
+    for (p, soft) in [(shac::toys::Pushing::soft(), true), (shac::toys::Pushing::stiff(), false)] {
+        let u = p.initial_controls();
+        let g1 = fobg(&first_order_samples(&p, &u, 0.1, 100, &mut rng)).unwrap();
+        let g0 = BatchedGradient::from_samples("ZoBG", &zeroth_order_samples(&p, &u, 0.1, 100, &mut rng).unwrap()).unwrap();
+        let a = aobg(&g1, &g0, &params).unwrap().stats.alpha_inf;
+        if soft {
+            assert!(a > 0.999, "k = 10: α∞ = {a}");
+        } else {
+            assert!(a < 0.1, "k = 1000: α∞ = {a}");
+        }
+    }
 }

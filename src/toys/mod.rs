@@ -9,7 +9,7 @@
 //! | [`SoftHeaviside`] | Lipschitz, stiff | FoBG's empirical bias at small N |
 //! | [`BallWall`] | discontinuous | FoBG descent stalls (θ ≈ 0.50), ZoBG/AoBG reach ≈ 0.83 |
 //! | [`Pushing`] | stiff contact | FoBG good at k = 10, high-variance at k = 1000 |
-//! | [`Quadratic`], [`Sine`] | smooth | E[ZoBG] = E[FoBG] = ∇F, σ̂₁² < σ̂₀² |
+//! | [`Quadratic`], [`Sine`] | smooth | E\[ZoBG\] = E\[FoBG\] = ∇F, σ̂₁² < σ̂₀² |
 //! | [`LinearQuadratic`] | smooth rollout | the policy form of the ZoBG with a linear policy |
 //!
 //! Each toy is an [`Objective`]: a value generic over [`Real`] and its hand-written gradient
@@ -25,7 +25,7 @@ mod smoothing;
 
 pub use ball_wall::BallWall;
 pub use heaviside::{Heaviside, SoftHeaviside};
-pub use lqr::{LinearQuadratic, LqrGradient};
+pub use lqr::{LinearQuadratic, LqrFunction, LqrGradient};
 pub use pushing::Pushing;
 pub use smooth::{Quadratic, Sine};
 pub use smoothing::{first_order_samples, zeroth_order_samples};
@@ -86,12 +86,8 @@ pub fn selfchecks() -> Vec<NamedCheck> {
             name: "toys: pushing (k = 10, T = 400, contact margin ≥ 1e-5) gradient w.r.t. the controls",
             run: |rng, opts| {
                 let p = Pushing::soft();
-                let u = loop {
-                    let u = Pushing::controls_near_initial(p.horizon, rng);
-                    if p.contact_margin(&u) >= CONTACT_MARGIN {
-                        break u;
-                    }
-                };
+                // 64 draws all fail with probability ≈ 0.21⁶⁴ < 10⁻⁴³.
+                let u = p.controls_with_margin(CONTACT_MARGIN, rng).expect("no smooth controls in 64 draws");
                 dot_product_test_random(&AsFunction(&p), |x, y| AsFunction(&p).vjp(x, y), &u, rng, opts)
             },
         },
