@@ -10,7 +10,7 @@
 //! - Theoretical ZoBG (Suh's, noise on every step of the window): the training rollout's own
 //!   noise wₜ = σ ⊙ εₜ on the pre-tanh action, the baseline Fᵢ(0) a noise-free rollout from the
 //!   same start states, and g₀ᵢ = ΔFᵢ Σₜ D_θμ(sₜⁱ)ᵀ (wₜ/σ²) for the mean network (the policy VJP
-//!   of `estimators::zobg_samples`, with the per-dimension σ folded into the cotangent), and for
+//!   of `estimators::zobg_samples`, with the policy's per-dimension σ), and for
 //!   logstd_j the score-function term ΔFᵢ Σₜ (ε²ₜⱼ − 1) (the same likelihood-ratio estimator:
 //!   ∂/∂log σⱼ of log N(w; 0, σ²) is ε²ⱼ − 1).
 //! - Empirical cGSG: `estimators::cgsg` in weight space with σ = `cgsg_sigma` and
@@ -22,7 +22,7 @@
 use rand::SeedableRng;
 
 use crate::envs::{BatchSnapshot, BatchedEnv, Task};
-use crate::estimators::{aobg, cgsg, fobg, zobg_samples, AobgParams, AobgStats, BatchedGradient, Confidence, EstimatorError, ZobgRollout};
+use crate::estimators::{aobg, cgsg, fobg, zobg_samples, AobgParams, AobgStats, BatchedGradient, Confidence, EstimatorError, NoiseStd, ZobgRollout};
 use crate::loss::{actor_loss, LossParams, Window};
 use crate::nn::{Actor, ActorTape, ActorWorkspace, Critic, RunningMeanStd};
 
@@ -89,21 +89,22 @@ pub fn zobg_theoretical<K: Task>(
     let noisy = per_env_losses(rec, start.params);
     let baseline = per_env_losses(&start.noise_free(actor), start.params);
     let sigma: Vec<f64> = actor.logstd().iter().map(|l| l.exp()).collect();
-    // Per environment, time-major h × act_dim: wₜ/σ² = εₜ/σ (σ folded in, so sigma = 1 below).
-    let scaled: Vec<Vec<f64>> = (0..n)
+    // Per environment, time-major h × act_dim: wₜ = σ ⊙ εₜ, and σ repeated for every step.
+    let noise: Vec<Vec<f64>> = (0..n)
         .map(|i| {
             (0..h)
                 .flat_map(|t| {
                     let eps = rec.actor_tapes[t].noise().expect("training rollouts are stochastic");
-                    (0..ad).map(move |j| eps[i * ad + j]).collect::<Vec<_>>()
+                    (0..ad).map(move |j| eps[i * ad + j])
                 })
                 .enumerate()
-                .map(|(k, e)| e / sigma[k % ad])
+                .map(|(k, e)| e * sigma[k % ad])
                 .collect()
         })
         .collect();
+    let sigma_per_coordinate: Vec<f64> = (0..h * ad).map(|k| sigma[k % ad]).collect();
     let rollouts: Vec<ZobgRollout> = (0..n)
-        .map(|i| ZobgRollout { value_noisy: noisy[i], value_baseline: baseline[i], noise: &scaled[i] })
+        .map(|i| ZobgRollout { value_noisy: noisy[i], value_baseline: baseline[i], noise: &noise[i] })
         .collect();
     // Σₜ D_θμ(sₜⁱ)ᵀ cₜ: the deterministic (ε = 0) policy VJP replayed row by row.
     let policy_vjp = |i: usize, c: &[f64]| -> Vec<f64> {
@@ -115,7 +116,7 @@ pub fn zobg_theoretical<K: Task>(
         }
         g
     };
-    let mut samples = zobg_samples(&rollouts, 1.0, &policy_vjp)?;
+    let mut samples = zobg_samples(&rollouts, NoiseStd::PerCoordinate(&sigma_per_coordinate), &policy_vjp)?;
     // The logstd coordinates: the score-function terms replace the policy VJP's zero entries.
     let off = actor.logstd_offset();
     for (i, g) in samples.iter_mut().enumerate() {
