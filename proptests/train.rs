@@ -312,3 +312,67 @@ mod runs {
         }
     }
 }
+
+mod zobg_window {
+    //! The theoretical ZoBG assembled over a window (noise layout, σ scaling, the logstd score
+    //! term, the noise-free baseline) agrees in mean with the FoBG on CartPole, whose dynamics
+    //! are smooth along the window, so both are unbiased for ∇E[F] (Suh et al. 2022, §3).
+
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use shac::envs::{BatchedEnv, CartPole};
+    use shac::loss::{actor_loss_vjp, LossParams, LossWeights, Window};
+    use shac::nn::{Actor, Critic, RunningMeanStd};
+    use shac::train::estimate::{first_order_samples, zobg_theoretical_samples, WindowStart};
+    use shac::train::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord};
+    use shac_oracles::check::standard_normal_vec;
+    use shac_oracles::montecarlo::one_sample_mean_test;
+
+    /// 4000 environments from one start state (away from the reward's kink at θ = ±π), h = 3.
+    /// Paired z-tests on ⟨g₀ᵢ − g₁ᵢ, u⟩ = 0 along a random direction, the logstd coordinate and
+    /// one weight; seeded, each with false-failure probability 1e-3 (≤ 3e-3 in all).
+    #[test]
+    fn zobg_matches_fobg_in_mean() {
+        let n = 4000;
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let actor = Actor::new(5, &[8], 1, &mut rng).unwrap();
+        let critic = Critic::new(5, &[8], &mut rng).unwrap();
+        let mut env = BatchedEnv::new(CartPole, n, 5, false);
+        let mut snap = env.snapshot();
+        for s in snap.states.chunks_mut(4) {
+            s.copy_from_slice(&[0.3, -2.0, 0.1, 0.2]);
+        }
+        env.restore(&snap).unwrap();
+        let rms = RunningMeanStd::new(5);
+        let mut live = rms.clone();
+        let mut rec = WindowRecord::default();
+        rollout(&mut env, &actor, &critic, &mut live, &mut rng, 3, true, &mut rec, |_, _| {});
+        let params = LossParams::new(0.99, 0.95, LossWeights::blend(1.0)).unwrap();
+        let w = Window::new(n, 3, &rec.rewards, &rec.next_values, &rec.terminated, &rec.truncated).unwrap();
+        let d = actor_loss_vjp(&w, &params, 1.0);
+        let mut grad = vec![0.0; actor.num_params()];
+        let mut per_env = vec![vec![0.0; actor.num_params()]; n];
+        reverse_sweep(&CartPole, &actor, &critic, &rec, &d.d_rewards, &d.d_next_values, &mut grad, Some(&mut per_env), &mut SweepWorkspace::default());
+        let g1 = first_order_samples(&per_env);
+        let mut start = WindowStart { env: &mut env, start: &snap, obs_rms: &rms, target_critic: &critic, horizon: 3, params: &params };
+        let g0 = zobg_theoretical_samples(&mut start, &actor, &rec).unwrap();
+        let dim = actor.num_params();
+        let mut unit = |k: usize| {
+            let mut u = vec![0.0; dim];
+            u[k] = 1.0;
+            u
+        };
+        let directions = [standard_normal_vec(&mut rng, dim), unit(dim - 1), unit(3)];
+        for (name, u) in ["random", "logstd", "weight 3"].iter().zip(&directions) {
+            let diff: Vec<f64> = g0
+                .iter()
+                .zip(&g1)
+                .map(|(a, b)| a.iter().zip(b).zip(u).map(|((x, y), ui)| (x - y) * ui).sum())
+                .collect();
+            let t = one_sample_mean_test(&diff, 0.0, 1e-3);
+            let mean1: f64 = g1.iter().map(|g| g.iter().zip(u).map(|(x, y)| x * y).sum::<f64>()).sum::<f64>() / n as f64;
+            assert!(t.passed, "{name}: z = {} (threshold {}), FoBG mean {mean1}", t.z, t.threshold);
+            assert!(mean1.abs() > 0.0);
+        }
+    }
+}

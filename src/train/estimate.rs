@@ -41,11 +41,15 @@ pub fn per_env_losses(rec: &WindowRecord, params: &LossParams) -> Vec<f64> {
         .collect()
 }
 
-/// The FoBG from the per-environment shares of ∂L/∂θ: g₁ᵢ = N·shareᵢ.
-pub fn first_order(per_env: &[Vec<f64>]) -> Result<BatchedGradient, EstimatorError> {
+/// The FoBG samples from the per-environment shares of ∂L/∂θ: g₁ᵢ = N·shareᵢ.
+pub fn first_order_samples(per_env: &[Vec<f64>]) -> Vec<Vec<f64>> {
     let n = per_env.len() as f64;
-    let samples: Vec<Vec<f64>> = per_env.iter().map(|g| g.iter().map(|x| x * n).collect()).collect();
-    fobg(&samples)
+    per_env.iter().map(|g| g.iter().map(|x| x * n).collect()).collect()
+}
+
+/// The FoBG ([`first_order_samples`], `estimators::fobg`).
+pub fn first_order(per_env: &[Vec<f64>]) -> Result<BatchedGradient, EstimatorError> {
+    fobg(&first_order_samples(per_env))
 }
 
 /// What the zeroth-order estimators need to re-run the window from its start.
@@ -78,12 +82,22 @@ impl<K: Task> WindowStart<'_, K> {
     }
 }
 
-/// Suh's ZoBG over the window (module doc) for the noisy training window `rec` of `actor`.
+/// Suh's ZoBG over the window ([`zobg_theoretical_samples`]) with its variance.
 pub fn zobg_theoretical<K: Task>(
     start: &mut WindowStart<'_, K>,
     actor: &Actor,
     rec: &WindowRecord,
 ) -> Result<BatchedGradient, EstimatorError> {
+    BatchedGradient::from_samples("ZoBG", &zobg_theoretical_samples(start, actor, rec)?)
+}
+
+/// The per-environment samples g₀ᵢ of Suh's ZoBG over the window (module doc) for the noisy
+/// training window `rec` of `actor`, unscaled.
+pub fn zobg_theoretical_samples<K: Task>(
+    start: &mut WindowStart<'_, K>,
+    actor: &Actor,
+    rec: &WindowRecord,
+) -> Result<Vec<Vec<f64>>, EstimatorError> {
     let (n, h) = (rec.num_envs, rec.horizon);
     let (od, ad) = (actor.obs_dim(), actor.act_dim());
     let noisy = per_env_losses(rec, start.params);
@@ -126,7 +140,7 @@ pub fn zobg_theoretical<K: Task>(
             g[off + j] = (noisy[i] - baseline[i]) * score;
         }
     }
-    BatchedGradient::from_samples("ZoBG", &samples)
+    Ok(samples)
 }
 
 /// The cGSG in weight space (module doc), directions from `rng`.
