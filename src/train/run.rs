@@ -87,8 +87,9 @@ pub fn train(config: TrainConfig, out: &Path, opts: &TrainOptions) -> Result<Tra
         return Err(RunError::Exists(out.display().to_string()));
     }
     std::fs::create_dir_all(out).map_err(io_err(out))?;
-    let toml = toml::to_string(&config).map_err(|e| RunError::Plot(e.to_string()))?;
-    std::fs::write(out.join("config.toml"), toml).map_err(io_err(out))?;
+    let resolved = out.join("config.toml");
+    let toml = toml::to_string(&config).map_err(|e| RunError::Io { path: resolved.clone(), source: std::io::Error::other(e) })?;
+    std::fs::write(&resolved, toml).map_err(io_err(&resolved))?;
     metrics::rewrite(out, &[]).map_err(io_err(out))?;
     // `validate` admits only `cartpole` so far.
     drive(Trainer::new(CartPole, config)?, out, opts)
