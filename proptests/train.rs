@@ -111,64 +111,14 @@ fn metrics_files_and_plot() {
 mod window_gradient {
     //! The whole SHAC actor gradient of one window — rollout through CartPole, frozen
     //! normaliser, target-critic bootstrap, L₀/L_λ blend, resets inside the window — against
-    //! both oracles: the generic forward below re-runs the window on dual numbers from the
-    //! recorded start states, noise and reset pattern; the adjoint under test is
-    //! `rollout::reverse_sweep` fed by `loss::actor_loss_vjp`.
+    //! both oracles (`train::window_check`: the generic forward re-runs the window on dual
+    //! numbers; the adjoint under test is `rollout::reverse_sweep` fed by `loss::actor_loss_vjp`).
 
     use proptest::prelude::*;
     use rand::SeedableRng;
-    use rand_chacha::ChaCha8Rng;
-    use shac::envs::{BatchedEnv, CartPole, Task};
-    use shac::loss::{actor_loss, actor_loss_vjp, LossParams, LossWeights, Window};
-    use shac::nn::{Actor, Critic, RunningMeanStd};
-    use shac::train::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord};
+    use shac::train::window_check::WindowCheck;
     use shac_oracles::check::{dot_product_test_random, DotOptions};
     use shac_oracles::strategies::{float_in, seed};
-    use shac_oracles::GenericFunction;
-
-    struct WindowLoss<'a> {
-        actor: &'a Actor,
-        critic: &'a Critic,
-        rec: &'a WindowRecord,
-        noise: Vec<Vec<f64>>,
-        params: LossParams,
-    }
-
-    impl GenericFunction for WindowLoss<'_> {
-        fn input_dim(&self) -> usize {
-            self.actor.num_params()
-        }
-        fn output_dim(&self) -> usize {
-            1
-        }
-        fn eval<T: nalgebra::RealField + Copy>(&self, theta: &[T]) -> Vec<T> {
-            let task = CartPole;
-            let (n, h, sd) = (self.rec.num_envs, self.rec.horizon, task.state_dim());
-            let frozen = self.rec.frozen.as_ref().unwrap();
-            let crit: Vec<T> = self.critic.params().iter().map(|p| shac::scalar::c(*p)).collect();
-            let konst = |v: &[f64]| v.iter().map(|x| shac::scalar::c::<T>(*x)).collect::<Vec<T>>();
-            let mut states: Vec<Vec<T>> = (0..n).map(|i| konst(&self.rec.states[0][i * sd..(i + 1) * sd])).collect();
-            let (mut rewards, mut values) = (vec![T::zero(); n * h], vec![T::zero(); n * h]);
-            for t in 0..h {
-                let obs: Vec<T> = states.iter().flat_map(|s| task.observation(s)).collect();
-                let actions = self.actor.forward_generic(theta, &frozen.normalize_generic(&obs), Some(&self.noise[t]));
-                for i in 0..n {
-                    let next = task.dynamics(&states[i], &actions[i..i + 1]);
-                    rewards[i * h + t] = task.reward(&next, &actions[i..i + 1]);
-                    let nobs = frozen.normalize_generic(&task.observation(&next));
-                    values[i * h + t] = self.critic.forward_generic(&crit, &nobs)[0];
-                    // A reset replaces the state by a constant (the gradient is cut).
-                    states[i] = if self.rec.done[t][i] && t + 1 < h {
-                        konst(&self.rec.states[t + 1][i * sd..(i + 1) * sd])
-                    } else {
-                        next
-                    };
-                }
-            }
-            let w = Window::new(n, h, &rewards, &values, &self.rec.terminated, &self.rec.truncated).unwrap();
-            vec![actor_loss(&w, &self.params).loss]
-        }
-    }
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(256))]
@@ -177,28 +127,10 @@ mod window_gradient {
         /// (at steps 1 and 3), so the reset cut and the time-out bootstrap are exercised.
         #[test]
         fn shac_window_gradient_dot_product(s in seed(), alpha in float_in(0.0, 1.0)) {
-            let mut rng = ChaCha8Rng::seed_from_u64(s);
-            let task = CartPole;
-            let actor = Actor::new(5, &[6, 5], 1, &mut rng).unwrap();
-            let critic = Critic::new(5, &[6], &mut rng).unwrap();
-            let mut env = BatchedEnv::new(CartPole, 3, s, true);
-            let mut snap = env.snapshot();
-            snap.progress = vec![238, 236, 3];
-            env.restore(&snap).unwrap();
-            let mut obs_rms = RunningMeanStd::new(5);
-            let warm: Vec<f64> = (0..40).map(|k| ((k * 37 % 17) as f64 - 8.0) * 0.3).collect();
-            obs_rms.update(&warm);
-            let mut rec = WindowRecord::default();
-            rollout(&mut env, &actor, &critic, &mut obs_rms, &mut rng, 5, true, &mut rec, |_, _| {});
+            let check = WindowCheck::new(s, alpha);
+            let rec = &check.record;
             prop_assert!(rec.done[1][0] && rec.done[3][1] && !rec.done.iter().any(|d| d[2]));
-            let params = LossParams::new(0.99, 0.95, LossWeights::blend(alpha)).unwrap();
-            let noise = rec.actor_tapes.iter().map(|t| t.noise().unwrap().to_vec()).collect();
-            let f = WindowLoss { actor: &actor, critic: &critic, rec: &rec, noise, params };
-            let w = Window::new(3, 5, &rec.rewards, &rec.next_values, &rec.terminated, &rec.truncated).unwrap();
-            let d = actor_loss_vjp(&w, &params, 1.0);
-            let mut grad = vec![0.0; actor.num_params()];
-            let mut per_env = vec![vec![0.0; actor.num_params()]; 3];
-            reverse_sweep(&task, &actor, &critic, &rec, &d.d_rewards, &d.d_next_values, &mut grad, Some(&mut per_env), &mut SweepWorkspace::default());
+            let (grad, per_env) = check.gradient();
             // The per-environment shares sum to the batch gradient: they are the same products
             // summed in another order, so they agree to rounding (1e-12 relative to ‖grad‖₁).
             let l1: f64 = grad.iter().map(|g| g.abs()).sum();
@@ -206,12 +138,13 @@ mod window_gradient {
                 let s: f64 = per_env.iter().map(|p| p[k]).sum();
                 prop_assert!((s - g).abs() <= 1e-12 * l1.max(1e-300), "coordinate {k}: {s} vs {g}");
             }
-            let theta = actor.params().to_vec();
+            let theta = check.actor.params().to_vec();
             let vjp = |x: &[f64], yb: &[f64]| {
                 assert_eq!(x, &theta[..], "the adjoint is evaluated at the recorded parameters");
                 grad.iter().map(|g| g * yb[0]).collect()
             };
-            dot_product_test_random(&f, vjp, &theta, &mut rng, &DotOptions::default())?;
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(s ^ 1);
+            dot_product_test_random(&check, vjp, &theta, &mut rng, &DotOptions::default())?;
         }
     }
 }

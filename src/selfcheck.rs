@@ -30,6 +30,7 @@ pub fn registry() -> Vec<NamedCheck> {
     checks.extend(oracle_checks());
     checks.extend(crate::nn::selfchecks());
     checks.extend(crate::envs::selfchecks());
+    checks.extend(crate::train::window_check::selfchecks());
     checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
     checks
 }

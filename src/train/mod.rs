@@ -15,3 +15,4 @@ pub mod trainer;
 pub use trainer::{Trainer, TrainerState, TrainError};
 pub mod run;
 pub mod estimate;
+pub mod window_check;
