@@ -290,7 +290,7 @@ mod zobg_window {
         let mut start = WindowStart { env: &mut env, start: &snap, obs_rms: &rms, target_critic: &critic, horizon: 3, params: &params };
         let g0 = zobg_theoretical_samples(&mut start, &actor, &rec).unwrap();
         let dim = actor.num_params();
-        let mut unit = |k: usize| {
+        let unit = |k: usize| {
             let mut u = vec![0.0; dim];
             u[k] = 1.0;
             u
