@@ -217,6 +217,19 @@ mod runs {
         }
     }
 
+    /// A policy producing NaN actions makes every step invalid (flagged, reset, never trained
+    /// on) and the NaN gradient stops training with a clear error instead of an update.
+    #[test]
+    fn nan_policy_stops_with_an_error() {
+        let mut state = Trainer::new(CartPole, small(Algo::Shac)).unwrap().state();
+        state.actor.params_mut()[0] = f64::NAN;
+        let mut t = Trainer::from_state(CartPole, state).unwrap();
+        let err = t.run_epoch().unwrap_err();
+        assert!(matches!(err, shac::train::TrainError::GradientExplosion { epoch: 0, .. }), "{err}");
+        assert!(err.to_string().contains("NaN"));
+        assert!(t.metrics().is_empty());
+    }
+
     /// Training 8 epochs equals 4 epochs, a checkpoint on disk, and `resume` for the other 4:
     /// identical metrics files (but wall time), parameters, optimiser moments, normaliser,
     /// environment states and random streams.
