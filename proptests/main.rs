@@ -1,6 +1,7 @@
 //! The property-test suite: one module per layer, named after it. Run with `cargo test`.
 //! `PROPTEST_CASES` raises the number of cases of every property (default 256).
 
+mod envs;
 mod estimators;
 mod linalg;
 mod loss;
@@ -12,3 +13,4 @@ mod sim_local;
 mod spatial;
 mod toys;
 mod nn;
+mod train;

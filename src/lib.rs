@@ -15,6 +15,7 @@
 //! dual numbers and finite differences; see `proptests/` for the property suite.
 
 pub mod scalar;
+pub mod envs;
 pub mod estimators;
 pub mod linalg;
 pub mod loss;
@@ -24,3 +25,4 @@ pub mod spatial;
 pub mod selfcheck;
 pub mod sim;
 pub mod toys;
+pub mod train;
