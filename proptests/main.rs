@@ -8,3 +8,6 @@ mod mjcf;
 mod scalar;
 mod sim_local;
 mod toys;
+mod linalg;
+mod sim_dynamics;
+mod spatial;

@@ -33,6 +33,9 @@ pub fn registry() -> Vec<NamedCheck> {
     checks.extend(crate::sim::integrate::selfchecks());
     checks.extend(crate::sim::muscle::selfchecks());
     checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
+    checks.extend(crate::spatial::selfchecks());
+    checks.extend(crate::linalg::cholesky::selfchecks());
+    checks.extend(crate::sim::dynamics::selfchecks());
     checks
 }
 

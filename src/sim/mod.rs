@@ -7,3 +7,7 @@ pub mod joint;
 pub mod model;
 pub mod muscle;
 pub mod mjcf;
+pub mod builder;
+pub mod dynamics;
+pub mod kinematics;
+pub mod state;
