@@ -11,3 +11,4 @@ mod toys;
 mod linalg;
 mod sim_dynamics;
 mod spatial;
+mod sim_step;

@@ -11,3 +11,4 @@ pub mod builder;
 pub mod dynamics;
 pub mod kinematics;
 pub mod state;
+pub mod step;
