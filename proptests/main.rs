@@ -12,3 +12,4 @@ mod linalg;
 mod sim_dynamics;
 mod spatial;
 mod sim_step;
+mod sim_mujoco;

@@ -26,9 +26,17 @@ enum Command {
     /// Read one JSON object on stdin, write one JSON object on stdout (schemas in
     /// docs/probes.md). Exit code 2 on invalid input.
     Probe {
-        /// Which probe: `actor-loss` (L₀, L_λ, critic targets, gradient) or `aobg` (α rule).
+        /// Which probe: `actor-loss` (L₀, L_λ, critic targets, gradient), `aobg` (α rule), or
+        /// `dynamics` (mass matrix, bias forces, qacc in MuJoCo's coordinates; reads files, not
+        /// stdin).
         #[arg(value_enum)]
         kind: shac::probe::ProbeKind,
+        /// `dynamics`: the MJCF model file.
+        #[arg(long)]
+        model: Option<std::path::PathBuf>,
+        /// `dynamics`: the state file, {"qpos": [...], "qvel": [...]} in MuJoCo's coordinates.
+        #[arg(long)]
+        state: Option<std::path::PathBuf>,
     },
 }
 
@@ -36,7 +44,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Check { seed, trials } => run_check(seed, trials),
-        Command::Probe { kind } => shac::probe::main(kind),
+        Command::Probe { kind: shac::probe::ProbeKind::Dynamics, model, state } => {
+            shac::sim::probe_dynamics::main(model.as_deref(), state.as_deref())
+        }
+        Command::Probe { kind, .. } => shac::probe::main(kind),
     }
 }
 

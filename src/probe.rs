@@ -19,6 +19,9 @@ pub enum ProbeKind {
     ActorLoss,
     /// The AoBG of given FoBG and ZoBG samples, with α and its statistics.
     Aobg,
+    /// Mass matrix, bias forces and qacc of a model file at a state file, in MuJoCo's
+    /// coordinates (`sim::probe_dynamics`; takes `--model` and `--state`, not stdin).
+    Dynamics,
 }
 
 /// Why a probe failed.
@@ -102,6 +105,9 @@ pub fn run(kind: ProbeKind, input: &str) -> Result<String, ProbeError> {
     let output = match kind {
         ProbeKind::ActorLoss => serde_json::to_string(&probe_actor_loss(serde_json::from_str(input)?)?)?,
         ProbeKind::Aobg => serde_json::to_string(&probe_aobg(serde_json::from_str(input)?)?)?,
+        ProbeKind::Dynamics => {
+            return Err(ProbeError::Shape { field: "dynamics", reason: "reads --model and --state files, not stdin".into() })
+        }
     };
     Ok(output)
 }

@@ -12,3 +12,5 @@ pub mod dynamics;
 pub mod kinematics;
 pub mod state;
 pub mod step;
+pub mod mujoco_coords;
+pub mod probe_dynamics;

@@ -1,0 +1,179 @@
+//! The simulator against MuJoCo (fixtures/mujoco, made by `make_fixtures.py` with MuJoCo 4.0.1
+//! from our model files and random trees), through the coordinate map of `sim::mujoco_coords`
+//! and the `shac probe dynamics` command; and that map against the kinematics.
+
+use nalgebra::{DMatrix, DVector};
+use proptest::prelude::*;
+use rand::RngExt;
+use shac::sim::builder::{random_state, random_tree_with, RandomTree};
+use shac::sim::kinematics::{body_velocities, forward_kinematics, Kinematics};
+use shac::sim::model::{JointType, Model};
+use shac::sim::mujoco_coords::{velocity_from_mujoco, velocity_map, velocity_map_inverse, velocity_to_mujoco};
+use shac::sim::probe_dynamics::{dynamics_at, MujocoState};
+use shac::sim::step::point_velocity;
+use shac::spatial::Motion;
+use shac_oracles::montecarlo::seeded_rng;
+use shac_oracles::strategies::seed;
+
+fn root() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().expect("a JSON array").iter().map(|x| x.as_f64().expect("a number")).collect()
+}
+
+/// Every fixture: (its path, its JSON, our model of its source file).
+fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
+    let mut files: Vec<_> = std::fs::read_dir(root().join("fixtures/mujoco"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 11, "fixtures missing: run fixtures/mujoco/make_fixtures.py");
+    files
+        .into_iter()
+        .map(|file| {
+            let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+            let model = shac::sim::mjcf::load_file(root().join(fx["source"].as_str().unwrap())).unwrap_or_else(|e| panic!("{e}"));
+            (file, fx, model)
+        })
+        .collect()
+}
+
+/// ‖a − b‖ ≤ tol·max(‖b‖, floor).
+fn close(a: &[f64], b: &[f64], tol: f64, floor: f64) -> bool {
+    let diff = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
+    let size = b.iter().map(|y| y * y).sum::<f64>().sqrt();
+    a.len() == b.len() && diff <= tol * size.max(floor)
+}
+
+/// On every fixture state (Ant, Humanoid, Hopper, HalfCheetah, CartPole and six random trees
+/// with free, ball, hinge and slide joints), the probe's answer agrees with MuJoCo:
+/// - mass matrix (armature included, as `mj_fullM`) and bias forces (`qfrc_bias`) to 1e-9
+///   relative to their norms: the same physics by different algorithms (CRBA/RNEA in world
+///   coordinates vs MuJoCo's in COM coordinates), so only rounding (≈1e-14) separates them;
+/// - qacc (passive forces, no actuation, no contact) to 1e-8: the solve amplifies that
+///   disagreement by κ(H), so this allows κ up to ≈1e6 (the fixtures' κ is below 1e5).
+#[test]
+fn probe_matches_mujoco_on_every_fixture() {
+    for (file, fx, model) in fixtures() {
+        let nv = model.nv;
+        for (k, state) in fx["states"].as_array().unwrap().iter().enumerate() {
+            let st = MujocoState { qpos: numbers(&state["qpos"]), qvel: numbers(&state["qvel"]) };
+            let ours = dynamics_at(&model, &st, "fixture").unwrap();
+            let h: Vec<f64> = ours.mass_matrix.concat();
+            let h_mj: Vec<f64> = state["mass_matrix"].as_array().unwrap().iter().flat_map(numbers).collect();
+            let what = format!("{} state {k}", file.display());
+            assert_eq!(h.len(), nv * nv);
+            assert!(close(&h, &h_mj, 1e-9, 0.0), "{what}: mass matrix\nours {h:?}\nMuJoCo {h_mj:?}");
+            let c_mj = numbers(&state["qfrc_bias"]);
+            assert!(close(&ours.bias_forces, &c_mj, 1e-9, 1.0), "{what}: bias\nours {:?}\nMuJoCo {c_mj:?}", ours.bias_forces);
+            let a_mj = numbers(&state["qacc"]);
+            assert!(close(&ours.qacc, &a_mj, 1e-8, 1.0), "{what}: qacc\nours {:?}\nMuJoCo {a_mj:?}", ours.qacc);
+        }
+    }
+}
+
+/// The command itself on a fixture: `shac probe dynamics --model … --state …` prints the same
+/// JSON, and bad files or JSON give exit code 2 with a message naming the problem.
+#[test]
+fn probe_command_and_its_errors() {
+    let (_, fx, model) = fixtures().into_iter().find(|(p, _, _)| p.ends_with("ant.json")).unwrap();
+    let dir = std::env::temp_dir().join(format!("shac-probe-dynamics-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let state = &fx["states"][0];
+    let good = dir.join("state.json");
+    std::fs::write(&good, serde_json::json!({"qpos": state["qpos"], "qvel": state["qvel"]}).to_string()).unwrap();
+    let model_file = root().join(fx["source"].as_str().unwrap());
+    let run = |m: &std::path::Path, s: &std::path::Path| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_shac"))
+            .args(["probe", "dynamics", "--model"])
+            .arg(m)
+            .arg("--state")
+            .arg(s)
+            .output()
+            .unwrap()
+    };
+    let out = run(&model_file, &good);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let answer: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let st = MujocoState { qpos: numbers(&state["qpos"]), qvel: numbers(&state["qvel"]) };
+    let direct = dynamics_at(&model, &st, "x").unwrap();
+    // 1e-12 relative: serde_json's default float parser may be 1 ulp off the exact decimal.
+    assert!(close(&numbers(&answer["qacc"]), &direct.qacc, 1e-12, 1.0));
+    assert_eq!(answer["mass_matrix"].as_array().unwrap().len(), model.nv);
+
+    let cases: [(&str, &str); 5] = [
+        ("not json", "bad.json: expected"),
+        (r#"{"qpos": [1, 2], "qvel": []}"#, "qpos has 2 entries, but the model needs 15"),
+        (r#"{"qpos": [], "qvel": [], "extra": 1}"#, "unknown field `extra`"),
+        (r#"{"qvel": []}"#, "missing field `qpos`"),
+        (&format!(r#"{{"qpos": [0,0,0.5,0,0,0,0{}], "qvel": {}}}"#, ",0".repeat(8), serde_json::json!(vec![0.0; 14])), "quaternion"),
+    ];
+    for (text, needle) in cases {
+        let bad = dir.join("bad.json");
+        std::fs::write(&bad, text).unwrap();
+        let out = run(&model_file, &bad);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{text}: {err}");
+        assert!(err.contains(needle), "{text}: {err}");
+    }
+    let out = run(&dir.join("missing.json"), &good);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing.json"));
+    let out = run(&model_file, &dir.join("missing.json"));
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("missing.json"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// The map means what the module table says, checked through our own kinematics: for random
+    /// trees and random MuJoCo velocities, the q̇ it gives moves each free root's origin with
+    /// `qvel[0..3]` and turns it with R·`qvel[3..6]` (world), and turns each ball child relative
+    /// to its parent with R_child·ω_c; T⁻¹ is T's inverse and the round trip is the identity.
+    /// Tolerance 1e-12 relative: a few products of unit-size rotations.
+    #[test]
+    fn velocity_map_matches_the_kinematics(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let opts = RandomTree { nested_free: false, free_root: rng.random_range(0.0..1.0) < 0.7, ..RandomTree::default() };
+        let mut m = random_tree_with(&mut rng, &opts);
+        // MuJoCo's free joints sit on top-level bodies, their pose entirely in qpos.
+        if m.links[0].joint.kind == JointType::Free {
+            m.links[0].x_pj = nalgebra::Isometry3::identity();
+        }
+        let q = random_state(&m, &mut rng).q;
+        let qvel: Vec<f64> = (0..m.nv).map(|_| rng.random_range(-2.0..2.0)).collect();
+        let qd = velocity_from_mujoco(&m, &q, &qvel).unwrap();
+        let back = velocity_to_mujoco(&m, &q, &qd).unwrap();
+        prop_assert!(close(&back, &qvel, 1e-12, 1.0), "round trip {back:?} vs {qvel:?}");
+        let t = velocity_map(&m, &q).unwrap() * velocity_map_inverse(&m, &q).unwrap();
+        prop_assert!((t - DMatrix::identity(m.nv, m.nv)).norm() <= 1e-12);
+        let mut kin = Kinematics::<f64>::new(&m);
+        forward_kinematics(&m, &q, &mut kin).unwrap();
+        let mut v = vec![Motion::zero(); m.links.len()];
+        body_velocities(&m, &kin, &qd, &mut v).unwrap();
+        for (i, link) in m.links.iter().enumerate() {
+            let s = link.joint.v_start;
+            let mj = |k: usize| DVector::from_column_slice(&qvel[s + k..s + k + 3]);
+            let rot = kin.pose[i].rot;
+            match (link.joint.kind, link.parent) {
+                (JointType::Free, None) => {
+                    let origin = point_velocity(&v[i], &kin.pose[i].pos);
+                    prop_assert!(close(origin.as_slice(), mj(0).as_slice(), 1e-12, 1.0));
+                    prop_assert!(close(v[i].ang.as_slice(), (rot * nalgebra::Vector3::from_column_slice(mj(3).as_slice())).as_slice(), 1e-12, 1.0));
+                }
+                (JointType::Ball, parent) => {
+                    let rel = v[i].ang - parent.map_or(nalgebra::Vector3::zeros(), |p| v[p].ang);
+                    let expected = rot * nalgebra::Vector3::from_column_slice(mj(0).as_slice());
+                    prop_assert!(close(rel.as_slice(), expected.as_slice(), 1e-12, 1.0));
+                }
+                _ => {}
+            }
+        }
+    }
+}
