@@ -16,10 +16,10 @@
 
 pub mod scalar;
 pub mod estimators;
+pub mod linalg;
 pub mod loss;
 pub mod probe;
 pub mod spatial;
-pub mod linalg;
 pub mod selfcheck;
 pub mod sim;
 pub mod toys;

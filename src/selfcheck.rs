@@ -28,14 +28,14 @@ pub struct CheckOutcome {
 pub fn registry() -> Vec<NamedCheck> {
     let mut checks = Vec::new();
     checks.extend(oracle_checks());
+    checks.extend(crate::spatial::selfchecks());
+    checks.extend(crate::linalg::cholesky::selfchecks());
+    checks.extend(crate::sim::dynamics::selfchecks());
     checks.extend(crate::sim::joint::selfchecks());
     checks.extend(crate::sim::contact::selfchecks());
     checks.extend(crate::sim::integrate::selfchecks());
     checks.extend(crate::sim::muscle::selfchecks());
     checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
-    checks.extend(crate::spatial::selfchecks());
-    checks.extend(crate::linalg::cholesky::selfchecks());
-    checks.extend(crate::sim::dynamics::selfchecks());
     checks
 }
 

@@ -2,16 +2,21 @@
 //! armature, and forward dynamics q̈ = H⁻¹(τ − c), with their adjoints. World-frame spatial
 //! vectors throughout (see `sim::kinematics` for the convention).
 //!
-//! The stages follow MuJoCo's split and name their outputs:
-//! 1. [`forward_kinematics`] (position stage) → [`Kinematics`]: poses, S, I;
-//! 2. [`bias_forces`] (velocity stage) → c(q, q̇) − Jᵀf_ext, by RNEA with q̈ = 0;
-//! 3. [`mass_matrix`] → H(q) + diag(armature), by CRBA;
-//! 4. the Cholesky factor of H and the solve for q̈.
+//! The stages follow MuJoCo's split, each reading and writing named fields of
+//! [`ForwardDynamics`]:
+//! 1. [`position_stage`]: forward kinematics → `kinematics` (poses, S, world inertias);
+//! 2. [`velocity_stage`]: link twists → `bias.velocity`;
+//! 3. (the caller computes external wrenches f_ext from the poses and twists: contact, muscles);
+//! 4. [`acceleration_stage`]: Newton–Euler bias c(q, q̇) − Σ Jᵢᵀ f_ext,i → `bias.bias`; with
+//!    [`MassMatrixMode::Refresh`] the CRBA mass matrix H + diag(armature) → `mass_matrix` and its
+//!    tree Cholesky factor H = LᵀL → `factor`; then q̈ = H⁻¹(τ − c) → `qdd`.
 //!
-//! [`forward_dynamics`] runs them all; it can keep H and its factor from an earlier call
-//! ([`MassMatrixMode::Cached`]), as the reference refreshes them only every K substeps.
-//! [`forward_dynamics_vjp`] is its adjoint; with a cached factor it accumulates H̄ until the
-//! call at the substep where H was formed flushes it into q̄.
+//! [`forward_dynamics`] runs stages 1, 2, 4 (f_ext given). The adjoints run in reverse:
+//! [`acceleration_stage_vjp`] (yields f̄_ext and the twists' cotangents), then the caller's
+//! contact/muscle adjoints add pose and twist cotangents into [`ForwardDynamicsBar`], then
+//! [`velocity_stage_vjp`] and [`position_stage_vjp`] give q̇̄ and q̄. With a cached factor,
+//! H̄ accumulates in `ForwardDynamicsBar::mass_matrix` until the adjoint of the substep that
+//! formed H (mode `Refresh`) pushes it into that substep's q̄ (and the armature's cotangent).
 
 use super::kinematics::{
     body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, joint_velocity,
@@ -466,6 +471,9 @@ pub struct ForwardDynamicsBar {
     /// H̄ (lower triangle) accumulated over the calls that used the current cached factor;
     /// flushed into q̄ of the call that formed it.
     pub mass_matrix: Vec<f64>,
+    /// The armature's cotangent per dof (accumulated): H_kk = … + armature_k, so at each flush
+    /// armature̅_k += H̄_kk. A joint's armature cotangent is the sum over its dofs.
+    pub armature: Vec<f64>,
     /// Cotangents of the position stage. Other consumers of the poses `data.kinematics.pose`
     /// (contact, muscles, observations) add theirs into `kinematics.pose` before
     /// [`position_stage_vjp`], which consumes everything and leaves it zero.
@@ -487,6 +495,7 @@ impl ForwardDynamicsBar {
             tau: vec![0.0; nv],
             f_ext: vec![Force::zero(); model.links.len()],
             mass_matrix: vec![0.0; nv * nv],
+            armature: vec![0.0; nv],
             kinematics: KinematicsBar::new(model),
             velocity: vec![Motion::zero(); model.links.len()],
             scratch: DynamicsScratch::new(model),
@@ -501,6 +510,7 @@ impl ForwardDynamicsBar {
         self.tau.iter_mut().for_each(|x| *x = 0.0);
         self.f_ext.iter_mut().for_each(|x| *x = Force::zero());
         self.mass_matrix.iter_mut().for_each(|x| *x = 0.0);
+        self.armature.iter_mut().for_each(|x| *x = 0.0);
         self.kinematics.clear();
         self.velocity.iter_mut().for_each(|x| *x = Motion::zero());
     }
@@ -528,7 +538,7 @@ pub fn forward_dynamics_vjp(
 /// H̄ += −sym(b̄ q̈ᵀ) (into `bar.mass_matrix`); with c̄ = −b̄ the bias-force adjoint: f̄_ext
 /// (into `bar.f_ext`), q̇̄, S̄ and Ī (into `bar.kinematics`) and the twist cotangents (into
 /// `bar.velocity`). If `mode` is `Refresh` (H was formed at this call), the accumulated H̄ is
-/// also pushed through [`mass_matrix_vjp`] and cleared; with `Cached`, H̄ waits for the
+/// also pushed through [`mass_matrix_vjp`] and into `bar.armature`, and cleared; with `Cached`, H̄ waits for the
 /// `Refresh` call (sweep the substeps in reverse).
 pub fn acceleration_stage_vjp(
     model: &Model,
@@ -559,6 +569,9 @@ pub fn acceleration_stage_vjp(
     )?;
     if mode == MassMatrixMode::Refresh {
         mass_matrix_vjp(model, &data.kinematics, &data.composite, &bar.mass_matrix, &mut bar.kinematics, &mut bar.scratch)?;
+        for k in 0..nv {
+            bar.armature[k] += bar.mass_matrix[k * nv + k];
+        }
         bar.mass_matrix.iter_mut().for_each(|x| *x = 0.0);
     }
     check_finite("qd_bar", &bar.qd)?;
