@@ -265,3 +265,123 @@ fn bad_input_is_reported() {
     let bad = StepConfig { dt: f64::NAN, ..*f.sim.config() };
     assert!(Simulator::new(m, bad).unwrap_err().to_string().contains("dt"));
 }
+
+/// E = ½q̇ᵀ(H + armature)q̇ − Σ mᵢ g·comᵢ (J): kinetic plus potential energy.
+fn energy(m: &Model, s: &State<f64>) -> f64 {
+    let mut d = ForwardDynamics::<f64>::new(m);
+    let zero = vec![0.0; m.nv];
+    shac::sim::dynamics::forward_dynamics(m, &s.q, &s.qd, &zero, &[], MassMatrixMode::Refresh, &mut d).unwrap();
+    let h = DMatrix::from_row_slice(m.nv, m.nv, &d.mass_matrix);
+    let qd = nalgebra::DVector::from_column_slice(&s.qd);
+    let kinetic = 0.5 * (qd.transpose() * h * &qd)[0];
+    let potential: f64 = m.links.iter().zip(&d.kinematics.pose).map(|(l, x)| -l.inertia.mass * m.gravity.dot(&x.transform_point(&l.inertia.com))).sum();
+    kinetic + potential
+}
+
+/// Σ Iᵢvᵢ, the spatial momentum about the world origin (world frame).
+fn momentum(m: &Model, s: &State<f64>) -> [f64; 6] {
+    let mut kin = Kinematics::<f64>::new(m);
+    forward_kinematics(m, &s.q, &mut kin).unwrap();
+    let mut v = vec![shac::spatial::Motion::zero(); m.links.len()];
+    shac::sim::kinematics::body_velocities(m, &kin, &s.qd, &mut v).unwrap();
+    let mut total = shac::spatial::Force::<f64>::zero();
+    for (i, vi) in kin.inertia.iter().zip(&v) {
+        total += i.apply(vi);
+    }
+    total.to_array()
+}
+
+/// The largest |g(sₖ) − g(s₀)| over the substep states of `control_steps` control steps
+/// (no contact, no inputs) of `sim` from `s`.
+fn max_drift(sim: &Simulator, s: &State<f64>, control_steps: usize, g: impl Fn(&State<f64>) -> Vec<f64>) -> f64 {
+    let m = sim.model();
+    let g0 = g(s);
+    let mut work = StepWorkspace::new(m);
+    let mut s = s.clone();
+    let mut worst = 0.0f64;
+    for _ in 0..control_steps {
+        s = sim.control_step(&s, &Inputs::zeros(m), &mut work).unwrap();
+        let gs = g(&s);
+        worst = worst.max(gs.iter().zip(&g0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+    }
+    worst
+}
+
+/// The drift order p = log₂(drift(h)/drift(h/2)) over a fixed time (8 control steps of 1/60 s,
+/// 16 vs 32 substeps), and drift(h) relative to `scale`.
+fn drift_order(m: &Model, s: &State<f64>, scale: f64, g: impl Fn(&State<f64>) -> Vec<f64> + Copy) -> (f64, f64) {
+    let run = |substeps| {
+        let sim = Simulator::new(m, StepConfig { dt: 1.0 / 60.0, substeps, mass_matrix_every: 1, ground: false }).unwrap();
+        max_drift(&sim, s, 8, g)
+    };
+    let (coarse, fine) = (run(16), run(32));
+    ((coarse / fine).log2(), coarse / scale)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Without contact, damping, springs or actuation, the energy of a random tree (armature
+    /// included, a constant added inertia) drifts only at semi-implicit Euler's first order:
+    /// halving h over the same 0.133 s halves the largest drift (order p ≥ 0.8, allowing for the
+    /// O(h²) terms at h = 1/960 s), and that drift stays below 5% of the energy scale
+    /// 1 J + M·g·(1 m) (M the total mass). Velocities ~N(0, 0.25²) keep the trees out
+    /// of chaotic tumbling, where the asymptotic regime needs far smaller h.
+    #[test]
+    fn energy_drifts_at_first_order(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let m = random_tree_with(&mut rng, &RandomTree { min_links: 1, max_links: 4, massless_links: false, ..RandomTree::default() });
+        let mut st = random_state(&m, &mut rng);
+        st.qd.iter_mut().for_each(|v| *v *= 0.25);
+        let scale = 1.0 + m.total_mass() * 9.81;
+        let (p, rel) = drift_order(&m, &st, scale, |x| vec![energy(&m, x)]);
+        prop_assert!(p >= 0.8 && rel <= 0.05, "energy drift order {p}, relative size {rel}");
+    }
+
+    /// A floating tree in free flight (no gravity, armature, contact or inputs) conserves its
+    /// spatial momentum Σ Iᵢvᵢ up to semi-implicit Euler's first-order drift (same test as the
+    /// energy's: order p ≥ 0.8 under halving h, drift ≤ 5% of the momentum's size + 1).
+    #[test]
+    fn momentum_is_conserved_in_free_flight(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let opts = RandomTree { min_links: 1, max_links: 4, free_root: true, nested_free: true, armature: false, massless_links: false, gravity: Vector3::zeros() };
+        let m = random_tree_with(&mut rng, &opts);
+        let mut st = random_state(&m, &mut rng);
+        st.qd.iter_mut().for_each(|v| *v *= 0.25);
+        let scale = 1.0 + momentum(&m, &st).iter().map(|x| x.abs()).fold(0.0, f64::max);
+        let (p, rel) = drift_order(&m, &st, scale, |x| momentum(&m, x).to_vec());
+        prop_assert!((p >= 0.8 || rel <= 1e-12) && rel <= 0.05, "momentum drift order {p}, relative size {rel}");
+    }
+}
+
+/// A 40 kg box (0.4 × 0.3 × 0.2 m, about the Ant torso's mass) set on the ground sliding at
+/// 0.1 m/s, with the Ant's material (spec §2.0: ke 4e4, kd 1e4, kf 3e3, μ 0.75), settles: after
+/// 10 s (600 control steps of 16 substeps) its speed is below 1e-3 m/s and rad/s and its centre
+/// sits at the penalty equilibrium, half-height − m·g/(4·ke) (four bottom corners carry it), to within 1e-5 m. (The damping is
+/// proportional to depth and acts only while approaching, so the bounce decays at only
+/// ≈ 4·kd·d/(4m) ≈ 0.6/s; from ≈0.1 m/s that is ≈ 2.5e-4 m/s after 10 s.)
+#[test]
+fn a_resting_box_settles() {
+    use shac::sim::builder::{LinkSpec, ModelBuilder};
+    use shac::sim::model::{JointType, Shape, ShapeKind};
+    let (mass, half): (f64, Vector3<f64>) = (40.0, Vector3::new(0.2, 0.15, 0.1));
+    let inertia = nalgebra::Matrix3::from_diagonal(&Vector3::new(half.y.powi(2) + half.z.powi(2), half.x.powi(2) + half.z.powi(2), half.x.powi(2) + half.y.powi(2))) * (mass / 3.0);
+    let mut b = ModelBuilder::new();
+    b.add_link(LinkSpec::new("box", None, JointType::Free).inertia(mass, Vector3::zeros(), inertia)).unwrap();
+    let mut m = b.build();
+    m.links[0].shapes.push(Shape { kind: ShapeKind::Box { half_extents: half }, pose: nalgebra::Isometry3::identity() });
+    m.contact = ContactParams { ke: 4e4, kd: 1e4, kf: 3e3, mu: 0.75 };
+    let sim = Simulator::new(&m, StepConfig::LOCOMOTION).unwrap();
+    assert_eq!(sim.model().contacts.len(), 8);
+    let mut s = State { q: vec![0.0, 0.0, half.z, 1.0, 0.0, 0.0, 0.0], qd: vec![0.0, 0.0, 0.0, 0.1, 0.0, 0.0] };
+    let mut work = StepWorkspace::new(sim.model());
+    for _ in 0..600 {
+        s = sim.control_step(&s, &Inputs::zeros(&m), &mut work).unwrap();
+    }
+    // The box origin's velocity ṗ = v₀ + ω × p (q̇ is the world twist, v₀ at the world origin).
+    let (w, v0, p) = (Vector3::new(s.qd[0], s.qd[1], s.qd[2]), Vector3::new(s.qd[3], s.qd[4], s.qd[5]), Vector3::new(s.q[0], s.q[1], s.q[2]));
+    let speed = (v0 + w.cross(&p)).amax().max(w.amax());
+    let rest = half.z - mass * 9.81 / (4.0 * 4e4);
+    assert!(speed < 1e-3, "still moving: {:?} at {:?}", s.qd, s.q);
+    assert!((s.q[2] - rest).abs() < 1e-5, "height {} vs equilibrium {rest}", s.q[2]);
+}
