@@ -13,60 +13,13 @@ use shac::sim::contact::{contact_application_point, contact_regime, ContactRegim
 use shac::sim::model::{ContactParams, ContactPoint, Model, Muscle, ViaPoint};
 use shac::sim::muscle::LinearMuscle;
 use shac::sim::state::State;
-use shac::sim::step::{point_velocity, AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
+use shac::sim::step::{point_velocity, ControlStepFn, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
 use shac_oracles::check::{dot_product_test, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::seed;
 use shac_oracles::GenericFunction;
 
 type Rng = rand_chacha::ChaCha8Rng;
-
-/// A control step as a flat function x = (q, q̇, u, a) ↦ (q', q̇').
-struct ControlStepFn {
-    sim: Simulator<LinearMuscle>,
-}
-
-impl ControlStepFn {
-    fn split<'a, T: Copy>(&self, x: &'a [T]) -> (State<T>, Inputs<T>)
-    where
-        T: shac::scalar::Real,
-    {
-        let m = self.sim.model();
-        let (q, rest) = x.split_at(m.nq);
-        let (qd, rest) = rest.split_at(m.nv);
-        let (ctrl, act) = rest.split_at(m.actuators.len());
-        (State { q: q.to_vec(), qd: qd.to_vec() }, Inputs { ctrl: ctrl.to_vec(), activations: act.to_vec() })
-    }
-
-    fn vjp(&self, x: &[f64], yb: &[f64]) -> Vec<f64> {
-        let m = self.sim.model();
-        let (s, u) = self.split(x);
-        let mut work = StepWorkspace::new(m);
-        let (_, tape) = self.sim.control_step_taped(&s, &u, &mut work).unwrap();
-        let bar = State { q: yb[..m.nq].to_vec(), qd: yb[m.nq..].to_vec() };
-        let (sb, ub) = self.sim.control_step_vjp(&tape, &bar, &mut AdjointWorkspace::new(m)).unwrap();
-        [sb.q, sb.qd, ub.ctrl, ub.activations].concat()
-    }
-}
-
-impl GenericFunction for ControlStepFn {
-    fn input_dim(&self) -> usize {
-        let m = self.sim.model();
-        m.nq + m.nv + m.actuators.len() + m.muscles.len()
-    }
-    fn output_dim(&self) -> usize {
-        self.sim.model().nq + self.sim.model().nv
-    }
-    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let (s, u) = self.split(x);
-        let mut work = StepWorkspace::new(self.sim.model());
-        match self.sim.control_step(&s, &u, &mut work) {
-            Ok(n) => [n.q, n.qd].concat(),
-            // A failure yields NaN, which every oracle reports.
-            Err(_) => vec![shac::scalar::c(f64::NAN); self.output_dim()],
-        }
-    }
-}
 
 /// What a random case contains.
 #[derive(Clone, Copy, Debug)]
@@ -85,7 +38,7 @@ struct Case {
 /// either friction regime (kf·|v_t| ≈ 10 N against μ·ke·d ≈ 5 N); 1–3 muscles of
 /// 2–3 via points on distinct links. Muscles and contact only on links with mass, so no contact
 /// force acts on a massless link (whose only inertia is armature, a stiff explicit step).
-fn random_case(rng: &mut Rng, case: Case) -> (ControlStepFn, Vec<f64>) {
+fn random_case(rng: &mut Rng, case: Case) -> (ControlStepFn<LinearMuscle>, Vec<f64>) {
     let opts = RandomTree { min_links: 1, max_links: 5, ..RandomTree::default() };
     let mut m: Model = random_tree_with(rng, &opts);
     let s = random_state(&m, rng);
@@ -144,7 +97,7 @@ fn condition_number(m: &Model, q: &[f64]) -> f64 {
 /// start of every substep of the control step from x: the step is smooth in x wherever this
 /// signature does not change (`sim::contact` module docs: the law has kinks only there; the
 /// random trees have no joint limits).
-fn regime_signature(f: &ControlStepFn, x: &[f64]) -> Option<Vec<ContactRegime>> {
+fn regime_signature(f: &ControlStepFn<LinearMuscle>, x: &[f64]) -> Option<Vec<ContactRegime>> {
     let m = f.sim.model();
     let (s, u) = f.split(x);
     let mut work = StepWorkspace::new(m);
@@ -172,7 +125,7 @@ fn regime_signature(f: &ControlStepFn, x: &[f64]) -> Option<Vec<ContactRegime>> 
 /// The finite-difference noise level is scaled by the largest κ(H) over the substeps' start
 /// states: each q̈ comes from a solve with H, whose relative forward error is ≲ c·n·ε·κ(H)
 /// (Higham, Accuracy and Stability of Numerical Algorithms, Thm 10.4), as in `sim_dynamics`.
-fn check(f: &ControlStepFn, x: &[f64], rng: &mut Rng) -> Result<(), TestCaseError> {
+fn check(f: &ControlStepFn<LinearMuscle>, x: &[f64], rng: &mut Rng) -> Result<(), TestCaseError> {
     let m = f.sim.model();
     let (s, u) = f.split(x);
     let (_, tape) = f.sim.control_step_taped(&s, &u, &mut StepWorkspace::new(m)).map_err(|e| TestCaseError::fail(e.to_string()))?;
@@ -192,7 +145,7 @@ fn check(f: &ControlStepFn, x: &[f64], rng: &mut Rng) -> Result<(), TestCaseErro
     let dir = (0..8).map(|_| standard_normal_vec(rng, f.input_dim())).find(|d| smooth_along(d));
     prop_assume!(dir.is_some(), "every direction crosses a contact-regime boundary");
     let yb = standard_normal_vec(rng, f.output_dim());
-    dot_product_test(f, |x, yb| f.vjp(x, yb), x, &dir.unwrap(), &yb, &opts).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    dot_product_test(f, |x, yb| f.vjp(x, yb).unwrap(), x, &dir.unwrap(), &yb, &opts).map_err(|e| TestCaseError::fail(e.to_string()))?;
     Ok(())
 }
 

@@ -35,6 +35,7 @@ pub fn registry() -> Vec<NamedCheck> {
     checks.extend(crate::sim::contact::selfchecks());
     checks.extend(crate::sim::integrate::selfchecks());
     checks.extend(crate::sim::muscle::selfchecks());
+    checks.extend(crate::sim::step::selfchecks());
     checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
     checks
 }

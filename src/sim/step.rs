@@ -87,7 +87,7 @@ impl StepConfig {
 
     /// The mass-matrix mode of substep `i` of a control step.
     pub fn mass_matrix_mode(&self, i: usize) -> MassMatrixMode {
-        if i % self.mass_matrix_every == 0 {
+        if i.is_multiple_of(self.mass_matrix_every) {
             MassMatrixMode::Refresh
         } else {
             MassMatrixMode::Cached
@@ -526,4 +526,82 @@ impl<M: MuscleModel> Simulator<M> {
         }
         Ok((state_bar, inputs_bar))
     }
+}
+
+/// A control step as one flat function for the gradient oracles: x = (q, q̇, u, a) ↦ (q', q̇');
+/// [`ControlStepFn::vjp`] is its reverse sweep. A forward failure yields NaN outputs, which every
+/// oracle reports.
+pub struct ControlStepFn<M: MuscleModel = LinearMuscle> {
+    /// The simulator.
+    pub sim: Simulator<M>,
+}
+
+impl<M: MuscleModel> ControlStepFn<M> {
+    /// x split into the state and the inputs.
+    pub fn split<T: Real>(&self, x: &[T]) -> (State<T>, Inputs<T>) {
+        let m = &self.sim.model;
+        let (q, rest) = x.split_at(m.nq);
+        let (qd, rest) = rest.split_at(m.nv);
+        let (ctrl, act) = rest.split_at(m.actuators.len());
+        (State { q: q.to_vec(), qd: qd.to_vec() }, Inputs { ctrl: ctrl.to_vec(), activations: act.to_vec() })
+    }
+
+    /// (q̄, q̇̄, ū, ā) = Jᵀ·(q̄', q̇̄') at x.
+    pub fn vjp(&self, x: &[f64], y_bar: &[f64]) -> Result<Vec<f64>, StepError> {
+        let m = &self.sim.model;
+        check_len("x", self.input_len(), x.len())?;
+        check_len("y_bar", m.nq + m.nv, y_bar.len())?;
+        let (s, u) = self.split(x);
+        let (_, tape) = self.sim.control_step_taped(&s, &u, &mut StepWorkspace::new(m))?;
+        let bar = State { q: y_bar[..m.nq].to_vec(), qd: y_bar[m.nq..].to_vec() };
+        let (sb, ub) = self.sim.control_step_vjp(&tape, &bar, &mut AdjointWorkspace::new(m))?;
+        Ok([sb.q, sb.qd, ub.ctrl, ub.activations].concat())
+    }
+
+    fn input_len(&self) -> usize {
+        let m = &self.sim.model;
+        m.nq + m.nv + m.actuators.len() + m.muscles.len()
+    }
+}
+
+impl<M: MuscleModel> shac_oracles::GenericFunction for ControlStepFn<M> {
+    fn input_dim(&self) -> usize {
+        self.input_len()
+    }
+    fn output_dim(&self) -> usize {
+        self.sim.model.nq + self.sim.model.nv
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let (s, u) = self.split(x);
+        match self.sim.control_step(&s, &u, &mut StepWorkspace::new(&self.sim.model)) {
+            Ok(n) => [n.q, n.qd].concat(),
+            Err(_) => vec![c(f64::NAN); self.output_dim()],
+        }
+    }
+}
+
+/// The step's check for `shac check`: a 4-substep control step (H formed at substeps 0 and 2)
+/// of a random 1–4 link tree with one motor per scalar dof, ground off (contact has its own
+/// check; the property tests cover contact through the whole step).
+pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+    vec![crate::selfcheck::NamedCheck {
+        name: "sim::step: 4-substep control step (cached H every 2) on a random 1–4 link tree",
+        run: |rng, opts| {
+            let mut model = super::builder::random_tree(rng, 4);
+            for i in 0..model.links.len() {
+                let j = &model.links[i].joint;
+                if j.kind.nv() == 1 {
+                    let dof = j.v_start;
+                    model.actuators.push(super::model::Actuator { name: String::new(), dof, gear: 1.0 });
+                }
+            }
+            let s = super::builder::random_state(&model, rng);
+            let ctrl = shac_oracles::check::standard_normal_vec(rng, model.actuators.len());
+            let config = StepConfig { dt: 4.0 / 960.0, substeps: 4, mass_matrix_every: 2, ground: false };
+            let f = ControlStepFn { sim: Simulator::new(&model, config).expect("valid config") };
+            let x = [s.q, s.qd, ctrl].concat();
+            let vjp = |x: &[f64], yb: &[f64]| f.vjp(x, yb).unwrap_or_else(|_| vec![f64::NAN; x.len()]);
+            shac_oracles::check::dot_product_test_random(&f, vjp, &x, rng, opts)
+        },
+    }]
 }

@@ -1,0 +1,124 @@
+//! One substep of the simulator on the Ant and Humanoid models (forward, and forward + VJP),
+//! against MuJoCo's `mj_step` on the same model file at the same timestep, measured in the same
+//! run by `benches/mujoco_step.py` (needs `pip install mujoco==4.0.1`; without it the MuJoCo
+//! column is reported as missing).
+//!
+//! A "substep" is one control step divided by its substeps, with the reference's settings
+//! (spec §2.0): Ant 16 substeps of 1/960 s, H formed once per control step; Humanoid 48 of
+//! 1/2880 s, H once. Both start from the state reached after 0.5 s of falling onto the ground
+//! from `qpos0` with zero actuation, so the feet are in contact. The ratios are printed from
+//! interleaved timing loops in this run (median of 7 rounds).
+//!
+//! `cargo bench --bench step`
+
+use std::hint::black_box;
+use std::process::Command;
+use std::time::Instant;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use shac::sim::mjcf::BuiltinModel;
+use shac::sim::model::ContactParams;
+use shac::sim::state::State;
+use shac::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepWorkspace};
+
+struct Case {
+    name: &'static str,
+    file: &'static str,
+    sim: Simulator,
+    start: State<f64>,
+}
+
+fn case(which: BuiltinModel, name: &'static str, file: &'static str, substeps: usize, contact: ContactParams) -> Case {
+    let mut model = which.load().expect("built-in model");
+    model.contact = contact;
+    let config = StepConfig { dt: 1.0 / 60.0, substeps, mass_matrix_every: substeps, ground: true };
+    let sim = Simulator::new(&model, config).expect("valid config");
+    let mut s = State::from_model(sim.model());
+    let mut work = StepWorkspace::new(sim.model());
+    for _ in 0..30 {
+        s = sim.control_step(&s, &Inputs::zeros(sim.model()), &mut work).expect("settling");
+    }
+    Case { name, file, sim, start: s }
+}
+
+fn cases() -> Vec<Case> {
+    vec![
+        case(BuiltinModel::Ant, "ant", "models/ant.xml", 16, ContactParams { ke: 4e4, kd: 1e4, kf: 3e3, mu: 0.75 }),
+        case(BuiltinModel::Humanoid, "humanoid", "models/humanoid.xml", 48, ContactParams { ke: 2e4, kd: 5e3, kf: 1e3, mu: 0.75 }),
+    ]
+}
+
+/// One control step forward; returns the next state.
+fn forward(c: &Case, work: &mut StepWorkspace<f64>) -> State<f64> {
+    c.sim.control_step(&c.start, &Inputs::zeros(c.sim.model()), work).expect("forward")
+}
+
+/// One control step forward with its tape, then its VJP.
+fn forward_vjp(c: &Case, work: &mut StepWorkspace<f64>, adj: &mut AdjointWorkspace) -> State<f64> {
+    let (next, tape) = c.sim.control_step_taped(&c.start, &Inputs::zeros(c.sim.model()), work).expect("forward");
+    c.sim.control_step_vjp(&tape, &next, adj).expect("vjp").0
+}
+
+/// Median over 7 rounds of the time per call (ns).
+fn median_ns(iterations: usize, mut f: impl FnMut()) -> f64 {
+    let mut rounds: Vec<f64> = (0..7)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..iterations {
+                f();
+            }
+            t.elapsed().as_nanos() as f64 / iterations as f64
+        })
+        .collect();
+    rounds.sort_by(f64::total_cmp);
+    rounds[3]
+}
+
+/// MuJoCo's ns per mj_step from the script, or `None` if it cannot run.
+fn mujoco_ns(c: &Case) -> Option<f64> {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let h = c.sim.config().substep_dt();
+    let out = Command::new("python3")
+        .arg(format!("{root}/benches/mujoco_step.py"))
+        .arg(format!("{root}/{}", c.file))
+        .arg(format!("{h:e}"))
+        .arg((30 * c.sim.config().substeps).to_string())
+        .arg("4000")
+        .output()
+        .ok()?;
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
+    v["ns_per_step"].as_f64()
+}
+
+fn ratios(c: &Case) {
+    let n = c.sim.config().substeps as f64;
+    let mut work = StepWorkspace::new(c.sim.model());
+    let mut adj = AdjointWorkspace::new(c.sim.model());
+    let fwd = median_ns(200, || {
+        black_box(forward(c, &mut work));
+    }) / n;
+    let both = median_ns(100, || {
+        black_box(forward_vjp(c, &mut work, &mut adj));
+    }) / n;
+    let mj = mujoco_ns(c);
+    let mj_text = mj.map_or("MuJoCo not available (pip install mujoco==4.0.1)".to_string(), |m| format!("MuJoCo mj_step {m:.0} ns, forward/MuJoCo = {:.2}", fwd / m));
+    println!(
+        "{}: per substep (h = {:.3e} s): forward {fwd:.0} ns, forward+VJP {both:.0} ns, (forward+VJP)/forward = {:.2}; {mj_text}",
+        c.name,
+        c.sim.config().substep_dt(),
+        both / fwd
+    );
+}
+
+fn bench(cr: &mut Criterion) {
+    for c in cases() {
+        ratios(&c);
+        let mut work = StepWorkspace::new(c.sim.model());
+        let mut adj = AdjointWorkspace::new(c.sim.model());
+        cr.bench_function(&format!("step/{}/control_step_forward", c.name), |b| b.iter(|| black_box(forward(&c, &mut work))));
+        cr.bench_function(&format!("step/{}/control_step_forward_vjp", c.name), |b| b.iter(|| black_box(forward_vjp(&c, &mut work, &mut adj))));
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
