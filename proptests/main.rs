@@ -3,14 +3,16 @@
 
 mod envs;
 mod estimators;
-mod linalg;
 mod loss;
-mod mjcf;
 mod probe;
+mod mjcf;
 mod scalar;
-mod sim_dynamics;
 mod sim_local;
-mod spatial;
 mod toys;
 mod nn;
 mod train;
+mod linalg;
+mod sim_dynamics;
+mod spatial;
+mod sim_step;
+mod sim_mujoco;

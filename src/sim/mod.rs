@@ -11,3 +11,6 @@ pub mod mjcf;
 pub mod model;
 pub mod muscle;
 pub mod state;
+pub mod step;
+pub mod mujoco_coords;
+pub mod probe_dynamics;
