@@ -3,6 +3,7 @@
 
 pub mod contact;
 pub mod integrate;
+pub mod mass;
 pub mod joint;
 pub mod model;
 pub mod muscle;

@@ -11,7 +11,7 @@ use crate::sim::model::BodyInertia;
 
 /// A solid primitive in its own frame (MuJoCo's geom frame: capsule and cylinder along z).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub(super) enum Solid {
+pub(crate) enum Solid {
     /// Radius r.
     Sphere { radius: f64 },
     /// Radius r and half-length h of the cylindrical part, along z.
@@ -96,7 +96,7 @@ impl Solid {
 /// A point mass with rotational inertia: mass m, centre c, and the tensor about c in the
 /// body's axes.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct MassPart {
+pub(crate) struct MassPart {
     pub mass: f64,
     pub com: Vector3<f64>,
     pub inertia: Matrix3<f64>,
@@ -123,7 +123,7 @@ impl MassPart {
 /// The body's mass properties from its parts (MuJoCo's `mjCBody` inertia from geoms):
 /// M = Σ mᵢ, c = Σ mᵢ cᵢ / M, and I_c = Σ [Iᵢ + mᵢ(‖dᵢ‖² E − dᵢ dᵢᵀ)] with dᵢ = cᵢ − c
 /// (parallel-axis theorem). No parts, or zero total mass, give a zero inertia at the origin.
-pub(super) fn combine(parts: &[MassPart]) -> BodyInertia {
+pub(crate) fn combine(parts: &[MassPart]) -> BodyInertia {
     let mass: f64 = parts.iter().map(|p| p.mass).sum();
     if mass <= 0.0 {
         return BodyInertia {

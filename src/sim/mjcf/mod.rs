@@ -55,7 +55,7 @@ mod attrs;
 mod builtin;
 mod error;
 mod geom;
-mod inertia;
+pub(crate) mod inertia;
 mod joint;
 mod orientation;
 
