@@ -2,9 +2,12 @@
 //! `PROPTEST_CASES` raises the number of cases of every property (default 256).
 
 mod estimators;
+mod linalg;
 mod loss;
-mod probe;
 mod mjcf;
+mod probe;
 mod scalar;
+mod sim_dynamics;
 mod sim_local;
+mod spatial;
 mod toys;
