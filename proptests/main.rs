@@ -1,13 +1,16 @@
 //! The property-test suite: one module per layer, named after it. Run with `cargo test`.
 //! `PROPTEST_CASES` raises the number of cases of every property (default 256).
 
+mod envs;
 mod estimators;
 mod linalg;
 mod loss;
 mod mjcf;
+mod nn;
 mod probe;
 mod scalar;
 mod sim_dynamics;
 mod sim_local;
 mod spatial;
 mod toys;
+mod train;

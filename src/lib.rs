@@ -14,12 +14,15 @@
 //! a hand-written adjoint (VJP) on `f64`. The `shac-oracles` crate judges each pair with
 //! dual numbers and finite differences; see `proptests/` for the property suite.
 
-pub mod scalar;
+pub mod envs;
 pub mod estimators;
 pub mod linalg;
 pub mod loss;
+pub mod nn;
 pub mod probe;
 pub mod spatial;
+pub mod scalar;
 pub mod selfcheck;
 pub mod sim;
 pub mod toys;
+pub mod train;
