@@ -9,6 +9,7 @@ mod mjcf;
 mod nn;
 mod probe;
 mod scalar;
+mod snu;
 mod sim_dynamics;
 mod sim_local;
 mod spatial;

@@ -10,6 +10,7 @@
 pub mod batch;
 pub mod cartpole;
 pub mod rng;
+pub mod snu_humanoid;
 pub mod task;
 
 pub use batch::{BatchSnapshot, BatchedEnv, StepOutput};

@@ -1,0 +1,223 @@
+//! The muscle humanoid's pure functions (activation map, observation, reward) against both
+//! oracles, its start distribution, and muscle forces along the loaded paths of our own model and
+//! of the reference lower body.
+
+use nalgebra::Vector3;
+use proptest::prelude::*;
+use shac::envs::snu_humanoid::*;
+use shac::sim::kinematics::{forward_kinematics, Kinematics};
+use shac::sim::mass::{load_snu_dir, BodyFilter, BuiltinMass};
+use shac::sim::model::Model;
+use shac::sim::muscle::{muscle_point_forces, LinearMuscle};
+use shac_oracles::check::{dot_product_test_random, DotOptions};
+use shac_oracles::montecarlo::seeded_rng;
+use shac_oracles::strategies::{seed, vec_in, STEP};
+use shac_oracles::GenericFunction;
+
+/// The reference lower body's layout: nq = 29, nv = 24 (spec §2.0).
+const NQ: usize = 29;
+const NV: usize = 24;
+
+struct Activations(usize);
+impl GenericFunction for Activations {
+    fn input_dim(&self) -> usize {
+        self.0
+    }
+    fn output_dim(&self) -> usize {
+        self.0
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        muscle_activations(x)
+    }
+}
+
+/// x = (q, q̇) ↦ observation, start fixed.
+struct Observation(Vector3<f64>);
+impl GenericFunction for Observation {
+    fn input_dim(&self) -> usize {
+        NQ + NV
+    }
+    fn output_dim(&self) -> usize {
+        observation_dim(NQ, NV)
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        observation(&x[..NQ], &x[NQ..], &self.0)
+    }
+}
+
+/// x = (obs, α) ↦ r.
+struct Reward(usize, usize);
+impl GenericFunction for Reward {
+    fn input_dim(&self) -> usize {
+        self.0 + self.1
+    }
+    fn output_dim(&self) -> usize {
+        1
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        vec![reward(&x[..self.0], &x[self.0..])]
+    }
+}
+
+/// Grid floats shifted half a step off the grid, so none sits exactly on the clip's kinks at ±1.
+fn off_grid(n: usize, lo: f64, hi: f64) -> impl Strategy<Value = Vec<f64>> {
+    vec_in(n, lo, hi).prop_map(|v| v.into_iter().map(|x| x + 0.5 * STEP).collect())
+}
+
+/// World positions of every muscle's via points at q (from `sim::kinematics`).
+fn via_points(model: &Model, q: &[f64]) -> Vec<Vec<Vector3<f64>>> {
+    let mut kin = Kinematics::new(model);
+    forward_kinematics(model, q, &mut kin).unwrap();
+    let place = |v: &shac::sim::model::ViaPoint| kin.pose[v.link].transform_point(&v.local);
+    model.muscles.iter().map(|m| m.path.iter().map(place).collect()).collect()
+}
+
+/// Linear-muscle forces on every path of `model` at q with activations α: finite, and per
+/// segment equal and opposite — the forces of a muscle sum to zero and the force at each via
+/// point is the sum of T·û over its crossing segments, |T| = α·F_max.
+fn check_muscle_forces(model: &Model, q: &[f64], activations: &[f64]) -> Result<(), TestCaseError> {
+    let points = via_points(model, q);
+    for ((muscle, pts), (&a, f_max)) in
+        model.muscles.iter().zip(&points).zip(activations.iter().zip(max_forces(model)))
+    {
+        let vel = vec![Vector3::zeros(); pts.len()];
+        let forces = muscle_point_forces(&LinearMuscle { max_force: f_max }, &muscle.path, pts, &vel, a);
+        prop_assert!(forces.iter().all(|f| f.iter().all(|x| x.is_finite())), "{}", muscle.name);
+        let mut expected = vec![Vector3::zeros(); pts.len()];
+        for k in 0..pts.len() - 1 {
+            if muscle.path[k].link != muscle.path[k + 1].link {
+                let pull = (pts[k + 1] - pts[k]).normalize() * (a * f_max);
+                expected[k] += pull;
+                expected[k + 1] -= pull;
+            }
+        }
+        let total: Vector3<f64> = forces.iter().sum();
+        // Rounding of sums of at most a few forces of ≤ 650 N: 1e-9 N is ~1e4 ulp of that.
+        prop_assert!(total.norm() < 1e-9, "{}: net force {}", muscle.name, total);
+        for (f, e) in forces.iter().zip(&expected) {
+            prop_assert!((f - e).norm() < 1e-9, "{}: {} vs {}", muscle.name, f, e);
+        }
+    }
+    Ok(())
+}
+
+fn reference_lower_body() -> Model {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/snu");
+    load_snu_dir(dir, BodyFilter::LowerBody).unwrap()
+}
+
+#[test]
+fn own_model_muscle_forces_at_qpos0() {
+    let model = BuiltinMass::SnuLower.load().unwrap();
+    let full = vec![1.0; model.muscles.len()];
+    check_muscle_forces(&model, &model.qpos0, &full).unwrap();
+    assert_eq!(observation_dim(model.nq, model.nv), 45);
+}
+
+#[test]
+fn reference_lower_body_force_range() {
+    let model = reference_lower_body();
+    assert_eq!(observation_dim(model.nq, model.nv), 53);
+    let f = max_forces(&model);
+    let (lo, hi) = f.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
+    // Spec §2.6: F_max from 16.2 to 645 N (f0 45 to 1793 N, ×0.36), mean 131 N; the spec
+    // rounds, so ±0.5 N (±1 N on the mean).
+    assert!((lo - 16.2).abs() < 0.5 && (hi - 645.0).abs() < 0.5, "{lo} {hi}");
+    let mean = f.iter().sum::<f64>() / f.len() as f64;
+    assert!((mean - 131.0).abs() < 1.0, "{mean}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// α = 0.5·clip(u) + 0.5 and its adjoint; u spans ±1.5 so the clip is active in some cases.
+    #[test]
+    fn activations_dot_product(u in off_grid(8, -1.5, 1.5), s in seed()) {
+        let f = Activations(8);
+        dot_product_test_random(&f, |x, yb| muscle_activations_vjp(x, yb), &u, &mut seeded_rng(s), &DotOptions::default())?;
+    }
+
+    /// The 53-value observation and its adjoint at random (not unit) quaternions, positions
+    /// within 2 m of the start and fast rates.
+    #[test]
+    fn observation_dot_product(x in vec_in(NQ + NV, -2.0, 2.0), s in seed()) {
+        let start = Vector3::new(0.0, 0.0, START_HEIGHT);
+        let mut x = x;
+        // Keep the pelvis quaternion (the only one rotated; the others are copied) away from
+        // zero norm: w ≥ 2.5.
+        x[3] = 2.5 + x[3].abs();
+        let f = Observation(start);
+        let vjp = |x: &[f64], yb: &[f64]| {
+            let (qb, qdb) = observation_vjp(&x[..NQ], &x[NQ..], &start, yb);
+            [qb, qdb].concat()
+        };
+        dot_product_test_random(&f, vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
+    }
+
+    /// The reward and its adjoint (activations in (0, 1], as the map produces them).
+    #[test]
+    fn reward_dot_product(obs in vec_in(53, -3.0, 3.0), a in vec_in(12, 0.01, 1.0), s in seed()) {
+        let f = Reward(53, 12);
+        let x = [obs, a].concat();
+        let vjp = |x: &[f64], yb: &[f64]| {
+            let (ob, ab) = reward_vjp(&x[..53], &x[53..], yb[0]);
+            [ob, ab].concat()
+        };
+        dot_product_test_random(&f, vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
+    }
+
+    /// Start states: pelvis within ±0.1 m of (0, 0, 1), unit quaternion within 7.5° of the
+    /// identity, joints at qpos0, rates within ±0.25; the same seed gives the same state.
+    #[test]
+    fn initial_state_bounds(s in seed()) {
+        let model = BuiltinMass::SnuLower.load().unwrap();
+        let (q, qd) = initial_state(&model.qpos0, model.nv, &mut seeded_rng(s), true);
+        let again = initial_state(&model.qpos0, model.nv, &mut seeded_rng(s), true);
+        prop_assert_eq!((&q, &qd), (&again.0, &again.1));
+        let start = [0.0, 0.0, START_HEIGHT];
+        prop_assert!((0..3).all(|k| (q[k] - start[k]).abs() <= RANDOM_POSITION));
+        let norm = q[3..7].iter().map(|x| x * x).sum::<f64>().sqrt();
+        // A product of two unit quaternions: unit up to rounding.
+        prop_assert!((norm - 1.0).abs() < 1e-12);
+        // Rotation angle 2·acos|w| ≤ 7.5° (+1e-12 rad for rounding).
+        prop_assert!(2.0 * q[3].abs().min(1.0).acos() <= RANDOM_ANGLE + 1e-12);
+        prop_assert_eq!(&q[7..], &model.qpos0[7..]);
+        prop_assert!(qd.iter().all(|x| x.abs() <= RANDOM_RATE));
+        let (q0, qd0) = initial_state(&model.qpos0, model.nv, &mut seeded_rng(s), false);
+        prop_assert_eq!(&q0[..7], &[0.0, 0.0, START_HEIGHT, 1.0, 0.0, 0.0, 0.0]);
+        prop_assert!(qd0.iter().all(|&x| x == 0.0));
+        prop_assert!(!terminated(&q0, &qd0));
+    }
+
+    /// Linear-muscle forces along all 152 reference paths at random joint angles (ball joints
+    /// at random unit quaternions) and random activations.
+    #[test]
+    fn reference_muscle_forces(u in vec_in(152, -1.0, 1.0), angles in vec_in(NQ, -1.0, 1.0)) {
+        let model = reference_lower_body();
+        let mut q = model.qpos0.clone();
+        for link in &model.links {
+            let j = &link.joint;
+            let a = &angles[j.q_start..j.q_start + j.kind.nq()];
+            match j.kind {
+                shac::sim::model::JointType::Revolute => q[j.q_start] = a[0],
+                shac::sim::model::JointType::Ball => {
+                    let n = (1.0 + a[1] * a[1] + a[2] * a[2] + a[3] * a[3]).sqrt();
+                    q[j.q_start..j.q_start + 4].copy_from_slice(&[1.0 / n, a[1] / n, a[2] / n, a[3] / n]);
+                }
+                _ => {}
+            }
+        }
+        check_muscle_forces(&model, &q, &muscle_activations(&u))?;
+    }
+}
+
+#[test]
+fn termination_rules() {
+    let model = BuiltinMass::SnuLower.load().unwrap();
+    let (mut q, qd) = initial_state(&model.qpos0, model.nv, &mut seeded_rng(1), false);
+    q[2] = TERMINATION_HEIGHT - 1e-3;
+    assert!(terminated(&q, &qd));
+    q[2] = 0.9;
+    q[8] = f64::NAN;
+    assert!(terminated(&q, &qd));
+}
