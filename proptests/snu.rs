@@ -221,3 +221,23 @@ fn termination_rules() {
     q[8] = f64::NAN;
     assert!(terminated(&q, &qd));
 }
+
+/// One control step of the `snu_humanoid` task on our own model (48 substeps, H every 8) and its
+/// reverse (reward, observation, step VJP, activation map), against both oracles: airborne from a
+/// randomised start, and with the feet 5 mm into the ground.
+#[test]
+fn own_model_control_step_dot_product() {
+    use shac::envs::{Rollout, Task};
+    let model = BuiltinMass::SnuLower.load().unwrap();
+    let task = SnuHumanoid::new(&model).unwrap();
+    for (seed, height) in [(3u64, START_HEIGHT), (4, START_HEIGHT - 0.025)] {
+        let mut rng = seeded_rng(seed);
+        let mut x = task.initial_state(&mut rng, true);
+        x[2] = height;
+        // Excitations inside (−1, 1), off the clip's kinks.
+        x.extend((0..task.act_dim()).map(|k| 0.9 * ((k as f64 * 0.77).sin())));
+        let f = Rollout { task: &task, steps: 1 };
+        dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut rng, &DotOptions::default())
+            .unwrap_or_else(|e| panic!("height {height}: {e}"));
+    }
+}

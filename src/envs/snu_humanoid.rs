@@ -31,9 +31,14 @@ use nalgebra::{Matrix3, Vector3};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
+use super::task::{StepCotangents, Task};
 use crate::scalar::{c, re, Real};
-use crate::sim::kinematics::{unit_quat_to_rotation, unit_quat_to_rotation_vjp};
+use crate::sim::joint::with_reference_limit_damping_all;
+use crate::sim::kinematics::{forward_kinematics, unit_quat_to_rotation, unit_quat_to_rotation_vjp, Kinematics};
 use crate::sim::model::Model;
+use crate::sim::muscle::{path_length_and_speed, HillMuscle, LinearMuscle, MuscleModel};
+use crate::sim::state::State;
+use crate::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
 
 /// The reference's strength scale `str_scale` = 0.6.
 pub const STRENGTH_SCALE: f64 = 0.6;
@@ -231,4 +236,150 @@ pub fn initial_state(qpos0: &[f64], nv: usize, rng: &mut ChaCha8Rng, stochastic:
         }
     }
     (q, qd)
+}
+
+/// The reference's stepping (spec §2.0, SNU row): dt = 1/60 s, 48 substeps (1/2880 s), the mass
+/// matrix formed every 8 substeps, ground on.
+pub const STEP_CONFIG: StepConfig =
+    StepConfig { dt: 1.0 / 60.0, substeps: 48, mass_matrix_every: 8, ground: true };
+
+/// The `snu_humanoid` task on a MASS model (free pelvis first): actions are muscle excitations
+/// u ∈ [−1, 1] per muscle, mapped to α by [`muscle_activations`]; the muscle model `M` turns α
+/// into tension ([`LinearMuscle`] with F_max = 0.36·f0 by default, as the reference; or
+/// [`HillMuscle`]). Joints get the reference's always-on limit damping
+/// (`joint::with_reference_limit_damping_all`, docs/deviations.md).
+pub struct SnuHumanoid<M: MuscleModel = LinearMuscle> {
+    sim: Simulator<M>,
+    start: Vector3<f64>,
+}
+
+impl SnuHumanoid<LinearMuscle> {
+    /// The reference's linear muscles, T = α·0.36·f0.
+    pub fn new(model: &Model) -> Result<Self, StepError> {
+        let muscles = max_forces(model).into_iter().map(|max_force| LinearMuscle { max_force }).collect();
+        Self::with_muscles(model, muscles)
+    }
+}
+
+impl SnuHumanoid<HillMuscle> {
+    /// Hill-type muscles from the MASS parameters ([`HillMuscle::from_mass`]) with their path
+    /// lengths at qpos0 as reference lengths, f0 scaled by [`FORCE_SCALE`] like the linear model.
+    pub fn with_hill(model: &Model) -> Result<Self, Box<dyn std::error::Error>> {
+        let mut kin = Kinematics::new(model);
+        forward_kinematics(model, &model.qpos0, &mut kin)?;
+        let mut muscles = Vec::with_capacity(model.muscles.len());
+        for m in &model.muscles {
+            let points: Vec<Vector3<f64>> =
+                m.path.iter().map(|v| kin.pose[v.link].transform_point(&v.local)).collect();
+            let (length, _) = path_length_and_speed(&points, &vec![Vector3::zeros(); points.len()]);
+            let mut hill = HillMuscle::from_mass(m, length)?;
+            hill.max_isometric_force *= FORCE_SCALE;
+            muscles.push(hill);
+        }
+        Ok(Self::with_muscles(model, muscles)?)
+    }
+}
+
+impl<M: MuscleModel + Send + Sync> SnuHumanoid<M> {
+    /// The task with one tension model per muscle of `model`.
+    pub fn with_muscles(model: &Model, muscles: Vec<M>) -> Result<Self, StepError> {
+        let model = with_reference_limit_damping_all(model);
+        let sim = Simulator::with_muscles(&model, STEP_CONFIG, muscles)?;
+        Ok(SnuHumanoid { sim, start: Vector3::new(0.0, 0.0, START_HEIGHT) })
+    }
+
+    /// The simulator (its prepared model and configuration).
+    pub fn simulator(&self) -> &Simulator<M> {
+        &self.sim
+    }
+
+    fn split<'a, T>(&self, state: &'a [T]) -> (&'a [T], &'a [T]) {
+        state.split_at(self.sim.model().nq)
+    }
+}
+
+impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
+    fn name(&self) -> &'static str {
+        "snu_humanoid"
+    }
+    fn state_dim(&self) -> usize {
+        self.sim.model().nq + self.sim.model().nv
+    }
+    fn obs_dim(&self) -> usize {
+        observation_dim(self.sim.model().nq, self.sim.model().nv)
+    }
+    fn act_dim(&self) -> usize {
+        self.sim.model().muscles.len()
+    }
+    fn episode_length(&self) -> usize {
+        EPISODE_LENGTH
+    }
+    fn initial_state(&self, rng: &mut ChaCha8Rng, stochastic: bool) -> Vec<f64> {
+        let model = self.sim.model();
+        let (q, qd) = initial_state(&model.qpos0, model.nv, rng, stochastic);
+        [q, qd].concat()
+    }
+    /// One control step; a failed step (non-SPD H, non-finite state) gives a NaN state, which
+    /// [`terminated`] and the batch's explosion check catch.
+    fn dynamics<T: Real>(&self, state: &[T], action: &[T]) -> Vec<T> {
+        let (q, qd) = self.split(state);
+        let s = State { q: q.to_vec(), qd: qd.to_vec() };
+        let inputs = Inputs { ctrl: Vec::new(), activations: muscle_activations(action) };
+        let mut work = StepWorkspace::new(self.sim.model());
+        match self.sim.control_step(&s, &inputs, &mut work) {
+            Ok(next) => [next.q, next.qd].concat(),
+            Err(_) => vec![c::<T>(f64::NAN); state.len()],
+        }
+    }
+    fn observation<T: Real>(&self, state: &[T]) -> Vec<T> {
+        let (q, qd) = self.split(state);
+        observation(q, qd, &self.start)
+    }
+    fn reward<T: Real>(&self, next_state: &[T], action: &[T]) -> T {
+        reward(&self.observation(next_state), &muscle_activations(action))
+    }
+    fn terminated(&self, next_state: &[f64]) -> bool {
+        let (q, qd) = self.split(next_state);
+        terminated(q, qd)
+    }
+    /// Reverse of one step: reward → (ō, ᾱ), observation → (q̄', q̇̄') added to s̄', the control
+    /// step's VJP → (s̄, ᾱ), then the activation map. A failed step gives NaN cotangents.
+    fn step_vjp(
+        &self,
+        state: &[f64],
+        action: &[f64],
+        next_state_bar: &[f64],
+        obs_bar: &[f64],
+        reward_bar: f64,
+    ) -> StepCotangents {
+        let model = self.sim.model();
+        let failed = || StepCotangents { state: vec![f64::NAN; state.len()], action: vec![f64::NAN; action.len()] };
+        let (q, qd) = self.split(state);
+        let activations = muscle_activations(action);
+        let inputs = Inputs { ctrl: Vec::new(), activations: activations.clone() };
+        let mut work = StepWorkspace::new(model);
+        let Ok((next, tape)) =
+            self.sim.control_step_taped(&State { q: q.to_vec(), qd: qd.to_vec() }, &inputs, &mut work)
+        else {
+            return failed();
+        };
+        let obs = observation(&next.q, &next.qd, &self.start);
+        let (obs_from_reward, mut act_bar) = reward_vjp(&obs, &activations, reward_bar);
+        let obs_total: Vec<f64> = obs_bar.iter().zip(&obs_from_reward).map(|(a, b)| a + b).collect();
+        let (mut q_bar, mut qd_bar) = observation_vjp(&next.q, &next.qd, &self.start, &obs_total);
+        let (nq_bar, nqd_bar) = self.split(next_state_bar);
+        q_bar.iter_mut().zip(nq_bar).for_each(|(a, b)| *a += b);
+        qd_bar.iter_mut().zip(nqd_bar).for_each(|(a, b)| *a += b);
+        let mut adjoint = AdjointWorkspace::new(model);
+        let Ok((state_bar, inputs_bar)) =
+            self.sim.control_step_vjp(&tape, &State { q: q_bar, qd: qd_bar }, &mut adjoint)
+        else {
+            return failed();
+        };
+        act_bar.iter_mut().zip(&inputs_bar.activations).for_each(|(a, b)| *a += b);
+        StepCotangents {
+            state: [state_bar.q, state_bar.qd].concat(),
+            action: muscle_activations_vjp(action, &act_bar),
+        }
+    }
 }
