@@ -241,3 +241,14 @@ fn own_model_control_step_dot_product() {
             .unwrap_or_else(|e| panic!("height {height}: {e}"));
     }
 }
+
+/// The module's `shac check` entries pass on 16 random inputs each.
+#[test]
+fn selfchecks_pass() {
+    let mut rng = seeded_rng(7);
+    for check in shac::envs::snu_humanoid::selfchecks() {
+        for _ in 0..16 {
+            (check.run)(&mut rng, &DotOptions::default()).unwrap_or_else(|e| panic!("{}: {e}", check.name));
+        }
+    }
+}

@@ -37,6 +37,7 @@ pub fn registry() -> Vec<NamedCheck> {
     checks.extend(crate::sim::muscle::selfchecks());
     checks.extend(crate::nn::selfchecks());
     checks.extend(crate::envs::selfchecks());
+    checks.extend(crate::envs::snu_humanoid::selfchecks());
     checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
     checks
 }

@@ -383,3 +383,67 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
         }
     }
 }
+
+/// The `shac check` entries of this module: the observation (reference layout, nq 29, nv 24) and
+/// the reward with the activation map, against both oracles.
+pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+    use shac_oracles::check::dot_product_test_random;
+    use shac_oracles::GenericFunction;
+    const NQ: usize = 29;
+    const NV: usize = 24;
+    /// x = (q, q̇) ↦ observation (start at the origin, height 1).
+    struct Obs;
+    impl GenericFunction for Obs {
+        fn input_dim(&self) -> usize {
+            NQ + NV
+        }
+        fn output_dim(&self) -> usize {
+            observation_dim(NQ, NV)
+        }
+        fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+            observation(&x[..NQ], &x[NQ..], &Vector3::new(0.0, 0.0, START_HEIGHT))
+        }
+    }
+    /// x = (obs (53), u (8)) ↦ r(obs, α(u)).
+    struct Rew;
+    impl GenericFunction for Rew {
+        fn input_dim(&self) -> usize {
+            61
+        }
+        fn output_dim(&self) -> usize {
+            1
+        }
+        fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+            vec![reward(&x[..53], &muscle_activations(&x[53..]))]
+        }
+    }
+    vec![
+        crate::selfcheck::NamedCheck {
+            name: "envs::snu_humanoid: 53-value observation VJP",
+            run: |rng, opts| {
+                let mut x: Vec<f64> = (0..NQ + NV).map(|_| rng.random_range(-2.0..2.0)).collect();
+                x[3] = 2.5 + x[3].abs(); // pelvis quaternion away from zero norm
+                let start = Vector3::new(0.0, 0.0, START_HEIGHT);
+                let vjp = |x: &[f64], yb: &[f64]| {
+                    let (qb, qdb) = observation_vjp(&x[..NQ], &x[NQ..], &start, yb);
+                    [qb, qdb].concat()
+                };
+                dot_product_test_random(&Obs, vjp, &x, rng, opts)
+            },
+        },
+        crate::selfcheck::NamedCheck {
+            name: "envs::snu_humanoid: reward with activation map VJP",
+            run: |rng, opts| {
+                // Excitations inside (−0.99, 0.99): the clip's kinks at ±1 are excluded.
+                let mut x: Vec<f64> = (0..53).map(|_| rng.random_range(-3.0..3.0)).collect();
+                x.extend((0..8).map(|_| rng.random_range(-0.99..0.99)));
+                let vjp = |x: &[f64], yb: &[f64]| {
+                    let alpha = muscle_activations(&x[53..]);
+                    let (ob, ab) = reward_vjp(&x[..53], &alpha, yb[0]);
+                    [ob, muscle_activations_vjp(&x[53..], &ab)].concat()
+                };
+                dot_product_test_random(&Rew, vjp, &x, rng, opts)
+            },
+        },
+    ]
+}
