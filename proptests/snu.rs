@@ -252,3 +252,16 @@ fn selfchecks_pass() {
         }
     }
 }
+
+/// The Hill-type switch: built from the MASS parameters for both models, and one control step
+/// of our own model from the start state stays finite and non-terminated.
+#[test]
+fn hill_muscles_switch() {
+    use shac::envs::Task;
+    let own = BuiltinMass::SnuLower.load().unwrap();
+    let task = SnuHumanoid::with_hill(&own).unwrap();
+    let state = task.initial_state(&mut seeded_rng(5), false);
+    let next = task.dynamics(&state, &vec![0.3; task.act_dim()]);
+    assert!(next.iter().all(|x| x.is_finite()) && !task.terminated(&next));
+    assert_eq!(SnuHumanoid::with_hill(&reference_lower_body()).unwrap().act_dim(), 152);
+}
