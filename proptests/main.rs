@@ -14,5 +14,6 @@ mod train;
 mod linalg;
 mod sim_dynamics;
 mod spatial;
+mod snu;
 mod sim_step;
 mod sim_mujoco;

@@ -40,6 +40,7 @@ pub fn registry() -> Vec<NamedCheck> {
     checks.extend(crate::nn::selfchecks());
     checks.extend(crate::envs::selfchecks());
     checks.extend(crate::train::window_check::selfchecks());
+    checks.extend(crate::envs::snu_humanoid::selfchecks());
     checks
 }
 

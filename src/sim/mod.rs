@@ -5,6 +5,7 @@ pub mod builder;
 pub mod contact;
 pub mod dynamics;
 pub mod integrate;
+pub mod mass;
 pub mod joint;
 pub mod kinematics;
 pub mod mjcf;

@@ -1,0 +1,449 @@
+//! The muscle-actuated humanoid ("Humanoid MTU", spec/shac-reference §2.6, the reference's
+//! `snu_humanoid.py`): its pure functions, generic over the scalar, with hand-written adjoints.
+//!
+//! **State** s = (q, q̇) of a MASS model loaded by [`crate::sim::mass`]: a free pelvis first
+//! (q = p (3), quat (4, w x y z), then the other joints; q̇ = the pelvis's world twist (ω, v),
+//! angular first, v the velocity of the body-fixed point at the world origin (`sim::kinematics`),
+//! then the other joints' rates).
+//!
+//! **Adapted to our conventions** (the reference is y-up with a start rotation of π/2 about y;
+//! our loader maps MASS to z-up with the character facing +x at the identity, see `sim::mass`):
+//! - height is p_z, "up" is the z component of R(quat)·e_z, "heading" is R(quat)·e_x, so the
+//!   reference's `q·start_rot⁻¹` is our quat itself;
+//! - the quaternion is observed in our (w, x, y, z) order (the reference: x, y, z, w);
+//! - the target direction is normalise(start_pos + (10000, 0, 0) − p) with its z zeroed.
+//!
+//! The observation (53 values for the reference's lower body; 11 + (nq − 7) + (nv − 6) + 2 in
+//! general):
+//!
+//! | index | content |
+//! |---|---|
+//! | 0 | pelvis height p_z (m) |
+//! | 1..5 | pelvis quaternion (w, x, y, z) |
+//! | 5..8 | pelvis-origin linear velocity v + ω × p (m/s, world) |
+//! | 8..11 | ω (rad/s, world) |
+//! | 11..11+nq−7 | q[7..] (ball quaternions, hinge angles) |
+//! | then nv−6 | 0.1·q̇[6..] |
+//! | len−2 | up_z |
+//! | len−1 | heading · target_dir |
+
+use nalgebra::{Matrix3, Vector3};
+use rand::RngExt;
+use rand_chacha::ChaCha8Rng;
+
+use super::task::{StepCotangents, Task};
+use crate::scalar::{c, re, Real};
+use crate::sim::joint::with_reference_limit_damping_all;
+use crate::sim::kinematics::{forward_kinematics, unit_quat_to_rotation, unit_quat_to_rotation_vjp, Kinematics};
+use crate::sim::model::Model;
+use crate::sim::muscle::{path_length_and_speed, HillMuscle, LinearMuscle, MuscleModel};
+use crate::sim::state::State;
+use crate::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
+
+/// The reference's strength scale `str_scale` = 0.6.
+pub const STRENGTH_SCALE: f64 = 0.6;
+/// F_max/f0 = `str_scale`² = 0.36: the reference multiplies by `str_scale` twice (once when it
+/// writes the activation, once in the muscle strength), which looks unintentional (spec §2.6);
+/// reproduced here as one explicit constant.
+pub const FORCE_SCALE: f64 = STRENGTH_SCALE * STRENGTH_SCALE;
+/// Distance of the walking target ahead of the start (m), along +x.
+pub const TARGET_DISTANCE: f64 = 10_000.0;
+/// Pelvis height below which an episode terminates (m).
+pub const TERMINATION_HEIGHT: f64 = 0.46;
+/// Episode length (control steps).
+pub const EPISODE_LENGTH: usize = 1000;
+/// Weight of Σ|α| in the reward.
+pub const ACTIVATION_COST: f64 = 0.001;
+/// Weight of up_z in the reward.
+pub const UP_WEIGHT: f64 = 0.1;
+/// Scale of the joint rates in the observation.
+pub const JOINT_RATE_SCALE: f64 = 0.1;
+/// Start pelvis height (m).
+pub const START_HEIGHT: f64 = 1.0;
+/// Randomisation half-widths: pelvis position (m, per axis), orientation angle (rad, ±7.5°
+/// about a random axis), all rates (rad/s or m/s). Joint angles are not randomised.
+pub const RANDOM_POSITION: f64 = 0.1;
+/// See [`RANDOM_POSITION`].
+pub const RANDOM_ANGLE: f64 = std::f64::consts::PI / 24.0;
+/// See [`RANDOM_POSITION`].
+pub const RANDOM_RATE: f64 = 0.25;
+
+/// α = 0.5·clip(u, −1, 1) + 0.5 ∈ [0, 1] per muscle (spec §2.6). The clip branches on the real
+/// part, so f64 and dual numbers agree; its derivative is 1 inside, 0 outside.
+pub fn muscle_activations<T: Real>(actions: &[T]) -> Vec<T> {
+    let half = c::<T>(0.5);
+    actions
+        .iter()
+        .map(|&u| {
+            let clipped = if re(u) > 1.0 {
+                T::one()
+            } else if re(u) < -1.0 {
+                -T::one()
+            } else {
+                u
+            };
+            half * clipped + half
+        })
+        .collect()
+}
+
+/// Adjoint of [`muscle_activations`]: ū = 0.5·ᾱ inside [−1, 1], 0 outside.
+pub fn muscle_activations_vjp(actions: &[f64], activations_bar: &[f64]) -> Vec<f64> {
+    actions
+        .iter()
+        .zip(activations_bar)
+        .map(|(&u, &b)| if (-1.0..=1.0).contains(&u) { 0.5 * b } else { 0.0 })
+        .collect()
+}
+
+/// F_max = [`FORCE_SCALE`]·f0 (N) per muscle of `model`; the tension is α·F_max.
+pub fn max_forces(model: &Model) -> Vec<f64> {
+    model.muscles.iter().map(|m| FORCE_SCALE * m.f0).collect()
+}
+
+/// Length of the observation for a model with `nq` positions and `nv` rates (free root first).
+pub fn observation_dim(nq: usize, nv: usize) -> usize {
+    11 + (nq - 7) + (nv - 6) + 2
+}
+
+/// The unit target direction in the ground plane: normalise((target − p) with z = 0).
+fn target_direction<T: Real>(p: &Vector3<T>, target: &Vector3<f64>) -> (Vector3<T>, Vector3<T>) {
+    let w = Vector3::new(c::<T>(target.x) - p.x, c::<T>(target.y) - p.y, T::zero());
+    (w, w / w.norm())
+}
+
+/// The observation (module docs) of s = (q, q̇); `start` is the start pelvis position, the
+/// target is start + (10000, 0, 0).
+pub fn observation<T: Real>(q: &[T], qd: &[T], start: &Vector3<f64>) -> Vec<T> {
+    let p = Vector3::new(q[0], q[1], q[2]);
+    let omega = Vector3::new(qd[0], qd[1], qd[2]);
+    let v = Vector3::new(qd[3], qd[4], qd[5]);
+    let r = unit_quat_to_rotation(&q[3..7]);
+    let target = start + Vector3::new(TARGET_DISTANCE, 0.0, 0.0);
+    let (_, dir) = target_direction(&p, &target);
+    let origin_velocity = v + omega.cross(&p);
+    let heading = r[(0, 0)] * dir.x + r[(1, 0)] * dir.y + r[(2, 0)] * dir.z;
+    let mut obs = Vec::with_capacity(observation_dim(q.len(), qd.len()));
+    obs.push(p.z);
+    obs.extend_from_slice(&q[3..7]);
+    obs.extend(origin_velocity.iter().copied());
+    obs.extend(omega.iter().copied());
+    obs.extend_from_slice(&q[7..]);
+    obs.extend(qd[6..].iter().map(|&x| x * c::<T>(JOINT_RATE_SCALE)));
+    obs.push(r[(2, 2)]);
+    obs.push(heading);
+    obs
+}
+
+/// Adjoint of [`observation`]: given ō, returns (q̄, q̇̄). With u = v + ω × p:
+/// v̄ = ū, ω̄ = ō_ω + p × ū, p̄ = ū × ω + (heading part); R̄₂₂ = ō_up, R̄ₖ₀ = ō_h·dₖ,
+/// d̄ = ō_h·R e_x, w̄ = (d̄ − d(d·d̄))/|w|, p̄_xy −= w̄_xy; quat through R(q/‖q‖).
+pub fn observation_vjp(
+    q: &[f64],
+    qd: &[f64],
+    start: &Vector3<f64>,
+    obs_bar: &[f64],
+) -> (Vec<f64>, Vec<f64>) {
+    let (nq, nv) = (q.len(), qd.len());
+    let (mut q_bar, mut qd_bar) = (vec![0.0; nq], vec![0.0; nv]);
+    let p = Vector3::new(q[0], q[1], q[2]);
+    let omega = Vector3::new(qd[0], qd[1], qd[2]);
+    let r = unit_quat_to_rotation(&q[3..7]);
+    let target = start + Vector3::new(TARGET_DISTANCE, 0.0, 0.0);
+    let (w, dir) = target_direction(&p, &target);
+    let u_bar = Vector3::new(obs_bar[5], obs_bar[6], obs_bar[7]);
+    let omega_bar = Vector3::new(obs_bar[8], obs_bar[9], obs_bar[10]) + p.cross(&u_bar);
+    let mut p_bar = u_bar.cross(&omega);
+    p_bar.z += obs_bar[0];
+    let (up_bar, heading_bar) = (obs_bar[obs_bar.len() - 2], obs_bar[obs_bar.len() - 1]);
+    let mut r_bar = Matrix3::zeros();
+    r_bar[(2, 2)] = up_bar;
+    for k in 0..3 {
+        r_bar[(k, 0)] = heading_bar * dir[k];
+    }
+    let dir_bar = r.column(0) * heading_bar;
+    let w_bar = (dir_bar - dir * dir.dot(&dir_bar)) / w.norm();
+    p_bar.x -= w_bar.x;
+    p_bar.y -= w_bar.y;
+    q_bar[..3].copy_from_slice(p_bar.as_slice());
+    for k in 0..4 {
+        q_bar[3 + k] = obs_bar[1 + k];
+    }
+    unit_quat_to_rotation_vjp(&q[3..7], &r_bar, &mut q_bar[3..7]);
+    q_bar[7..].copy_from_slice(&obs_bar[11..11 + nq - 7]);
+    qd_bar[..3].copy_from_slice(omega_bar.as_slice());
+    qd_bar[3..6].copy_from_slice(u_bar.as_slice());
+    let rates = &obs_bar[11 + nq - 7..11 + nq - 7 + nv - 6];
+    for (b, &o) in qd_bar[6..].iter_mut().zip(rates) {
+        *b = JOINT_RATE_SCALE * o;
+    }
+    (q_bar, qd_bar)
+}
+
+/// r = v_x + 0.1·up_z + heading − 0.001·Σ|αᵢ| from the post-step observation and the
+/// activations (spec §2.6). The reference also computes a height term but never adds it; it is
+/// absent here.
+pub fn reward<T: Real>(obs: &[T], activations: &[T]) -> T {
+    let n = obs.len();
+    let effort = activations.iter().fold(T::zero(), |acc, &a| acc + a.abs());
+    obs[5] + c::<T>(UP_WEIGHT) * obs[n - 2] + obs[n - 1] - c::<T>(ACTIVATION_COST) * effort
+}
+
+/// Adjoint of [`reward`]: (ō, ᾱ) for r̄, with d|α|/dα = sign(α), sign(0) = 0 (α ≥ 0 here).
+pub fn reward_vjp(obs: &[f64], activations: &[f64], reward_bar: f64) -> (Vec<f64>, Vec<f64>) {
+    let n = obs.len();
+    let mut obs_bar = vec![0.0; n];
+    obs_bar[5] = reward_bar;
+    obs_bar[n - 2] = UP_WEIGHT * reward_bar;
+    obs_bar[n - 1] = reward_bar;
+    let sign = |a: f64| if a > 0.0 { 1.0 } else if a < 0.0 { -1.0 } else { 0.0 };
+    let act_bar = activations.iter().map(|&a| -ACTIVATION_COST * sign(a) * reward_bar).collect();
+    (obs_bar, act_bar)
+}
+
+/// Early termination: the pelvis below [`TERMINATION_HEIGHT`], or any non-finite coordinate
+/// (the time-out at [`EPISODE_LENGTH`] is a truncation, handled by the batch).
+pub fn terminated(q: &[f64], qd: &[f64]) -> bool {
+    q[2] < TERMINATION_HEIGHT || q.iter().chain(qd).any(|x| !x.is_finite())
+}
+
+/// The start state (q, q̇) from `qpos0`: the pelvis at (0, 0, [`START_HEIGHT`]) with the
+/// identity orientation, the joints at qpos0, q̇ = 0. When `stochastic` (spec §2.6): the position
+/// ±[`RANDOM_POSITION`] per axis, the orientation multiplied on the right by a rotation of angle
+/// U(−7.5°, 7.5°) about a normalised axis from U(−½, ½)³, joint angles unchanged, every rate
+/// U(−0.25, 0.25) (overwritten, as the reference does).
+pub fn initial_state(qpos0: &[f64], nv: usize, rng: &mut ChaCha8Rng, stochastic: bool) -> (Vec<f64>, Vec<f64>) {
+    let mut q = qpos0.to_vec();
+    q[..7].copy_from_slice(&[0.0, 0.0, START_HEIGHT, 1.0, 0.0, 0.0, 0.0]);
+    let mut qd = vec![0.0; nv];
+    if stochastic {
+        for x in &mut q[..3] {
+            *x += rng.random_range(-RANDOM_POSITION..RANDOM_POSITION);
+        }
+        let axis = loop {
+            let a = Vector3::from_fn(|_, _| rng.random_range(-0.5..0.5));
+            if a.norm() > 1e-6 {
+                break nalgebra::Unit::new_normalize(a);
+            }
+        };
+        let angle = rng.random_range(-RANDOM_ANGLE..RANDOM_ANGLE);
+        let turn = nalgebra::UnitQuaternion::from_axis_angle(&axis, angle);
+        let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[4], q[5], q[6]))
+            * turn;
+        q[3..7].copy_from_slice(&[r.w, r.i, r.j, r.k]);
+        for x in &mut qd {
+            *x = rng.random_range(-RANDOM_RATE..RANDOM_RATE);
+        }
+    }
+    (q, qd)
+}
+
+/// The reference's stepping (spec §2.0, SNU row): dt = 1/60 s, 48 substeps (1/2880 s), the mass
+/// matrix formed every 8 substeps, ground on.
+pub const STEP_CONFIG: StepConfig =
+    StepConfig { dt: 1.0 / 60.0, substeps: 48, mass_matrix_every: 8, ground: true };
+
+/// The `snu_humanoid` task on a MASS model (free pelvis first): actions are muscle excitations
+/// u ∈ [−1, 1] per muscle, mapped to α by [`muscle_activations`]; the muscle model `M` turns α
+/// into tension ([`LinearMuscle`] with F_max = 0.36·f0 by default, as the reference; or
+/// [`HillMuscle`]). Joints get the reference's always-on limit damping
+/// (`joint::with_reference_limit_damping_all`, docs/deviations.md).
+pub struct SnuHumanoid<M: MuscleModel = LinearMuscle> {
+    sim: Simulator<M>,
+    start: Vector3<f64>,
+}
+
+impl SnuHumanoid<LinearMuscle> {
+    /// The reference's linear muscles, T = α·0.36·f0.
+    pub fn new(model: &Model) -> Result<Self, StepError> {
+        let muscles = max_forces(model).into_iter().map(|max_force| LinearMuscle { max_force }).collect();
+        Self::with_muscles(model, muscles)
+    }
+}
+
+impl SnuHumanoid<HillMuscle> {
+    /// Hill-type muscles from the MASS parameters ([`HillMuscle::from_mass`]) with their path
+    /// lengths at qpos0 as reference lengths, f0 scaled by [`FORCE_SCALE`] like the linear model.
+    pub fn with_hill(model: &Model) -> Result<Self, Box<dyn std::error::Error>> {
+        let mut kin = Kinematics::new(model);
+        forward_kinematics(model, &model.qpos0, &mut kin)?;
+        let mut muscles = Vec::with_capacity(model.muscles.len());
+        for m in &model.muscles {
+            let points: Vec<Vector3<f64>> =
+                m.path.iter().map(|v| kin.pose[v.link].transform_point(&v.local)).collect();
+            let (length, _) = path_length_and_speed(&points, &vec![Vector3::zeros(); points.len()]);
+            let mut hill = HillMuscle::from_mass(m, length)?;
+            hill.max_isometric_force *= FORCE_SCALE;
+            muscles.push(hill);
+        }
+        Ok(Self::with_muscles(model, muscles)?)
+    }
+}
+
+impl<M: MuscleModel + Send + Sync> SnuHumanoid<M> {
+    /// The task with one tension model per muscle of `model`.
+    pub fn with_muscles(model: &Model, muscles: Vec<M>) -> Result<Self, StepError> {
+        let model = with_reference_limit_damping_all(model);
+        let sim = Simulator::with_muscles(&model, STEP_CONFIG, muscles)?;
+        Ok(SnuHumanoid { sim, start: Vector3::new(0.0, 0.0, START_HEIGHT) })
+    }
+
+    /// The simulator (its prepared model and configuration).
+    pub fn simulator(&self) -> &Simulator<M> {
+        &self.sim
+    }
+
+    fn split<'a, T>(&self, state: &'a [T]) -> (&'a [T], &'a [T]) {
+        state.split_at(self.sim.model().nq)
+    }
+}
+
+impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
+    fn name(&self) -> &'static str {
+        "snu_humanoid"
+    }
+    fn state_dim(&self) -> usize {
+        self.sim.model().nq + self.sim.model().nv
+    }
+    fn obs_dim(&self) -> usize {
+        observation_dim(self.sim.model().nq, self.sim.model().nv)
+    }
+    fn act_dim(&self) -> usize {
+        self.sim.model().muscles.len()
+    }
+    fn episode_length(&self) -> usize {
+        EPISODE_LENGTH
+    }
+    fn initial_state(&self, rng: &mut ChaCha8Rng, stochastic: bool) -> Vec<f64> {
+        let model = self.sim.model();
+        let (q, qd) = initial_state(&model.qpos0, model.nv, rng, stochastic);
+        [q, qd].concat()
+    }
+    /// One control step; a failed step (non-SPD H, non-finite state) gives a NaN state, which
+    /// [`terminated`] and the batch's explosion check catch.
+    fn dynamics<T: Real>(&self, state: &[T], action: &[T]) -> Vec<T> {
+        let (q, qd) = self.split(state);
+        let s = State { q: q.to_vec(), qd: qd.to_vec() };
+        let inputs = Inputs { ctrl: Vec::new(), activations: muscle_activations(action) };
+        let mut work = StepWorkspace::new(self.sim.model());
+        match self.sim.control_step(&s, &inputs, &mut work) {
+            Ok(next) => [next.q, next.qd].concat(),
+            Err(_) => vec![c::<T>(f64::NAN); state.len()],
+        }
+    }
+    fn observation<T: Real>(&self, state: &[T]) -> Vec<T> {
+        let (q, qd) = self.split(state);
+        observation(q, qd, &self.start)
+    }
+    fn reward<T: Real>(&self, next_state: &[T], action: &[T]) -> T {
+        reward(&self.observation(next_state), &muscle_activations(action))
+    }
+    fn terminated(&self, next_state: &[f64]) -> bool {
+        let (q, qd) = self.split(next_state);
+        terminated(q, qd)
+    }
+    /// Reverse of one step: reward → (ō, ᾱ), observation → (q̄', q̇̄') added to s̄', the control
+    /// step's VJP → (s̄, ᾱ), then the activation map. A failed step gives NaN cotangents.
+    fn step_vjp(
+        &self,
+        state: &[f64],
+        action: &[f64],
+        next_state_bar: &[f64],
+        obs_bar: &[f64],
+        reward_bar: f64,
+    ) -> StepCotangents {
+        let model = self.sim.model();
+        let failed = || StepCotangents { state: vec![f64::NAN; state.len()], action: vec![f64::NAN; action.len()] };
+        let (q, qd) = self.split(state);
+        let activations = muscle_activations(action);
+        let inputs = Inputs { ctrl: Vec::new(), activations: activations.clone() };
+        let mut work = StepWorkspace::new(model);
+        let Ok((next, tape)) =
+            self.sim.control_step_taped(&State { q: q.to_vec(), qd: qd.to_vec() }, &inputs, &mut work)
+        else {
+            return failed();
+        };
+        let obs = observation(&next.q, &next.qd, &self.start);
+        let (obs_from_reward, mut act_bar) = reward_vjp(&obs, &activations, reward_bar);
+        let obs_total: Vec<f64> = obs_bar.iter().zip(&obs_from_reward).map(|(a, b)| a + b).collect();
+        let (mut q_bar, mut qd_bar) = observation_vjp(&next.q, &next.qd, &self.start, &obs_total);
+        let (nq_bar, nqd_bar) = self.split(next_state_bar);
+        q_bar.iter_mut().zip(nq_bar).for_each(|(a, b)| *a += b);
+        qd_bar.iter_mut().zip(nqd_bar).for_each(|(a, b)| *a += b);
+        let mut adjoint = AdjointWorkspace::new(model);
+        let Ok((state_bar, inputs_bar)) =
+            self.sim.control_step_vjp(&tape, &State { q: q_bar, qd: qd_bar }, &mut adjoint)
+        else {
+            return failed();
+        };
+        act_bar.iter_mut().zip(&inputs_bar.activations).for_each(|(a, b)| *a += b);
+        StepCotangents {
+            state: [state_bar.q, state_bar.qd].concat(),
+            action: muscle_activations_vjp(action, &act_bar),
+        }
+    }
+}
+
+/// The `shac check` entries of this module: the observation (reference layout, nq 29, nv 24) and
+/// the reward with the activation map, against both oracles.
+pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+    use shac_oracles::check::dot_product_test_random;
+    use shac_oracles::GenericFunction;
+    const NQ: usize = 29;
+    const NV: usize = 24;
+    /// x = (q, q̇) ↦ observation (start at the origin, height 1).
+    struct Obs;
+    impl GenericFunction for Obs {
+        fn input_dim(&self) -> usize {
+            NQ + NV
+        }
+        fn output_dim(&self) -> usize {
+            observation_dim(NQ, NV)
+        }
+        fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+            observation(&x[..NQ], &x[NQ..], &Vector3::new(0.0, 0.0, START_HEIGHT))
+        }
+    }
+    /// x = (obs (53), u (8)) ↦ r(obs, α(u)).
+    struct Rew;
+    impl GenericFunction for Rew {
+        fn input_dim(&self) -> usize {
+            61
+        }
+        fn output_dim(&self) -> usize {
+            1
+        }
+        fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+            vec![reward(&x[..53], &muscle_activations(&x[53..]))]
+        }
+    }
+    vec![
+        crate::selfcheck::NamedCheck {
+            name: "envs::snu_humanoid: 53-value observation VJP",
+            run: |rng, opts| {
+                let mut x: Vec<f64> = (0..NQ + NV).map(|_| rng.random_range(-2.0..2.0)).collect();
+                x[3] = 2.5 + x[3].abs(); // pelvis quaternion away from zero norm
+                let start = Vector3::new(0.0, 0.0, START_HEIGHT);
+                let vjp = |x: &[f64], yb: &[f64]| {
+                    let (qb, qdb) = observation_vjp(&x[..NQ], &x[NQ..], &start, yb);
+                    [qb, qdb].concat()
+                };
+                dot_product_test_random(&Obs, vjp, &x, rng, opts)
+            },
+        },
+        crate::selfcheck::NamedCheck {
+            name: "envs::snu_humanoid: reward with activation map VJP",
+            run: |rng, opts| {
+                // Excitations inside (−0.99, 0.99): the clip's kinks at ±1 are excluded.
+                let mut x: Vec<f64> = (0..53).map(|_| rng.random_range(-3.0..3.0)).collect();
+                x.extend((0..8).map(|_| rng.random_range(-0.99..0.99)));
+                let vjp = |x: &[f64], yb: &[f64]| {
+                    let alpha = muscle_activations(&x[53..]);
+                    let (ob, ab) = reward_vjp(&x[..53], &alpha, yb[0]);
+                    [ob, muscle_activations_vjp(&x[53..], &ab)].concat()
+                };
+                dot_product_test_random(&Rew, vjp, &x, rng, opts)
+            },
+        },
+    ]
+}
