@@ -1,10 +1,13 @@
 //! The property-test suite: one module per layer, named after it. Run with `cargo test`.
 //! `PROPTEST_CASES` raises the number of cases of every property (default 256).
 
+mod envs;
 mod estimators;
 mod loss;
+mod nn;
 mod probe;
 mod mjcf;
 mod scalar;
 mod sim_local;
 mod toys;
+mod train;

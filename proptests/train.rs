@@ -1,0 +1,314 @@
+//! The training layer: configuration parsing and validation, metrics files, plots.
+
+use std::path::Path;
+
+use proptest::prelude::*;
+use shac::train::config::{Algo, ConfigError, TrainConfig};
+use shac::train::metrics::{self, EpisodeTracker, EpochMetrics};
+use shac::train::plot::{load_group, mean_std, plot_learning_curves};
+use shac::train::presets::{preset, PRESETS};
+
+fn cartpole(overrides: &[&str]) -> Result<TrainConfig, ConfigError> {
+    let text = preset("cartpole", Algo::Shac).unwrap();
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    TrainConfig::from_toml(text, Path::new("cartpole_shac.toml"), &o)
+}
+
+/// Every shipped config parses and validates; CartPole's carries the reference's values
+/// (shac-reference §1.6).
+#[test]
+fn presets_parse_with_reference_values() {
+    for (env, algo, text) in PRESETS {
+        let cfg = TrainConfig::from_toml(text, Path::new(env), &[]).unwrap();
+        assert_eq!(cfg.algo, *algo);
+    }
+    let c = cartpole(&[]).unwrap();
+    assert_eq!((c.num_envs, c.horizon, c.epochs, c.critic_iterations, c.num_batch), (64, 32, 500, 16, 4));
+    assert_eq!((c.actor_lr, c.critic_lr, c.target_alpha, c.betas), (1e-2, 1e-3, 0.2, [0.7, 0.95]));
+    assert_eq!((c.gamma, c.lambda, c.grad_norm, c.lr_end), (0.99, 0.95, 1.0, 1e-5));
+}
+
+/// `--set` overrides any key, with TOML values or bare words.
+#[test]
+fn overrides_apply() {
+    let c = cartpole(&["epochs=7", "algo=shac-td", "actor_hidden=[8, 4]", "betas = [0.9, 0.99]"]).unwrap();
+    assert_eq!((c.epochs, c.algo, c.actor_hidden, c.betas), (7, Algo::ShacTd, vec![8, 4], [0.9, 0.99]));
+}
+
+/// Unknown keys, wrong types and out-of-range values are refused with the key named.
+#[test]
+fn bad_configs_are_refused() {
+    let msg = |o: &[&str]| cartpole(o).unwrap_err().to_string();
+    assert!(msg(&["horizn=3"]).contains("horizn"));
+    assert!(msg(&["horizon=0"]).contains("horizon"));
+    assert!(msg(&["num_envs=0"]).contains("num_envs"));
+    assert!(msg(&["actor_lr=0"]).contains("actor_lr"));
+    assert!(msg(&["critic_lr=-1e-3"]).contains("critic_lr"));
+    assert!(msg(&["lambda=1.5"]).contains("lambda"));
+    assert!(msg(&["lambda=-0.1"]).contains("lambda"));
+    assert!(msg(&["epochs=many"]).contains("epochs"));
+    assert!(msg(&["algo=ppo"]).contains("algo"));
+    assert!(msg(&["noequals"]).contains("key=value"));
+    let err = TrainConfig::from_toml("epochs = 5\nbogus = 1\n", Path::new("f.toml"), &[]).unwrap_err().to_string();
+    assert!(err.contains("f.toml") && err.contains("bogus") && err.contains("line 2"), "{err}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// The tracker's mean is the plain mean of the last ≤ 100 finished returns.
+    #[test]
+    fn tracker_keeps_last_100(returns in proptest::collection::vec(-1000i32..1000, 1..250)) {
+        let mut t = EpisodeTracker::new(1);
+        for r in &returns {
+            t.record(&[*r as f64], |_| true);
+        }
+        let tail: Vec<f64> = returns.iter().rev().take(100).map(|&r| r as f64).collect();
+        let mean = tail.iter().sum::<f64>() / tail.len() as f64;
+        // Sums of ≤ 100 integers below 1e5 are exact in f64; only the order of the final
+        // division's rounding could differ, so allow a few ulps of the mean.
+        prop_assert!((t.mean().unwrap() - mean).abs() <= 4.0 * f64::EPSILON * mean.abs().max(1.0));
+    }
+}
+
+/// metrics.csv round-trips the reward column exactly and leaves missing values empty; the
+/// plot of two seeds writes a PNG with the embedded font.
+#[test]
+fn metrics_files_and_plot() {
+    let dir = std::env::temp_dir().join(format!("shac-train-test-{}", std::process::id()));
+    let mut rows = Vec::new();
+    for seed in 0..2 {
+        let run = dir.join("group").join(format!("seed{seed}"));
+        std::fs::create_dir_all(&run).unwrap();
+        rows.clear();
+        for e in 0..5 {
+            rows.push(EpochMetrics {
+                epoch: e,
+                env_steps: 2048 * (e as u64 + 1),
+                episode_reward: (e > 0).then(|| -1000.0 / (e as f64 + seed as f64 + 0.1)),
+                ..Default::default()
+            });
+        }
+        metrics::rewrite(&run, &rows).unwrap();
+    }
+    let text = std::fs::read_to_string(dir.join("group/seed1/metrics.csv")).unwrap();
+    assert!(text.lines().nth(1).unwrap().starts_with("0,2048,0.000,,"));
+    let back = metrics::read_rewards(&dir.join("group/seed1/metrics.csv")).unwrap();
+    assert_eq!(back.len(), 4);
+    assert_eq!(back[0].2, rows[1].episode_reward.unwrap());
+    let group = load_group(&dir.join("group")).unwrap();
+    assert_eq!(group.runs.len(), 2);
+    let ms = mean_std(&group);
+    assert_eq!(ms.len(), 4);
+    assert!(ms[0].2 > 0.0);
+    let png = dir.join("curve.png");
+    plot_learning_curves(&[group], "test", &png).unwrap();
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+mod window_gradient {
+    //! The whole SHAC actor gradient of one window — rollout through CartPole, frozen
+    //! normaliser, target-critic bootstrap, L₀/L_λ blend, resets inside the window — against
+    //! both oracles: the generic forward below re-runs the window on dual numbers from the
+    //! recorded start states, noise and reset pattern; the adjoint under test is
+    //! `rollout::reverse_sweep` fed by `loss::actor_loss_vjp`.
+
+    use proptest::prelude::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use shac::envs::{BatchedEnv, CartPole, Task};
+    use shac::loss::{actor_loss, actor_loss_vjp, LossParams, LossWeights, Window};
+    use shac::nn::{Actor, Critic, RunningMeanStd};
+    use shac::train::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord};
+    use shac_oracles::check::{dot_product_test_random, DotOptions};
+    use shac_oracles::strategies::{float_in, seed};
+    use shac_oracles::GenericFunction;
+
+    struct WindowLoss<'a> {
+        actor: &'a Actor,
+        critic: &'a Critic,
+        rec: &'a WindowRecord,
+        noise: Vec<Vec<f64>>,
+        params: LossParams,
+    }
+
+    impl GenericFunction for WindowLoss<'_> {
+        fn input_dim(&self) -> usize {
+            self.actor.num_params()
+        }
+        fn output_dim(&self) -> usize {
+            1
+        }
+        fn eval<T: nalgebra::RealField + Copy>(&self, theta: &[T]) -> Vec<T> {
+            let task = CartPole;
+            let (n, h, sd) = (self.rec.num_envs, self.rec.horizon, task.state_dim());
+            let frozen = self.rec.frozen.as_ref().unwrap();
+            let crit: Vec<T> = self.critic.params().iter().map(|p| shac::scalar::c(*p)).collect();
+            let konst = |v: &[f64]| v.iter().map(|x| shac::scalar::c::<T>(*x)).collect::<Vec<T>>();
+            let mut states: Vec<Vec<T>> = (0..n).map(|i| konst(&self.rec.states[0][i * sd..(i + 1) * sd])).collect();
+            let (mut rewards, mut values) = (vec![T::zero(); n * h], vec![T::zero(); n * h]);
+            for t in 0..h {
+                let obs: Vec<T> = states.iter().flat_map(|s| task.observation(s)).collect();
+                let actions = self.actor.forward_generic(theta, &frozen.normalize_generic(&obs), Some(&self.noise[t]));
+                for i in 0..n {
+                    let next = task.dynamics(&states[i], &actions[i..i + 1]);
+                    rewards[i * h + t] = task.reward(&next, &actions[i..i + 1]);
+                    let nobs = frozen.normalize_generic(&task.observation(&next));
+                    values[i * h + t] = self.critic.forward_generic(&crit, &nobs)[0];
+                    // A reset replaces the state by a constant (the gradient is cut).
+                    states[i] = if self.rec.done[t][i] && t + 1 < h {
+                        konst(&self.rec.states[t + 1][i * sd..(i + 1) * sd])
+                    } else {
+                        next
+                    };
+                }
+            }
+            let w = Window::new(n, h, &rewards, &values, &self.rec.terminated, &self.rec.truncated).unwrap();
+            vec![actor_loss(&w, &self.params).loss]
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// N = 3 environments, h = 5 steps; environments 0 and 1 time out inside the window
+        /// (at steps 1 and 3), so the reset cut and the time-out bootstrap are exercised.
+        #[test]
+        fn shac_window_gradient_dot_product(s in seed(), alpha in float_in(0.0, 1.0)) {
+            let mut rng = ChaCha8Rng::seed_from_u64(s);
+            let task = CartPole;
+            let actor = Actor::new(5, &[6, 5], 1, &mut rng).unwrap();
+            let critic = Critic::new(5, &[6], &mut rng).unwrap();
+            let mut env = BatchedEnv::new(CartPole, 3, s, true);
+            let mut snap = env.snapshot();
+            snap.progress = vec![238, 236, 3];
+            env.restore(&snap).unwrap();
+            let mut obs_rms = RunningMeanStd::new(5);
+            let warm: Vec<f64> = (0..40).map(|k| ((k * 37 % 17) as f64 - 8.0) * 0.3).collect();
+            obs_rms.update(&warm);
+            let mut rec = WindowRecord::default();
+            rollout(&mut env, &actor, &critic, &mut obs_rms, &mut rng, 5, true, &mut rec, |_, _| {});
+            prop_assert!(rec.done[1][0] && rec.done[3][1] && !rec.done.iter().any(|d| d[2]));
+            let params = LossParams::new(0.99, 0.95, LossWeights::blend(alpha)).unwrap();
+            let noise = rec.actor_tapes.iter().map(|t| t.noise().unwrap().to_vec()).collect();
+            let f = WindowLoss { actor: &actor, critic: &critic, rec: &rec, noise, params };
+            let w = Window::new(3, 5, &rec.rewards, &rec.next_values, &rec.terminated, &rec.truncated).unwrap();
+            let d = actor_loss_vjp(&w, &params, 1.0);
+            let mut grad = vec![0.0; actor.num_params()];
+            let mut per_env = vec![vec![0.0; actor.num_params()]; 3];
+            reverse_sweep(&task, &actor, &critic, &rec, &d.d_rewards, &d.d_next_values, &mut grad, Some(&mut per_env), &mut SweepWorkspace::default());
+            // The per-environment shares sum to the batch gradient: they are the same products
+            // summed in another order, so they agree to rounding (1e-12 relative to ‖grad‖₁).
+            let l1: f64 = grad.iter().map(|g| g.abs()).sum();
+            for (k, g) in grad.iter().enumerate() {
+                let s: f64 = per_env.iter().map(|p| p[k]).sum();
+                prop_assert!((s - g).abs() <= 1e-12 * l1.max(1e-300), "coordinate {k}: {s} vs {g}");
+            }
+            let theta = actor.params().to_vec();
+            let vjp = |x: &[f64], yb: &[f64]| {
+                assert_eq!(x, &theta[..], "the adjoint is evaluated at the recorded parameters");
+                grad.iter().map(|g| g * yb[0]).collect()
+            };
+            dot_product_test_random(&f, vjp, &theta, &mut rng, &DotOptions::default())?;
+        }
+    }
+}
+
+mod runs {
+    //! Whole runs: bitwise determinism across thread counts, exact resume from a checkpoint,
+    //! evaluation output.
+
+    use std::path::{Path, PathBuf};
+
+    use shac::envs::CartPole;
+    use shac::train::config::TrainConfig;
+    use shac::train::metrics::EpochMetrics;
+    use shac::train::presets::preset;
+    use shac::train::run::{self, TrainOptions};
+    use shac::train::{Algo, Trainer, TrainerState};
+
+    /// A small but complete configuration: 4 environments × 32 steps for 8 epochs (256 steps,
+    /// so every episode times out and resets once), small networks, 2 critic passes.
+    fn small(algo: Algo) -> TrainConfig {
+        let text = preset("cartpole", algo).unwrap();
+        let o = ["num_envs=4", "epochs=8", "actor_hidden=[16, 16]", "critic_hidden=[16]", "critic_iterations=2", "save_interval=3"];
+        TrainConfig::from_toml(text, Path::new("small"), &o.map(String::from)).unwrap()
+    }
+
+    fn without_wall(m: &[EpochMetrics]) -> Vec<EpochMetrics> {
+        m.iter().map(|r| EpochMetrics { wall_seconds: 0.0, ..r.clone() }).collect()
+    }
+
+    fn comparable(mut s: TrainerState) -> TrainerState {
+        s.wall_seconds = 0.0;
+        s.metrics = without_wall(&s.metrics);
+        s
+    }
+
+    fn temp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("shac-runs-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    /// The same seed and configuration give bitwise-identical metrics and parameters on 1 and
+    /// 2 rayon threads, for every variant; the estimator variants log α, σ̂₀², σ̂₁², B.
+    #[test]
+    fn deterministic_across_thread_counts() {
+        for algo in [Algo::Shac, Algo::ShacTd, Algo::AobgTheo, Algo::AobgEmp, Algo::ZobgTheo, Algo::ZobgEmp] {
+            let run = |threads| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                pool.install(|| {
+                    let mut t = Trainer::new(CartPole, small(algo)).unwrap();
+                    for _ in 0..3 {
+                        t.run_epoch().unwrap();
+                    }
+                    comparable(t.state())
+                })
+            };
+            let (a, b) = (run(1), run(2));
+            assert!(a.metrics.iter().all(|m| m.actor_loss.is_finite() && m.grad_norm > 0.0));
+            let estimated = !matches!(algo, Algo::Shac | Algo::ShacTd);
+            for m in &a.metrics {
+                assert_eq!(m.alpha.is_some() && m.sigma0_sq.is_some() && m.sigma1_sq.is_some() && m.bias_norm.is_some(), estimated);
+                if let Some(al) = m.alpha {
+                    assert!((0.0..=1.0).contains(&al));
+                    if matches!(algo, Algo::ZobgTheo | Algo::ZobgEmp) {
+                        assert_eq!(al, 0.0);
+                    }
+                }
+            }
+            assert_eq!(a, b, "{algo:?}");
+        }
+    }
+
+    /// Training 8 epochs equals 4 epochs, a checkpoint on disk, and `resume` for the other 4:
+    /// identical metrics files (but wall time), parameters, optimiser moments, normaliser,
+    /// environment states and random streams.
+    #[test]
+    fn resume_matches_uninterrupted_run() {
+        let (a, b) = (temp("a"), temp("b"));
+        let full = run::train(small(Algo::Shac), &a, &TrainOptions::default()).unwrap();
+        let half = run::train(small(Algo::Shac), &b, &TrainOptions { stop_after: Some(4), progress: false }).unwrap();
+        assert_eq!(half.epoch, 4);
+        let resumed = run::resume(&b, &TrainOptions::default()).unwrap();
+        assert_eq!(comparable(resumed), comparable(full));
+        let csv = |d: &Path| {
+            let text = std::fs::read_to_string(d.join("metrics.csv")).unwrap();
+            text.lines().map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 2).map(|(_, c)| c.to_string()).collect::<Vec<_>>()).collect::<Vec<_>>()
+        };
+        assert_eq!(csv(&a).len(), 9);
+        assert_eq!(csv(&a), csv(&b));
+        assert!(a.join(run::CURVE).is_file());
+        let e = run::eval(&a, 3).unwrap();
+        assert_eq!(e.episodes, 3);
+        assert!(e.mean_return.is_finite() && e.std_return >= 0.0);
+        // A second fresh run into a used folder is refused rather than overwriting it.
+        assert!(run::train(small(Algo::Shac), &a, &TrainOptions::default()).is_err());
+        for d in [a, b] {
+            std::fs::remove_dir_all(d).unwrap();
+        }
+    }
+}
