@@ -11,3 +11,4 @@ mod scalar;
 mod sim_local;
 mod toys;
 mod train;
+mod locomotion;

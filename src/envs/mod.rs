@@ -9,6 +9,7 @@
 
 pub mod batch;
 pub mod cartpole;
+pub mod locomotion;
 pub mod rng;
 pub mod task;
 

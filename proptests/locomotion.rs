@@ -1,0 +1,203 @@
+//! The locomotion tasks: observation and reward adjoints pass the dot-product test against both
+//! oracles; the z-up features equal the reference's y-up formulas on the rotated state; model
+//! configuration (action strengths, contact points, dimensions) is the spec's.
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use proptest::prelude::*;
+use shac::envs::locomotion::Locomotion;
+use shac_oracles::check::{dot_product_test_random, DotOptions};
+use shac_oracles::montecarlo::seeded_rng;
+use shac_oracles::strategies::{seed, vec_in, STEP};
+use shac_oracles::GenericFunction;
+
+/// [q, q̇, a] ↦ [observation, reward] of one task, for the oracles.
+struct ObsReward(Locomotion);
+
+impl ObsReward {
+    fn split<'a, T>(&self, x: &'a [T]) -> (&'a [T], &'a [T], &'a [T]) {
+        let (nq, nv, _) = self.0.dims();
+        (&x[..nq], &x[nq..nq + nv], &x[nq + nv..])
+    }
+
+    fn vjp(&self, x: &[f64], yb: &[f64]) -> Vec<f64> {
+        let (q, qd, a) = self.split(x);
+        let od = self.0.obs_dim();
+        let o = self.0.observation_vjp(q, qd, a, &yb[..od]);
+        let r = self.0.reward_vjp(q, qd, a, yb[od]);
+        let add = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(p, q)| p + q).collect::<Vec<_>>();
+        [add(&o.q, &r.q), add(&o.qd, &r.qd), add(&o.action, &r.action)].concat()
+    }
+}
+
+impl GenericFunction for ObsReward {
+    fn input_dim(&self) -> usize {
+        let (nq, nv, na) = self.0.dims();
+        nq + nv + na
+    }
+    fn output_dim(&self) -> usize {
+        self.0.obs_dim() + 1
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let (q, qd, a) = self.split(x);
+        let mut y = self.0.observation(q, qd, a);
+        y.push(self.0.reward(q, qd, a));
+        y
+    }
+}
+
+/// Grid values in [lo, hi] shifted by half a grid step, so that no input sits exactly on a kink
+/// of the reward (the height clips, e.g. Hopper's cap at z = 0), where finite differences would
+/// straddle it; kinks stay within reach (1/512 away).
+fn off_grid(n: usize, lo: f64, hi: f64) -> impl Strategy<Value = Vec<f64>> {
+    vec_in(n, lo, hi).prop_map(|v| v.into_iter().map(|x| x + 0.5 * STEP).collect())
+}
+
+/// Inputs for `task`: positions within ±2 m (so heights span the clipped-height kinks and the
+/// termination heights), any (unnormalised) quaternion, velocities ±5, actions in [−1, 1].
+fn inputs(task: Locomotion) -> impl Strategy<Value = Vec<f64>> {
+    let (nq, nv, na) = task.dims();
+    (off_grid(nq, -2.0, 2.0), off_grid(nv, -5.0, 5.0), off_grid(na, -1.0, 1.0)).prop_map(|(q, qd, a)| [q, qd, a].concat())
+}
+
+fn check(task: Locomotion, x: &[f64], s: u64) -> Result<(), TestCaseError> {
+    let f = ObsReward(task);
+    let mut rng = seeded_rng(s);
+    dot_product_test_random(&f, |x: &[f64], yb: &[f64]| f.vjp(x, yb), x, &mut rng, &DotOptions::default())?;
+    Ok(())
+}
+
+/// The reference's `quat_rotate(u, v)` = (2w² − 1)v + 2w(u_v × v) + 2u_v(u_v·v), on (w, vec).
+fn quat_rotate(w: f64, u: Vector3<f64>, v: Vector3<f64>) -> Vector3<f64> {
+    v * (2.0 * w * w - 1.0) + u.cross(&v) * 2.0 * w + u * (2.0 * u.dot(&v))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Hopper: ⟨ȳ, J u⟩ (dual) = ⟨VJPᵀ ȳ, u⟩ (adjoint) ≈ FD for [obs, reward].
+    #[test]
+    fn hopper_obs_reward_dot_product(x in inputs(Locomotion::Hopper), s in seed()) {
+        check(Locomotion::Hopper, &x, s)?;
+    }
+
+    /// Cheetah, as Hopper.
+    #[test]
+    fn cheetah_obs_reward_dot_product(x in inputs(Locomotion::Cheetah), s in seed()) {
+        check(Locomotion::Cheetah, &x, s)?;
+    }
+
+    /// Ant, as Hopper.
+    #[test]
+    fn ant_obs_reward_dot_product(x in inputs(Locomotion::Ant), s in seed()) {
+        check(Locomotion::Ant, &x, s)?;
+    }
+
+    /// Humanoid, as Hopper.
+    #[test]
+    fn humanoid_obs_reward_dot_product(x in inputs(Locomotion::Humanoid), s in seed()) {
+        check(Locomotion::Humanoid, &x, s)?;
+    }
+
+    /// The z-up up and heading features equal the reference's y-up formulas evaluated on the
+    /// rotated state: q_ref = C ⊗ q, p_ref = C p, C = rot(x, −π/2), features of
+    /// q_ref ⊗ C⁻¹ against e_y and against the target direction with y zeroed. Exact up to
+    /// rounding: 1e-12 is ~10⁴ ulps of these O(1) quantities, far below any formula error.
+    #[test]
+    fn free_torso_features_match_y_up_reference(
+        quat in vec_in(4, -1.0, 1.0), p in vec_in(3, -2.0, 2.0), qd in vec_in(14, -3.0, 3.0),
+    ) {
+        let task = Locomotion::Ant;
+        let mut q = task.nominal_state().0;
+        q[..3].copy_from_slice(&p);
+        q[3..7].copy_from_slice(&quat);
+        let o = task.observation(&q, &qd, &[0.0; 8]);
+        let c = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -std::f64::consts::FRAC_PI_2);
+        let ours = Quaternion::new(quat[0], quat[1], quat[2], quat[3]);
+        let rel = c.quaternion() * ours * c.inverse().quaternion();
+        let (w, u) = (rel.w, rel.vector().into_owned());
+        let up_ref = quat_rotate(w, u, Vector3::y()).y;
+        let p_ref = c * Vector3::new(p[0], p[1], p[2]);
+        let start_ref = c * Vector3::new(0.0, 0.0, 0.75);
+        let mut to_target = start_ref + Vector3::new(10000.0, 0.0, 0.0) - p_ref;
+        to_target.y = 0.0;
+        let heading_ref = quat_rotate(w, u, Vector3::x()).dot(&to_target.normalize());
+        prop_assert!((o[27] - up_ref).abs() < 1e-12, "up {} vs {}", o[27], up_ref);
+        prop_assert!((o[28] - heading_ref).abs() < 1e-12, "heading {} vs {}", o[28], heading_ref);
+        // The torso-origin velocity: the reference's v − p × ω on the rotated twist, rotated back.
+        let (wv, v) = (Vector3::new(qd[0], qd[1], qd[2]), Vector3::new(qd[3], qd[4], qd[5]));
+        let vel_ref = c.inverse() * ((c * v) - p_ref.cross(&(c * wv)));
+        for k in 0..3 {
+            prop_assert!((o[5 + k] - vel_ref[k]).abs() < 1e-12);
+        }
+    }
+}
+
+/// The motor gears are the spec's action strengths (§2.2–2.5), one motor per actuated hinge in
+/// joint order, none on the root.
+#[test]
+fn gears_are_the_action_strengths() {
+    let humanoid = [70.0, 70.0, 70.0, 70.0, 70.0, 210.0, 140.0, 35.0, 35.0, 70.0, 70.0, 210.0, 140.0, 35.0, 35.0, 35.0, 35.0, 70.0, 35.0, 35.0, 70.0];
+    for task in Locomotion::ALL {
+        let model = task.model().unwrap();
+        let (nq, nv, na) = task.dims();
+        assert_eq!((model.nq, model.nv, model.actuators.len()), (nq, nv, na), "{}", task.name());
+        let root = nv - na;
+        for (k, act) in model.actuators.iter().enumerate() {
+            assert_eq!(act.dof, root + k, "{} actuator {k}", task.name());
+            let want = if task == Locomotion::Humanoid { humanoid[k] } else { 200.0 };
+            assert_eq!(act.gear, want, "{} actuator {}", task.name(), act.name);
+        }
+    }
+}
+
+/// Contact points (§2.2–2.5: Hopper 8, Cheetah 16, Ant 25, Humanoid 35), the task's contact
+/// parameters, and the always-on limit damping folded into the joint damping (§3.5).
+#[test]
+fn ground_and_joint_parameters() {
+    for (task, points, ke) in [(Locomotion::Hopper, 8, 2e4), (Locomotion::Cheetah, 16, 2e4), (Locomotion::Ant, 25, 4e4), (Locomotion::Humanoid, 35, 2e4)] {
+        let model = task.model().unwrap();
+        assert_eq!(model.contacts.len(), points, "{}", task.name());
+        assert_eq!(model.contact.ke, ke);
+        for link in &model.links {
+            let j = &link.joint;
+            if j.kind == shac::sim::model::JointType::Revolute || j.kind == shac::sim::model::JointType::Prismatic {
+                assert_eq!((j.limit_ke, j.limit_kd), (1e3, 0.0), "{} {}", task.name(), j.name);
+            }
+        }
+    }
+    // Ant hinges: damping 1 + limit 10 (§3.5); Hopper root slides: 0 + 10.
+    let ant = Locomotion::Ant.model().unwrap();
+    assert_eq!(ant.links[ant.joint_by_name("hip_1").unwrap()].joint.damping, 11.0);
+    let hopper = Locomotion::Hopper.model().unwrap();
+    assert_eq!(hopper.links[hopper.joint_by_name("rootx").unwrap()].joint.damping, 10.0);
+    assert_eq!(hopper.links[hopper.joint_by_name("thigh_joint").unwrap()].joint.damping, 12.0);
+}
+
+/// Observation sizes (§2.2–2.5) and start states: nominal ones do not terminate; randomised
+/// ones stay within the spec's boxes and keep a unit quaternion.
+#[test]
+fn observation_sizes_and_start_states() {
+    let sizes = [(Locomotion::Hopper, 11), (Locomotion::Cheetah, 17), (Locomotion::Ant, 37), (Locomotion::Humanoid, 76)];
+    let mut rng = seeded_rng(7);
+    for (task, od) in sizes {
+        assert_eq!(task.obs_dim(), od);
+        let (q0, qd0) = task.nominal_state();
+        assert!(!task.terminated(&q0));
+        assert_eq!(task.observation(&q0, &qd0, &vec![0.0; task.dims().2]).len(), od);
+        for _ in 0..64 {
+            let (q, qd) = task.start_state(&mut rng, true);
+            assert!(!task.terminated(&q), "{}", task.name());
+            let qbound = match task { Locomotion::Hopper => 0.05, Locomotion::Cheetah => 0.1, _ => 0.2 };
+            let vbound = match task { Locomotion::Hopper => 0.05, _ => 0.25 };
+            assert!(qd.iter().all(|v| v.abs() <= vbound));
+            let start = if matches!(task, Locomotion::Ant | Locomotion::Humanoid) { 7 } else { 0 };
+            assert!(q.iter().zip(&q0).skip(start).all(|(a, b)| (a - b).abs() <= qbound));
+            if start == 7 {
+                let n: f64 = q[3..7].iter().map(|v| v * v).sum();
+                assert!((n - 1.0).abs() < 1e-12);
+                // ±7.5° about some axis: the scalar part is at least cos(π/48).
+                assert!(q[3] >= (std::f64::consts::PI / 48.0).cos() - 1e-12);
+            }
+        }
+    }
+}
