@@ -12,3 +12,6 @@ mod sim_local;
 mod toys;
 mod train;
 mod locomotion;
+mod linalg;
+mod sim_dynamics;
+mod spatial;
