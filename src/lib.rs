@@ -19,6 +19,7 @@ pub mod estimators;
 pub mod loss;
 pub mod nn;
 pub mod probe;
+pub mod render;
 pub mod scalar;
 pub mod spatial;
 pub mod linalg;

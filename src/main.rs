@@ -81,6 +81,14 @@ enum Command {
         #[arg(long, default_value = "learning_curves.png")]
         out: PathBuf,
     },
+    /// Draw one episode of a run's deterministic policy as an animated GIF (side view).
+    Render {
+        /// The run folder.
+        run: PathBuf,
+        /// The GIF to write.
+        #[arg(long, default_value = "rollout.gif")]
+        out: PathBuf,
+    },
     /// Read one JSON object on stdin, write one JSON object on stdout (schemas in
     /// docs/probes.md). Exit code 2 on invalid input.
     Probe {
@@ -100,6 +108,7 @@ fn main() -> ExitCode {
         }
         Command::Eval { run, episodes, json } => report(eval(run, episodes, json)),
         Command::Plot { runs, out } => report(run::plot_runs(&runs, &out).map(|()| println!("wrote {}", out.display())).map_err(Into::into)),
+        Command::Render { run, out } => report(shac::render::render_run(&run, &out).map(|steps| println!("wrote {} ({steps} control steps)", out.display())).map_err(Into::into)),
         Command::Probe { kind } => shac::probe::main(kind),
     }
 }

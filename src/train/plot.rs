@@ -13,7 +13,8 @@ use super::metrics::read_rewards;
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn register_font() {
+/// Registers the embedded font as "sans-serif" (once); plots and GIFs call it before drawing text.
+pub(crate) fn register_font() {
     REGISTER.call_once(|| {
         // The embedded file is a valid TrueType font; failure here is a build defect.
         if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
