@@ -15,3 +15,4 @@ mod locomotion;
 mod linalg;
 mod sim_dynamics;
 mod spatial;
+mod sim_step;
