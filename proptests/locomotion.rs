@@ -201,3 +201,175 @@ fn observation_sizes_and_start_states() {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// The whole control step of each task (simulator + observation + reward) and its reverse.
+
+use shac::envs::locomotion::env::LocomotionEnv;
+use shac::envs::{Rollout, Task};
+use shac::sim::contact::{contact_application_point, contact_regime, ContactRegime};
+use shac::sim::joint::violated_bound;
+use shac::sim::state::State;
+use shac::sim::step::{point_velocity, Inputs, StepWorkspace};
+use shac_oracles::check::{dot_product_test, standard_normal_vec};
+
+/// Substeps of the property tests: 2 (h = 1/120 s) keeps each case cheap; the reference's 16 or
+/// 48 substeps are covered by `full_substep_steps_pass_dot_product_test` below.
+const PROPERTY_SUBSTEPS: usize = 2;
+
+/// Where the step is not smooth: per substep start state, every contact point's regime
+/// (`sim::contact`: in contact, approaching, friction capped) and every joint's limit state.
+/// Actions stay inside the clip, so the clip adds no kink.
+fn regime_signature(env: &LocomotionEnv, s: &[f64], a: &[f64]) -> Option<(Vec<ContactRegime>, Vec<Option<f64>>)> {
+    let sim = env.simulator();
+    let m = sim.model();
+    let (nq, nv, _) = env.task().dims();
+    let st = State { q: s[..nq].to_vec(), qd: s[nq..nq + nv].to_vec() };
+    let u = Inputs { ctrl: a.to_vec(), activations: Vec::new() };
+    let mut work = StepWorkspace::new(m);
+    let (_, tape) = sim.control_step_taped(&st, &u, &mut work).ok()?;
+    let (mut contacts, mut limits) = (Vec::new(), Vec::new());
+    for (i, x) in tape.states.iter().enumerate() {
+        sim.substep_dynamics(i, x, &u, sim.config().mass_matrix_mode(i), &mut work).ok()?;
+        let (pose, twist) = (&work.dynamics.kinematics.pose, &work.dynamics.bias.velocity);
+        for cp in &m.contacts {
+            let p = pose[cp.link].transform_point(&cp.local);
+            let v = point_velocity(&twist[cp.link], &contact_application_point(&p, cp.offset));
+            contacts.push(contact_regime(&m.contact, &p, &v, cp.offset));
+        }
+        for link in &m.links {
+            let j = &link.joint;
+            if j.kind.nq() == 1 {
+                limits.push(violated_bound(j, x.q[j.q_start]));
+            }
+        }
+    }
+    Some((contacts, limits))
+}
+
+/// The lowest contact point's clearance (p_z − offset, m) at configuration q.
+fn clearance(env: &LocomotionEnv, q: &[f64]) -> f64 {
+    let m = env.simulator().model();
+    let mut kin = shac::sim::kinematics::Kinematics::<f64>::new(m);
+    shac::sim::kinematics::forward_kinematics(m, q, &mut kin).unwrap();
+    m.contacts.iter().map(|cp| kin.pose[cp.link].transform_point(&cp.local).z - cp.offset).fold(f64::INFINITY, f64::min)
+}
+
+/// A random state near the task's start, some in contact: the task's randomised start (its own
+/// distribution), with the root height shifted so that the lowest contact point's clearance is
+/// U(−0.03, 0.05) m (so the deepest point penetrates in about 3/8 of the cases, and the
+/// velocities take some others into contact within the step); velocities ±0.5; previous
+/// actions ±1; actions ±0.95.
+fn random_step_input(env: &LocomotionEnv, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f64> {
+    use rand::{RngExt, SeedableRng};
+    let task = env.task();
+    let env_rng = &mut rand_chacha::ChaCha8Rng::seed_from_u64(rng.random());
+    let (mut q, mut qd) = task.start_state(env_rng, true);
+    let height = if matches!(task, Locomotion::Ant | Locomotion::Humanoid) { 2 } else { 1 };
+    q[height] += rng.random_range(-0.03..0.05) - clearance(env, &q);
+    for v in &mut qd {
+        *v = rng.random_range(-0.5..0.5);
+    }
+    let na = task.dims().2;
+    let a: Vec<f64> = (0..na).map(|_| rng.random_range(-0.95..0.95)).collect();
+    let prev: Vec<f64> = (0..na).map(|_| rng.random_range(-1.0..1.0)).collect();
+    [q, qd, prev, a].concat()
+}
+
+/// The dot-product test of one step of `env` at x = [s, a] along a random direction whose
+/// finite-difference stencil stays inside one smooth piece (the regime signature is the same at
+/// x ± t·dir, t = δ/2 … 4δ, δ twice the oracle's base step 2η^{1/3}·max(1, ‖x‖∞)/‖dir‖∞, as in
+/// `sim_step`); up to 8 directions, a case with none is rejected.
+fn check_step(env: &LocomotionEnv, x: &[f64], rng: &mut rand_chacha::ChaCha8Rng) -> Result<(), TestCaseError> {
+    let f = Rollout { task: env, steps: 1 };
+    let sd = env.state_dim();
+    let opts = DotOptions::default();
+    let base = regime_signature(env, &x[..sd], &x[sd..]);
+    prop_assume!(base.is_some());
+    let scale = x.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+    let smooth_along = |dir: &[f64]| {
+        let delta = 2.0 * opts.fd.relative_noise.cbrt() * scale / dir.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        [0.5, 1.0, 2.0, 4.0, -0.5, -1.0, -2.0, -4.0].iter().all(|t| {
+            let xt: Vec<f64> = x.iter().zip(dir).map(|(a, d)| a + t * delta * d).collect();
+            regime_signature(env, &xt[..sd], &xt[sd..]) == base
+        })
+    };
+    let dir = (0..8).map(|_| standard_normal_vec(rng, f.input_dim())).find(|d| smooth_along(d));
+    prop_assume!(dir.is_some(), "every direction crosses a regime boundary");
+    let yb = standard_normal_vec(rng, f.output_dim());
+    dot_product_test(&f, |x, yb| f.vjp(x, yb), x, &dir.unwrap(), &yb, &opts).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    Ok(())
+}
+
+/// The fraction of cases with at least one contact point in contact at the start, to show the
+/// properties exercise contact.
+fn in_contact(env: &LocomotionEnv, x: &[f64]) -> bool {
+    let sd = env.state_dim();
+    regime_signature(env, &x[..sd], &x[sd..]).is_some_and(|(c, _)| c.iter().any(|r| r.in_contact))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// One Hopper step (2 substeps) with its observation and reward: both oracles agree with
+    /// the adjoint.
+    #[test]
+    fn hopper_step_dot_product(s in seed()) {
+        let env = LocomotionEnv::with_substeps(Locomotion::Hopper, PROPERTY_SUBSTEPS).unwrap();
+        let mut rng = seeded_rng(s);
+        let x = random_step_input(&env, &mut rng);
+        check_step(&env, &x, &mut rng)?;
+    }
+
+    /// One Cheetah step, as Hopper.
+    #[test]
+    fn cheetah_step_dot_product(s in seed()) {
+        let env = LocomotionEnv::with_substeps(Locomotion::Cheetah, PROPERTY_SUBSTEPS).unwrap();
+        let mut rng = seeded_rng(s);
+        let x = random_step_input(&env, &mut rng);
+        check_step(&env, &x, &mut rng)?;
+    }
+
+    /// One Ant step, as Hopper.
+    #[test]
+    fn ant_step_dot_product(s in seed()) {
+        let env = LocomotionEnv::with_substeps(Locomotion::Ant, PROPERTY_SUBSTEPS).unwrap();
+        let mut rng = seeded_rng(s);
+        let x = random_step_input(&env, &mut rng);
+        check_step(&env, &x, &mut rng)?;
+    }
+
+    /// One Humanoid step, as Hopper.
+    #[test]
+    fn humanoid_step_dot_product(s in seed()) {
+        let env = LocomotionEnv::with_substeps(Locomotion::Humanoid, PROPERTY_SUBSTEPS).unwrap();
+        let mut rng = seeded_rng(s);
+        let x = random_step_input(&env, &mut rng);
+        check_step(&env, &x, &mut rng)?;
+    }
+}
+
+/// The reference configuration (16 substeps; Humanoid 48), one deterministic case per task in
+/// contact, against both oracles; and the random inputs of the properties reach contact often.
+#[test]
+fn full_substep_steps_pass_dot_product_test() {
+    for task in Locomotion::ALL {
+        let env = LocomotionEnv::new(task).unwrap();
+        let mut rng = seeded_rng(11);
+        let x = (0..64).map(|_| random_step_input(&env, &mut rng)).find(|x| in_contact(&env, x)).expect("a case in contact");
+        let mut tries = 0;
+        loop {
+            tries += 1;
+            match check_step(&env, &x, &mut rng) {
+                Ok(()) => break,
+                Err(TestCaseError::Reject(_)) if tries < 4 => continue,
+                Err(e) => panic!("{}: {e}", task.name()),
+            }
+        }
+        let small = LocomotionEnv::with_substeps(task, PROPERTY_SUBSTEPS).unwrap();
+        let mut rng = seeded_rng(12);
+        let hits = (0..32).filter(|_| in_contact(&small, &random_step_input(&small, &mut rng))).count();
+        // Clearance < 0 with probability 3/8: 32 draws give ≥ 4 hits except with probability < 1e-3.
+        assert!(hits >= 4, "{}: only {hits}/32 random inputs in contact", task.name());
+    }
+}

@@ -261,8 +261,8 @@ impl TrainConfig {
         if self.critic_hidden.contains(&0) || self.critic_hidden.is_empty() {
             return bad("critic_hidden", "needs at least one layer, each of width ≥ 1");
         }
-        if self.env != "cartpole" {
-            return bad("env", &format!("unknown task {:?} (available: cartpole)", self.env));
+        if self.env != "cartpole" && crate::envs::locomotion::Locomotion::from_name(&self.env).is_none() {
+            return bad("env", &format!("unknown task {:?} (available: cartpole, hopper, cheetah, ant, humanoid)", self.env));
         }
         Ok(())
     }

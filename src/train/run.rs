@@ -16,6 +16,8 @@ use super::config::{ConfigError, TrainConfig};
 use super::metrics;
 use super::plot::{load_group, plot_learning_curves};
 use super::trainer::{TrainError, Trainer, TrainerState};
+use crate::envs::locomotion::env::LocomotionEnv;
+use crate::envs::locomotion::Locomotion;
 use crate::envs::{BatchedEnv, CartPole, Task};
 use crate::nn::ActorTape;
 
@@ -91,8 +93,21 @@ pub fn train(config: TrainConfig, out: &Path, opts: &TrainOptions) -> Result<Tra
     let toml = toml::to_string(&config).map_err(|e| RunError::Io { path: resolved.clone(), source: std::io::Error::other(e) })?;
     std::fs::write(&resolved, toml).map_err(io_err(&resolved))?;
     metrics::rewrite(out, &[]).map_err(io_err(out))?;
-    // `validate` admits only `cartpole` so far.
-    drive(Trainer::new(CartPole, config)?, out, opts)
+    match locomotion_env(&config.env)? {
+        Some(task) => drive(Trainer::new(task, config)?, out, opts),
+        None => drive(Trainer::new(CartPole, config)?, out, opts),
+    }
+}
+
+/// The locomotion task named `env` built as the reference runs it, or `None` for CartPole (the
+/// only other task `validate` admits).
+fn locomotion_env(env: &str) -> Result<Option<LocomotionEnv>, RunError> {
+    match Locomotion::from_name(env) {
+        Some(task) => LocomotionEnv::new(task)
+            .map(Some)
+            .map_err(|e| ConfigError::Invalid { key: "env", reason: e.to_string() }.into()),
+        None => Ok(None),
+    }
 }
 
 /// Reads a run folder's checkpoint.
@@ -109,8 +124,10 @@ pub fn resume(dir: &Path, opts: &TrainOptions) -> Result<TrainerState, RunError>
     let state = load_checkpoint(dir)?;
     state.config.validate()?;
     metrics::rewrite(dir, &state.metrics).map_err(io_err(dir))?;
-    // `validate` admits only `cartpole` so far.
-    drive(Trainer::from_state(CartPole, state)?, dir, opts)
+    match locomotion_env(&state.config.env)? {
+        Some(task) => drive(Trainer::from_state(task, state)?, dir, opts),
+        None => drive(Trainer::from_state(CartPole, state)?, dir, opts),
+    }
 }
 
 fn save(state: &TrainerState, dir: &Path) -> Result<(), RunError> {
@@ -155,8 +172,10 @@ pub fn eval(dir: &Path, episodes: usize) -> Result<EvalResult, RunError> {
     if episodes == 0 {
         return Err(ConfigError::Invalid { key: "episodes", reason: "must be at least 1".into() }.into());
     }
-    // `validate` admits only `cartpole` so far.
-    Ok(eval_task(CartPole, &state, episodes))
+    Ok(match locomotion_env(&state.config.env)? {
+        Some(task) => eval_task(task, &state, episodes),
+        None => eval_task(CartPole, &state, episodes),
+    })
 }
 
 /// Seed salt for evaluation streams, so evaluation starts differ from training starts.

@@ -1,0 +1,156 @@
+//! Each locomotion task as a [`Task`]: the simulator's control step plus the task's
+//! observation, reward, termination and start distribution.
+//!
+//! State s = [q (nq), q̇ (nv), a (act dim)]: the configuration, its velocity and the clipped
+//! action of the step that reached it (zero after a reset, as the reference zeroes the stored
+//! actions of reset environments). The observation and reward read a from the state, so
+//! [`Task::reward`] ignores its action argument: the reward of a step is r(s′).
+//!
+//! One step: a_c = clip(a, −1, 1); (q′, q̇′) = the simulator's control step with actuator input
+//! u = a_c (the motor gear is the task's action strength); s′ = [q′, q̇′, a_c].
+//!
+//! A control step whose dynamics fail (non-finite state, a mass matrix that is not positive
+//! definite) yields a NaN state: the batch then flags the environment invalid, zeroes its reward
+//! and resets it, as the reference does for Humanoid (§2.0 "safety measures"); the reverse of
+//! such a step returns zero cotangents (the reference's NaN-to-zero gradient hooks).
+
+use rand_chacha::ChaCha8Rng;
+
+use super::terms::clip_unit;
+use super::{Locomotion, DT, EPISODE_LENGTH};
+use crate::envs::task::{StepCotangents, Task};
+use crate::scalar::{c, Real};
+use crate::sim::mjcf::MjcfError;
+use crate::sim::state::State;
+use crate::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
+
+/// A locomotion task ready to step.
+#[derive(Clone, Debug)]
+pub struct LocomotionEnv {
+    task: Locomotion,
+    sim: Simulator,
+    dims: (usize, usize, usize),
+}
+
+/// Why a locomotion task could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum LocomotionError {
+    /// The model file did not load.
+    #[error(transparent)]
+    Model(#[from] MjcfError),
+    /// The step configuration is invalid.
+    #[error(transparent)]
+    Step(#[from] StepError),
+}
+
+impl LocomotionEnv {
+    /// The task exactly as the reference runs it (§2.0 table: substeps, caching, contact).
+    pub fn new(task: Locomotion) -> Result<Self, LocomotionError> {
+        Self::with_substeps(task, task.physics().substeps)
+    }
+
+    /// The task with `substeps` substeps of DT/substeps and the mass matrix formed once per
+    /// control step (as every locomotion task does); for cheap property tests.
+    pub fn with_substeps(task: Locomotion, substeps: usize) -> Result<Self, LocomotionError> {
+        let config = StepConfig { dt: DT, substeps, mass_matrix_every: substeps, ground: true };
+        let sim = Simulator::new(&task.model()?, config)?;
+        Ok(LocomotionEnv { task, sim, dims: task.dims() })
+    }
+
+    /// The task.
+    pub fn task(&self) -> Locomotion {
+        self.task
+    }
+
+    /// The simulator (model with the ground, step configuration).
+    pub fn simulator(&self) -> &Simulator {
+        &self.sim
+    }
+
+    /// Splits s into (q, q̇, a).
+    fn split<'a, T>(&self, s: &'a [T]) -> (&'a [T], &'a [T], &'a [T]) {
+        let (nq, nv, _) = self.dims;
+        (&s[..nq], &s[nq..nq + nv], &s[nq + nv..])
+    }
+
+    /// (a_c, ∂a_c/∂a) elementwise.
+    fn clipped<T: Real>(action: &[T]) -> (Vec<T>, Vec<f64>) {
+        action.iter().map(|&a| clip_unit(a)).unzip()
+    }
+}
+
+impl Task for LocomotionEnv {
+    fn name(&self) -> &'static str {
+        self.task.name()
+    }
+    fn state_dim(&self) -> usize {
+        self.dims.0 + self.dims.1 + self.dims.2
+    }
+    fn obs_dim(&self) -> usize {
+        self.task.obs_dim()
+    }
+    fn act_dim(&self) -> usize {
+        self.dims.2
+    }
+    fn episode_length(&self) -> usize {
+        EPISODE_LENGTH
+    }
+
+    fn initial_state(&self, rng: &mut ChaCha8Rng, stochastic: bool) -> Vec<f64> {
+        let (q, qd) = self.task.start_state(rng, stochastic);
+        [q, qd, vec![0.0; self.dims.2]].concat()
+    }
+
+    fn dynamics<T: Real>(&self, state: &[T], action: &[T]) -> Vec<T> {
+        let (q, qd, _) = self.split(state);
+        let (ac, _) = Self::clipped(action);
+        let start = State { q: q.to_vec(), qd: qd.to_vec() };
+        let inputs = Inputs { ctrl: ac.clone(), activations: Vec::new() };
+        let mut work = StepWorkspace::new(self.sim.model());
+        match self.sim.control_step(&start, &inputs, &mut work) {
+            Ok(next) => [next.q, next.qd, ac].concat(),
+            Err(_) => vec![c(f64::NAN); state.len()],
+        }
+    }
+
+    fn observation<T: Real>(&self, state: &[T]) -> Vec<T> {
+        let (q, qd, a) = self.split(state);
+        self.task.observation(q, qd, a)
+    }
+
+    fn reward<T: Real>(&self, next_state: &[T], _action: &[T]) -> T {
+        let (q, qd, a) = self.split(next_state);
+        self.task.reward(q, qd, a)
+    }
+
+    fn terminated(&self, next_state: &[f64]) -> bool {
+        self.task.terminated(self.split(next_state).0)
+    }
+
+    fn step_vjp(&self, state: &[f64], action: &[f64], next_state_bar: &[f64], obs_bar: &[f64], reward_bar: f64) -> StepCotangents {
+        let (q, qd, _) = self.split(state);
+        let (ac, dclip) = Self::clipped(action);
+        let zero = || StepCotangents { state: vec![0.0; state.len()], action: vec![0.0; action.len()] };
+        let start = State { q: q.to_vec(), qd: qd.to_vec() };
+        let inputs = Inputs { ctrl: ac.clone(), activations: Vec::new() };
+        let mut work = StepWorkspace::new(self.sim.model());
+        let Ok((next, tape)) = self.sim.control_step_taped(&start, &inputs, &mut work) else {
+            return zero();
+        };
+        // s̄′ = s̄′(state output) + (∂o/∂s′)ᵀ ō + r̄ ∂r/∂s′, split into (q̄′, q̄̇′, ā_c).
+        let (qb, qdb, ab) = self.split(next_state_bar);
+        let o = self.task.observation_vjp(&next.q, &next.qd, &ac, obs_bar);
+        let r = self.task.reward_vjp(&next.q, &next.qd, &ac, reward_bar);
+        let sum3 = |a: &[f64], b: &[f64], c: &[f64]| a.iter().zip(b).zip(c).map(|((x, y), z)| x + y + z).collect::<Vec<f64>>();
+        let next_bar = State { q: sum3(qb, &o.q, &r.q), qd: sum3(qdb, &o.qd, &r.qd) };
+        let ac_bar = sum3(ab, &o.action, &r.action);
+        let mut adj = AdjointWorkspace::new(self.sim.model());
+        let Ok((state_bar, inputs_bar)) = self.sim.control_step_vjp(&tape, &next_bar, &mut adj) else {
+            return zero();
+        };
+        // a_c is both the actuator input and the stored action; the stored previous action in
+        // s does not influence the step.
+        let action_bar = ac_bar.iter().zip(&inputs_bar.ctrl).zip(&dclip).map(|((x, y), d)| (x + y) * d).collect();
+        StepCotangents { state: [state_bar.q, state_bar.qd, vec![0.0; self.dims.2]].concat(), action: action_bar }
+    }
+}
