@@ -4,6 +4,8 @@
 use std::path::Path;
 
 use super::gif::{write_gif, GifOptions, RenderError};
+use crate::envs::locomotion::env::{LocomotionEnv, LocomotionError};
+use crate::envs::locomotion::Locomotion;
 use crate::envs::{BatchedEnv, CartPole, Task};
 use crate::nn::actor::ActorTape;
 use crate::sim::model::Model;
@@ -35,6 +37,19 @@ impl Scene for CartPole {
     }
 }
 
+/// A locomotion state [q, q̇, a] is drawn at its q on the task's model (with the ground).
+impl Scene for LocomotionEnv {
+    fn scene_model(&self) -> Model {
+        self.simulator().model().clone()
+    }
+    fn scene_q(&self, state: &[f64]) -> Vec<f64> {
+        state[..self.task().dims().0].to_vec()
+    }
+    fn follow_root(&self) -> bool {
+        true
+    }
+}
+
 /// Why a run could not be rendered.
 #[derive(Debug, thiserror::Error)]
 pub enum RenderRunError {
@@ -45,8 +60,11 @@ pub enum RenderRunError {
     #[error(transparent)]
     Render(#[from] RenderError),
     /// The run's task has no scene.
-    #[error("task {0:?} cannot be rendered (available: cartpole)")]
+    #[error("task {0:?} cannot be rendered (available: cartpole, hopper, cheetah, ant, humanoid)")]
     UnknownTask(String),
+    /// The task's model could not be built.
+    #[error(transparent)]
+    Task(#[from] LocomotionError),
 }
 
 /// Control steps per GIF frame: 3 steps of 1/60 s, i.e. 20 frames per simulated second.
@@ -59,9 +77,13 @@ const RENDER_SEED_SALT: u64 = 0x9e1d_e7a1;
 pub fn render_run(dir: &Path, out: &Path) -> Result<usize, RenderRunError> {
     let state = load_checkpoint(dir)?;
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    match state.config.env.as_str() {
-        "cartpole" => render_task(CartPole, &state, &name, out),
-        other => Err(RenderRunError::UnknownTask(other.to_string())),
+    let env = state.config.env.as_str();
+    if env == "cartpole" {
+        return render_task(CartPole, &state, &name, out);
+    }
+    match Locomotion::from_name(env) {
+        Some(task) => render_task(LocomotionEnv::new(task)?, &state, &name, out),
+        None => Err(RenderRunError::UnknownTask(env.to_string())),
     }
 }
 
