@@ -4,46 +4,12 @@
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use proptest::prelude::*;
+use shac::envs::locomotion::check::ObsReward;
 use shac::envs::locomotion::Locomotion;
 use shac_oracles::check::{dot_product_test_random, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::{seed, vec_in, STEP};
 use shac_oracles::GenericFunction;
-
-/// [q, q̇, a] ↦ [observation, reward] of one task, for the oracles.
-struct ObsReward(Locomotion);
-
-impl ObsReward {
-    fn split<'a, T>(&self, x: &'a [T]) -> (&'a [T], &'a [T], &'a [T]) {
-        let (nq, nv, _) = self.0.dims();
-        (&x[..nq], &x[nq..nq + nv], &x[nq + nv..])
-    }
-
-    fn vjp(&self, x: &[f64], yb: &[f64]) -> Vec<f64> {
-        let (q, qd, a) = self.split(x);
-        let od = self.0.obs_dim();
-        let o = self.0.observation_vjp(q, qd, a, &yb[..od]);
-        let r = self.0.reward_vjp(q, qd, a, yb[od]);
-        let add = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(p, q)| p + q).collect::<Vec<_>>();
-        [add(&o.q, &r.q), add(&o.qd, &r.qd), add(&o.action, &r.action)].concat()
-    }
-}
-
-impl GenericFunction for ObsReward {
-    fn input_dim(&self) -> usize {
-        let (nq, nv, na) = self.0.dims();
-        nq + nv + na
-    }
-    fn output_dim(&self) -> usize {
-        self.0.obs_dim() + 1
-    }
-    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let (q, qd, a) = self.split(x);
-        let mut y = self.0.observation(q, qd, a);
-        y.push(self.0.reward(q, qd, a));
-        y
-    }
-}
 
 /// Grid values in [lo, hi] shifted by half a grid step, so that no input sits exactly on a kink
 /// of the reward (the height clips, e.g. Hopper's cap at z = 0), where finite differences would

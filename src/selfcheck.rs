@@ -34,6 +34,7 @@ pub fn registry() -> Vec<NamedCheck> {
     checks.extend(crate::sim::muscle::selfchecks());
     checks.extend(crate::nn::selfchecks());
     checks.extend(crate::envs::selfchecks());
+    checks.extend(crate::envs::locomotion::check::selfchecks());
     checks.extend(crate::train::window_check::selfchecks());
     checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
     checks.extend(crate::spatial::selfchecks());
