@@ -168,6 +168,7 @@ impl Actor {
 
     /// The adjoint of [`Actor::forward`] for the cotangent ȳ on the action tanh(a) (B×act_dim):
     /// writes obs̄ into `obs_bar` when given and ADDS θ̄ (μ network and logstd) to `params_bar`.
+    /// The actor's parameters must not have changed since the forward pass.
     pub fn vjp(
         &self,
         tape: &ActorTape,
@@ -267,6 +268,10 @@ impl ActorTape {
     /// An empty tape; it takes its shape from the first forward pass.
     pub fn new() -> Self {
         Self::default()
+    }
+    /// The μ network's tape.
+    pub fn mlp_tape(&self) -> &MlpTape {
+        &self.mlp
     }
     /// μ (B×act_dim).
     pub fn mean(&self) -> &[f64] {

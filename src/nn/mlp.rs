@@ -243,6 +243,7 @@ impl Mlp {
     /// The adjoint of [`Mlp::forward`] at the recorded tape, for the cotangent ȳ = `y_bar`
     /// (B×output): writes x̄ = (∂y/∂x)ᵀȳ into `x_bar` when given (B×input), and ADDS
     /// θ̄ = (∂y/∂θ)ᵀȳ to `params_bar` (layout above). The Jacobian is never formed.
+    /// `params` must be the parameters the tape was recorded with.
     pub fn vjp(
         &self,
         params: &[f64],
@@ -427,6 +428,13 @@ impl MlpTape {
     /// The recorded output y (B×output).
     pub fn output(&self) -> &[f64] {
         &self.output
+    }
+    /// The ELU outputs h = elu(z) of every hidden block, every row (for diagnostics: |h| ≈ |z|
+    /// near 0, so the smallest |h| is the distance of the pass from ELU's kink at z = 0).
+    pub fn elu_outputs(&self) -> impl Iterator<Item = f64> + '_ {
+        self.chunks
+            .iter()
+            .flat_map(|c| c.hidden.iter().flat_map(|r| r.h.iter().copied()))
     }
     fn matches(&self, mlp: &Mlp) -> bool {
         self.widths == mlp.widths

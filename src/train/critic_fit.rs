@@ -1,8 +1,8 @@
 //! The critic's update after each window (shac-reference §1.1 steps 3–6): `critic_iterations`
 //! passes over the h·N (norm(oₜ), yₜ) pairs in `num_batch` contiguous, unshuffled minibatches of
 //! the time-major buffer; per minibatch the MSE loss (1/B)Σ(V(o) − y)², its gradient with NaN
-//! entries replaced by 0, clipped to `grad_norm`, one Adam step. Then the target critic's
-//! Polyak update θ′ ← α θ′ + (1 − α) θ.
+//! entries replaced by 0, clipped to `grad_norm`, one Adam step. (The target critic's Polyak
+//! update follows, with `nn::polyak_update`.)
 
 use crate::nn::{clip_grad_norm, Adam, Critic, MlpTape, MlpWorkspace, NnError};
 
@@ -43,11 +43,4 @@ pub fn fit_critic(
         last_pass_loss = total / num_batch as f64;
     }
     Ok(last_pass_loss)
-}
-
-/// θ′ ← α θ′ + (1 − α) θ.
-pub fn polyak_update(target: &mut Critic, online: &Critic, alpha: f64) {
-    for (t, o) in target.params_mut().iter_mut().zip(online.params()) {
-        *t = alpha * *t + (1.0 - alpha) * o;
-    }
 }

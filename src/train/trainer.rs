@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::config::{Algo, TrainConfig};
-use super::critic_fit::{fit_critic, polyak_update};
+use super::critic_fit::fit_critic;
 use super::estimate::{blend, cgsg_empirical, first_order, zobg_theoretical, WindowStart};
 use super::metrics::{EpisodeTracker, EpochMetrics};
 use super::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord, VALUE_LIMIT};
@@ -17,7 +17,7 @@ use crate::envs::rng::RngSnapshot;
 use crate::envs::{BatchSnapshot, BatchedEnv, Task};
 use crate::estimators::EstimatorError;
 use crate::loss::{actor_loss, actor_loss_vjp, LossError, LossParams, LossWeights, Window};
-use crate::nn::{clip_grad_norm, Actor, Adam, AdamConfig, Critic, LinearLrDecay, NnError, RunningMeanStd};
+use crate::nn::{clip_grad_norm, polyak_update, Actor, Adam, AdamConfig, Critic, LinearLrDecay, NnError, RunningMeanStd};
 
 /// The largest actor gradient norm (before clipping) the reference trains on.
 pub const GRAD_NORM_LIMIT: f64 = 1e6;
@@ -331,7 +331,7 @@ impl<K: Task> Trainer<K> {
             fit_critic(&mut self.critic, &mut self.critic_opt, &inputs, &targets, cfg.critic_iterations, cfg.num_batch, cfg.grad_norm)
                 .map_err(nn_err)?;
         // 6. Target critic.
-        polyak_update(&mut self.target_critic, &self.critic, cfg.target_alpha);
+        polyak_update(self.target_critic.params_mut(), self.critic.params(), cfg.target_alpha);
         // 5. Record.
         self.env_steps += (n * h) as u64;
         self.wall_seconds += start.elapsed().as_secs_f64();
