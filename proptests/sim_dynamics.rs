@@ -4,7 +4,7 @@
 //! definite, ½q̇ᵀHq̇ = kinetic energy, twists = d/dt of the poses, bias at rest = ∇ potential,
 //! momentum conservation of a floating tree.
 
-use nalgebra::{DMatrix, RealField, Vector3};
+use nalgebra::{DMatrix, DVector, RealField, Vector3};
 use num_dual::Dual64;
 use proptest::prelude::*;
 use shac::sim::builder::{random_state, random_tree, random_tree_with, RandomTree};
@@ -15,9 +15,9 @@ use shac::sim::dynamics::{
 };
 use shac::sim::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, Kinematics, KinematicsBar};
 use shac::sim::model::{JointType, Model};
-use shac::linalg::cholesky::CholeskyError;
+use shac::linalg::cholesky::{ltl_factor_in_place, ltl_solve_in_place, CholeskyError};
 use shac::spatial::{Force, Motion, SpatialInertia};
-use shac_oracles::check::{dot_product_test, standard_normal_vec, DotOptions};
+use shac_oracles::check::{dot_product_test, dot_product_test_random, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::seed;
 use shac_oracles::GenericFunction;
@@ -486,6 +486,71 @@ proptest! {
     }
 }
 
+/// q̈ as a function of the joints' armatures (model parameters), for the armature cotangent.
+struct ArmatureFn {
+    model: Model,
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    tau: Vec<f64>,
+}
+impl GenericFunction for ArmatureFn {
+    fn input_dim(&self) -> usize {
+        self.model.links.len()
+    }
+    fn output_dim(&self) -> usize {
+        self.model.nv
+    }
+    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        // H + diag(armature) with the armatures as inputs: form H with zero armature in the
+        // model, add x on the diagonal, factor and solve, exactly as `acceleration_stage` does.
+        let mut m = self.model.clone();
+        m.links.iter_mut().for_each(|l| l.joint.armature = 0.0);
+        let lift = |v: &[f64]| v.iter().map(|a| T::from_subset(a)).collect::<Vec<T>>();
+        let nv = m.nv;
+        let mut kin = Kinematics::new(&m);
+        forward_kinematics(&m, &lift(&self.q), &mut kin).unwrap();
+        let mut bias = BiasForces::new(&m);
+        bias_forces(&m, &kin, &lift(&self.qd), &[], &mut bias).unwrap();
+        let mut h = vec![T::zero(); nv * nv];
+        mass_matrix(&m, &kin, &mut vec![SpatialInertia::zero(); m.links.len()], &mut h).unwrap();
+        for (i, l) in m.links.iter().enumerate() {
+            for k in l.joint.v_start..l.joint.v_start + l.joint.kind.nv() {
+                h[k * nv + k] += x[i];
+            }
+        }
+        let mut b: Vec<T> = (0..nv).map(|k| lift(&self.tau)[k] - bias.bias[k]).collect();
+        ltl_factor_in_place(&mut h, nv, &kin.dof_parent, &mut vec![0; nv]).unwrap();
+        ltl_solve_in_place(&h, nv, &kin.dof_parent, &mut b).unwrap();
+        b
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// The armature cotangent `ForwardDynamicsBar::armature` (summed over each joint's dofs)
+    /// passes the dot-product test against both oracles, and the forward with the model's
+    /// armature equals the one with armature as an input (bitwise: the same operations).
+    #[test]
+    fn armature_cotangent(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let model = random_tree(&mut rng, 6);
+        let st = random_state(&model, &mut rng);
+        let tau = standard_normal_vec(&mut rng, model.nv);
+        let x: Vec<f64> = model.links.iter().map(|l| l.joint.armature).collect();
+        let f = ArmatureFn { model: model.clone(), q: st.q.clone(), qd: st.qd.clone(), tau: tau.clone() };
+        let mut d = ForwardDynamics::new(&model);
+        forward_dynamics(&model, &st.q, &st.qd, &tau, &[], MassMatrixMode::Refresh, &mut d).unwrap();
+        prop_assert_eq!(&f.eval_f64(&x), &d.qdd);
+        let vjp = |_: &[f64], yb: &[f64]| {
+            let mut bar = ForwardDynamicsBar::new(&model);
+            forward_dynamics_vjp(&model, &st.q, &st.qd, &d, yb, MassMatrixMode::Refresh, &mut bar).unwrap();
+            model.links.iter().map(|l| (l.joint.v_start..l.joint.v_start + l.joint.kind.nv()).map(|k| bar.armature[k]).sum()).collect()
+        };
+        dot_product_test_random(&f, vjp, &x, &mut rng, &DotOptions::default())?;
+    }
+}
+
 /// The builder rejects bad links with errors that name the link and the reason, and the
 /// dynamics reject bad lengths and non-finite states instead of panicking.
 #[test]
@@ -518,4 +583,116 @@ fn bad_input_is_reported() {
     let mut d = ForwardDynamics::new(&m);
     let err = forward_dynamics(&m, &[0.0], &[0.0], &[0.0], &[], MassMatrixMode::Refresh, &mut d).unwrap_err();
     assert!(matches!(err, DynamicsError::MassMatrix(CholeskyError::NonPositivePivot { index: 0, .. })), "{err}");
+}
+
+/// The map T(q) from our velocities to MuJoCo's, q̇_mj = T q̇_ours, dof by dof (see
+/// fixtures/mujoco/README.md): hinge and slide 1; ball ω_body = R_Jᵀ ω_anchor; free (ω, v at the
+/// world origin) ↦ (v + ω × p, Rᵀω) with p and R the body's position and rotation.
+fn velocity_map<T: RealField + Copy>(m: &Model, q: &[T]) -> DMatrix<T> {
+    use shac::sim::kinematics::unit_quat_to_rotation;
+    let mut t = DMatrix::<T>::zeros(m.nv, m.nv);
+    for l in &m.links {
+        let (qs, vs) = (l.joint.q_start, l.joint.v_start);
+        match l.joint.kind {
+            JointType::Revolute | JointType::Prismatic => t[(vs, vs)] = T::one(),
+            JointType::Ball => {
+                let r = unit_quat_to_rotation(&q[qs..qs + 4]);
+                t.view_mut((vs, vs), (3, 3)).copy_from(&r.transpose());
+            }
+            JointType::Free => {
+                let r = unit_quat_to_rotation(&q[qs + 3..qs + 7]);
+                let p = Vector3::new(q[qs], q[qs + 1], q[qs + 2]);
+                t.view_mut((vs, vs), (3, 3)).copy_from(&(-shac::spatial::skew(&p)));
+                t.view_mut((vs, vs + 3), (3, 3)).copy_from(&nalgebra::Matrix3::identity());
+                t.view_mut((vs + 3, vs), (3, 3)).copy_from(&r.transpose());
+            }
+            JointType::Fixed => {}
+        }
+    }
+    t
+}
+
+fn fixture_numbers(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().expect("a JSON array").iter().map(|x| x.as_f64().expect("a number")).collect()
+}
+
+/// The mass matrix and bias forces agree with MuJoCo's (`mj_fullM`, `qfrc_bias`) on every
+/// fixture model and state (fixtures/mujoco: the task models and six random trees with hinge,
+/// slide, ball and free joints and random gravity), after mapping MuJoCo's velocity convention
+/// to ours: H − A = Tᵀ(M − A)T and c = Tᵀ(c_mj + (M − A)Ṫq̇) with q̇_mj = T q̇ and A the
+/// armature (which MuJoCo adds in its own coordinates), Ṫ from dual numbers along dq/dt(q, q̇).
+///
+/// For the hinge-and-slide models (cartpole, hopper, half-cheetah) q̈ with τ = qfrc_passive is
+/// compared with MuJoCo's qacc as well.
+///
+/// Tolerance 1e-9 relative to the norm (floor 1): both sides are exact formulas evaluated in
+/// double precision (rounding ≈ 1e-14, times κ(M) ≲ 10⁴ for q̈); MuJoCo's principal-axes inertia
+/// round trip contributes ≈ 1e-12 (see `mass_properties_match_mujoco`). An error in the dynamics
+/// is of order 1.
+#[test]
+fn dynamics_match_mujoco() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/mujoco");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .expect("fixtures/mujoco exists")
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 11, "fixtures missing: run fixtures/mujoco/make_fixtures.py");
+    let (mut compared, mut compared_qacc) = (0, 0);
+    for file in files {
+        let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        let source = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(fx["source"].as_str().unwrap());
+        let m = shac::sim::mjcf::load_file(source).unwrap_or_else(|e| panic!("{e}"));
+        let nv = m.nv;
+        let mut arm = vec![0.0; nv];
+        for l in &m.links {
+            for k in 0..l.joint.kind.nv() {
+                arm[l.joint.v_start + k] = l.joint.armature;
+            }
+        }
+        for (s, state) in fx["states"].as_array().unwrap().iter().enumerate() {
+            let q = fixture_numbers(&state["qpos"]);
+            let qvel = DVector::from_vec(fixture_numbers(&state["qvel"]));
+            let rows: Vec<f64> = state["mass_matrix"].as_array().unwrap().iter().flat_map(fixture_numbers).collect();
+            let m_phys = DMatrix::from_row_slice(nv, nv, &rows) - DMatrix::from_diagonal(&DVector::from_vec(arm.clone()));
+            let c_mj = DVector::from_vec(fixture_numbers(&state["qfrc_bias"]));
+            let t = velocity_map::<f64>(&m, &q);
+            let qd = t.clone().lu().solve(&qvel).expect("T is invertible");
+            let dq = position_derivative(&m, &q, qd.as_slice());
+            let qdual: Vec<Dual64> = q.iter().zip(&dq).map(|(a, b)| Dual64::new(*a, *b)).collect();
+            let tdot = velocity_map::<Dual64>(&m, &qdual).map(|d| d.eps);
+            let h_expected = t.transpose() * &m_phys * &t;
+            let c_expected = t.transpose() * (c_mj + &m_phys * tdot * &qd);
+
+            let mut d = ForwardDynamics::new(&m);
+            forward_dynamics(&m, &q, qd.as_slice(), &vec![0.0; nv], &[], MassMatrixMode::Refresh, &mut d).unwrap();
+            let h = DMatrix::from_row_slice(nv, nv, &d.mass_matrix) - DMatrix::from_diagonal(&DVector::from_vec(arm.clone()));
+            let c = DVector::from_vec(d.bias.bias.clone());
+            let (eh, ec) = ((&h - &h_expected).norm(), (&c - &c_expected).norm());
+            assert!(
+                eh <= 1e-9 * h_expected.norm().max(1.0),
+                "{} state {s}: mass matrix differs from MuJoCo's by {eh:e}\nours {h:.6}\nMuJoCo {h_expected:.6}",
+                file.display()
+            );
+            assert!(
+                ec <= 1e-9 * c_expected.norm().max(1.0),
+                "{} state {s}: bias forces differ from MuJoCo's by {ec:e}\nours {c:.6}\nMuJoCo {c_expected:.6}",
+                file.display()
+            );
+            // With hinges and slides only, the conventions coincide (T = 1) and armature means the
+            // same, so the accelerations compare directly: q̈ = M⁻¹(qfrc_passive − c).
+            if m.links.iter().all(|l| matches!(l.joint.kind, JointType::Revolute | JointType::Prismatic | JointType::Fixed)) {
+                let tau = fixture_numbers(&state["qfrc_passive"]);
+                forward_dynamics(&m, &q, qd.as_slice(), &tau, &[], MassMatrixMode::Refresh, &mut d).unwrap();
+                let qacc = DVector::from_vec(fixture_numbers(&state["qacc"]));
+                let e = (DVector::from_vec(d.qdd.clone()) - &qacc).norm();
+                assert!(e <= 1e-9 * qacc.norm().max(1.0), "{} state {s}: q̈ differs from MuJoCo's qacc by {e:e}", file.display());
+                compared_qacc += 1;
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared >= 33, "compared only {compared} states");
+    assert!(compared_qacc >= 9, "compared q̈ in only {compared_qacc} states");
 }

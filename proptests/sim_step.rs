@@ -13,60 +13,13 @@ use shac::sim::contact::{contact_application_point, contact_regime, ContactRegim
 use shac::sim::model::{ContactParams, ContactPoint, Model, Muscle, ViaPoint};
 use shac::sim::muscle::LinearMuscle;
 use shac::sim::state::State;
-use shac::sim::step::{point_velocity, AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
+use shac::sim::step::{point_velocity, ControlStepFn, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
 use shac_oracles::check::{dot_product_test, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::seed;
 use shac_oracles::GenericFunction;
 
 type Rng = rand_chacha::ChaCha8Rng;
-
-/// A control step as a flat function x = (q, q̇, u, a) ↦ (q', q̇').
-struct ControlStepFn {
-    sim: Simulator<LinearMuscle>,
-}
-
-impl ControlStepFn {
-    fn split<'a, T: Copy>(&self, x: &'a [T]) -> (State<T>, Inputs<T>)
-    where
-        T: shac::scalar::Real,
-    {
-        let m = self.sim.model();
-        let (q, rest) = x.split_at(m.nq);
-        let (qd, rest) = rest.split_at(m.nv);
-        let (ctrl, act) = rest.split_at(m.actuators.len());
-        (State { q: q.to_vec(), qd: qd.to_vec() }, Inputs { ctrl: ctrl.to_vec(), activations: act.to_vec() })
-    }
-
-    fn vjp(&self, x: &[f64], yb: &[f64]) -> Vec<f64> {
-        let m = self.sim.model();
-        let (s, u) = self.split(x);
-        let mut work = StepWorkspace::new(m);
-        let (_, tape) = self.sim.control_step_taped(&s, &u, &mut work).unwrap();
-        let bar = State { q: yb[..m.nq].to_vec(), qd: yb[m.nq..].to_vec() };
-        let (sb, ub) = self.sim.control_step_vjp(&tape, &bar, &mut AdjointWorkspace::new(m)).unwrap();
-        [sb.q, sb.qd, ub.ctrl, ub.activations].concat()
-    }
-}
-
-impl GenericFunction for ControlStepFn {
-    fn input_dim(&self) -> usize {
-        let m = self.sim.model();
-        m.nq + m.nv + m.actuators.len() + m.muscles.len()
-    }
-    fn output_dim(&self) -> usize {
-        self.sim.model().nq + self.sim.model().nv
-    }
-    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let (s, u) = self.split(x);
-        let mut work = StepWorkspace::new(self.sim.model());
-        match self.sim.control_step(&s, &u, &mut work) {
-            Ok(n) => [n.q, n.qd].concat(),
-            // A failure yields NaN, which every oracle reports.
-            Err(_) => vec![shac::scalar::c(f64::NAN); self.output_dim()],
-        }
-    }
-}
 
 /// What a random case contains.
 #[derive(Clone, Copy, Debug)]
@@ -85,7 +38,7 @@ struct Case {
 /// either friction regime (kf·|v_t| ≈ 10 N against μ·ke·d ≈ 5 N); 1–3 muscles of
 /// 2–3 via points on distinct links. Muscles and contact only on links with mass, so no contact
 /// force acts on a massless link (whose only inertia is armature, a stiff explicit step).
-fn random_case(rng: &mut Rng, case: Case) -> (ControlStepFn, Vec<f64>) {
+fn random_case(rng: &mut Rng, case: Case) -> (ControlStepFn<LinearMuscle>, Vec<f64>) {
     let opts = RandomTree { min_links: 1, max_links: 5, ..RandomTree::default() };
     let mut m: Model = random_tree_with(rng, &opts);
     let s = random_state(&m, rng);
@@ -144,7 +97,7 @@ fn condition_number(m: &Model, q: &[f64]) -> f64 {
 /// start of every substep of the control step from x: the step is smooth in x wherever this
 /// signature does not change (`sim::contact` module docs: the law has kinks only there; the
 /// random trees have no joint limits).
-fn regime_signature(f: &ControlStepFn, x: &[f64]) -> Option<Vec<ContactRegime>> {
+fn regime_signature(f: &ControlStepFn<LinearMuscle>, x: &[f64]) -> Option<Vec<ContactRegime>> {
     let m = f.sim.model();
     let (s, u) = f.split(x);
     let mut work = StepWorkspace::new(m);
@@ -172,7 +125,7 @@ fn regime_signature(f: &ControlStepFn, x: &[f64]) -> Option<Vec<ContactRegime>> 
 /// The finite-difference noise level is scaled by the largest κ(H) over the substeps' start
 /// states: each q̈ comes from a solve with H, whose relative forward error is ≲ c·n·ε·κ(H)
 /// (Higham, Accuracy and Stability of Numerical Algorithms, Thm 10.4), as in `sim_dynamics`.
-fn check(f: &ControlStepFn, x: &[f64], rng: &mut Rng) -> Result<(), TestCaseError> {
+fn check(f: &ControlStepFn<LinearMuscle>, x: &[f64], rng: &mut Rng) -> Result<(), TestCaseError> {
     let m = f.sim.model();
     let (s, u) = f.split(x);
     let (_, tape) = f.sim.control_step_taped(&s, &u, &mut StepWorkspace::new(m)).map_err(|e| TestCaseError::fail(e.to_string()))?;
@@ -192,7 +145,7 @@ fn check(f: &ControlStepFn, x: &[f64], rng: &mut Rng) -> Result<(), TestCaseErro
     let dir = (0..8).map(|_| standard_normal_vec(rng, f.input_dim())).find(|d| smooth_along(d));
     prop_assume!(dir.is_some(), "every direction crosses a contact-regime boundary");
     let yb = standard_normal_vec(rng, f.output_dim());
-    dot_product_test(f, |x, yb| f.vjp(x, yb), x, &dir.unwrap(), &yb, &opts).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    dot_product_test(f, |x, yb| f.vjp(x, yb).unwrap(), x, &dir.unwrap(), &yb, &opts).map_err(|e| TestCaseError::fail(e.to_string()))?;
     Ok(())
 }
 
@@ -264,4 +217,124 @@ fn bad_input_is_reported() {
     assert!(matches!(Simulator::new(m, bad), Err(StepError::Config(_))));
     let bad = StepConfig { dt: f64::NAN, ..*f.sim.config() };
     assert!(Simulator::new(m, bad).unwrap_err().to_string().contains("dt"));
+}
+
+/// E = ½q̇ᵀ(H + armature)q̇ − Σ mᵢ g·comᵢ (J): kinetic plus potential energy.
+fn energy(m: &Model, s: &State<f64>) -> f64 {
+    let mut d = ForwardDynamics::<f64>::new(m);
+    let zero = vec![0.0; m.nv];
+    shac::sim::dynamics::forward_dynamics(m, &s.q, &s.qd, &zero, &[], MassMatrixMode::Refresh, &mut d).unwrap();
+    let h = DMatrix::from_row_slice(m.nv, m.nv, &d.mass_matrix);
+    let qd = nalgebra::DVector::from_column_slice(&s.qd);
+    let kinetic = 0.5 * (qd.transpose() * h * &qd)[0];
+    let potential: f64 = m.links.iter().zip(&d.kinematics.pose).map(|(l, x)| -l.inertia.mass * m.gravity.dot(&x.transform_point(&l.inertia.com))).sum();
+    kinetic + potential
+}
+
+/// Σ Iᵢvᵢ, the spatial momentum about the world origin (world frame).
+fn momentum(m: &Model, s: &State<f64>) -> [f64; 6] {
+    let mut kin = Kinematics::<f64>::new(m);
+    forward_kinematics(m, &s.q, &mut kin).unwrap();
+    let mut v = vec![shac::spatial::Motion::zero(); m.links.len()];
+    shac::sim::kinematics::body_velocities(m, &kin, &s.qd, &mut v).unwrap();
+    let mut total = shac::spatial::Force::<f64>::zero();
+    for (i, vi) in kin.inertia.iter().zip(&v) {
+        total += i.apply(vi);
+    }
+    total.to_array()
+}
+
+/// The largest |g(sₖ) − g(s₀)| over the substep states of `control_steps` control steps
+/// (no contact, no inputs) of `sim` from `s`.
+fn max_drift(sim: &Simulator, s: &State<f64>, control_steps: usize, g: impl Fn(&State<f64>) -> Vec<f64>) -> f64 {
+    let m = sim.model();
+    let g0 = g(s);
+    let mut work = StepWorkspace::new(m);
+    let mut s = s.clone();
+    let mut worst = 0.0f64;
+    for _ in 0..control_steps {
+        s = sim.control_step(&s, &Inputs::zeros(m), &mut work).unwrap();
+        let gs = g(&s);
+        worst = worst.max(gs.iter().zip(&g0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max));
+    }
+    worst
+}
+
+/// The drift order p = log₂(drift(h)/drift(h/2)) over a fixed time (8 control steps of 1/60 s,
+/// 16 vs 32 substeps), and drift(h) relative to `scale`.
+fn drift_order(m: &Model, s: &State<f64>, scale: f64, g: impl Fn(&State<f64>) -> Vec<f64> + Copy) -> (f64, f64) {
+    let run = |substeps| {
+        let sim = Simulator::new(m, StepConfig { dt: 1.0 / 60.0, substeps, mass_matrix_every: 1, ground: false }).unwrap();
+        max_drift(&sim, s, 8, g)
+    };
+    let (coarse, fine) = (run(16), run(32));
+    ((coarse / fine).log2(), coarse / scale)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Without contact, damping, springs or actuation, the energy of a random tree (armature
+    /// included, a constant added inertia) drifts only at semi-implicit Euler's first order:
+    /// halving h over the same 0.133 s halves the largest drift (order p ≥ 0.8, allowing for the
+    /// O(h²) terms at h = 1/960 s), and that drift stays below 5% of the energy scale
+    /// 1 J + M·g·(1 m) (M the total mass). Velocities ~N(0, 0.25²) keep the trees out
+    /// of chaotic tumbling, where the asymptotic regime needs far smaller h.
+    #[test]
+    fn energy_drifts_at_first_order(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let m = random_tree_with(&mut rng, &RandomTree { min_links: 1, max_links: 4, massless_links: false, ..RandomTree::default() });
+        let mut st = random_state(&m, &mut rng);
+        st.qd.iter_mut().for_each(|v| *v *= 0.25);
+        let scale = 1.0 + m.total_mass() * 9.81;
+        let (p, rel) = drift_order(&m, &st, scale, |x| vec![energy(&m, x)]);
+        prop_assert!(p >= 0.8 && rel <= 0.05, "energy drift order {p}, relative size {rel}");
+    }
+
+    /// A floating tree in free flight (no gravity, armature, contact or inputs) conserves its
+    /// spatial momentum Σ Iᵢvᵢ up to semi-implicit Euler's first-order drift (same test as the
+    /// energy's: order p ≥ 0.8 under halving h, drift ≤ 5% of the momentum's size + 1).
+    #[test]
+    fn momentum_is_conserved_in_free_flight(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let opts = RandomTree { min_links: 1, max_links: 4, free_root: true, nested_free: true, armature: false, massless_links: false, gravity: Vector3::zeros() };
+        let m = random_tree_with(&mut rng, &opts);
+        let mut st = random_state(&m, &mut rng);
+        st.qd.iter_mut().for_each(|v| *v *= 0.25);
+        let scale = 1.0 + momentum(&m, &st).iter().map(|x| x.abs()).fold(0.0, f64::max);
+        let (p, rel) = drift_order(&m, &st, scale, |x| momentum(&m, x).to_vec());
+        prop_assert!((p >= 0.8 || rel <= 1e-12) && rel <= 0.05, "momentum drift order {p}, relative size {rel}");
+    }
+}
+
+/// A 40 kg box (0.4 × 0.3 × 0.2 m, about the Ant torso's mass) set on the ground sliding at
+/// 0.1 m/s, with the Ant's material (spec §2.0: ke 4e4, kd 1e4, kf 3e3, μ 0.75), settles: after
+/// 10 s (600 control steps of 16 substeps) its speed is below 1e-3 m/s and rad/s and its centre
+/// sits at the penalty equilibrium, half-height − m·g/(4·ke) (four bottom corners carry it), to within 1e-5 m. (The damping is
+/// proportional to depth and acts only while approaching, so the bounce decays at only
+/// ≈ 4·kd·d/(4m) ≈ 0.6/s; from ≈0.1 m/s that is ≈ 2.5e-4 m/s after 10 s.)
+#[test]
+fn a_resting_box_settles() {
+    use shac::sim::builder::{LinkSpec, ModelBuilder};
+    use shac::sim::model::{JointType, Shape, ShapeKind};
+    let (mass, half): (f64, Vector3<f64>) = (40.0, Vector3::new(0.2, 0.15, 0.1));
+    let inertia = nalgebra::Matrix3::from_diagonal(&Vector3::new(half.y.powi(2) + half.z.powi(2), half.x.powi(2) + half.z.powi(2), half.x.powi(2) + half.y.powi(2))) * (mass / 3.0);
+    let mut b = ModelBuilder::new();
+    b.add_link(LinkSpec::new("box", None, JointType::Free).inertia(mass, Vector3::zeros(), inertia)).unwrap();
+    let mut m = b.build();
+    m.links[0].shapes.push(Shape { kind: ShapeKind::Box { half_extents: half }, pose: nalgebra::Isometry3::identity() });
+    m.contact = ContactParams { ke: 4e4, kd: 1e4, kf: 3e3, mu: 0.75 };
+    let sim = Simulator::new(&m, StepConfig::LOCOMOTION).unwrap();
+    assert_eq!(sim.model().contacts.len(), 8);
+    let mut s = State { q: vec![0.0, 0.0, half.z, 1.0, 0.0, 0.0, 0.0], qd: vec![0.0, 0.0, 0.0, 0.1, 0.0, 0.0] };
+    let mut work = StepWorkspace::new(sim.model());
+    for _ in 0..600 {
+        s = sim.control_step(&s, &Inputs::zeros(&m), &mut work).unwrap();
+    }
+    // The box origin's velocity ṗ = v₀ + ω × p (q̇ is the world twist, v₀ at the world origin).
+    let (w, v0, p) = (Vector3::new(s.qd[0], s.qd[1], s.qd[2]), Vector3::new(s.qd[3], s.qd[4], s.qd[5]), Vector3::new(s.q[0], s.q[1], s.q[2]));
+    let speed = (v0 + w.cross(&p)).amax().max(w.amax());
+    let rest = half.z - mass * 9.81 / (4.0 * 4e4);
+    assert!(speed < 1e-3, "still moving: {:?} at {:?}", s.qd, s.q);
+    assert!((s.q[2] - rest).abs() < 1e-5, "height {} vs equilibrium {rest}", s.q[2]);
 }

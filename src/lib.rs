@@ -16,13 +16,13 @@
 
 pub mod envs;
 pub mod estimators;
+pub mod linalg;
 pub mod loss;
 pub mod nn;
 pub mod probe;
 pub mod render;
 pub mod scalar;
 pub mod spatial;
-pub mod linalg;
 pub mod selfcheck;
 pub mod sim;
 pub mod toys;

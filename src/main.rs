@@ -92,9 +92,17 @@ enum Command {
     /// Read one JSON object on stdin, write one JSON object on stdout (schemas in
     /// docs/probes.md). Exit code 2 on invalid input.
     Probe {
-        /// Which probe: `actor-loss` (L₀, L_λ, critic targets, gradient) or `aobg` (α rule).
+        /// Which probe: `actor-loss` (L₀, L_λ, critic targets, gradient), `aobg` (α rule), or
+        /// `dynamics` (mass matrix, bias forces, qacc in MuJoCo's coordinates; reads files, not
+        /// stdin).
         #[arg(value_enum)]
         kind: shac::probe::ProbeKind,
+        /// `dynamics`: the MJCF model file.
+        #[arg(long)]
+        model: Option<std::path::PathBuf>,
+        /// `dynamics`: the state file, {"qpos": [...], "qvel": [...]} in MuJoCo's coordinates.
+        #[arg(long)]
+        state: Option<std::path::PathBuf>,
     },
 }
 
@@ -109,7 +117,10 @@ fn main() -> ExitCode {
         Command::Eval { run, episodes, json } => report(eval(run, episodes, json)),
         Command::Plot { runs, out } => report(run::plot_runs(&runs, &out).map(|()| println!("wrote {}", out.display())).map_err(Into::into)),
         Command::Render { run, out } => report(shac::render::render_run(&run, &out).map(|steps| println!("wrote {} ({steps} control steps)", out.display())).map_err(Into::into)),
-        Command::Probe { kind } => shac::probe::main(kind),
+        Command::Probe { kind: shac::probe::ProbeKind::Dynamics, model, state } => {
+            shac::sim::probe_dynamics::main(model.as_deref(), state.as_deref())
+        }
+        Command::Probe { kind, .. } => shac::probe::main(kind),
     }
 }
 

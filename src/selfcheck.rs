@@ -28,6 +28,9 @@ pub struct CheckOutcome {
 pub fn registry() -> Vec<NamedCheck> {
     let mut checks = Vec::new();
     checks.extend(oracle_checks());
+    checks.extend(crate::spatial::selfchecks());
+    checks.extend(crate::linalg::cholesky::selfchecks());
+    checks.extend(crate::sim::dynamics::selfchecks());
     checks.extend(crate::sim::joint::selfchecks());
     checks.extend(crate::sim::contact::selfchecks());
     checks.extend(crate::sim::integrate::selfchecks());
@@ -36,10 +39,8 @@ pub fn registry() -> Vec<NamedCheck> {
     checks.extend(crate::envs::selfchecks());
     checks.extend(crate::envs::locomotion::check::selfchecks());
     checks.extend(crate::train::window_check::selfchecks());
+    checks.extend(crate::sim::step::selfchecks());
     checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
-    checks.extend(crate::spatial::selfchecks());
-    checks.extend(crate::linalg::cholesky::selfchecks());
-    checks.extend(crate::sim::dynamics::selfchecks());
     checks
 }
 
