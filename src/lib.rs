@@ -21,6 +21,7 @@ pub mod linalg;
 pub mod loss;
 pub mod probe;
 pub mod nn;
+pub mod render;
 pub mod spatial;
 pub mod selfcheck;
 pub mod sim;
