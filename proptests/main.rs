@@ -18,3 +18,4 @@ mod spatial;
 mod snu;
 mod sim_step;
 mod sim_mujoco;
+mod cartpole_articulated;
