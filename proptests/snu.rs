@@ -134,7 +134,13 @@ proptest! {
     #[test]
     fn activations_dot_product(u in off_grid(8, -1.5, 1.5), s in seed()) {
         let f = Activations(8);
-        dot_product_test_random(&f, |x, yb| muscle_activations_vjp(x, yb), &u, &mut seeded_rng(s), &DotOptions::default())?;
+        if u.iter().all(|v| v.abs() > 1.0) {
+            // Every excitation clipped (probability (1/3)⁸ per case): J = 0, so a dot-product
+            // test would be vacuous; the property is then that the adjoint is exactly zero.
+            prop_assert!(muscle_activations_vjp(&u, &[1.0; 8]).iter().all(|g| *g == 0.0));
+        } else {
+            dot_product_test_random(&f, |x, yb| muscle_activations_vjp(x, yb), &u, &mut seeded_rng(s), &DotOptions::default())?;
+        }
     }
 
     /// The 53-value observation and its adjoint at random (not unit) quaternions, positions

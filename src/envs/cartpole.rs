@@ -29,6 +29,7 @@
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
+use super::action::clip_unit;
 use super::task::{StepCotangents, Task};
 use crate::scalar::{c, re, Real};
 
@@ -77,17 +78,6 @@ fn limit_force<T: Real>(q: T, limit: f64) -> (T, f64) {
     }
 }
 
-/// clip(a, −1, 1) and its derivative.
-fn clip_action<T: Real>(a: T) -> (T, f64) {
-    if re(a) > 1.0 {
-        (c(1.0), 0.0)
-    } else if re(a) < -1.0 {
-        (c(-1.0), 0.0)
-    } else {
-        (a, 1.0)
-    }
-}
-
 /// The joint-space mass matrix H(θ) = [[M+m+arm, m l cos θ], [m l cos θ, I+m l²+arm]] as
 /// (H₀₀, H₀₁, H₁₁).
 fn mass_matrix<T: Real>(theta: T) -> (T, T, T) {
@@ -106,7 +96,7 @@ fn solve_sym2<T: Real>(h: (T, T, T), b: [T; 2]) -> [T; 2] {
 /// b(q, q̇, a): actuation, damping, limits, minus Coriolis and gravity (see the module doc).
 fn generalized_force<T: Real>(q: [T; 2], qd: [T; 2], action: T) -> [T; 2] {
     let ml = c::<T>(POLE_MASS * POLE_COM);
-    let (u, _) = clip_action(action);
+    let (u, _) = clip_unit(action);
     let (fx, _) = limit_force(q[0], CART_LIMIT);
     let (ft, _) = limit_force(q[1], POLE_LIMIT);
     let s = q[1].sin();
@@ -221,7 +211,7 @@ impl Task for CartPole {
         ];
         let mut theta0_bar = 0.0;
         let mut action_bar = 0.0;
-        let (_, du) = clip_action(action[0]);
+        let (_, du) = clip_unit(action[0]);
         for &(q, qd, qdd) in tape.iter().rev() {
             // q' = q + h q̇'  ⇒  q̄ passes, q̄d' += h q̄.
             for j in 0..2 {

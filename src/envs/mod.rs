@@ -7,6 +7,7 @@
 //! - [`cartpole`]: CartPole swing-up in closed form.
 //! - [`rng`]: per-environment random streams and their checkpoint snapshots.
 
+pub mod action;
 pub mod batch;
 pub mod cartpole;
 pub mod locomotion;

@@ -31,8 +31,9 @@ use nalgebra::{Matrix3, Vector3};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
+use super::action::clip_unit;
 use super::task::{StepCotangents, Task};
-use crate::scalar::{c, re, Real};
+use crate::scalar::{c, Real};
 use crate::sim::joint::with_reference_limit_damping_all;
 use crate::sim::kinematics::{forward_kinematics, unit_quat_to_rotation, unit_quat_to_rotation_vjp, Kinematics};
 use crate::sim::model::Model;
@@ -75,14 +76,7 @@ pub fn muscle_activations<T: Real>(actions: &[T]) -> Vec<T> {
     actions
         .iter()
         .map(|&u| {
-            let clipped = if re(u) > 1.0 {
-                T::one()
-            } else if re(u) < -1.0 {
-                -T::one()
-            } else {
-                u
-            };
-            half * clipped + half
+            half * clip_unit(u).0 + half
         })
         .collect()
 }

@@ -72,13 +72,4 @@ pub fn action_cost_vjp(coefficient: f64, action: &[f64], reward_bar: f64, action
     }
 }
 
-/// clip(a, −1, 1) (§2.0 step 1) and its derivative (0 where the clip is active).
-pub fn clip_unit<T: Real>(a: T) -> (T, f64) {
-    if re(a) > 1.0 {
-        (c(1.0), 0.0)
-    } else if re(a) < -1.0 {
-        (c(-1.0), 0.0)
-    } else {
-        (a, 1.0)
-    }
-}
+pub use crate::envs::action::clip_unit;
