@@ -7,6 +7,7 @@ use shac_oracles::GenericFunction;
 
 use super::actor::{actor_loss, actor_loss_vjp};
 use super::window::{LossParams, LossWeights, Window};
+use crate::scalar::Real;
 use crate::selfcheck::NamedCheck;
 
 /// x = [rewards (N·h), next_values (N·h)] ↦ (L₀, L_λ) for fixed masks, γ and λ. Its VJP with
@@ -29,22 +30,20 @@ pub struct ActorLossFunction {
 }
 
 impl ActorLossFunction {
+    /// The window x = [rewards, next_values] describes, with this instance's masks.
+    fn window<'a, T: Real>(&'a self, x: &'a [T]) -> Window<'a, T> {
+        let size = self.n_envs * self.horizon;
+        Window::new(self.n_envs, self.horizon, &x[..size], &x[size..], &self.terminated, &self.truncated)
+            .expect("ActorLossFunction: inconsistent shapes")
+    }
+
     fn params(&self, weights: LossWeights) -> LossParams {
         LossParams { gamma: self.gamma, lambda: self.lambda, weights }
     }
 
     /// Jᵀȳ for the oracles: the gradient of ȳ₀·L₀ + ȳ_λ·L_λ, as [d_rewards, d_next_values].
     pub fn vjp(&self, x: &[f64], ybar: &[f64]) -> Vec<f64> {
-        let size = self.n_envs * self.horizon;
-        let window = Window::new(
-            self.n_envs,
-            self.horizon,
-            &x[..size],
-            &x[size..],
-            &self.terminated,
-            &self.truncated,
-        )
-        .expect("ActorLossFunction: inconsistent shapes");
+        let window = self.window(x);
         let weights = LossWeights { l0: ybar[0], l_lambda: ybar[1] };
         let grad = actor_loss_vjp(&window, &self.params(weights), 1.0);
         [grad.d_rewards, grad.d_next_values].concat()
@@ -81,16 +80,7 @@ impl GenericFunction for ActorLossFunction {
     }
 
     fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let size = self.n_envs * self.horizon;
-        let window = Window::new(
-            self.n_envs,
-            self.horizon,
-            &x[..size],
-            &x[size..],
-            &self.terminated,
-            &self.truncated,
-        )
-        .expect("ActorLossFunction: inconsistent shapes");
+        let window = self.window(x);
         let out = actor_loss(&window, &self.params(LossWeights { l0: 1.0, l_lambda: 0.0 }));
         vec![out.l0, out.l_lambda]
     }
