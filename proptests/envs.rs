@@ -4,7 +4,8 @@
 
 use proptest::prelude::*;
 use shac::envs::{BatchedEnv, CartPole, Rollout, Task};
-use shac_oracles::check::{dot_product_test_random, DotOptions};
+use shac_oracles::check::{dot_product_test, smooth_direction, standard_normal_vec, DotOptions};
+use shac_oracles::GenericFunction;
 use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::{float_in, seed, STEP};
 
@@ -13,6 +14,18 @@ use shac_oracles::strategies::{float_in, seed, STEP};
 /// does not exist and finite differences straddle it; kinks stay within reach (1/512 away).
 fn off_kink(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
     float_in(lo, hi).prop_map(|v| v + 0.5 * STEP)
+}
+
+/// The kink signatures ([`CartPole::kink_signature`]) of every step of a CartPole rollout from
+/// x = [s₀, a₀, a₁, …].
+fn rollout_kinks(f: &Rollout<CartPole>, x: &[f64]) -> Vec<i8> {
+    let mut s = x[..4].to_vec();
+    let mut sig = Vec::new();
+    for a in x[4..].chunks(1).take(f.steps) {
+        sig.extend(CartPole.kink_signature(&s, a));
+        s = CartPole.dynamics(&s, a);
+    }
+    sig
 }
 
 proptest! {
@@ -32,7 +45,13 @@ proptest! {
         let f = Rollout { task: &task, steps: 3 };
         let input = [x, th, xd, thd, a0, a1, a2];
         let mut rng = seeded_rng(s);
-        dot_product_test_random(&f, |x: &[f64], yb: &[f64]| f.vjp(x, yb), &input, &mut rng, &DotOptions::default())?;
+        let opts = DotOptions::default();
+        // The cart may cross its limit, or an action its clip, inside the stencil: keep to
+        // directions whose stencil stays in one smooth piece of the whole 3-step rollout.
+        let dir = smooth_direction(&input, |z| rollout_kinks(&f, z), &opts, &mut rng, 8);
+        prop_assume!(dir.is_some(), "every direction crosses a limit or clip");
+        let yb = standard_normal_vec(&mut rng, f.output_dim());
+        dot_product_test(&f, |x: &[f64], yb: &[f64]| f.vjp(x, yb), &input, &dir.unwrap(), &yb, &opts)?;
     }
 
     /// Start states lie in the reference's box: x ∈ [−π/2, π/2), θ ∈ −π + [−π/2, π/2),
@@ -46,6 +65,20 @@ proptest! {
         prop_assert!(st[1] >= -std::f64::consts::PI - h && st[1] < -std::f64::consts::PI + h);
         prop_assert!(st[2].abs() <= 0.25 && st[3].abs() <= 0.25);
     }
+}
+
+/// The case that found the stencil straddling the cart limit (the cart crosses x = −4 m during
+/// the rollout, not at its start, so a guard on the start state missed it): the kink is so near
+/// that no direction keeps the finite-difference stencil in one smooth piece, and the property
+/// now rejects the case instead of comparing across the kink.
+#[test]
+fn cartpole_rollout_across_the_cart_limit_is_rejected() {
+    let input = [-4.041015625, -2.9140625, 4.90625, -7.2421875, 0.076171875, 0.001953125, 0.001953125];
+    let f = Rollout { task: &CartPole, steps: 3 };
+    let sig = rollout_kinks(&f, &input);
+    assert!(sig.contains(&-1) && sig.contains(&0), "the rollout should cross the limit: {sig:?}");
+    let dir = smooth_direction(&input, |z| rollout_kinks(&f, z), &DotOptions::default(), &mut seeded_rng(870870), 8);
+    assert!(dir.is_none());
 }
 
 /// At rest hanging down, the pole stays put and the reward is −π² (θ wrapped to ±π); upright at

@@ -177,7 +177,7 @@ use shac::sim::contact::{contact_application_point, contact_regime, ContactRegim
 use shac::sim::joint::violated_bound;
 use shac::sim::state::State;
 use shac::sim::step::{point_velocity, Inputs, StepWorkspace};
-use shac_oracles::check::{dot_product_test, standard_normal_vec};
+use shac_oracles::check::{dot_product_test, smooth_direction, standard_normal_vec};
 
 /// Substeps of the property tests: 2 (h = 1/120 s) keeps each case cheap; the reference's 16 or
 /// 48 substeps are covered by `full_substep_steps_pass_dot_product_test` below.
@@ -250,17 +250,8 @@ fn check_step(env: &LocomotionEnv, x: &[f64], rng: &mut rand_chacha::ChaCha8Rng)
     let f = Rollout { task: env, steps: 1 };
     let sd = env.state_dim();
     let opts = DotOptions::default();
-    let base = regime_signature(env, &x[..sd], &x[sd..]);
-    prop_assume!(base.is_some());
-    let scale = x.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-    let smooth_along = |dir: &[f64]| {
-        let delta = 2.0 * opts.fd.relative_noise.cbrt() * scale / dir.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        [0.5, 1.0, 2.0, 4.0, -0.5, -1.0, -2.0, -4.0].iter().all(|t| {
-            let xt: Vec<f64> = x.iter().zip(dir).map(|(a, d)| a + t * delta * d).collect();
-            regime_signature(env, &xt[..sd], &xt[sd..]) == base
-        })
-    };
-    let dir = (0..8).map(|_| standard_normal_vec(rng, f.input_dim())).find(|d| smooth_along(d));
+    prop_assume!(regime_signature(env, &x[..sd], &x[sd..]).is_some());
+    let dir = smooth_direction(x, |z| regime_signature(env, &z[..sd], &z[sd..]), &opts, rng, 8);
     prop_assume!(dir.is_some(), "every direction crosses a regime boundary");
     let yb = standard_normal_vec(rng, f.output_dim());
     dot_product_test(&f, |x, yb| f.vjp(x, yb), x, &dir.unwrap(), &yb, &opts).map_err(|e| TestCaseError::fail(e.to_string()))?;

@@ -14,7 +14,7 @@ use shac::sim::model::{ContactParams, ContactPoint, Model, Muscle, ViaPoint};
 use shac::sim::muscle::LinearMuscle;
 use shac::sim::state::State;
 use shac::sim::step::{point_velocity, ControlStepFn, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
-use shac_oracles::check::{dot_product_test, standard_normal_vec, DotOptions};
+use shac_oracles::check::{dot_product_test, smooth_direction, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::seed;
 use shac_oracles::GenericFunction;
@@ -132,17 +132,8 @@ fn check(f: &ControlStepFn<LinearMuscle>, x: &[f64], rng: &mut Rng) -> Result<()
     let kappa = tape.states.iter().map(|st| condition_number(m, &st.q)).fold(1.0, f64::max);
     let mut opts = DotOptions::default();
     opts.fd.relative_noise *= kappa;
-    let base = regime_signature(f, x);
-    prop_assume!(base.is_some());
-    let scale = x.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-    let smooth_along = |dir: &[f64]| {
-        let delta = 2.0 * opts.fd.relative_noise.cbrt() * scale / dir.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        [0.5, 1.0, 2.0, 4.0, -0.5, -1.0, -2.0, -4.0].iter().all(|t| {
-            let xt: Vec<f64> = x.iter().zip(dir).map(|(a, d)| a + t * delta * d).collect();
-            regime_signature(f, &xt) == base
-        })
-    };
-    let dir = (0..8).map(|_| standard_normal_vec(rng, f.input_dim())).find(|d| smooth_along(d));
+    prop_assume!(regime_signature(f, x).is_some());
+    let dir = smooth_direction(x, |z| regime_signature(f, z), &opts, rng, 8);
     prop_assume!(dir.is_some(), "every direction crosses a contact-regime boundary");
     let yb = standard_normal_vec(rng, f.output_dim());
     dot_product_test(f, |x, yb| f.vjp(x, yb).unwrap(), x, &dir.unwrap(), &yb, &opts).map_err(|e| TestCaseError::fail(e.to_string()))?;

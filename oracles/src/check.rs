@@ -259,6 +259,31 @@ where
     dot_product_test(f, vjp, x, &u, &ybar, opts)
 }
 
+/// A direction u ~ N(0, I) along which `f` is smooth over the whole finite-difference stencil
+/// at x, for a piecewise-smooth f whose pieces `signature` names (contact regimes, clipped
+/// inputs, violated limits): `signature(x + t·δ·u) == signature(x)` for
+/// t ∈ {±½, ±1, ±2, ±4}, with δ = 2·η^{1/3}·max(1, ‖x‖∞)/‖u‖∞ twice the oracle's base step
+/// (`opts.fd.relative_noise` = η). Tries up to `tries` directions and returns the first that
+/// qualifies, or None when each one crosses a boundary (the caller rejects the case). Checking
+/// only at the stencil's points is enough when the pieces are wider than the stencil's spacing,
+/// which holds for kinks a grid step or more away.
+pub fn smooth_direction<R, S>(x: &[f64], signature: impl Fn(&[f64]) -> S, opts: &DotOptions, rng: &mut R, tries: usize) -> Option<Vec<f64>>
+where
+    R: Rng + ?Sized,
+    S: PartialEq,
+{
+    let base = signature(x);
+    let scale = x.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+    let smooth_along = |dir: &[f64]| {
+        let delta = 2.0 * opts.fd.relative_noise.cbrt() * scale / dir.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        [0.5, 1.0, 2.0, 4.0, -0.5, -1.0, -2.0, -4.0].iter().all(|t| {
+            let xt: Vec<f64> = x.iter().zip(dir).map(|(a, d)| a + t * delta * d).collect();
+            signature(&xt) == base
+        })
+    };
+    (0..tries).map(|_| standard_normal_vec(rng, x.len())).find(|d| smooth_along(d))
+}
+
 /// A vector of n independent N(0, 1) draws.
 pub fn standard_normal_vec<R: Rng + ?Sized>(rng: &mut R, n: usize) -> Vec<f64> {
     (0..n).map(|_| StandardNormal.sample(rng)).collect()

@@ -111,6 +111,49 @@ fn wrapped_angle<T: Real>(theta: T) -> T {
     theta.sin().atan2(theta.cos())
 }
 
+/// The control step (module doc): SUBSTEPS semi-implicit Euler substeps of h = DT/SUBSTEPS
+/// with H frozen at the step's start; `visit` sees the positions q at the start of every
+/// substep. Returns (x, θ, ẋ, θ̇) at the end.
+fn integrate_substeps<T: Real>(state: &[T], action: &[T], mut visit: impl FnMut([T; 2])) -> Vec<T> {
+    let h = c::<T>(DT / SUBSTEPS as f64);
+    let mm = mass_matrix(state[1]);
+    let mut q = [state[0], state[1]];
+    let mut qd = [state[2], state[3]];
+    for _ in 0..SUBSTEPS {
+        visit(q);
+        let qdd = solve_sym2(mm, generalized_force(q, qd, action[0]));
+        for j in 0..2 {
+            qd[j] += h * qdd[j];
+            q[j] += h * qd[j];
+        }
+    }
+    vec![q[0], q[1], qd[0], qd[1]]
+}
+
+/// The side of a limit ±limit that q lies on: −1 below, 0 inside, 1 above.
+fn limit_side(q: f64, limit: f64) -> i8 {
+    if q < -limit {
+        -1
+    } else if q > limit {
+        1
+    } else {
+        0
+    }
+}
+
+impl CartPole {
+    /// Where one control step is not differentiable: whether the action is clipped (|a| > 1),
+    /// then, at the start of every substep, the side of the cart limit ±4 m and of the pole
+    /// limit ±1000 rad that q lies on (−1 below, 0 inside, 1 above). Two inputs with the same
+    /// signature lie in one smooth piece of the step, so a finite-difference stencil between
+    /// them measures its derivative (the property tests pick their directions this way).
+    pub fn kink_signature(&self, state: &[f64], action: &[f64]) -> Vec<i8> {
+        let mut sig = vec![limit_side(action[0], 1.0)];
+        integrate_substeps(state, action, |q| sig.extend([limit_side(q[0], CART_LIMIT), limit_side(q[1], POLE_LIMIT)]));
+        sig
+    }
+}
+
 impl Task for CartPole {
     fn name(&self) -> &'static str {
         "cartpole"
@@ -145,18 +188,7 @@ impl Task for CartPole {
 
     /// Four semi-implicit Euler substeps with H frozen at the step's start (module doc).
     fn dynamics<T: Real>(&self, state: &[T], action: &[T]) -> Vec<T> {
-        let h = c::<T>(DT / SUBSTEPS as f64);
-        let mm = mass_matrix(state[1]);
-        let mut q = [state[0], state[1]];
-        let mut qd = [state[2], state[3]];
-        for _ in 0..SUBSTEPS {
-            let qdd = solve_sym2(mm, generalized_force(q, qd, action[0]));
-            for j in 0..2 {
-                qd[j] += h * qdd[j];
-                q[j] += h * qd[j];
-            }
-        }
-        vec![q[0], q[1], qd[0], qd[1]]
+        integrate_substeps(state, action, |_| ())
     }
 
     /// o = [x, ẋ, sin θ, cos θ, θ̇].
