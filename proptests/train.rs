@@ -230,6 +230,31 @@ mod runs {
         assert!(t.metrics().is_empty());
     }
 
+    /// Every task of the registry (and the muscle humanoid with Hill muscles) runs through
+    /// `shac train` from its shipped config, shrunk to 2 environments × 4 steps × 2 epochs:
+    /// finite metrics, and 1 epoch + `resume` equals 2 epochs bit for bit; `eval` runs.
+    #[test]
+    fn every_task_trains_and_resumes() {
+        use shac::envs::registry::TASK_NAMES;
+        let shrink = ["num_envs=2", "horizon=4", "epochs=2", "actor_hidden=[8]", "critic_hidden=[8]", "critic_iterations=1", "num_batch=1", "save_interval=1"];
+        let mut cases: Vec<(&str, Vec<String>)> = TASK_NAMES.iter().map(|&t| (t, Vec::new())).collect();
+        cases.push(("snu_humanoid", vec!["muscle_model=hill".to_string()]));
+        for (env, extra) in cases {
+            let overrides: Vec<String> = shrink.iter().map(|s| s.to_string()).chain(extra.clone()).collect();
+            let cfg = TrainConfig::from_toml(preset(env, Algo::Shac).unwrap(), Path::new(env), &overrides).unwrap();
+            let (a, b) = (temp(&format!("{env}-a")), temp(&format!("{env}-b")));
+            let full = run::train(cfg.clone(), &a, &TrainOptions::default()).unwrap();
+            assert!(full.metrics.iter().all(|m| m.actor_loss.is_finite() && m.grad_norm.is_finite()), "{env} {extra:?}");
+            run::train(cfg, &b, &TrainOptions { stop_after: Some(1), progress: false }).unwrap();
+            let resumed = run::resume(&b, &TrainOptions::default()).unwrap();
+            assert_eq!(comparable(resumed), comparable(full), "{env} {extra:?}");
+            assert!(run::eval(&a, 1).unwrap().mean_return.is_finite(), "{env} {extra:?}");
+            for d in [a, b] {
+                std::fs::remove_dir_all(d).unwrap();
+            }
+        }
+    }
+
     /// Training 8 epochs equals 4 epochs, a checkpoint on disk, and `resume` for the other 4:
     /// identical metrics files (but wall time), parameters, optimiser moments, normaliser,
     /// environment states and random streams.

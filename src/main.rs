@@ -48,11 +48,15 @@ enum Command {
         /// Override any config key: --set key=value (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
+        /// `snu_humanoid`: a folder with the reference's MASS files (human.xml, muscle284.xml)
+        /// instead of the shipped model (the same as --set assets=DIR).
+        #[arg(long, value_name = "DIR")]
+        assets: Option<PathBuf>,
         /// The run folder.
         #[arg(long, default_value = "runs/run")]
         out: PathBuf,
         /// Continue the run in this folder from its checkpoint.
-        #[arg(long, conflicts_with_all = ["config", "seed", "epochs", "overrides"])]
+        #[arg(long, conflicts_with_all = ["config", "seed", "epochs", "overrides", "assets"])]
         resume: Option<PathBuf>,
         /// Stop after this many epochs of this invocation (resume later with --resume).
         #[arg(long)]
@@ -110,8 +114,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Check { seed, trials } => run_check(seed, trials),
-        Command::Train { env, algo, config, seed, epochs, overrides, out, resume, stop_after, quiet } => {
+        Command::Train { env, algo, config, seed, epochs, mut overrides, assets, out, resume, stop_after, quiet } => {
             let opts = TrainOptions { stop_after, progress: !quiet };
+            overrides.extend(assets.map(|dir| format!("assets={}", toml::Value::String(dir.display().to_string()))));
             report(train(env, algo, config, seed, epochs, overrides, out, resume, &opts))
         }
         Command::Eval { run, episodes, json } => report(eval(run, episodes, json)),

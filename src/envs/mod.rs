@@ -5,13 +5,18 @@
 //! - [`batch`]: N environments stepped in parallel, with terminated/truncated, reset inside the
 //!   step and explosion flags, the [`BatchedEnv`].
 //! - [`cartpole`]: CartPole swing-up in closed form.
+//! - [`locomotion`], [`snu_humanoid`]: the simulator's tasks.
+//! - [`registry`]: every task by name, built from a run's configuration.
+//! - [`scene`]: how a task's state is drawn.
 //! - [`rng`]: per-environment random streams and their checkpoint snapshots.
 
 pub mod action;
 pub mod batch;
 pub mod cartpole;
 pub mod locomotion;
+pub mod registry;
 pub mod rng;
+pub mod scene;
 pub mod snu_humanoid;
 pub mod task;
 

@@ -13,4 +13,4 @@ pub mod project;
 pub mod rollout;
 
 pub use gif::{write_gif, GifOptions, RenderError};
-pub use rollout::{render_run, RenderRunError, Scene};
+pub use rollout::{render_run, RenderRunError};

@@ -4,51 +4,12 @@
 use std::path::Path;
 
 use super::gif::{write_gif, GifOptions, RenderError};
-use crate::envs::locomotion::env::{LocomotionEnv, LocomotionError};
-use crate::envs::locomotion::Locomotion;
-use crate::envs::{BatchedEnv, CartPole, Task};
+use crate::envs::registry::{build, TaskError, TaskVisitor};
+use crate::envs::scene::Scene;
+use crate::envs::BatchedEnv;
 use crate::nn::actor::ActorTape;
-use crate::sim::model::Model;
 use crate::train::run::{load_checkpoint, RunError};
 use crate::train::trainer::TrainerState;
-
-/// A task whose state can be drawn as a configuration of a model.
-pub trait Scene: Task {
-    /// The model whose shapes are drawn.
-    fn scene_model(&self) -> Model;
-    /// The model configuration q of a task state.
-    fn scene_q(&self, state: &[f64]) -> Vec<f64>;
-    /// Whether the camera follows the root (walkers) or stays fixed (CartPole).
-    fn follow_root(&self) -> bool;
-}
-
-/// CartPole's state (x, θ, ẋ, θ̇) is q = (x, θ) of `models/cartpole.xml` (cart slide along x,
-/// pole hinge about y pointing up at θ = 0: the same convention as `envs::cartpole`).
-impl Scene for CartPole {
-    fn scene_model(&self) -> Model {
-        // The shipped file is covered by the mjcf tests, so loading it cannot fail.
-        crate::sim::mjcf::BuiltinModel::Cartpole.load().expect("models/cartpole.xml loads")
-    }
-    fn scene_q(&self, state: &[f64]) -> Vec<f64> {
-        state[..2].to_vec()
-    }
-    fn follow_root(&self) -> bool {
-        false
-    }
-}
-
-/// A locomotion state [q, q̇, a] is drawn at its q on the task's model (with the ground).
-impl Scene for LocomotionEnv {
-    fn scene_model(&self) -> Model {
-        self.simulator().model().clone()
-    }
-    fn scene_q(&self, state: &[f64]) -> Vec<f64> {
-        state[..self.task().dims().0].to_vec()
-    }
-    fn follow_root(&self) -> bool {
-        true
-    }
-}
 
 /// Why a run could not be rendered.
 #[derive(Debug, thiserror::Error)]
@@ -59,12 +20,9 @@ pub enum RenderRunError {
     /// The GIF could not be drawn or written.
     #[error(transparent)]
     Render(#[from] RenderError),
-    /// The run's task has no scene.
-    #[error("task {0:?} cannot be rendered (available: cartpole, hopper, cheetah, ant, humanoid)")]
-    UnknownTask(String),
-    /// The task's model could not be built.
+    /// The run's task could not be built.
     #[error(transparent)]
-    Task(#[from] LocomotionError),
+    Task(#[from] TaskError),
 }
 
 /// Control steps per GIF frame: 3 steps of 1/60 s, i.e. 20 frames per simulated second.
@@ -77,13 +35,21 @@ const RENDER_SEED_SALT: u64 = 0x9e1d_e7a1;
 pub fn render_run(dir: &Path, out: &Path) -> Result<usize, RenderRunError> {
     let state = load_checkpoint(dir)?;
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let env = state.config.env.as_str();
-    if env == "cartpole" {
-        return render_task(CartPole, &state, &name, out);
-    }
-    match Locomotion::from_name(env) {
-        Some(task) => render_task(LocomotionEnv::new(task)?, &state, &name, out),
-        None => Err(RenderRunError::UnknownTask(env.to_string())),
+    let snu = state.config.snu_options();
+    build(&state.config.env, &snu, Render { state: &state, name: &name, out })?
+}
+
+/// Renders the run's deterministic policy on its task.
+struct Render<'a> {
+    state: &'a TrainerState,
+    name: &'a str,
+    out: &'a Path,
+}
+
+impl TaskVisitor for Render<'_> {
+    type Output = Result<usize, RenderRunError>;
+    fn visit<K: Scene + 'static>(self, task: K) -> Self::Output {
+        render_task(task, self.state, self.name, self.out)
     }
 }
 

@@ -6,8 +6,9 @@
 
 use std::path::{Path, PathBuf};
 
-
 use serde::{Deserialize, Serialize};
+
+use crate::envs::registry::{MuscleKind, SnuOptions, TASK_NAMES};
 
 /// The gradient estimator / actor loss of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -45,7 +46,7 @@ impl Algo {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrainConfig {
-    /// Task name: `cartpole`.
+    /// Task name, one of [`TASK_NAMES`].
     pub env: String,
     /// Estimator / loss variant.
     pub algo: Algo,
@@ -97,6 +98,13 @@ pub struct TrainConfig {
     pub alpha_bound: f64,
     /// Episodes `eval` rolls out by default.
     pub eval_episodes: usize,
+    /// `snu_humanoid`: a folder with the reference's MASS files (`human.xml`,
+    /// `muscle284.xml`); absent for the model shipped with the crate.
+    pub assets: Option<String>,
+    /// `snu_humanoid` with `assets`: keep every body of the skeleton, not only the lower body.
+    pub full_body: bool,
+    /// `snu_humanoid`: the muscles' tension model, `linear` (the reference's) or `hill`.
+    pub muscle_model: MuscleKind,
 }
 
 impl Default for TrainConfig {
@@ -128,6 +136,9 @@ impl Default for TrainConfig {
             cgsg_queries: 5,
             alpha_bound: 0.2,
             eval_episodes: 4,
+            assets: None,
+            full_body: false,
+            muscle_model: MuscleKind::Linear,
         }
     }
 }
@@ -261,9 +272,23 @@ impl TrainConfig {
         if self.critic_hidden.contains(&0) || self.critic_hidden.is_empty() {
             return bad("critic_hidden", "needs at least one layer, each of width ≥ 1");
         }
-        if self.env != "cartpole" && crate::envs::locomotion::Locomotion::from_name(&self.env).is_none() {
-            return bad("env", &format!("unknown task {:?} (available: cartpole, hopper, cheetah, ant, humanoid)", self.env));
+        if !TASK_NAMES.contains(&self.env.as_str()) {
+            return bad("env", &format!("unknown task {:?} (available: {})", self.env, TASK_NAMES.join(", ")));
+        }
+        let snu_only = [("assets", self.assets.is_some()), ("full_body", self.full_body), ("muscle_model", self.muscle_model != MuscleKind::Linear)];
+        for (key, set) in snu_only {
+            if set && self.env != "snu_humanoid" {
+                return bad(key, &format!("applies to snu_humanoid only, not {:?}", self.env));
+            }
+        }
+        if self.full_body && self.assets.is_none() {
+            return bad("full_body", "needs `assets` (the shipped model is a lower body)");
         }
         Ok(())
+    }
+
+    /// How to build `snu_humanoid` from this configuration.
+    pub fn snu_options(&self) -> SnuOptions<'_> {
+        SnuOptions { assets: self.assets.as_deref().map(Path::new), full_body: self.full_body, muscles: self.muscle_model }
     }
 }

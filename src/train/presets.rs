@@ -35,6 +35,8 @@ pub const PRESETS: &[(&str, Algo, &str)] = &[
     ("humanoid", Algo::AobgEmp, include_str!("../../configs/humanoid_aobg_emp.toml")),
     ("humanoid", Algo::ZobgTheo, include_str!("../../configs/humanoid_zobg_theo.toml")),
     ("humanoid", Algo::ZobgEmp, include_str!("../../configs/humanoid_zobg_emp.toml")),
+    ("snu_humanoid", Algo::Shac, include_str!("../../configs/snu_humanoid_shac.toml")),
+    ("snu_humanoid", Algo::ShacTd, include_str!("../../configs/snu_humanoid_shac_td.toml")),
 ];
 
 /// The shipped TOML for `env` × `algo`, if there is one.

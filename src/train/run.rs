@@ -16,9 +16,9 @@ use super::config::{ConfigError, TrainConfig};
 use super::metrics;
 use super::plot::{load_group, plot_learning_curves};
 use super::trainer::{TrainError, Trainer, TrainerState};
-use crate::envs::locomotion::env::LocomotionEnv;
-use crate::envs::locomotion::Locomotion;
-use crate::envs::{BatchedEnv, CartPole, Task};
+use crate::envs::registry::{self, SnuOptions, TaskVisitor};
+use crate::envs::scene::Scene;
+use crate::envs::{BatchedEnv, Task};
 use crate::nn::ActorTape;
 
 /// The checkpoint's file name in a run folder.
@@ -93,20 +93,55 @@ pub fn train(config: TrainConfig, out: &Path, opts: &TrainOptions) -> Result<Tra
     let toml = toml::to_string(&config).map_err(|e| RunError::Io { path: resolved.clone(), source: std::io::Error::other(e) })?;
     std::fs::write(&resolved, toml).map_err(io_err(&resolved))?;
     metrics::rewrite(out, &[]).map_err(io_err(out))?;
-    match locomotion_env(&config.env)? {
-        Some(task) => drive(Trainer::new(task, config)?, out, opts),
-        None => drive(Trainer::new(CartPole, config)?, out, opts),
+    let snu = config.snu_options();
+    let env = config.env.clone();
+    build(&env, &snu, Fresh { config: config.clone(), dir: out, opts })?
+}
+
+/// Builds the run's task; a failure is reported as a bad `env` (or `assets`) key.
+fn build<V: TaskVisitor>(env: &str, snu: &SnuOptions, visitor: V) -> Result<V::Output, RunError> {
+    let key = if snu.assets.is_some() { "assets" } else { "env" };
+    registry::build(env, snu, visitor).map_err(|e| ConfigError::Invalid { key, reason: e.to_string() }.into())
+}
+
+/// A fresh run of `config` in `dir`.
+struct Fresh<'a> {
+    config: TrainConfig,
+    dir: &'a Path,
+    opts: &'a TrainOptions,
+}
+
+impl TaskVisitor for Fresh<'_> {
+    type Output = Result<TrainerState, RunError>;
+    fn visit<K: Scene + 'static>(self, task: K) -> Self::Output {
+        drive(Trainer::new(task, self.config)?, self.dir, self.opts)
     }
 }
 
-/// The locomotion task named `env` built as the reference runs it, or `None` for CartPole (the
-/// only other task `validate` admits).
-fn locomotion_env(env: &str) -> Result<Option<LocomotionEnv>, RunError> {
-    match Locomotion::from_name(env) {
-        Some(task) => LocomotionEnv::new(task)
-            .map(Some)
-            .map_err(|e| ConfigError::Invalid { key: "env", reason: e.to_string() }.into()),
-        None => Ok(None),
+/// A run continued from its checkpoint `state`.
+struct Resumed<'a> {
+    state: TrainerState,
+    dir: &'a Path,
+    opts: &'a TrainOptions,
+}
+
+impl TaskVisitor for Resumed<'_> {
+    type Output = Result<TrainerState, RunError>;
+    fn visit<K: Scene + 'static>(self, task: K) -> Self::Output {
+        drive(Trainer::from_state(task, self.state)?, self.dir, self.opts)
+    }
+}
+
+/// The evaluation of a checkpoint's deterministic policy over `episodes` episodes.
+struct Evaluate<'a> {
+    state: &'a TrainerState,
+    episodes: usize,
+}
+
+impl TaskVisitor for Evaluate<'_> {
+    type Output = EvalResult;
+    fn visit<K: Scene + 'static>(self, task: K) -> Self::Output {
+        eval_task(task, self.state, self.episodes)
     }
 }
 
@@ -124,10 +159,8 @@ pub fn resume(dir: &Path, opts: &TrainOptions) -> Result<TrainerState, RunError>
     let state = load_checkpoint(dir)?;
     state.config.validate()?;
     metrics::rewrite(dir, &state.metrics).map_err(io_err(dir))?;
-    match locomotion_env(&state.config.env)? {
-        Some(task) => drive(Trainer::from_state(task, state)?, dir, opts),
-        None => drive(Trainer::from_state(CartPole, state)?, dir, opts),
-    }
+    let (env, config) = (state.config.env.clone(), state.config.clone());
+    build(&env, &config.snu_options(), Resumed { state, dir, opts })?
 }
 
 fn save(state: &TrainerState, dir: &Path) -> Result<(), RunError> {
@@ -172,10 +205,7 @@ pub fn eval(dir: &Path, episodes: usize) -> Result<EvalResult, RunError> {
     if episodes == 0 {
         return Err(ConfigError::Invalid { key: "episodes", reason: "must be at least 1".into() }.into());
     }
-    Ok(match locomotion_env(&state.config.env)? {
-        Some(task) => eval_task(task, &state, episodes),
-        None => eval_task(CartPole, &state, episodes),
-    })
+    build(&state.config.env, &state.config.snu_options(), Evaluate { state: &state, episodes })
 }
 
 /// Seed salt for evaluation streams, so evaluation starts differ from training starts.
