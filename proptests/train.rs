@@ -255,6 +255,50 @@ mod runs {
         }
     }
 
+    /// The reverse sweep through the rollout's own step tapes gives bit for bit the gradient of
+    /// the sweep that re-runs every step's forward, on every task (4 environments × 6 steps,
+    /// random networks, a random loss cotangent); the rollouts agree too.
+    #[test]
+    fn taped_sweep_equals_recomputing_sweep() {
+        use rand::SeedableRng;
+        use shac::envs::registry::{build, SnuOptions, TaskVisitor, TASK_NAMES};
+        use shac::envs::scene::Scene;
+        use shac::envs::BatchedEnv;
+        use shac::nn::{Actor, Critic, RunningMeanStd};
+        use shac::train::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord};
+
+        struct Compare;
+        impl TaskVisitor for Compare {
+            type Output = ();
+            fn visit<K: Scene + 'static>(self, task: K) {
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+                let actor = Actor::new(task.obs_dim(), &[16], task.act_dim(), &mut rng).unwrap();
+                let critic = Critic::new(task.obs_dim(), &[16], &mut rng).unwrap();
+                let (n, h) = (4, 6);
+                let cot = shac_oracles::check::standard_normal_vec(&mut rng, 2 * n * h);
+                let name = task.name();
+                let mut env = BatchedEnv::new(task, n, 3, true);
+                let start = env.snapshot();
+                let mut sweep = |keep_tapes: bool| {
+                    env.restore(&start).unwrap();
+                    let mut rec = WindowRecord { keep_tapes, ..WindowRecord::default() };
+                    let (mut rms, mut noise) = (RunningMeanStd::new(actor.obs_dim()), rand_chacha::ChaCha8Rng::seed_from_u64(9));
+                    rollout(&mut env, &actor, &critic, &mut rms, &mut noise, h, true, &mut rec, |_, _| {});
+                    let mut grad = vec![0.0; actor.num_params()];
+                    reverse_sweep(env.task(), &actor, &critic, &rec, &cot[..n * h], &cot[n * h..], &mut grad, None, &mut SweepWorkspace::default());
+                    assert_eq!(rec.tapes.len(), if keep_tapes { h } else { 0 });
+                    (rec.rewards, grad)
+                };
+                let (taped, recomputed) = (sweep(true), sweep(false));
+                assert!(taped.1.iter().any(|g| *g != 0.0), "{name}");
+                assert_eq!(taped, recomputed, "{name}");
+            }
+        }
+        for env in TASK_NAMES {
+            build(env, &SnuOptions::default(), Compare).unwrap();
+        }
+    }
+
     /// Training 8 epochs equals 4 epochs, a checkpoint on disk, and `resume` for the other 4:
     /// identical metrics files (but wall time), parameters, optimiser moments, normaliser,
     /// environment states and random streams.

@@ -206,8 +206,16 @@ impl Task for CartPole {
         false
     }
 
-    fn step_vjp(
+    /// The reverse recomputes the four substeps (cheaper than storing them).
+    type Tape = ();
+
+    fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, ()) {
+        (self.dynamics(state, action), ())
+    }
+
+    fn step_vjp_taped(
         &self,
+        _tape: &(),
         state: &[f64],
         action: &[f64],
         next_state_bar: &[f64],

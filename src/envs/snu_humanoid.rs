@@ -39,7 +39,7 @@ use crate::sim::kinematics::{forward_kinematics, unit_quat_to_rotation, unit_qua
 use crate::sim::model::Model;
 use crate::sim::muscle::{path_length_and_speed, HillMuscle, LinearMuscle, MuscleModel};
 use crate::sim::state::State;
-use crate::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
+use crate::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace, Tape as StepTape};
 
 /// The reference's strength scale `str_scale` = 0.6.
 pub const STRENGTH_SCALE: f64 = 0.6;
@@ -336,10 +336,24 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
         let (q, qd) = self.split(next_state);
         terminated(q, qd)
     }
+    /// The control step's end state and substep-start states; None if the step failed.
+    type Tape = Option<(State<f64>, StepTape)>;
+
+    fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, Self::Tape) {
+        let (q, qd) = self.split(state);
+        let inputs = Inputs { ctrl: Vec::new(), activations: muscle_activations(action) };
+        let mut work = StepWorkspace::new(self.sim.model());
+        match self.sim.control_step_taped(&State { q: q.to_vec(), qd: qd.to_vec() }, &inputs, &mut work) {
+            Ok((next, tape)) => ([next.q.as_slice(), &next.qd].concat(), Some((next, tape))),
+            Err(_) => (vec![f64::NAN; state.len()], None),
+        }
+    }
+
     /// Reverse of one step: reward → (ō, ᾱ), observation → (q̄', q̇̄') added to s̄', the control
     /// step's VJP → (s̄, ᾱ), then the activation map. A failed step gives NaN cotangents.
-    fn step_vjp(
+    fn step_vjp_taped(
         &self,
+        tape: &Self::Tape,
         state: &[f64],
         action: &[f64],
         next_state_bar: &[f64],
@@ -348,17 +362,12 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
     ) -> StepCotangents {
         let model = self.sim.model();
         let failed = || StepCotangents { state: vec![f64::NAN; state.len()], action: vec![f64::NAN; action.len()] };
-        let (q, qd) = self.split(state);
-        let activations = muscle_activations(action);
-        let inputs = Inputs { ctrl: Vec::new(), activations: activations.clone() };
-        let mut work = StepWorkspace::new(model);
-        let Ok((next, tape)) =
-            self.sim.control_step_taped(&State { q: q.to_vec(), qd: qd.to_vec() }, &inputs, &mut work)
-        else {
+        let Some((next, tape)) = tape else {
             return failed();
         };
+        let activations = &tape.inputs.activations;
         let obs = observation(&next.q, &next.qd, &self.start);
-        let (obs_from_reward, mut act_bar) = reward_vjp(&obs, &activations, reward_bar);
+        let (obs_from_reward, mut act_bar) = reward_vjp(&obs, activations, reward_bar);
         let obs_total: Vec<f64> = obs_bar.iter().zip(&obs_from_reward).map(|(a, b)| a + b).collect();
         let (mut q_bar, mut qd_bar) = observation_vjp(&next.q, &next.qd, &self.start, &obs_total);
         let (nq_bar, nqd_bar) = self.split(next_state_bar);
@@ -366,7 +375,7 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
         qd_bar.iter_mut().zip(nqd_bar).for_each(|(a, b)| *a += b);
         let mut adjoint = AdjointWorkspace::new(model);
         let Ok((state_bar, inputs_bar)) =
-            self.sim.control_step_vjp(&tape, &State { q: q_bar, qd: qd_bar }, &mut adjoint)
+            self.sim.control_step_vjp(tape, &State { q: q_bar, qd: qd_bar }, &mut adjoint)
         else {
             return failed();
         };

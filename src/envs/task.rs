@@ -40,9 +40,25 @@ pub trait Task: Send + Sync {
     fn reward<T: Real>(&self, next_state: &[T], action: &[T]) -> T;
     /// Whether `next_state` ends the episode early (a failure, not a time-out).
     fn terminated(&self, next_state: &[f64]) -> bool;
-    /// The reverse of one step: given sₜ, aₜ and the cotangents s̄ₜ₊₁, ōₜ₊₁, r̄ₜ of the step's
-    /// outputs, returns s̄ₜ and āₜ (see [`StepCotangents`]). Recomputes the forward
-    /// intermediates itself.
+    /// What [`Task::dynamics_taped`] keeps for the reverse of a step (the simulator's
+    /// substep-start states and end state), so that [`Task::step_vjp_taped`] need not re-run
+    /// the forward; `()` for a task whose reverse recomputes its few intermediates.
+    type Tape: Clone + Default + Send + Sync;
+    /// sₜ₊₁ = f(sₜ, aₜ) on f64 (the same numbers as [`Task::dynamics`]), with its tape.
+    fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, Self::Tape);
+    /// The reverse of one step: given sₜ, aₜ, the step's tape and the cotangents s̄ₜ₊₁, ōₜ₊₁,
+    /// r̄ₜ of the step's outputs, returns s̄ₜ and āₜ (see [`StepCotangents`]).
+    #[allow(clippy::too_many_arguments)] // the forward's inputs, its tape, one cotangent per output
+    fn step_vjp_taped(
+        &self,
+        tape: &Self::Tape,
+        state: &[f64],
+        action: &[f64],
+        next_state_bar: &[f64],
+        obs_bar: &[f64],
+        reward_bar: f64,
+    ) -> StepCotangents;
+    /// [`Task::step_vjp_taped`] after re-running the forward for its tape.
     fn step_vjp(
         &self,
         state: &[f64],
@@ -50,7 +66,10 @@ pub trait Task: Send + Sync {
         next_state_bar: &[f64],
         obs_bar: &[f64],
         reward_bar: f64,
-    ) -> StepCotangents;
+    ) -> StepCotangents {
+        let (_, tape) = self.dynamics_taped(state, action);
+        self.step_vjp_taped(&tape, state, action, next_state_bar, obs_bar, reward_bar)
+    }
 }
 
 /// One step of `task` as a vector function [sₜ, aₜ] ↦ [sₜ₊₁, oₜ₊₁, rₜ] over `steps` consecutive

@@ -29,7 +29,7 @@ use crate::nn::{Actor, ActorTape, ActorWorkspace, Critic, RunningMeanStd};
 use super::rollout::{rollout, WindowRecord};
 
 /// Fᵢ = N·Lᵢ, each environment's window loss on its own (normalised by h, not N·h).
-pub fn per_env_losses(rec: &WindowRecord, params: &LossParams) -> Vec<f64> {
+pub fn per_env_losses<P>(rec: &WindowRecord<P>, params: &LossParams) -> Vec<f64> {
     let h = rec.horizon;
     (0..rec.num_envs)
         .map(|i| {
@@ -71,7 +71,7 @@ pub struct WindowStart<'a, K: Task> {
 impl<K: Task> WindowStart<'_, K> {
     /// A noise-free rollout of `actor` from the window start; returns its record. The
     /// environments are left wherever the rollout took them (the caller restores them).
-    fn noise_free(&mut self, actor: &Actor) -> WindowRecord {
+    fn noise_free(&mut self, actor: &Actor) -> WindowRecord<K::Tape> {
         self.env.restore(self.start).expect("a snapshot of this batch");
         let mut rms = self.obs_rms.clone();
         let mut rec = WindowRecord::default();
@@ -86,7 +86,7 @@ impl<K: Task> WindowStart<'_, K> {
 pub fn zobg_theoretical<K: Task>(
     start: &mut WindowStart<'_, K>,
     actor: &Actor,
-    rec: &WindowRecord,
+    rec: &WindowRecord<K::Tape>,
 ) -> Result<BatchedGradient, EstimatorError> {
     BatchedGradient::from_samples("ZoBG", &zobg_theoretical_samples(start, actor, rec)?)
 }
@@ -96,7 +96,7 @@ pub fn zobg_theoretical<K: Task>(
 pub fn zobg_theoretical_samples<K: Task>(
     start: &mut WindowStart<'_, K>,
     actor: &Actor,
-    rec: &WindowRecord,
+    rec: &WindowRecord<K::Tape>,
 ) -> Result<Vec<Vec<f64>>, EstimatorError> {
     let (n, h) = (rec.num_envs, rec.horizon);
     let (od, ad) = (actor.obs_dim(), actor.act_dim());

@@ -21,8 +21,14 @@ use crate::nn::{standard_normal_fill, Actor, ActorTape, ActorWorkspace, Critic, 
 
 /// What a window keeps for its loss, its reverse sweep and the critic's dataset.
 /// Per-step arrays are indexed `[t]` and hold N rows; loss arrays are env-major (`env·h + t`).
+/// `P` is the task's step tape ([`Task::Tape`]).
 #[derive(Default)]
-pub struct WindowRecord {
+pub struct WindowRecord<P = ()> {
+    /// Whether [`rollout`] keeps the step tapes (the reverse sweep then skips re-running each
+    /// step's forward); a record for the loss alone (the estimators' baselines) need not.
+    pub keep_tapes: bool,
+    /// Each step's tapes, `[t][env]`, when `keep_tapes`.
+    pub tapes: Vec<Vec<P>>,
     /// N.
     pub num_envs: usize,
     /// h.
@@ -53,6 +59,16 @@ pub struct WindowRecord {
     pub invalid_steps: usize,
 }
 
+impl<P> WindowRecord<P> {
+    /// An empty record that keeps the step tapes (the training windows').
+    pub fn taped() -> Self
+    where
+        P: Default,
+    {
+        WindowRecord { keep_tapes: true, ..Default::default() }
+    }
+}
+
 /// The largest |V̂| the reference accepts before it stops with an error.
 pub const VALUE_LIMIT: f64 = 1e6;
 
@@ -69,7 +85,7 @@ pub fn rollout<K: Task>(
     rng: &mut ChaCha8Rng,
     horizon: usize,
     stochastic: bool,
-    rec: &mut WindowRecord,
+    rec: &mut WindowRecord<K::Tape>,
     mut on_step: impl FnMut(&[f64], &dyn Fn(usize) -> bool),
 ) {
     let n = env.num_envs();
@@ -82,6 +98,7 @@ pub fn rollout<K: Task>(
     rec.actor_tapes.resize_with(horizon, ActorTape::new);
     rec.value_tapes.resize_with(horizon, MlpTape::new);
     rec.done.resize(horizon, Vec::new());
+    rec.tapes.resize_with(if rec.keep_tapes { horizon } else { 0 }, Vec::new);
     rec.invalid.resize(horizon, Vec::new());
     for v in [&mut rec.rewards, &mut rec.next_values] {
         v.clear();
@@ -106,7 +123,13 @@ pub fn rollout<K: Task>(
         }
         let actions = actor.forward(&nobs, Some(&eps), &mut rec.actor_tapes[t]).to_vec();
         rec.norm_obs[t].clone_from(&nobs);
-        let out = env.step(&actions);
+        let out = if rec.keep_tapes {
+            let (out, tapes) = env.step_taped(&actions);
+            rec.tapes[t] = tapes;
+            out
+        } else {
+            env.step(&actions)
+        };
         obs_rms.update(&out.obs);
         frozen.normalize(&out.obs, &mut nobs);
         // V′ at the pre-reset observation; an invalid one (NaN or exploded) is replaced by the
@@ -152,7 +175,7 @@ pub fn reverse_sweep<K: Task>(
     task: &K,
     actor: &Actor,
     target_critic: &Critic,
-    rec: &WindowRecord,
+    rec: &WindowRecord<K::Tape>,
     d_rewards: &[f64],
     d_next_values: &[f64],
     grad: &mut [f64],
@@ -186,13 +209,12 @@ pub fn reverse_sweep<K: Task>(
                 if rec.invalid[t][i] {
                     return StepCotangents { state: vec![0.0; sd], action: vec![0.0; ad] };
                 }
-                task.step_vjp(
-                    &states[i * sd..(i + 1) * sd],
-                    &actions[i * ad..(i + 1) * ad],
-                    &carry_state[i * sd..(i + 1) * sd],
-                    &obs_bar[i * od..(i + 1) * od],
-                    d_rewards[i * h + t],
-                )
+                let (s, a) = (&states[i * sd..(i + 1) * sd], &actions[i * ad..(i + 1) * ad]);
+                let (s_bar, o_bar, r_bar) = (&carry_state[i * sd..(i + 1) * sd], &obs_bar[i * od..(i + 1) * od], d_rewards[i * h + t]);
+                match rec.tapes.get(t) {
+                    Some(tapes) => task.step_vjp_taped(&tapes[i], s, a, s_bar, o_bar, r_bar),
+                    None => task.step_vjp(s, a, s_bar, o_bar, r_bar),
+                }
             })
             .collect();
         // Policy VJP: āₜ → θ̄ (accumulated) and norm(oₜ)̄.

@@ -120,7 +120,7 @@ pub struct Trainer<K: Task> {
     env_steps: u64,
     wall_seconds: f64,
     metrics: Vec<EpochMetrics>,
-    record: WindowRecord,
+    record: WindowRecord<K::Tape>,
     sweep: SweepWorkspace,
 }
 
@@ -155,7 +155,7 @@ impl<K: Task> Trainer<K> {
             env_steps: 0,
             wall_seconds: 0.0,
             metrics: Vec::new(),
-            record: WindowRecord::default(),
+            record: WindowRecord::taped(),
             sweep: SweepWorkspace::default(),
         })
     }
@@ -188,7 +188,7 @@ impl<K: Task> Trainer<K> {
             env_steps: s.env_steps,
             wall_seconds: s.wall_seconds,
             metrics: s.metrics,
-            record: WindowRecord::default(),
+            record: WindowRecord::taped(),
             sweep: SweepWorkspace::default(),
         })
     }

@@ -42,7 +42,7 @@ impl WindowCheck {
         let mut obs_rms = RunningMeanStd::new(5);
         let warm: Vec<f64> = (0..40).map(|k| ((k * 37 % 17) as f64 - 8.0) * 0.3).collect();
         obs_rms.update(&warm);
-        let mut record = WindowRecord::default();
+        let mut record = WindowRecord::taped();
         rollout(&mut env, &actor, &critic, &mut obs_rms, &mut rng, 5, true, &mut record, |_, _| {});
         let params = LossParams::new(0.99, 0.95, LossWeights::blend(alpha)).expect("α in [0, 1]");
         let noise = record.actor_tapes.iter().map(|t| t.noise().expect("stochastic").to_vec()).collect();

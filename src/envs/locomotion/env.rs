@@ -22,7 +22,7 @@ use crate::envs::task::{StepCotangents, Task};
 use crate::scalar::{c, Real};
 use crate::sim::mjcf::MjcfError;
 use crate::sim::state::State;
-use crate::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
+use crate::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace, Tape as StepTape};
 
 /// A locomotion task ready to step.
 #[derive(Clone, Debug)]
@@ -113,6 +113,21 @@ impl Task for LocomotionEnv {
         }
     }
 
+    /// The control step's end state and substep-start states; None if the step failed.
+    type Tape = Option<(State<f64>, StepTape)>;
+
+    fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, Self::Tape) {
+        let (q, qd, _) = self.split(state);
+        let (ac, _) = Self::clipped(action);
+        let start = State { q: q.to_vec(), qd: qd.to_vec() };
+        let inputs = Inputs { ctrl: ac.clone(), activations: Vec::new() };
+        let mut work = StepWorkspace::new(self.sim.model());
+        match self.sim.control_step_taped(&start, &inputs, &mut work) {
+            Ok((next, tape)) => ([next.q.as_slice(), &next.qd, &ac].concat(), Some((next, tape))),
+            Err(_) => (vec![f64::NAN; state.len()], None),
+        }
+    }
+
     fn observation<T: Real>(&self, state: &[T]) -> Vec<T> {
         let (q, qd, a) = self.split(state);
         self.task.observation(q, qd, a)
@@ -127,25 +142,30 @@ impl Task for LocomotionEnv {
         self.task.terminated(self.split(next_state).0)
     }
 
-    fn step_vjp(&self, state: &[f64], action: &[f64], next_state_bar: &[f64], obs_bar: &[f64], reward_bar: f64) -> StepCotangents {
-        let (q, qd, _) = self.split(state);
-        let (ac, dclip) = Self::clipped(action);
+    fn step_vjp_taped(
+        &self,
+        tape: &Self::Tape,
+        state: &[f64],
+        action: &[f64],
+        next_state_bar: &[f64],
+        obs_bar: &[f64],
+        reward_bar: f64,
+    ) -> StepCotangents {
+        let (_, dclip) = Self::clipped(action);
         let zero = || StepCotangents { state: vec![0.0; state.len()], action: vec![0.0; action.len()] };
-        let start = State { q: q.to_vec(), qd: qd.to_vec() };
-        let inputs = Inputs { ctrl: ac.clone(), activations: Vec::new() };
-        let mut work = StepWorkspace::new(self.sim.model());
-        let Ok((next, tape)) = self.sim.control_step_taped(&start, &inputs, &mut work) else {
+        let Some((next, tape)) = tape else {
             return zero();
         };
+        let ac = &tape.inputs.ctrl;
         // s̄′ = s̄′(state output) + (∂o/∂s′)ᵀ ō + r̄ ∂r/∂s′, split into (q̄′, q̄̇′, ā_c).
         let (qb, qdb, ab) = self.split(next_state_bar);
-        let o = self.task.observation_vjp(&next.q, &next.qd, &ac, obs_bar);
-        let r = self.task.reward_vjp(&next.q, &next.qd, &ac, reward_bar);
+        let o = self.task.observation_vjp(&next.q, &next.qd, ac, obs_bar);
+        let r = self.task.reward_vjp(&next.q, &next.qd, ac, reward_bar);
         let sum3 = |a: &[f64], b: &[f64], c: &[f64]| a.iter().zip(b).zip(c).map(|((x, y), z)| x + y + z).collect::<Vec<f64>>();
         let next_bar = State { q: sum3(qb, &o.q, &r.q), qd: sum3(qdb, &o.qd, &r.qd) };
         let ac_bar = sum3(ab, &o.action, &r.action);
         let mut adj = AdjointWorkspace::new(self.sim.model());
-        let Ok((state_bar, inputs_bar)) = self.sim.control_step_vjp(&tape, &next_bar, &mut adj) else {
+        let Ok((state_bar, inputs_bar)) = self.sim.control_step_vjp(tape, &next_bar, &mut adj) else {
             return zero();
         };
         // a_c is both the actuator input and the stored action; the stored previous action in
