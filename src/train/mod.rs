@@ -9,6 +9,7 @@ pub use config::{Algo, ConfigError, TrainConfig};
 pub mod atomic;
 pub mod presets;
 pub mod critic_fit;
+pub mod phase;
 pub mod rollout;
 pub mod trainer;
 

@@ -16,6 +16,7 @@
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+use super::phase::PhaseTimes;
 use crate::envs::{BatchedEnv, StepCotangents, Task};
 use crate::nn::{standard_normal_fill, Actor, ActorTape, ActorWorkspace, Critic, MlpTape, MlpWorkspace, RunningMeanStd};
 
@@ -57,6 +58,8 @@ pub struct WindowRecord<P = ()> {
     pub truncated: Vec<bool>,
     /// How many steps were flagged invalid.
     pub invalid_steps: usize,
+    /// Wall time of the rollout's phases (added to by every [`rollout`]).
+    pub times: PhaseTimes,
 }
 
 impl<P> WindowRecord<P> {
@@ -121,15 +124,18 @@ pub fn rollout<K: Task>(
         if stochastic {
             standard_normal_fill(rng, &mut eps);
         }
-        let actions = actor.forward(&nobs, Some(&eps), &mut rec.actor_tapes[t]).to_vec();
+        let tape = &mut rec.actor_tapes[t];
+        let actions = PhaseTimes::time(&mut rec.times.actor, || actor.forward(&nobs, Some(&eps), tape).to_vec());
         rec.norm_obs[t].clone_from(&nobs);
-        let out = if rec.keep_tapes {
-            let (out, tapes) = env.step_taped(&actions);
-            rec.tapes[t] = tapes;
-            out
-        } else {
-            env.step(&actions)
-        };
+        let out = PhaseTimes::time(&mut rec.times.sim_forward, || {
+            if rec.keep_tapes {
+                let (out, tapes) = env.step_taped(&actions);
+                rec.tapes[t] = tapes;
+                out
+            } else {
+                env.step(&actions)
+            }
+        });
         obs_rms.update(&out.obs);
         frozen.normalize(&out.obs, &mut nobs);
         // V′ at the pre-reset observation; an invalid one (NaN or exploded) is replaced by the
@@ -140,7 +146,8 @@ pub fn rollout<K: Task>(
         }
         let mut npre = vec![0.0; n * od];
         frozen.normalize(&pre, &mut npre);
-        let values = target_critic.forward(&npre, &mut rec.value_tapes[t]);
+        let value_tape = &mut rec.value_tapes[t];
+        let values = PhaseTimes::time(&mut rec.times.critic, || target_critic.forward(&npre, value_tape).to_vec());
         for (i, v) in values.iter().enumerate() {
             let k = i * horizon + t;
             rec.rewards[k] = out.rewards[i];
@@ -159,6 +166,8 @@ pub fn rollout<K: Task>(
 /// Scratch buffers of the reverse sweep.
 #[derive(Default)]
 pub struct SweepWorkspace {
+    /// Wall time of the sweeps' phases (added to by every [`reverse_sweep`]).
+    pub times: PhaseTimes,
     actor: ActorWorkspace,
     critic: MlpWorkspace,
     target_bar: Vec<f64>,
@@ -194,7 +203,9 @@ pub fn reverse_sweep<K: Task>(
     for t in (0..h).rev() {
         // Value VJP: V̄ₜ → norm(ōₜ₊₁)̄ (the target critic's own parameters are not trained here).
         let value_bar: Vec<f64> = (0..n).map(|i| d_next_values[i * h + t]).collect();
-        target_critic.vjp(&rec.value_tapes[t], &value_bar, Some(&mut nobs_bar), &mut ws.target_bar, &mut ws.critic);
+        PhaseTimes::time(&mut ws.times.critic, || {
+            target_critic.vjp(&rec.value_tapes[t], &value_bar, Some(&mut nobs_bar), &mut ws.target_bar, &mut ws.critic)
+        });
         // Observation VJP through the frozen normaliser, plus what later steps sent back.
         frozen.normalize_vjp(&nobs_bar, &mut obs_bar);
         for (o, c) in obs_bar.iter_mut().zip(&carry_obs) {
@@ -203,7 +214,7 @@ pub fn reverse_sweep<K: Task>(
         // Environment step VJP, per environment in parallel; an invalid step passes nothing.
         let actions = rec.actor_tapes[t].action();
         let states = &rec.states[t];
-        let cots: Vec<StepCotangents> = (0..n)
+        let cots: Vec<StepCotangents> = PhaseTimes::time(&mut ws.times.sim_vjp, || (0..n)
             .into_par_iter()
             .map(|i| {
                 if rec.invalid[t][i] {
@@ -216,18 +227,20 @@ pub fn reverse_sweep<K: Task>(
                     None => task.step_vjp(s, a, s_bar, o_bar, r_bar),
                 }
             })
-            .collect();
+            .collect());
         // Policy VJP: āₜ → θ̄ (accumulated) and norm(oₜ)̄.
         let action_bar: Vec<f64> = cots.iter().flat_map(|c| c.action.iter().copied()).collect();
-        actor.vjp(&rec.actor_tapes[t], &action_bar, Some(&mut nobs_bar), grad, &mut ws.actor);
-        if let Some(pe) = per_env.as_deref_mut() {
-            let (inputs, noise) = (&rec.norm_obs[t], rec.actor_tapes[t].noise());
-            pe.par_iter_mut().enumerate().for_each(|(i, g)| {
-                let (mut tape, mut aws) = (ActorTape::new(), ActorWorkspace::new());
-                actor.forward(&inputs[i * od..(i + 1) * od], noise.map(|e| &e[i * ad..(i + 1) * ad]), &mut tape);
-                actor.vjp(&tape, &action_bar[i * ad..(i + 1) * ad], None, g, &mut aws);
-            });
-        }
+        PhaseTimes::time(&mut ws.times.actor, || {
+            actor.vjp(&rec.actor_tapes[t], &action_bar, Some(&mut nobs_bar), grad, &mut ws.actor);
+            if let Some(pe) = per_env.as_deref_mut() {
+                let (inputs, noise) = (&rec.norm_obs[t], rec.actor_tapes[t].noise());
+                pe.par_iter_mut().enumerate().for_each(|(i, g)| {
+                    let (mut tape, mut aws) = (ActorTape::new(), ActorWorkspace::new());
+                    actor.forward(&inputs[i * od..(i + 1) * od], noise.map(|e| &e[i * ad..(i + 1) * ad]), &mut tape);
+                    actor.vjp(&tape, &action_bar[i * ad..(i + 1) * ad], None, g, &mut aws);
+                });
+            }
+        });
         frozen.normalize_vjp(&nobs_bar, &mut carry_obs);
         // Carry sₜ̄, oₜ̄ into step t−1 unless environment i was reset there (or t is the start).
         for (i, c) in cots.iter().enumerate() {

@@ -191,6 +191,9 @@ fn drive<K: Task>(mut trainer: Trainer<K>, dir: &Path, opts: &TrainOptions) -> R
         }
     }
     bar.finish_and_clear();
+    if ran > 0 {
+        println!("time per phase: {}", trainer.phase_times().summary());
+    }
     let state = trainer.state();
     save(&state, dir)?;
     plot_runs(&[dir.to_path_buf()], &dir.join(CURVE))?;

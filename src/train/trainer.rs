@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::{Algo, TrainConfig};
 use super::critic_fit::fit_critic;
+use super::phase::PhaseTimes;
 use super::estimate::{blend, cgsg_empirical, first_order, zobg_theoretical, WindowStart};
 use super::metrics::{EpisodeTracker, EpochMetrics};
 use super::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord, VALUE_LIMIT};
@@ -122,6 +123,7 @@ pub struct Trainer<K: Task> {
     metrics: Vec<EpochMetrics>,
     record: WindowRecord<K::Tape>,
     sweep: SweepWorkspace,
+    times: PhaseTimes,
 }
 
 /// The trainer's own stream: key from the seed, stream 0 (environments use 1…N).
@@ -156,6 +158,7 @@ impl<K: Task> Trainer<K> {
             wall_seconds: 0.0,
             metrics: Vec::new(),
             record: WindowRecord::taped(),
+            times: PhaseTimes::default(),
             sweep: SweepWorkspace::default(),
         })
     }
@@ -189,6 +192,7 @@ impl<K: Task> Trainer<K> {
             wall_seconds: s.wall_seconds,
             metrics: s.metrics,
             record: WindowRecord::taped(),
+            times: PhaseTimes::default(),
             sweep: SweepWorkspace::default(),
         })
     }
@@ -221,6 +225,11 @@ impl<K: Task> Trainer<K> {
     pub fn finished(&self) -> bool {
         self.epoch >= self.config.epochs
     }
+    /// Wall time per phase over the epochs this trainer ran (not saved in checkpoints).
+    pub fn phase_times(&self) -> &PhaseTimes {
+        &self.times
+    }
+
     /// The completed epochs' metrics.
     pub fn metrics(&self) -> &[EpochMetrics] {
         &self.metrics
@@ -327,14 +336,20 @@ impl<K: Task> Trainer<K> {
         let (n, h) = (cfg.num_envs, cfg.horizon);
         let inputs: Vec<f64> = rec.norm_obs.iter().flatten().copied().collect();
         let targets: Vec<f64> = (0..h).flat_map(|t| (0..n).map(move |i| (t, i))).map(|(t, i)| loss.critic_targets[i * h + t]).collect();
-        let critic_loss =
-            fit_critic(&mut self.critic, &mut self.critic_opt, &inputs, &targets, cfg.critic_iterations, cfg.num_batch, cfg.grad_norm)
-                .map_err(nn_err)?;
+        let critic = &mut self.critic;
+        let critic_opt = &mut self.critic_opt;
+        let mut fit_seconds = 0.0;
+        let critic_loss = PhaseTimes::time(&mut fit_seconds, || {
+            fit_critic(critic, critic_opt, &inputs, &targets, cfg.critic_iterations, cfg.num_batch, cfg.grad_norm)
+        })
+        .map_err(nn_err)?;
         // 6. Target critic.
         polyak_update(self.target_critic.params_mut(), self.critic.params(), cfg.target_alpha);
         // 5. Record.
         self.env_steps += (n * h) as u64;
-        self.wall_seconds += start.elapsed().as_secs_f64();
+        let elapsed = start.elapsed().as_secs_f64();
+        self.wall_seconds += elapsed;
+
         let logstd = self.actor.logstd();
         self.metrics.push(EpochMetrics {
             epoch,
@@ -351,6 +366,11 @@ impl<K: Task> Trainer<K> {
             policy_sigma: logstd.iter().map(|l| l.exp()).sum::<f64>() / logstd.len() as f64,
             invalid_steps: rec.invalid_steps,
         });
+        let mut epoch_times = std::mem::take(&mut self.record.times);
+        epoch_times.add(&std::mem::take(&mut self.sweep.times));
+        epoch_times.critic += fit_seconds;
+        epoch_times.total = elapsed;
+        self.times.add(&epoch_times);
         self.epoch += 1;
         Ok(self.metrics.last().expect("just pushed"))
     }

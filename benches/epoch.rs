@@ -1,0 +1,72 @@
+//! One whole SHAC epoch per simulator task with its shipped reference config (`configs/
+//! <task>_shac.toml`): the rollout, the loss, the reverse sweep through every control step,
+//! Adam, the critic fit and the Polyak update, on the global rayon pool (both cores). Baseline
+//! in the same run, per task: the forward rollout of the same window alone (environment steps,
+//! actor forward, target-critic values; no loss, no reverse sweep, no critic fit). Throughput:
+//! environment steps, N·h per epoch. After each task, the phase breakdown of the epochs
+//! criterion ran (`train::phase`) is printed.
+//!
+//! Run: `cargo bench --bench epoch` (or `-- ant` for one task).
+
+use std::path::Path;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use rand::SeedableRng;
+use shac::envs::registry::{build, SnuOptions, TaskVisitor};
+use shac::envs::scene::Scene;
+use shac::envs::BatchedEnv;
+use shac::nn::{Actor, Critic, RunningMeanStd};
+use shac::train::config::{Algo, TrainConfig};
+use shac::train::presets::preset;
+use shac::train::rollout::{rollout, WindowRecord};
+use shac::train::Trainer;
+
+/// The bench of one task: its baseline rollout, or (`full`) its whole epoch.
+struct Epoch<'a> {
+    c: &'a mut Criterion,
+    full: bool,
+}
+
+impl TaskVisitor for Epoch<'_> {
+    type Output = ();
+    fn visit<K: Scene + 'static>(self, task: K) {
+        let name = task.name();
+        // Many epochs, so that the learning-rate schedule stays positive however long criterion runs.
+        let o = vec!["epochs=1000000".to_string()];
+        let cfg = TrainConfig::from_toml(preset(name, Algo::Shac).unwrap(), Path::new(name), &o).unwrap();
+        let (od, ad) = (task.obs_dim(), task.act_dim());
+        let mut group = self.c.benchmark_group(format!("shac_epoch_{name}"));
+        group.throughput(Throughput::Elements((cfg.num_envs * cfg.horizon) as u64));
+        group.sample_size(10);
+        if self.full {
+            let mut trainer = Trainer::new(task, cfg).unwrap();
+            group.bench_function("full_epoch", |b| b.iter(|| trainer.run_epoch().unwrap().actor_loss));
+            println!("{name}: {}", trainer.phase_times().summary());
+        } else {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+            let actor = Actor::new(od, &cfg.actor_hidden, ad, &mut rng).unwrap();
+            let critic = Critic::new(od, &cfg.critic_hidden, &mut rng).unwrap();
+            let mut env = BatchedEnv::new(task, cfg.num_envs, 0, true);
+            let mut rms = RunningMeanStd::new(od);
+            let mut rec = WindowRecord::default();
+            group.bench_function("baseline_forward_rollout", |b| {
+                b.iter(|| {
+                    rollout(&mut env, &actor, &critic, &mut rms, &mut rng, cfg.horizon, true, &mut rec, |_, _| {});
+                    rec.rewards[0]
+                })
+            });
+        }
+        group.finish();
+    }
+}
+
+fn epochs(c: &mut Criterion) {
+    for task in ["hopper", "ant", "humanoid", "snu_humanoid"] {
+        for full in [false, true] {
+            build(task, &SnuOptions::default(), Epoch { c, full }).unwrap();
+        }
+    }
+}
+
+criterion_group!(benches, epochs);
+criterion_main!(benches);
