@@ -1,4 +1,4 @@
-//! One whole SHAC epoch per simulator task with its shipped reference config (`configs/
+//! One whole SHAC epoch per task (CartPole and the simulator's tasks) with its shipped reference config (`configs/
 //! <task>_shac.toml`): the rollout, the loss, the reverse sweep through every control step,
 //! Adam, the critic fit and the Polyak update, on the global rayon pool (both cores). Baseline
 //! in the same run, per task: the forward rollout of the same window alone (environment steps,
@@ -61,7 +61,7 @@ impl TaskVisitor for Epoch<'_> {
 }
 
 fn epochs(c: &mut Criterion) {
-    for task in ["hopper", "ant", "humanoid", "snu_humanoid"] {
+    for task in ["cartpole", "hopper", "ant", "humanoid", "snu_humanoid"] {
         for full in [false, true] {
             build(task, &SnuOptions::default(), Epoch { c, full }).unwrap();
         }

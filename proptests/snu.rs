@@ -228,24 +228,64 @@ fn termination_rules() {
     assert!(terminated(&q, &qd));
 }
 
-/// One control step of the `snu_humanoid` task on our own model (48 substeps, H every 8) and its
-/// reverse (reward, observation, step VJP, activation map), against both oracles: airborne from a
-/// randomised start, and with the feet 5 mm into the ground.
-#[test]
-fn own_model_control_step_dot_product() {
+/// One control step of the `snu_humanoid` task (48 substeps, H every 8) and its reverse
+/// (reward, observation, step VJP, activation map), against both oracles: airborne from a
+/// randomised start, and 25 mm lower (the feet in the ground on our model).
+///
+/// The start state is moved off the step's kinks, where a derivative does not exist and the
+/// central difference returns the mean of the two one-sided slopes: the reference's start puts
+/// the knees exactly on their lower limit (q = 0, range [0, 2.3]), so every limited hinge is set
+/// to U(0.2, 0.8) of its range; the ball joints start at the identity, where every Hill fibre
+/// sits exactly at its passive onset l̃ = 1 (the Hill muscles are calibrated to the rest pose,
+/// `SnuHumanoid::with_hill`), so each ball quaternion is turned by a random rotation of about
+/// 0.1 rad; and every joint rate is set to U(−0.5, 0.5) rad/s, away from rest.
+fn check_control_step<M: shac::sim::muscle::MuscleModel + Send + Sync>(task: &SnuHumanoid<M>, label: &str) {
+    use rand::RngExt;
     use shac::envs::{Rollout, Task};
-    let model = BuiltinMass::SnuLower.load().unwrap();
-    let task = SnuHumanoid::new(&model).unwrap();
+    let m = task.simulator().model();
     for (seed, height) in [(3u64, START_HEIGHT), (4, START_HEIGHT - 0.025)] {
         let mut rng = seeded_rng(seed);
         let mut x = task.initial_state(&mut rng, true);
         x[2] = height;
+        for j in m.links.iter().map(|l| &l.joint) {
+            if let (1, Some((lo, hi))) = (j.kind.nq(), j.range) {
+                x[j.q_start] = lo + (hi - lo) * rng.random_range(0.2..0.8);
+            }
+        }
+        for j in m.links.iter().map(|l| &l.joint).filter(|j| j.kind.nq() == 4) {
+            let r = &mut x[j.q_start..j.q_start + 4];
+            r.iter_mut().skip(1).for_each(|c| *c += rng.random_range(-0.05..0.05));
+            let n = r.iter().map(|c| c * c).sum::<f64>().sqrt();
+            r.iter_mut().for_each(|c| *c /= n);
+        }
+        for v in &mut x[m.nq + 6..m.nq + m.nv] {
+            *v = rng.random_range(-0.5..0.5);
+        }
         // Excitations inside (−1, 1), off the clip's kinks.
         x.extend((0..task.act_dim()).map(|k| 0.9 * ((k as f64 * 0.77).sin())));
-        let f = Rollout { task: &task, steps: 1 };
+        let f = Rollout { task, steps: 1 };
         dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut rng, &DotOptions::default())
-            .unwrap_or_else(|e| panic!("height {height}: {e}"));
+            .unwrap_or_else(|e| panic!("{label}, height {height}: {e}"));
     }
+}
+
+/// The control step on our own model with the reference's linear muscles.
+#[test]
+fn own_model_control_step_dot_product() {
+    check_control_step(&SnuHumanoid::new(&BuiltinMass::SnuLower.load().unwrap()).unwrap(), "own, linear");
+}
+
+/// The control step on our own model with Hill-type muscles (force–length–velocity, passive
+/// element, first-order activation).
+#[test]
+fn own_model_hill_control_step_dot_product() {
+    check_control_step(&SnuHumanoid::with_hill(&BuiltinMass::SnuLower.load().unwrap()).unwrap(), "own, Hill");
+}
+
+/// The control step on the reference's lower body (152 muscles) with its linear muscles.
+#[test]
+fn reference_model_control_step_dot_product() {
+    check_control_step(&SnuHumanoid::new(&reference_lower_body()).unwrap(), "reference, linear");
 }
 
 /// The module's `shac check` entries pass on 16 random inputs each.

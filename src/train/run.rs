@@ -95,7 +95,7 @@ pub fn train(config: TrainConfig, out: &Path, opts: &TrainOptions) -> Result<Tra
     metrics::rewrite(out, &[]).map_err(io_err(out))?;
     let snu = config.snu_options();
     let env = config.env.clone();
-    build(&env, &snu, Fresh { config: config.clone(), dir: out, opts })?
+    build(&env, &snu, Drive { start: Start::Fresh(config.clone()), dir: out, opts })?
 }
 
 /// Builds the run's task; a failure is reported as a bad `env` (or `assets`) key.
@@ -104,31 +104,27 @@ fn build<V: TaskVisitor>(env: &str, snu: &SnuOptions, visitor: V) -> Result<V::O
     registry::build(env, snu, visitor).map_err(|e| ConfigError::Invalid { key, reason: e.to_string() }.into())
 }
 
-/// A fresh run of `config` in `dir`.
-struct Fresh<'a> {
-    config: TrainConfig,
+/// How a run starts: a fresh configuration, or a checkpoint.
+enum Start {
+    Fresh(TrainConfig),
+    Resume(TrainerState),
+}
+
+/// Trains the run in `dir` from `start` to its last epoch (or `opts.stop_after`).
+struct Drive<'a> {
+    start: Start,
     dir: &'a Path,
     opts: &'a TrainOptions,
 }
 
-impl TaskVisitor for Fresh<'_> {
+impl TaskVisitor for Drive<'_> {
     type Output = Result<TrainerState, RunError>;
     fn visit<K: Scene + 'static>(self, task: K) -> Self::Output {
-        drive(Trainer::new(task, self.config)?, self.dir, self.opts)
-    }
-}
-
-/// A run continued from its checkpoint `state`.
-struct Resumed<'a> {
-    state: TrainerState,
-    dir: &'a Path,
-    opts: &'a TrainOptions,
-}
-
-impl TaskVisitor for Resumed<'_> {
-    type Output = Result<TrainerState, RunError>;
-    fn visit<K: Scene + 'static>(self, task: K) -> Self::Output {
-        drive(Trainer::from_state(task, self.state)?, self.dir, self.opts)
+        let trainer = match self.start {
+            Start::Fresh(config) => Trainer::new(task, config)?,
+            Start::Resume(state) => Trainer::from_state(task, state)?,
+        };
+        drive(trainer, self.dir, self.opts)
     }
 }
 
@@ -160,7 +156,7 @@ pub fn resume(dir: &Path, opts: &TrainOptions) -> Result<TrainerState, RunError>
     state.config.validate()?;
     metrics::rewrite(dir, &state.metrics).map_err(io_err(dir))?;
     let (env, config) = (state.config.env.clone(), state.config.clone());
-    build(&env, &config.snu_options(), Resumed { state, dir, opts })?
+    build(&env, &config.snu_options(), Drive { start: Start::Resume(state), dir, opts })?
 }
 
 fn save(state: &TrainerState, dir: &Path) -> Result<(), RunError> {

@@ -73,6 +73,15 @@ impl LocomotionEnv {
         (&s[..nq], &s[nq..nq + nv], &s[nq + nv..])
     }
 
+    /// The control step's start (q, q̇) from s, and its inputs: the clipped action a_c as the
+    /// actuators' controls (also returned, as the next state's stored action).
+    fn step_inputs<T: Real>(&self, state: &[T], action: &[T]) -> (State<T>, Inputs<T>, Vec<T>) {
+        let (q, qd, _) = self.split(state);
+        let (ac, _) = Self::clipped(action);
+        let inputs = Inputs { ctrl: ac.clone(), activations: Vec::new() };
+        (State { q: q.to_vec(), qd: qd.to_vec() }, inputs, ac)
+    }
+
     /// (a_c, ∂a_c/∂a) elementwise.
     fn clipped<T: Real>(action: &[T]) -> (Vec<T>, Vec<f64>) {
         action.iter().map(|&a| clip_unit(a)).unzip()
@@ -102,10 +111,7 @@ impl Task for LocomotionEnv {
     }
 
     fn dynamics<T: Real>(&self, state: &[T], action: &[T]) -> Vec<T> {
-        let (q, qd, _) = self.split(state);
-        let (ac, _) = Self::clipped(action);
-        let start = State { q: q.to_vec(), qd: qd.to_vec() };
-        let inputs = Inputs { ctrl: ac.clone(), activations: Vec::new() };
+        let (start, inputs, ac) = self.step_inputs(state, action);
         let mut work = StepWorkspace::new(self.sim.model());
         match self.sim.control_step(&start, &inputs, &mut work) {
             Ok(next) => [next.q, next.qd, ac].concat(),
@@ -117,10 +123,7 @@ impl Task for LocomotionEnv {
     type Tape = Option<(State<f64>, StepTape)>;
 
     fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, Self::Tape) {
-        let (q, qd, _) = self.split(state);
-        let (ac, _) = Self::clipped(action);
-        let start = State { q: q.to_vec(), qd: qd.to_vec() };
-        let inputs = Inputs { ctrl: ac.clone(), activations: Vec::new() };
+        let (start, inputs, ac) = self.step_inputs(state, action);
         let mut work = StepWorkspace::new(self.sim.model());
         match self.sim.control_step_taped(&start, &inputs, &mut work) {
             Ok((next, tape)) => ([next.q.as_slice(), &next.qd, &ac].concat(), Some((next, tape))),
