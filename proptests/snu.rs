@@ -139,7 +139,7 @@ proptest! {
             // test would be vacuous; the property is then that the adjoint is exactly zero.
             prop_assert!(muscle_activations_vjp(&u, &[1.0; 8]).iter().all(|g| *g == 0.0));
         } else {
-            dot_product_test_random(&f, |x, yb| muscle_activations_vjp(x, yb), &u, &mut seeded_rng(s), &DotOptions::default())?;
+            dot_product_test_random(&f, muscle_activations_vjp, &u, &mut seeded_rng(s), &DotOptions::default())?;
         }
     }
 

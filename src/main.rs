@@ -84,6 +84,9 @@ enum Command {
         /// The PNG to write.
         #[arg(long, default_value = "learning_curves.png")]
         out: PathBuf,
+        /// The plot's title.
+        #[arg(long, default_value = "episode reward")]
+        title: String,
     },
     /// Draw one episode of a run's deterministic policy as an animated GIF (side view).
     Render {
@@ -120,7 +123,7 @@ fn main() -> ExitCode {
             report(train(env, algo, config, seed, epochs, overrides, out, resume, &opts))
         }
         Command::Eval { run, episodes, json } => report(eval(run, episodes, json)),
-        Command::Plot { runs, out } => report(run::plot_runs(&runs, &out).map(|()| println!("wrote {}", out.display())).map_err(Into::into)),
+        Command::Plot { runs, out, title } => report(run::plot_runs(&runs, &title, &out).map(|()| println!("wrote {}", out.display())).map_err(Into::into)),
         Command::Render { run, out } => report(shac::render::render_run(&run, &out).map(|steps| println!("wrote {} ({steps} control steps)", out.display())).map_err(Into::into)),
         Command::Probe { kind: shac::probe::ProbeKind::Dynamics, model, state } => {
             shac::sim::probe_dynamics::main(model.as_deref(), state.as_deref())

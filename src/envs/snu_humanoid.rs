@@ -160,9 +160,7 @@ pub fn observation_vjp(
     p_bar.x -= w_bar.x;
     p_bar.y -= w_bar.y;
     q_bar[..3].copy_from_slice(p_bar.as_slice());
-    for k in 0..4 {
-        q_bar[3 + k] = obs_bar[1 + k];
-    }
+    q_bar[3..7].copy_from_slice(&obs_bar[1..5]);
     unit_quat_to_rotation_vjp(&q[3..7], &r_bar, &mut q_bar[3..7]);
     q_bar[7..].copy_from_slice(&obs_bar[11..11 + nq - 7]);
     qd_bar[..3].copy_from_slice(omega_bar.as_slice());

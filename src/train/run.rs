@@ -95,7 +95,7 @@ pub fn train(config: TrainConfig, out: &Path, opts: &TrainOptions) -> Result<Tra
     metrics::rewrite(out, &[]).map_err(io_err(out))?;
     let snu = config.snu_options();
     let env = config.env.clone();
-    build(&env, &snu, Drive { start: Start::Fresh(config.clone()), dir: out, opts })?
+    build(&env, &snu, Drive { start: Start::Fresh(Box::new(config.clone())), dir: out, opts })?
 }
 
 /// Builds the run's task; a failure is reported as a bad `env` (or `assets`) key.
@@ -106,8 +106,8 @@ fn build<V: TaskVisitor>(env: &str, snu: &SnuOptions, visitor: V) -> Result<V::O
 
 /// How a run starts: a fresh configuration, or a checkpoint.
 enum Start {
-    Fresh(TrainConfig),
-    Resume(TrainerState),
+    Fresh(Box<TrainConfig>),
+    Resume(Box<TrainerState>),
 }
 
 /// Trains the run in `dir` from `start` to its last epoch (or `opts.stop_after`).
@@ -121,8 +121,8 @@ impl TaskVisitor for Drive<'_> {
     type Output = Result<TrainerState, RunError>;
     fn visit<K: Scene + 'static>(self, task: K) -> Self::Output {
         let trainer = match self.start {
-            Start::Fresh(config) => Trainer::new(task, config)?,
-            Start::Resume(state) => Trainer::from_state(task, state)?,
+            Start::Fresh(config) => Trainer::new(task, *config)?,
+            Start::Resume(state) => Trainer::from_state(task, *state)?,
         };
         drive(trainer, self.dir, self.opts)
     }
@@ -156,7 +156,7 @@ pub fn resume(dir: &Path, opts: &TrainOptions) -> Result<TrainerState, RunError>
     state.config.validate()?;
     metrics::rewrite(dir, &state.metrics).map_err(io_err(dir))?;
     let (env, config) = (state.config.env.clone(), state.config.clone());
-    build(&env, &config.snu_options(), Drive { start: Start::Resume(state), dir, opts })?
+    build(&env, &config.snu_options(), Drive { start: Start::Resume(Box::new(state)), dir, opts })?
 }
 
 fn save(state: &TrainerState, dir: &Path) -> Result<(), RunError> {
@@ -192,7 +192,7 @@ fn drive<K: Task>(mut trainer: Trainer<K>, dir: &Path, opts: &TrainOptions) -> R
     }
     let state = trainer.state();
     save(&state, dir)?;
-    plot_runs(&[dir.to_path_buf()], &dir.join(CURVE))?;
+    plot_runs(&[dir.to_path_buf()], "episode reward", &dir.join(CURVE))?;
     Ok(state)
 }
 
@@ -231,8 +231,9 @@ fn eval_task<K: Task>(task: K, state: &TrainerState, episodes: usize) -> EvalRes
     EvalResult { mean_return: mean, std_return: var.sqrt(), episodes }
 }
 
-/// Overlays the learning curves of `paths` (each a run folder or a folder of seed folders).
-pub fn plot_runs(paths: &[PathBuf], out: &Path) -> Result<(), RunError> {
+/// Overlays the learning curves of `paths` (each a run folder or a folder of seed folders),
+/// under `title`.
+pub fn plot_runs(paths: &[PathBuf], title: &str, out: &Path) -> Result<(), RunError> {
     let groups = paths.iter().map(|p| load_group(p)).collect::<Result<Vec<_>, _>>().map_err(RunError::Plot)?;
-    plot_learning_curves(&groups, "episode reward", out).map_err(RunError::Plot)
+    plot_learning_curves(&groups, title, out).map_err(RunError::Plot)
 }
