@@ -238,7 +238,9 @@ fn termination_rules() {
 /// to U(0.2, 0.8) of its range; the ball joints start at the identity, where every Hill fibre
 /// sits exactly at its passive onset l̃ = 1 (the Hill muscles are calibrated to the rest pose,
 /// `SnuHumanoid::with_hill`), so each ball quaternion is turned by a random rotation of about
-/// 0.1 rad; and every joint rate is set to U(−0.5, 0.5) rad/s, away from rest.
+/// 0.1 rad; every joint rate is set to U(−0.5, 0.5) rad/s, away from rest; and Hill
+/// activations (a state) to U(0.1, 0.9), away from the excitations (the kink u = a of the
+/// activation dynamics).
 fn check_control_step<M: shac::sim::muscle::MuscleModel + Send + Sync>(task: &SnuHumanoid<M>, label: &str) {
     use rand::RngExt;
     use shac::envs::{Rollout, Task};
@@ -260,6 +262,10 @@ fn check_control_step<M: shac::sim::muscle::MuscleModel + Send + Sync>(task: &Sn
         }
         for v in &mut x[m.nq + 6..m.nq + m.nv] {
             *v = rng.random_range(-0.5..0.5);
+        }
+        // Hill activations (a state of their own): off the activation/deactivation switch u = a.
+        for a in &mut x[m.nq + m.nv..] {
+            *a = rng.random_range(0.1..0.9);
         }
         // Excitations inside (−1, 1), off the clip's kinks.
         x.extend((0..task.act_dim()).map(|k| 0.9 * ((k as f64 * 0.77).sin())));

@@ -57,6 +57,11 @@ pub const EPISODE_LENGTH: usize = 1000;
 pub const ACTIVATION_COST: f64 = 0.001;
 /// Weight of up_z in the reward.
 pub const UP_WEIGHT: f64 = 0.1;
+/// The muscles' activation at the start of an episode, when the activation is a state (Hill):
+/// α(0), the activation of zero excitation.
+pub const START_ACTIVATION: f64 = 0.5;
+/// Control step (s).
+pub const DT: f64 = 1.0 / 60.0;
 /// Scale of the joint rates in the observation.
 pub const JOINT_RATE_SCALE: f64 = 0.1;
 /// Start pelvis height (m).
@@ -232,8 +237,7 @@ pub fn initial_state(qpos0: &[f64], nv: usize, rng: &mut ChaCha8Rng, stochastic:
 
 /// The reference's stepping (spec §2.0, SNU row): dt = 1/60 s, 48 substeps (1/2880 s), the mass
 /// matrix formed every 8 substeps, ground on.
-pub const STEP_CONFIG: StepConfig =
-    StepConfig { dt: 1.0 / 60.0, substeps: 48, mass_matrix_every: 8, ground: true };
+pub const STEP_CONFIG: StepConfig = StepConfig { dt: DT, substeps: 48, mass_matrix_every: 8, ground: true };
 
 /// The `snu_humanoid` task on a MASS model (free pelvis first): actions are muscle excitations
 /// u ∈ [−1, 1] per muscle, mapped to α by [`muscle_activations`]; the muscle model `M` turns α
@@ -285,8 +289,39 @@ impl<M: MuscleModel + Send + Sync> SnuHumanoid<M> {
         &self.sim
     }
 
-    fn split<'a, T>(&self, state: &'a [T]) -> (&'a [T], &'a [T]) {
-        state.split_at(self.sim.model().nq)
+    /// Splits s into (q, q̇, a); a is empty without activation dynamics.
+    fn split<'a, T>(&self, state: &'a [T]) -> (&'a [T], &'a [T], &'a [T]) {
+        let (nq, nv) = (self.sim.model().nq, self.sim.model().nv);
+        (&state[..nq], &state[nq..nq + nv], &state[nq + nv..])
+    }
+
+    /// How many activations the state carries: one per muscle with activation dynamics, else 0.
+    fn activation_states(&self) -> usize {
+        if M::ACTIVATION_STATE {
+            self.sim.model().muscles.len()
+        } else {
+            0
+        }
+    }
+
+    /// The control step's start (q, q̇) and its muscle activations: α(u) ([`muscle_activations`])
+    /// without activation dynamics; with them, a' = `next_activation`(α(u), a, DT) per muscle,
+    /// integrated once per control step and held over its substeps.
+    fn step_inputs<T: Real>(&self, state: &[T], action: &[T]) -> (State<T>, Inputs<T>) {
+        let (q, qd, last) = self.split(state);
+        let excitations = muscle_activations(action);
+        let activations = if M::ACTIVATION_STATE {
+            self.sim.muscles().iter().zip(excitations.iter().zip(last)).map(|(m, (&u, &a))| m.next_activation(u, a, DT)).collect()
+        } else {
+            excitations
+        };
+        (State { q: q.to_vec(), qd: qd.to_vec() }, Inputs { ctrl: Vec::new(), activations })
+    }
+
+    /// s' = (q', q̇') and, with activation dynamics, the activations the step ran with.
+    fn next_state<T: Real>(&self, next: &State<T>, inputs: &Inputs<T>) -> Vec<T> {
+        let activations: &[T] = if M::ACTIVATION_STATE { &inputs.activations } else { &[] };
+        [next.q.as_slice(), &next.qd, activations].concat()
     }
 }
 
@@ -294,8 +329,10 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
     fn name(&self) -> &'static str {
         "snu_humanoid"
     }
+    /// (q, q̇), and with activation dynamics ([`MuscleModel::ACTIVATION_STATE`], Hill) the
+    /// muscles' activations a.
     fn state_dim(&self) -> usize {
-        self.sim.model().nq + self.sim.model().nv
+        self.sim.model().nq + self.sim.model().nv + self.activation_states()
     }
     fn obs_dim(&self) -> usize {
         observation_dim(self.sim.model().nq, self.sim.model().nv)
@@ -306,49 +343,49 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
     fn episode_length(&self) -> usize {
         EPISODE_LENGTH
     }
+    /// [`initial_state`], and the activations at [`START_ACTIVATION`] (when they are a state).
     fn initial_state(&self, rng: &mut ChaCha8Rng, stochastic: bool) -> Vec<f64> {
         let model = self.sim.model();
         let (q, qd) = initial_state(&model.qpos0, model.nv, rng, stochastic);
-        [q, qd].concat()
+        [q, qd, vec![START_ACTIVATION; self.activation_states()]].concat()
     }
     /// One control step; a failed step (non-SPD H, non-finite state) gives a NaN state, which
     /// [`terminated`] and the batch's explosion check catch.
     fn dynamics<T: Real>(&self, state: &[T], action: &[T]) -> Vec<T> {
-        let (q, qd) = self.split(state);
-        let s = State { q: q.to_vec(), qd: qd.to_vec() };
-        let inputs = Inputs { ctrl: Vec::new(), activations: muscle_activations(action) };
+        let (start, inputs) = self.step_inputs(state, action);
         let mut work = StepWorkspace::new(self.sim.model());
-        match self.sim.control_step(&s, &inputs, &mut work) {
-            Ok(next) => [next.q, next.qd].concat(),
+        match self.sim.control_step(&start, &inputs, &mut work) {
+            Ok(next) => self.next_state(&next, &inputs),
             Err(_) => vec![c::<T>(f64::NAN); state.len()],
         }
     }
     fn observation<T: Real>(&self, state: &[T]) -> Vec<T> {
-        let (q, qd) = self.split(state);
+        let (q, qd, _) = self.split(state);
         observation(q, qd, &self.start)
     }
+    /// The reference's reward, with Σ|α| on the excitation map α(u).
     fn reward<T: Real>(&self, next_state: &[T], action: &[T]) -> T {
         reward(&self.observation(next_state), &muscle_activations(action))
     }
     fn terminated(&self, next_state: &[f64]) -> bool {
-        let (q, qd) = self.split(next_state);
+        let (q, qd, _) = self.split(next_state);
         terminated(q, qd)
     }
     /// The control step's end state and substep-start states; None if the step failed.
     type Tape = Option<(State<f64>, StepTape)>;
 
     fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, Self::Tape) {
-        let (q, qd) = self.split(state);
-        let inputs = Inputs { ctrl: Vec::new(), activations: muscle_activations(action) };
+        let (start, inputs) = self.step_inputs(state, action);
         let mut work = StepWorkspace::new(self.sim.model());
-        match self.sim.control_step_taped(&State { q: q.to_vec(), qd: qd.to_vec() }, &inputs, &mut work) {
-            Ok((next, tape)) => ([next.q.as_slice(), &next.qd].concat(), Some((next, tape))),
+        match self.sim.control_step_taped(&start, &inputs, &mut work) {
+            Ok((next, tape)) => (self.next_state(&next, &inputs), Some((next, tape))),
             Err(_) => (vec![f64::NAN; state.len()], None),
         }
     }
 
     /// Reverse of one step: reward → (ō, ᾱ), observation → (q̄', q̇̄') added to s̄', the control
-    /// step's VJP → (s̄, ᾱ), then the activation map. A failed step gives NaN cotangents.
+    /// step's VJP → (s̄, ā'), the activation dynamics → (ᾱ, ā), then the excitation map. A failed
+    /// step gives NaN cotangents.
     fn step_vjp_taped(
         &self,
         tape: &Self::Tape,
@@ -363,23 +400,34 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
         let Some((next, tape)) = tape else {
             return failed();
         };
-        let activations = &tape.inputs.activations;
+        let excitations = muscle_activations(action);
         let obs = observation(&next.q, &next.qd, &self.start);
-        let (obs_from_reward, mut act_bar) = reward_vjp(&obs, activations, reward_bar);
+        let (obs_from_reward, mut act_bar) = reward_vjp(&obs, &excitations, reward_bar);
         let obs_total: Vec<f64> = obs_bar.iter().zip(&obs_from_reward).map(|(a, b)| a + b).collect();
         let (mut q_bar, mut qd_bar) = observation_vjp(&next.q, &next.qd, &self.start, &obs_total);
-        let (nq_bar, nqd_bar) = self.split(next_state_bar);
+        let (nq_bar, nqd_bar, na_bar) = self.split(next_state_bar);
         q_bar.iter_mut().zip(nq_bar).for_each(|(a, b)| *a += b);
         qd_bar.iter_mut().zip(nqd_bar).for_each(|(a, b)| *a += b);
         let mut adjoint = AdjointWorkspace::new(model);
-        let Ok((state_bar, inputs_bar)) =
+        let Ok((state_bar, mut inputs_bar)) =
             self.sim.control_step_vjp(tape, &State { q: q_bar, qd: qd_bar }, &mut adjoint)
         else {
             return failed();
         };
-        act_bar.iter_mut().zip(&inputs_bar.activations).for_each(|(a, b)| *a += b);
+        // ā' of the activations the step ran with: from the step, and from the next state.
+        inputs_bar.activations.iter_mut().zip(na_bar).for_each(|(a, b)| *a += b);
+        let (_, _, activations) = self.split(state);
+        let mut activations_bar = vec![0.0; activations.len()];
+        for (m, muscle) in self.sim.muscles().iter().enumerate() {
+            let last = activations.get(m).copied().unwrap_or(0.0);
+            let (u_bar, a_bar) = muscle.next_activation_vjp(excitations[m], last, DT, inputs_bar.activations[m]);
+            act_bar[m] += u_bar;
+            if let Some(slot) = activations_bar.get_mut(m) {
+                *slot = a_bar;
+            }
+        }
         StepCotangents {
-            state: [state_bar.q, state_bar.qd].concat(),
+            state: [state_bar.q, state_bar.qd, activations_bar].concat(),
             action: muscle_activations_vjp(action, &act_bar),
         }
     }

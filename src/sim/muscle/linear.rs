@@ -14,6 +14,9 @@ pub struct LinearMuscle {
 }
 
 impl MuscleModel for LinearMuscle {
+    /// The activation is the excitation (the reference).
+    const ACTIVATION_STATE: bool = false;
+
     fn tension<T: Real>(&self, _length: T, _speed: T, activation: T) -> T {
         activation * c::<T>(self.max_force)
     }

@@ -30,6 +30,11 @@ use crate::sim::model::ViaPoint;
 
 /// A muscle model: the tension of the muscle–tendon unit and its activation dynamics.
 pub trait MuscleModel {
+    /// Whether the activation is a state of its own that lags the excitation
+    /// ([`MuscleModel::next_activation`] depends on the activation); false when the activation
+    /// simply is the excitation.
+    const ACTIVATION_STATE: bool;
+
     /// Tension T (N, ≥ 0 pulls the via points together) at path length L (m), lengthening
     /// speed L̇ (m/s) and activation a.
     fn tension<T: Real>(&self, length: T, speed: T, activation: T) -> T;
