@@ -197,8 +197,9 @@ fn drive<K: Task>(mut trainer: Trainer<K>, dir: &Path, opts: &TrainOptions) -> R
 }
 
 /// Rolls out the deterministic policy tanh(μ(norm(o))) of the run in `dir` (live normaliser
-/// statistics, as the reference evaluates) for `episodes` full episodes from randomised starts
-/// drawn from streams the training never used; returns the mean and std of the returns.
+/// statistics, as the reference evaluates) for `episodes` episodes, each to its time-out or its
+/// first termination, from randomised starts drawn from streams the training never used;
+/// returns the mean and std of the undiscounted returns.
 pub fn eval(dir: &Path, episodes: usize) -> Result<EvalResult, RunError> {
     let state = load_checkpoint(dir)?;
     if episodes == 0 {
@@ -217,12 +218,21 @@ fn eval_task<K: Task>(task: K, state: &TrainerState, episodes: usize) -> EvalRes
     let mut returns = vec![0.0; episodes];
     let mut tape = ActorTape::new();
     let mut nobs = vec![0.0; episodes * od];
+    // Each environment's first episode only: it ends at its time-out or at its first
+    // termination (the batch resets it inside the step; what follows is another episode).
+    let mut running = vec![true; episodes];
     for _ in 0..steps {
         state.obs_rms.normalize(&env.observations(), &mut nobs);
         let actions = state.actor.forward(&nobs, None, &mut tape).to_vec();
         let out = env.step(&actions);
-        for (r, x) in returns.iter_mut().zip(&out.rewards) {
-            *r += x;
+        for (i, (r, x)) in returns.iter_mut().zip(&out.rewards).enumerate() {
+            if running[i] {
+                *r += x;
+                running[i] = !out.done(i);
+            }
+        }
+        if !running.contains(&true) {
+            break;
         }
     }
     let n = episodes as f64;
@@ -236,4 +246,39 @@ fn eval_task<K: Task>(task: K, state: &TrainerState, episodes: usize) -> EvalRes
 pub fn plot_runs(paths: &[PathBuf], title: &str, out: &Path) -> Result<(), RunError> {
     let groups = paths.iter().map(|p| load_group(p)).collect::<Result<Vec<_>, _>>().map_err(RunError::Plot)?;
     plot_learning_curves(&groups, title, out).map_err(RunError::Plot)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envs::snu_humanoid::SnuHumanoid;
+    use crate::sim::mass::BuiltinMass;
+
+    /// `eval` sums each environment's first episode only: on the muscle humanoid, whose untrained
+    /// policy falls long before the time-out, its return equals the rewards up to that first
+    /// termination, rolled out here one environment at a time.
+    #[test]
+    fn eval_stops_each_episode_at_its_first_termination() {
+        let task = || SnuHumanoid::new(&BuiltinMass::SnuLower.load().unwrap()).unwrap();
+        let text = crate::train::presets::preset("snu_humanoid", crate::train::Algo::Shac).unwrap();
+        let config = TrainConfig::from_toml(text, Path::new("snu"), &["actor_hidden=[8]".into()]).unwrap();
+        let state = Trainer::new(task(), config).unwrap().state();
+        let result = eval_task(task(), &state, 1);
+        let mut env = BatchedEnv::new(task(), 1, state.config.seed ^ EVAL_SEED_SALT, state.config.stochastic_init);
+        let (mut total, mut steps) = (0.0, 0);
+        let mut tape = ActorTape::new();
+        let mut nobs = vec![0.0; env.task().obs_dim()];
+        loop {
+            state.obs_rms.normalize(&env.observations(), &mut nobs);
+            let out = env.step(&state.actor.forward(&nobs, None, &mut tape).to_vec());
+            total += out.rewards[0];
+            steps += 1;
+            if out.done(0) {
+                assert!(out.terminated[0], "the untrained policy should fall before the time-out");
+                break;
+            }
+        }
+        assert!(steps < env.task().episode_length());
+        assert_eq!(result.mean_return, total);
+    }
 }
