@@ -8,9 +8,11 @@ The final reward is the last epoch's `episode_reward` (the mean return of the la
 training episodes, as the reference logs it). The wall time is the sum of the epochs' wall
 times, with any epoch longer than 5× the run's median counted as the median: the runs were
 paused (SIGSTOP) while benchmarks measured the machine, and such an epoch holds the pause.
+If RUNS_DIR/evals.txt exists (lines `RUN {json of shac eval --json}`), the deterministic
+policies' evaluation returns are added (mean ± std over seeds of each run's mean).
 Prints a Markdown table.
 """
-import csv, os, re, statistics, sys
+import csv, json, os, re, statistics, sys
 from collections import defaultdict
 
 
@@ -26,7 +28,25 @@ def wall_without_pauses(rows):
     return sum(min(d, 5 * median) for d in deltas)
 
 
+def read_evals(root):
+    path = os.path.join(root, "evals.txt")
+    if not os.path.isfile(path):
+        return {}
+    out = {}
+    with open(path) as f:
+        for line in f:
+            name, _, js = line.strip().partition(" ")
+            if js:
+                out[name] = json.loads(js)["mean_return"]
+    return out
+
+
+def mean_std(xs):
+    return statistics.mean(xs), (statistics.stdev(xs) if len(xs) > 1 else 0.0)
+
+
 def main(root):
+    evals = read_evals(root)
     groups = defaultdict(list)
     for name in sorted(os.listdir(root)):
         m = re.fullmatch(r"(.+)_(shac|shac-td|aobg-theo|aobg-emp|zobg-theo|zobg-emp)_s(\d+)", name)
@@ -35,16 +55,19 @@ def main(root):
             continue
         rows = read_rows(metrics)
         row = dict(rows[-1], wall_seconds=wall_without_pauses(rows))
+        row["eval"] = evals.get(name)
         groups[(m.group(1), m.group(2))].append((int(m.group(3)), row))
-    print("| task | variant | seeds | env steps | final reward (mean ± std) | per seed | wall per run |")
-    print("|---|---|---|---|---|---|---|")
+    print("| task | variant | seeds | env steps | final training reward (mean ± std) | per seed | deterministic eval | wall per run |")
+    print("|---|---|---|---|---|---|---|---|")
     for (task, algo), runs in sorted(groups.items()):
         rewards = [float(r["episode_reward"]) for _, r in runs]
         walls = [float(r["wall_seconds"]) for _, r in runs]
         steps = int(runs[0][1]["env_steps"])
-        std = statistics.stdev(rewards) if len(rewards) > 1 else 0.0
+        mean, std = mean_std(rewards)
         per_seed = ", ".join(f"{x:.0f}" for x in rewards)
-        print(f"| {task} | {algo} | {len(runs)} | {steps/1e6:.2f}M | {statistics.mean(rewards):.0f} ± {std:.0f} | {per_seed} | "
+        ev = [r["eval"] for _, r in runs if r["eval"] is not None]
+        ev_text = "{:.0f} ± {:.0f}".format(*mean_std(ev)) if ev else "–"
+        print(f"| {task} | {algo} | {len(runs)} | {steps/1e6:.2f}M | {mean:.0f} ± {std:.0f} | {per_seed} | {ev_text} | "
               f"{statistics.mean(walls)/60:.1f} min |")
 
 
