@@ -255,6 +255,18 @@ mod runs {
         }
     }
 
+    /// A task that cannot be built (a MASS folder that does not exist) is a clear error naming
+    /// the file, and leaves no run folder behind.
+    #[test]
+    fn bad_assets_are_an_error_and_leave_nothing() {
+        let o = ["assets=\"/nonexistent/snu\"".to_string()];
+        let cfg = TrainConfig::from_toml(preset("snu_humanoid", Algo::Shac).unwrap(), Path::new("snu"), &o).unwrap();
+        let dir = temp("bad-assets");
+        let err = run::train(cfg, &dir, &TrainOptions::default()).unwrap_err().to_string();
+        assert!(err.contains("/nonexistent/snu/human.xml") && err.contains("assets"), "{err}");
+        assert!(!dir.exists());
+    }
+
     /// The reverse sweep through the rollout's own step tapes gives bit for bit the gradient of
     /// the sweep that re-runs every step's forward, on every task (4 environments × 6 steps,
     /// random networks, a random loss cotangent); the rollouts agree too.

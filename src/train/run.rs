@@ -88,14 +88,18 @@ pub fn train(config: TrainConfig, out: &Path, opts: &TrainOptions) -> Result<Tra
     if out.join(CHECKPOINT).exists() {
         return Err(RunError::Exists(out.display().to_string()));
     }
-    std::fs::create_dir_all(out).map_err(io_err(out))?;
-    let resolved = out.join("config.toml");
-    let toml = toml::to_string(&config).map_err(|e| RunError::Io { path: resolved.clone(), source: std::io::Error::other(e) })?;
-    std::fs::write(&resolved, toml).map_err(io_err(&resolved))?;
-    metrics::rewrite(out, &[]).map_err(io_err(out))?;
     let snu = config.snu_options();
     let env = config.env.clone();
     build(&env, &snu, Drive { start: Start::Fresh(Box::new(config.clone())), dir: out, opts })?
+}
+
+/// Creates the run folder `out` with its resolved `config.toml` and empty metrics files.
+fn create_run_folder(config: &TrainConfig, out: &Path) -> Result<(), RunError> {
+    std::fs::create_dir_all(out).map_err(io_err(out))?;
+    let resolved = out.join("config.toml");
+    let toml = toml::to_string(config).map_err(|e| RunError::Io { path: resolved.clone(), source: std::io::Error::other(e) })?;
+    std::fs::write(&resolved, toml).map_err(io_err(&resolved))?;
+    metrics::rewrite(out, &[]).map_err(io_err(out))
 }
 
 /// Builds the run's task; a failure is reported as a bad `env` (or `assets`) key.
@@ -120,8 +124,13 @@ struct Drive<'a> {
 impl TaskVisitor for Drive<'_> {
     type Output = Result<TrainerState, RunError>;
     fn visit<K: Scene + 'static>(self, task: K) -> Self::Output {
+        // The task is built: only now is a fresh run's folder created, so that a bad task
+        // (a missing MASS folder, say) leaves nothing behind.
         let trainer = match self.start {
-            Start::Fresh(config) => Trainer::new(task, *config)?,
+            Start::Fresh(config) => {
+                create_run_folder(&config, self.dir)?;
+                Trainer::new(task, *config)?
+            }
             Start::Resume(state) => Trainer::from_state(task, *state)?,
         };
         drive(trainer, self.dir, self.opts)
