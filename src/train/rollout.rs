@@ -147,7 +147,7 @@ pub fn rollout<K: Task>(
         let mut npre = vec![0.0; n * od];
         frozen.normalize(&pre, &mut npre);
         let value_tape = &mut rec.value_tapes[t];
-        let values = PhaseTimes::time(&mut rec.times.critic, || target_critic.forward(&npre, value_tape).to_vec());
+        let values = PhaseTimes::time(&mut rec.times.critic, || target_critic.forward(&npre, value_tape));
         for (i, v) in values.iter().enumerate() {
             let k = i * horizon + t;
             rec.rewards[k] = out.rewards[i];
