@@ -82,6 +82,8 @@ fn four_joint_model(gains: &[f64]) -> Model {
             actuator(10, -g(4)),
         ],
         muscles: vec![],
+        tendons: vec![],
+        medium: Default::default(),
         timestep: None,
         qpos0: vec![0.0; 13],
     }

@@ -6,7 +6,10 @@ use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
 use rand::RngExt;
 use shac::sim::builder::{random_state, random_tree_with, RandomTree};
-use shac::sim::kinematics::{body_velocities, forward_kinematics, Kinematics};
+use shac::sim::fluid::{add_fluid_forces, add_fluid_forces_vjp, Medium};
+use shac::sim::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, Kinematics, KinematicsBar};
+use shac::sim::tendon::{add_tendon_forces, add_tendon_forces_vjp, Tendon, TendonJoint};
+use shac_oracles::check::{dot_product_test, smooth_direction, standard_normal_vec, DotOptions};
 use shac::sim::model::{JointType, Model};
 use shac::sim::mujoco_coords::{velocity_from_mujoco, velocity_map, velocity_map_inverse, velocity_to_mujoco};
 use shac::sim::probe_dynamics::{dynamics_at, MujocoState};
@@ -74,6 +77,62 @@ fn probe_matches_mujoco_on_every_fixture() {
             assert!(close(&ours.qacc, &a_mj, 1e-8, 1.0), "{what}: qacc\nours {:?}\nMuJoCo {a_mj:?}", ours.qacc);
         }
     }
+}
+
+/// Every model file Gymnasium's MuJoCo environments ship (fixtures/gymnasium, copied from the
+/// installed package by its `make_fixtures.py` with MuJoCo 4.0.1): at qpos0 (at rest and
+/// moving) and at three random states, the probe agrees with MuJoCo on the mass matrix, the
+/// bias forces, the passive forces (joint springs toward `springref`, damping, tendon and fluid
+/// forces) and qacc with no actuation and no constraints, each to 1e-9 relative to its norm
+/// (floor 1 N or 1 rad/s² for vectors that vanish). Also checks the loader's qpos0 (joint `ref`).
+#[test]
+fn probe_matches_mujoco_on_every_gymnasium_model() {
+    let mut files: Vec<_> = std::fs::read_dir(root().join("fixtures/gymnasium"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 14, "fixtures missing: run fixtures/gymnasium/make_fixtures.py");
+    let mut failures = Vec::new();
+    for file in files {
+        let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        let model = match shac::sim::mjcf::load_file_for_dynamics(root().join(fx["source"].as_str().unwrap())) {
+            Ok(m) => m,
+            Err(e) => {
+                failures.push(format!("{}: {e}", file.display()));
+                continue;
+            }
+        };
+        if !close(&model.qpos0, &numbers(&fx["qpos0"]), 1e-12, 1.0) {
+            failures.push(format!("{}: qpos0 {:?} vs MuJoCo {:?}", file.display(), model.qpos0, numbers(&fx["qpos0"])));
+        }
+        for (k, state) in fx["states"].as_array().unwrap().iter().enumerate() {
+            let st = MujocoState { qpos: numbers(&state["qpos"]), qvel: numbers(&state["qvel"]) };
+            let what = format!("{} state {k}", file.display());
+            let ours = match dynamics_at(&model, &st, "fixture") {
+                Ok(a) => a,
+                Err(e) => {
+                    failures.push(format!("{what}: {e}"));
+                    continue;
+                }
+            };
+            let h: Vec<f64> = ours.mass_matrix.concat();
+            let h_mj: Vec<f64> = state["mass_matrix"].as_array().unwrap().iter().flat_map(numbers).collect();
+            let checks = [
+                ("mass matrix", h, h_mj, 0.0),
+                ("bias", ours.bias_forces, numbers(&state["qfrc_bias"]), 1.0),
+                ("passive", ours.passive_forces, numbers(&state["qfrc_passive"]), 1.0),
+                ("qacc", ours.qacc, numbers(&state["qacc"]), 1.0),
+            ];
+            for (name, a, b, floor) in checks {
+                if !close(&a, &b, 1e-9, floor) {
+                    failures.push(format!("{what}: {name}\n  ours   {a:?}\n  MuJoCo {b:?}"));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
 /// The command itself on a fixture: `shac probe dynamics --model … --state …` prints the same
@@ -175,5 +234,108 @@ proptest! {
                 _ => {}
             }
         }
+    }
+}
+
+/// The passive terms the MJCF loader adds, as one function of (q, q̇): fluid forces (MuJoCo's
+/// inertia-box model, `sim::fluid`) plus fixed-tendon spring-dampers (`sim::tendon`).
+struct PassiveFn {
+    model: Model,
+}
+
+impl shac_oracles::GenericFunction for PassiveFn {
+    fn input_dim(&self) -> usize {
+        self.model.nq + self.model.nv
+    }
+    fn output_dim(&self) -> usize {
+        self.model.nv
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let m = &self.model;
+        let (q, qd) = x.split_at(m.nq);
+        let mut kin = Kinematics::<T>::new(m);
+        forward_kinematics(m, q, &mut kin).unwrap();
+        let mut v = vec![Motion::zero(); m.links.len()];
+        body_velocities(m, &kin, qd, &mut v).unwrap();
+        let mut tau = vec![T::zero(); m.nv];
+        add_fluid_forces(m, &kin, &v, &mut tau);
+        add_tendon_forces(m, q, qd, &mut tau);
+        tau
+    }
+}
+
+impl PassiveFn {
+    /// x̄ = Jᵀτ̄: the terms' adjoints, then the velocity and position stages'.
+    fn vjp(&self, x: &[f64], tau_bar: &[f64]) -> Vec<f64> {
+        let m = &self.model;
+        let (q, qd) = x.split_at(m.nq);
+        let mut kin = Kinematics::<f64>::new(m);
+        forward_kinematics(m, q, &mut kin).unwrap();
+        let mut v = vec![Motion::zero(); m.links.len()];
+        body_velocities(m, &kin, qd, &mut v).unwrap();
+        let mut bar = KinematicsBar::new(m);
+        let mut v_bar = vec![Motion::zero(); m.links.len()];
+        let (mut q_bar, mut qd_bar) = (vec![0.0; m.nq], vec![0.0; m.nv]);
+        add_fluid_forces_vjp(m, &kin, &v, tau_bar, &mut bar.pose, &mut bar.subspace, &mut v_bar);
+        add_tendon_forces_vjp(m, q, tau_bar, &mut q_bar, &mut qd_bar);
+        body_velocities_vjp(m, &kin, qd, &mut v_bar, &mut bar.subspace, &mut qd_bar).unwrap();
+        forward_kinematics_vjp(m, q, &kin, &mut bar, &mut q_bar).unwrap();
+        q_bar.extend(qd_bar);
+        q_bar
+    }
+}
+
+/// A random tree in a random medium (density up to 2000 kg/m³, viscosity up to 1 Pa·s, wind
+/// up to 2 m/s), with up to three random fixed tendons over its hinges and slides (dead band
+/// of random width, possibly zero).
+fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
+    let opts = RandomTree { nested_free: false, free_root: rng.random_range(0.0..1.0) < 0.5, ..RandomTree::default() };
+    let mut m = random_tree_with(rng, &opts);
+    m.medium = Medium {
+        density: rng.random_range(0.0..2000.0),
+        viscosity: if rng.random_range(0.0..1.0) < 0.3 { 0.0 } else { rng.random_range(0.0..1.0) },
+        wind: nalgebra::Vector3::from_fn(|_, _| rng.random_range(-2.0..2.0)),
+    };
+    let scalar: Vec<_> = m.links.iter().map(|l| &l.joint).filter(|j| matches!(j.kind, JointType::Revolute | JointType::Prismatic)).cloned().collect();
+    if !scalar.is_empty() {
+        for _ in 0..rng.random_range(0..4) {
+            let joints = (0..rng.random_range(1..4))
+                .map(|_| {
+                    let j = &scalar[rng.random_range(0..scalar.len())];
+                    TendonJoint { q_index: j.q_start, dof: j.v_start, coef: rng.random_range(-2.0..2.0) }
+                })
+                .collect();
+            let lo = rng.random_range(-1.0..1.0);
+            let width = if rng.random_range(0.0..1.0) < 0.5 { 0.0 } else { rng.random_range(0.0..0.5) };
+            m.tendons.push(Tendon { name: String::new(), joints, stiffness: rng.random_range(0.0..5.0), damping: rng.random_range(0.0..2.0), lengthspring: (lo, lo + width), range: None });
+        }
+    }
+    let s = random_state(&m, rng);
+    let mut x = s.q;
+    x.extend(s.qd);
+    (m, x)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    /// Fluid and tendon forces against their adjoints: the dot-product test with both oracles
+    /// (dual numbers exactly, finite differences within their error estimate) on random trees,
+    /// media and tendons, along directions that cross no kink of a tendon's dead band.
+    #[test]
+    fn passive_terms_adjoint_dot_product(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let (model, x) = passive_model(&mut rng);
+        let f = PassiveFn { model };
+        let opts = DotOptions::default();
+        let band = |z: &[f64]| -> Vec<i8> {
+            f.model.tendons.iter().map(|t| {
+                let l = t.length(&z[..f.model.nq]);
+                if l > t.lengthspring.1 { 1 } else if l < t.lengthspring.0 { -1 } else { 0 }
+            }).collect()
+        };
+        let Some(u) = smooth_direction(&x, band, &opts, &mut rng, 20) else { return Ok(()) };
+        let ybar = standard_normal_vec(&mut rng, f.model.nv);
+        dot_product_test(&f, |x, yb| f.vjp(x, yb), &x, &u, &ybar, &opts)?;
     }
 }

@@ -144,6 +144,8 @@ impl ModelBuilder {
                 contact: ContactParams { ke: 0.0, kd: 0.0, kf: 0.0, mu: 0.0 },
                 actuators: vec![],
                 muscles: vec![],
+                tendons: vec![],
+                medium: Default::default(),
                 timestep: None,
                 qpos0: vec![],
             },

@@ -4,6 +4,7 @@
 pub mod builder;
 pub mod contact;
 pub mod dynamics;
+pub mod fluid;
 pub mod integrate;
 pub mod mass;
 pub mod joint;
@@ -13,5 +14,6 @@ pub mod model;
 pub mod muscle;
 pub mod state;
 pub mod step;
+pub mod tendon;
 pub mod mujoco_coords;
 pub mod probe_dynamics;

@@ -214,6 +214,10 @@ pub struct Model {
     pub actuators: Vec<Actuator>,
     /// Muscles.
     pub muscles: Vec<Muscle>,
+    /// Fixed tendons (`sim::tendon`; from MJCF `<tendon>`, else empty).
+    pub tendons: Vec<crate::sim::tendon::Tendon>,
+    /// The fluid medium (`sim::fluid`; from MJCF `<option density viscosity wind>`, else none).
+    pub medium: crate::sim::fluid::Medium,
     /// Default simulation timestep from the model file (s), if it gave one.
     pub timestep: Option<f64>,
     /// The reference configuration (MuJoCo's `qpos0`): hinge and slide 0, ball identity, and a

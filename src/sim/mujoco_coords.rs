@@ -109,15 +109,18 @@ pub struct MujocoDynamics {
     pub bias_forces: DVector<f64>,
     /// qacc (nv).
     pub qacc: DVector<f64>,
+    /// `qfrc_passive` (nv): springs, damping, tendon and fluid forces.
+    pub passive_forces: DVector<f64>,
 }
 
-/// Our (H, c, q̈) at (q, q̇) carried into MuJoCo's coordinates (module docs). `h` is row-major
-/// nv × nv.
-pub fn dynamics_to_mujoco(model: &Model, q: &[f64], qd: &[f64], h: &[f64], c: &[f64], qdd: &[f64]) -> Result<MujocoDynamics, StateError> {
+/// Our (H, c, q̈, τ_passive) at (q, q̇) carried into MuJoCo's coordinates (module docs): forces
+/// map as T⁻ᵀ (the power τᵀq̇ is the same in both). `h` is row-major nv × nv.
+pub fn dynamics_to_mujoco(model: &Model, q: &[f64], qd: &[f64], h: &[f64], c: &[f64], qdd: &[f64], passive: &[f64]) -> Result<MujocoDynamics, StateError> {
     let nv = model.nv;
     check_len("mass matrix", nv * nv, h.len())?;
     check_len("bias forces", nv, c.len())?;
     check_len("qacc", nv, qdd.len())?;
+    check_len("passive forces", nv, passive.len())?;
     let t = velocity_map(model, q)?;
     let ti = velocity_map_inverse(model, q)?;
     let rate = velocity_map_rate(model, q, qd)?;
@@ -125,5 +128,6 @@ pub fn dynamics_to_mujoco(model: &Model, q: &[f64], qd: &[f64], h: &[f64], c: &[
     let mass_matrix = ti.transpose() * h * &ti;
     let bias_forces = ti.transpose() * DVector::from_column_slice(c) - &mass_matrix * &rate;
     let qacc = t * DVector::from_column_slice(qdd) + rate;
-    Ok(MujocoDynamics { mass_matrix, bias_forces, qacc })
+    let passive_forces = ti.transpose() * DVector::from_column_slice(passive);
+    Ok(MujocoDynamics { mass_matrix, bias_forces, qacc, passive_forces })
 }

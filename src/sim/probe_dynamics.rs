@@ -17,8 +17,12 @@ use std::process::ExitCode;
 use serde::{Deserialize, Serialize};
 
 use super::dynamics::{forward_dynamics, DynamicsError, ForwardDynamics, MassMatrixMode};
+use super::fluid::add_fluid_forces;
 use super::joint::joint_forces;
-use super::mjcf::{load_file, MjcfError};
+use super::kinematics::{body_velocities, forward_kinematics, Kinematics};
+use super::tendon::add_tendon_forces;
+use crate::spatial::Motion;
+use super::mjcf::{load_file_for_dynamics, MjcfError};
 use super::model::{JointType, Model};
 use super::mujoco_coords::{dynamics_to_mujoco, velocity_from_mujoco};
 use super::state::StateError;
@@ -85,6 +89,8 @@ pub struct DynamicsAnswer {
     pub bias_forces: Vec<f64>,
     /// qacc (nv).
     pub qacc: Vec<f64>,
+    /// `qfrc_passive` (nv): the passive forces in the solve.
+    pub passive_forces: Vec<f64>,
 }
 
 /// The dynamics of `model` at a MuJoCo state (module docs). `file` names the state's source in
@@ -107,24 +113,32 @@ pub fn dynamics_at(model: &Model, state: &MujocoState, file: &str) -> Result<Dyn
     }
     let q = &state.qpos;
     let qd = velocity_from_mujoco(model, q, &state.qvel).map_err(shape)?;
-    let tau = joint_forces(model, q, &qd, &vec![0.0; model.actuators.len()]);
+    let mut tau = joint_forces(model, q, &qd, &vec![0.0; model.actuators.len()]);
+    add_tendon_forces(model, q, &qd, &mut tau);
+    let mut kin = Kinematics::new(model);
+    forward_kinematics(model, q, &mut kin).map_err(shape)?;
+    let mut cvel = vec![Motion::zero(); model.links.len()];
+    body_velocities(model, &kin, &qd, &mut cvel).map_err(shape)?;
+    add_fluid_forces(model, &kin, &cvel, &mut tau);
     let mut data = ForwardDynamics::new(model);
     forward_dynamics(model, q, &qd, &tau, &[], MassMatrixMode::Refresh, &mut data)?;
-    let mj = dynamics_to_mujoco(model, q, &qd, &data.mass_matrix, &data.bias.bias, &data.qdd).map_err(shape)?;
+    let mj = dynamics_to_mujoco(model, q, &qd, &data.mass_matrix, &data.bias.bias, &data.qdd, &tau).map_err(shape)?;
     let finite = |name, v: &[f64]| if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(DynamicsProbeError::NonFiniteOutput(name)) };
     finite("mass_matrix", mj.mass_matrix.as_slice())?;
     finite("bias_forces", mj.bias_forces.as_slice())?;
     finite("qacc", mj.qacc.as_slice())?;
+    finite("passive_forces", mj.passive_forces.as_slice())?;
     Ok(DynamicsAnswer {
         mass_matrix: mj.mass_matrix.row_iter().map(|r| r.iter().copied().collect()).collect(),
         bias_forces: mj.bias_forces.as_slice().to_vec(),
         qacc: mj.qacc.as_slice().to_vec(),
+        passive_forces: mj.passive_forces.as_slice().to_vec(),
     })
 }
 
 /// Loads both files and returns the answer as JSON.
 pub fn run(model: &Path, state: &Path) -> Result<String, DynamicsProbeError> {
-    let m = load_file(model)?;
+    let m = load_file_for_dynamics(model)?;
     let file = state.display().to_string();
     let text = std::fs::read_to_string(state).map_err(|e| DynamicsProbeError::StateFile { file: file.clone(), reason: e.to_string() })?;
     let parsed: MujocoState = serde_json::from_str(&text).map_err(|e| DynamicsProbeError::StateFile { file: file.clone(), reason: e.to_string() })?;

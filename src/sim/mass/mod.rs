@@ -291,6 +291,8 @@ fn assemble_skeleton(
         contact: CONTACT,
         actuators: Vec::new(),
         muscles: Vec::new(),
+        tendons: Vec::new(),
+        medium: Default::default(),
         timestep: None,
         qpos0,
     };

@@ -20,6 +20,11 @@ pub(super) struct JointSpec {
     pub armature: f64,
     /// Limits in radians (hinge) or metres (slide), when limited.
     pub range: Option<(f64, f64)>,
+    /// `ref` (rad or m; hinge and slide): the joint position at the pose the file gives, so
+    /// MuJoCo's `qpos0`.
+    pub reference: f64,
+    /// `springref` (rad or m; hinge and slide): where the spring's force vanishes.
+    pub springref: f64,
 }
 
 impl JointSpec {
@@ -34,13 +39,16 @@ impl JointSpec {
             damping: 0.0,
             armature: 0.0,
             range: None,
+            reference: 0.0,
+            springref: 0.0,
         }
     }
 }
 
 /// Reads a `<joint>` (or, with `free_element`, a `<freejoint>`). `autolimits` is the compiler's
 /// flag: with it, `limited="auto"` (the default) means "limited iff a range is given".
-/// `ref` and `springref` are ignored: q = 0 is the pose the file gives and springs pull to 0.
+/// `ref` and `springref` have MuJoCo's meaning (hinge and slide): q = `ref` is the pose the file
+/// gives (MuJoCo's `qpos0`), and the spring −k·(q − `springref`) pulls toward `springref`.
 /// Errors: unknown type, zero axis, limited without range or with lower > upper, a limited
 /// ball joint (unsupported), negative passive parameters, bad numbers.
 pub(super) fn parse_joint<'a>(
@@ -76,12 +84,7 @@ pub(super) fn parse_joint<'a>(
         return Ok(JointSpec {
             name,
             kind,
-            anchor: Vector3::zeros(),
-            axis: Vector3::z(),
-            stiffness: 0.0,
-            damping: 0.0,
-            armature: 0.0,
-            range: None,
+            ..JointSpec::fixed()
         });
     }
     reader.reject_nonzero(el, "frictionloss")?;
@@ -147,10 +150,23 @@ pub(super) fn parse_joint<'a>(
             Some((r[0] * scale, r[1] * scale))
         }
     };
+    // MuJoCo reads ref and springref for every type but uses them for hinges and slides only.
+    let scale = if kind == JointType::Revolute {
+        angles.to_radians
+    } else {
+        1.0
+    };
+    let scalar = matches!(kind, JointType::Revolute | JointType::Prismatic);
+    let position = |name| -> Result<f64, MjcfError> {
+        Ok(if scalar { reader.number(el, name, 0.0)? * scale } else { 0.0 })
+    };
+    let (reference, springref) = (position("ref")?, position("springref")?);
     Ok(JointSpec {
         name,
         kind,
         anchor,
+        reference,
+        springref,
         axis: axis.normalize(),
         stiffness: reader.nonnegative(el, "stiffness", 0.0)?,
         damping: reader.nonnegative(el, "damping", 0.0)?,

@@ -57,7 +57,9 @@ mod error;
 mod geom;
 pub(crate) mod inertia;
 mod joint;
+mod option;
 mod orientation;
+mod tendon;
 
 use std::path::Path;
 
@@ -66,19 +68,39 @@ use roxmltree::Node;
 
 pub use builtin::BuiltinModel;
 pub use error::{MjcfError, MjcfErrorKind};
+pub use option::Integrator;
 
 use self::attrs::{Defaults, Element, Reader, Source, ACTUATOR_TAGS, MAIN_CLASS};
 use self::geom::parse_geom;
 use self::inertia::{combine, MassPart};
 use self::joint::{parse_joint, JointSpec};
+use self::option::{read_option, Options};
 use self::orientation::{orientation, AngleConvention};
+use self::tendon::parse_tendons;
 use crate::sim::model::{
     Actuator, BodyInertia, ContactParams, Joint, JointType, Link, Model, Shape,
 };
 
-/// Loads a model from MJCF text. `source_name` is used in error messages only (a file name,
-/// or a description such as "built-in hopper").
+/// What a loaded model is for, which decides whether `<option integrator>` may name an
+/// integrator other than ours.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Purpose {
+    /// Stepping it with the simulator (semi-implicit Euler): any other integrator is refused.
+    Simulation,
+    /// Evaluating its continuous-time dynamics only (mass matrix, bias and passive forces, q̈,
+    /// as `shac probe dynamics` does), which no integrator changes: every integrator is
+    /// accepted.
+    Dynamics,
+}
+
+/// Loads a model from MJCF text for simulation. `source_name` is used in error messages only
+/// (a file name, or a description such as "built-in hopper").
 pub fn load_str(xml: &str, source_name: &str) -> Result<Model, MjcfError> {
+    load_str_for(xml, source_name, Purpose::Simulation)
+}
+
+/// Loads a model from MJCF text for `purpose`.
+pub fn load_str_for(xml: &str, source_name: &str, purpose: Purpose) -> Result<Model, MjcfError> {
     let options = roxmltree::ParsingOptions {
         allow_dtd: false,
         ..Default::default()
@@ -108,11 +130,22 @@ pub fn load_str(xml: &str, source_name: &str) -> Result<Model, MjcfError> {
         defaults: Defaults::collect(&src, root)?,
     };
     let mut builder = Builder::new(reader, root)?;
+    if let (Purpose::Simulation, Some(pos)) = (purpose, builder.options.foreign_integrator) {
+        return Err(builder.reader.src.error_at(
+            pos,
+            MjcfErrorKind::Unsupported(format!(
+                "integrator {:?}: the simulator steps with semi-implicit Euler (\"Euler\"); \
+                 `shac probe dynamics` accepts the model, as no integrator changes the dynamics",
+                builder.options.integrator
+            )),
+        ));
+    }
     for section in root.children().filter(Node::is_element) {
         match section.tag_name().name() {
             "worldbody" => builder.world(section)?,
             "actuator" | "compiler" | "option" | "default" | "size" | "visual" | "asset"
-            | "statistic" | "custom" | "contact" | "sensor" | "keyframe" | "extension" => {}
+            | "statistic" | "custom" | "contact" | "sensor" | "keyframe" | "extension"
+            | "tendon" => {}
             other => {
                 return Err(unsupported_element(
                     &builder.reader.src,
@@ -123,14 +156,28 @@ pub fn load_str(xml: &str, source_name: &str) -> Result<Model, MjcfError> {
             }
         }
     }
+    for section in root.children().filter(|n| n.has_tag_name("tendon")) {
+        let tendons = parse_tendons(&builder.reader, section, &builder.links, builder.compiler.autolimits)?;
+        builder.tendons.extend(tendons);
+    }
     for section in root.children().filter(|n| n.has_tag_name("actuator")) {
         builder.actuators(section)?;
     }
     builder.finish(root)
 }
 
-/// Loads a model from an MJCF file; errors name the path.
+/// Loads a model from an MJCF file for simulation; errors name the path.
 pub fn load_file(path: impl AsRef<Path>) -> Result<Model, MjcfError> {
+    load_file_for(path, Purpose::Simulation)
+}
+
+/// Loads a model from an MJCF file to evaluate its dynamics ([`Purpose::Dynamics`]).
+pub fn load_file_for_dynamics(path: impl AsRef<Path>) -> Result<Model, MjcfError> {
+    load_file_for(path, Purpose::Dynamics)
+}
+
+/// Loads a model from an MJCF file for `purpose`; errors name the path.
+pub fn load_file_for(path: impl AsRef<Path>, purpose: Purpose) -> Result<Model, MjcfError> {
     let path = path.as_ref();
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| MjcfError {
@@ -139,7 +186,7 @@ pub fn load_file(path: impl AsRef<Path>) -> Result<Model, MjcfError> {
         column: 0,
         kind: MjcfErrorKind::Io(e.to_string()),
     })?;
-    load_str(&text, &name)
+    load_str_for(&text, &name, purpose)
 }
 
 fn unsupported_element(src: &Source, node: Node, element: &str, parent: &str) -> MjcfError {
@@ -176,9 +223,9 @@ struct Compiler {
 struct Builder<'a, 'input> {
     reader: Reader<'a, 'input>,
     compiler: Compiler,
-    gravity: Vector3<f64>,
-    timestep: Option<f64>,
+    options: Options,
     links: Vec<Link>,
+    tendons: Vec<crate::sim::tendon::Tendon>,
     /// The MJCF body element of each link (for error positions).
     link_nodes: Vec<Node<'a, 'input>>,
     qpos0: Vec<f64>,
@@ -223,40 +270,23 @@ impl<'a, 'input> Builder<'a, 'input> {
             settotalmass: None,
             inertia_groups: (0.0, 5.0),
         };
-        let mut gravity = Vector3::new(0.0, 0.0, -9.81);
-        let mut timestep = None;
+        let mut options = Options::default();
         for node in root.children().filter(Node::is_element) {
-            let el = reader.element(node, &[], MAIN_CLASS)?;
             match node.tag_name().name() {
-                "compiler" => read_compiler(&reader, &el, &mut compiler)?,
-                "option" => {
-                    if let Some(g) = reader.array::<3>(&el, "gravity")? {
-                        gravity = Vector3::from(g);
-                    }
-                    if let Some(raw) = reader.raw(&el, "timestep") {
-                        let t = reader.numbers(&raw, 1, 1)?[0];
-                        if t <= 0.0 {
-                            return Err(reader.error(
-                                &raw,
-                                MjcfErrorKind::BadNumber {
-                                    attribute: "timestep".into(),
-                                    value: raw.value.into(),
-                                    expected: "must be positive".into(),
-                                },
-                            ));
-                        }
-                        timestep = Some(t);
-                    }
+                "compiler" => {
+                    let el = reader.element(node, &[], MAIN_CLASS)?;
+                    read_compiler(&reader, &el, &mut compiler)?
                 }
+                "option" => read_option(&reader, node, &mut options)?,
                 _ => {}
             }
         }
         Ok(Builder {
             reader,
             compiler,
-            gravity,
-            timestep,
+            options,
             links: Vec::new(),
+            tendons: Vec::new(),
             link_nodes: Vec::new(),
             qpos0: Vec::new(),
             nv: 0,
@@ -505,10 +535,18 @@ impl<'a, 'input> Builder<'a, 'input> {
                             UnitQuaternion::identity(),
                         ),
                     };
-                    let q0 = match kind {
-                        JointType::Ball => vec![1.0, 0.0, 0.0, 0.0],
-                        JointType::Fixed => vec![],
-                        _ => vec![0.0],
+                    // q = ref is the file's pose: the joint moves by q − ref, so X_J(−ref) is
+                    // folded into x_pj (a rotation about, or a translation along, the axis
+                    // commutes with the joint's own motion).
+                    let (x_pj, q0) = match kind {
+                        JointType::Ball => (x_pj, vec![1.0, 0.0, 0.0, 0.0]),
+                        JointType::Fixed => (x_pj, vec![]),
+                        JointType::Revolute => {
+                            let axis = nalgebra::Unit::new_normalize(spec.axis);
+                            let undo = UnitQuaternion::from_axis_angle(&axis, -spec.reference);
+                            (x_pj * undo, vec![spec.reference])
+                        }
+                        _ => (x_pj * Translation3::from(-spec.reference * spec.axis), vec![spec.reference]),
                     };
                     (x_pj, q0)
                 }
@@ -547,7 +585,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                 stiffness: spec.stiffness,
                 damping: spec.damping,
                 armature: spec.armature,
-                target: 0.0,
+                target: spec.springref,
                 range: spec.range,
                 limit_ke: 0.0,
                 limit_kd: 0.0,
@@ -693,11 +731,23 @@ impl<'a, 'input> Builder<'a, 'input> {
                 link.inertia.inertia *= scale;
             }
         }
+        let o = &self.options;
+        for link in &mut self.links {
+            let j = &mut link.joint;
+            j.stiffness *= if o.no_springs { 0.0 } else { 1.0 };
+            j.damping *= if o.no_dampers { 0.0 } else { 1.0 };
+            j.range = j.range.filter(|_| !o.no_limits);
+        }
+        for t in &mut self.tendons {
+            t.stiffness *= if o.no_springs { 0.0 } else { 1.0 };
+            t.damping *= if o.no_dampers { 0.0 } else { 1.0 };
+            t.range = t.range.filter(|_| !o.no_limits);
+        }
         Ok(Model {
             nq: self.qpos0.len(),
             nv: self.nv,
             links: self.links,
-            gravity: self.gravity,
+            gravity: o.gravity,
             contacts: Vec::new(),
             contact: ContactParams {
                 ke: 0.0,
@@ -707,7 +757,13 @@ impl<'a, 'input> Builder<'a, 'input> {
             },
             actuators: self.actuators,
             muscles: Vec::new(),
-            timestep: self.timestep,
+            tendons: self.tendons,
+            medium: crate::sim::fluid::Medium {
+                density: o.density,
+                viscosity: o.viscosity,
+                wind: o.wind,
+            },
+            timestep: o.timestep,
             qpos0: self.qpos0,
         })
     }
