@@ -77,6 +77,8 @@ use self::joint::{parse_joint, JointSpec};
 use self::option::{read_option, Options};
 use self::orientation::{orientation, AngleConvention};
 use self::tendon::parse_tendons;
+use crate::sim::fluid::MJ_MINVAL;
+use crate::spatial::skew;
 use crate::sim::model::{
     Actuator, BodyInertia, ContactParams, Joint, JointType, Link, Model, Shape,
 };
@@ -163,7 +165,29 @@ pub fn load_str_for(xml: &str, source_name: &str, purpose: Purpose) -> Result<Mo
     for section in root.children().filter(|n| n.has_tag_name("actuator")) {
         builder.actuators(section)?;
     }
-    builder.finish(root)
+    let model = builder.finish(root)?;
+    if purpose == Purpose::Simulation {
+        refuse_unstepped_passive_forces(&model, &doc, source_name, root)?;
+    }
+    Ok(model)
+}
+
+/// The simulator's substep does not yet apply fluid or tendon forces (only the dynamics probe
+/// does): refuses, for simulation, a model that has them rather than step it without.
+fn refuse_unstepped_passive_forces(model: &Model, doc: &roxmltree::Document, name: &str, root: Node) -> Result<(), MjcfError> {
+    let src = Source { name, doc };
+    let find = |tag: &str| root.descendants().find(|n| n.has_tag_name(tag)).unwrap_or(root);
+    if model.medium.is_active() {
+        return Err(src.error_node(find("option"), MjcfErrorKind::Unsupported(
+            "fluid forces (density or viscosity) in simulation: only `shac probe dynamics` evaluates them".into(),
+        )));
+    }
+    if model.tendons.iter().any(|t| t.stiffness != 0.0 || t.damping != 0.0) {
+        return Err(src.error_node(find("tendon"), MjcfErrorKind::Unsupported(
+            "tendon stiffness or damping in simulation: only `shac probe dynamics` evaluates them".into(),
+        )));
+    }
+    Ok(())
 }
 
 /// Loads a model from an MJCF file for simulation; errors name the path.
@@ -228,6 +252,8 @@ struct Builder<'a, 'input> {
     tendons: Vec<crate::sim::tendon::Tendon>,
     /// The MJCF body element of each link (for error positions).
     link_nodes: Vec<Node<'a, 'input>>,
+    /// Whether each link is the last of a body with joints (the one holding its mass).
+    jointed_body_last: Vec<bool>,
     qpos0: Vec<f64>,
     nv: usize,
     actuators: Vec<Actuator>,
@@ -288,6 +314,7 @@ impl<'a, 'input> Builder<'a, 'input> {
             links: Vec::new(),
             tendons: Vec::new(),
             link_nodes: Vec::new(),
+            jointed_body_last: Vec::new(),
             qpos0: Vec::new(),
             nv: 0,
             actuators: Vec::new(),
@@ -508,7 +535,8 @@ impl<'a, 'input> Builder<'a, 'input> {
         inertia: BodyInertia,
         shapes: Vec<Shape>,
     ) -> (usize, Isometry3<f64>) {
-        if joints.is_empty() {
+        let jointed = !joints.is_empty();
+        if !jointed {
             joints.push(JointSpec::fixed());
         }
         let last_anchor = joints.last().map_or(Vector3::zeros(), |j| j.anchor);
@@ -601,6 +629,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                 shapes: link_shapes,
             });
             self.link_nodes.push(node);
+            self.jointed_body_last.push(jointed && k + 1 == n);
             link_parent = Some(self.links.len() - 1);
         }
         (self.links.len() - 1, to_last)
@@ -702,6 +731,66 @@ impl<'a, 'input> Builder<'a, 'input> {
         Ok(())
     }
 
+    /// MuJoCo's compiler check "mass and inertia of moving bodies must be larger than
+    /// mjMINVAL": every body with joints, together with the bodies welded to it (no joints of
+    /// their own, recursively), must have a mass and principal moments about its centre of mass
+    /// of at least `mjMINVAL` = 1e-15 (else the mass matrix is singular).
+    fn check_moving_bodies(&self) -> Result<(), MjcfError> {
+        let n = self.links.len();
+        // Composite of each link with its welded descendants: mass, first moment, and the
+        // second moment about the link origin, all in the link frame.
+        let mut composite: Vec<(f64, Vector3<f64>, Matrix3<f64>)> = self
+            .links
+            .iter()
+            .map(|l| {
+                let i = &l.inertia;
+                let c = i.com;
+                let origin = i.inertia + i.mass * (c.norm_squared() * Matrix3::identity() - c * c.transpose());
+                (i.mass, i.mass * c, origin)
+            })
+            .collect();
+        for k in (0..n).rev() {
+            let link = &self.links[k];
+            if let (JointType::Fixed, Some(p)) = (link.joint.kind, link.parent) {
+                let (m, h, i) = composite[k];
+                let (r, t) = (link.x_pj.rotation.to_rotation_matrix().into_inner(), link.x_pj.translation.vector);
+                // Carry (m, h, I_origin) from link k's frame to its parent's: rotate, then shift.
+                let (h_r, i_r) = (r * h, r * i * r.transpose());
+                let shifted = i_r + m * (t.norm_squared() * Matrix3::identity() - t * t.transpose())
+                    - (skew(&t) * skew(&h_r) + skew(&h_r) * skew(&t));
+                let entry = &mut composite[p];
+                entry.0 += m;
+                entry.1 += h_r + m * t;
+                entry.2 += shifted;
+            }
+        }
+        for (k, link) in self.links.iter().enumerate() {
+            if !self.jointed_body_last[k] {
+                continue;
+            }
+            let (m, h, i) = composite[k];
+            let small = if m < MJ_MINVAL {
+                true
+            } else {
+                let c = h / m;
+                let about_com = i - m * (c.norm_squared() * Matrix3::identity() - c * c.transpose());
+                nalgebra::SymmetricEigen::new(about_com).eigenvalues.iter().any(|&x| x < MJ_MINVAL)
+            };
+            if small {
+                return Err(self.reader.src.error_node(
+                    self.link_nodes[k],
+                    MjcfErrorKind::Invalid(format!(
+                        "body \"{}\" moves but its mass ({m:e} kg) or a principal moment of inertia, with the \
+                         bodies welded to it, is below mjMINVAL = 1e-15 (MuJoCo refuses it too; the mass \
+                         matrix would be singular)",
+                        link.name
+                    )),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn finish(mut self, root: Node) -> Result<Model, MjcfError> {
         let src = self.reader.src;
         for (i, link) in self.links.iter().enumerate() {
@@ -716,6 +805,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                 ));
             }
         }
+        self.check_moving_bodies()?;
         if let Some(target) = self.compiler.settotalmass.filter(|&m| m > 0.0) {
             let total: f64 =
                 self.links.iter().map(|l| l.inertia.mass).sum::<f64>() + self.static_mass;
@@ -832,6 +922,36 @@ fn read_compiler<'a>(
     Ok(())
 }
 
+/// MuJoCo's compiler checks on an `<inertial>` tensor (user_objects.cc, `mjCBody`/`mjCInertial`):
+/// positive eigenvalues (for `fullinertia`), and the triangle inequality A + B ≥ C on the
+/// principal moments, without which no rigid mass distribution has them.
+fn check_principal_moments(reader: &Reader, node: Node, inertia: &Matrix3<f64>) -> Result<(), MjcfError> {
+    let body = node.parent_element().and_then(|b| b.attribute("name")).unwrap_or("");
+    let e = nalgebra::SymmetricEigen::new(*inertia).eigenvalues;
+    if e.iter().any(|&x| x <= 0.0) && e.iter().any(|&x| x != 0.0) && node.has_attribute("fullinertia") {
+        return Err(reader.src.error_node(
+            node,
+            MjcfErrorKind::Invalid(format!(
+                "body \"{body}\": fullinertia must have positive eigenvalues (they are {:.6e}, {:.6e}, {:.6e})",
+                e[0], e[1], e[2]
+            )),
+        ));
+    }
+    for (a, b, c) in [(0, 1, 2), (0, 2, 1), (1, 2, 0)] {
+        if e[a] + e[b] < e[c] {
+            return Err(reader.src.error_node(
+                node,
+                MjcfErrorKind::Invalid(format!(
+                    "body \"{body}\": the principal moments {:.6e}, {:.6e}, {:.6e} violate the triangle \
+                     inequality A + B >= C (no mass distribution has them)",
+                    e[0], e[1], e[2]
+                )),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// `<inertial>`: mass, centre and tensor in the body frame. `fullinertia` is (Ixx Iyy Izz Ixy
 /// Ixz Iyz) in the body axes and excludes an orientation; `diaginertia` gives principal moments
 /// along the inertial frame's axes.
@@ -891,6 +1011,7 @@ fn read_inertial<'a>(
         }
         (None, None) => return Err(reader.missing(&el, "diaginertia")),
     };
+    check_principal_moments(reader, node, &inertia)?;
     Ok(BodyInertia { mass, com, inertia })
 }
 

@@ -278,8 +278,8 @@ fn errors_name_the_line_and_the_reason() {
             4,
         ),
         (
-            model("<tendon/>", ""),
-            |k| matches!(k, K::UnsupportedElement { .. }),
+            model("<tendon><spatial/></tendon>", ""),
+            |k| matches!(k, K::Unsupported(_)),
             2,
         ),
         (
@@ -374,5 +374,136 @@ fn overflowing_axes_and_quaternions_are_errors() {
             matches!(kind, MjcfErrorKind::BadOrientation { .. }),
             "{kind:?}"
         );
+    }
+}
+
+#[test]
+fn joint_ref_is_qpos0_and_springref_the_spring_target() {
+    // A hinge with ref 30° and springref 10°: q = ref is the file's pose, so the body frame at
+    // q = ref equals the one a ref-free file gives at q = 0; the spring pulls toward springref.
+    let body = |attrs: &str| {
+        model(
+            "",
+            &format!(
+                r#"<body pos="0 0 1"><joint name="h" axis="0 1 0" stiffness="2" {attrs}/><geom size="0.1" pos="0.3 0 0"/>
+                   <body pos="0.5 0 0"><joint type="slide" axis="1 0 0" {attrs}/><geom size="0.1"/></body></body>"#
+            ),
+        )
+    };
+    let with_ref = load(&body(r#"ref="30" springref="10""#)).unwrap();
+    let plain = load(&body("")).unwrap();
+    let (r, s) = (30f64.to_radians(), 10f64.to_radians());
+    assert_eq!(with_ref.qpos0, vec![r, 30.0]);
+    assert_relative_eq!(with_ref.links[0].joint.target, s, max_relative = 1e-15);
+    assert_relative_eq!(with_ref.links[1].joint.target, 10.0, max_relative = 1e-15);
+    let frames = |m: &Model, q: &[f64]| {
+        let mut kin = crate::sim::kinematics::Kinematics::<f64>::new(m);
+        crate::sim::kinematics::forward_kinematics(m, q, &mut kin).unwrap();
+        kin.pose
+    };
+    for (q_ref, q_plain) in [([r, 30.0], [0.0, 0.0]), ([r + 0.4, 29.5], [0.4, -0.5])] {
+        for (a, b) in frames(&with_ref, &q_ref).iter().zip(frames(&plain, &q_plain)) {
+            assert_relative_eq!(a.rot, b.rot, epsilon = 1e-12);
+            assert_relative_eq!(a.pos, b.pos, epsilon = 1e-12);
+        }
+    }
+}
+
+#[test]
+fn option_and_flags_have_their_effect() {
+    let world = r#"<body><joint damping="1" stiffness="2" range="-1 1"/><geom size="0.1"/></body>"#;
+    let m = load(&model(
+        r#"<option timestep="0.005" density="1.2" viscosity="2e-5" wind="1 2 3" gravity="0 0 -3" iterations="50" solver="PGS">
+             <flag gravity="disable" spring="disable" energy="enable"/></option>"#,
+        world,
+    ))
+    .unwrap();
+    assert_eq!(m.gravity, Vector3::zeros());
+    assert_eq!(m.timestep, Some(0.005));
+    assert_eq!(m.medium.density, 1.2);
+    assert_eq!(m.medium.viscosity, 2e-5);
+    assert_eq!(m.medium.wind, Vector3::new(1.0, 2.0, 3.0));
+    assert_eq!((m.links[0].joint.stiffness, m.links[0].joint.damping), (0.0, 1.0));
+    let m = load(&model(r#"<option><flag damper="disable" limit="disable"/></option>"#, world)).unwrap();
+    assert_eq!((m.links[0].joint.stiffness, m.links[0].joint.damping, m.links[0].joint.range), (2.0, 0.0, None));
+}
+
+#[test]
+fn option_refusals_name_the_attribute() {
+    let world = r#"<body><joint/><geom size="0.1"/></body>"#;
+    for (head, needle) in [
+        (r#"<option bogus="1"/>"#, "attribute \"bogus\" of <option>"),
+        (r#"<option><flag bogus="disable"/></option>"#, "attribute \"bogus\" of <flag>"),
+        (r#"<option><flag actuation="disable"/></option>"#, "actuation"),
+        (r#"<option><flag override="enable"/></option>"#, "override"),
+        (r#"<option><flag gravity="off"/></option>"#, "enable or disable"),
+        (r#"<option density="-1"/>"#, "must not be negative"),
+        (r#"<option integrator="RK4"/>"#, "integrator Rk4"),
+    ] {
+        let e = load(&model(head, world)).unwrap_err();
+        assert_eq!(e.line, 2, "{e}");
+        assert!(e.to_string().contains(needle), "{head}: {e}");
+    }
+    // The dynamics (no stepping) accept every integrator.
+    let xml = model(r#"<option integrator="implicitfast"/>"#, world);
+    assert!(load_str_for(&xml, "test.xml", Purpose::Dynamics).is_ok());
+}
+
+#[test]
+fn fixed_tendons_are_read_and_checked() {
+    let head = r#"<default><tendon stiffness="3"/></default>"#;
+    let world = r#"<body><joint name="a" springref="20"/><geom size="0.1"/>
+                     <body><joint name="b" type="slide"/><joint name="c" type="ball"/><geom size="0.1"/></body></body>"#;
+    let with = |tendon: &str| format!("<mujoco>{head}<worldbody>{world}</worldbody><tendon>{tendon}</tendon></mujoco>");
+    let m = load(&with(
+        r#"<fixed name="t" damping="0.5" range="-1 1" limited="true"><joint joint="a" coef="2"/><joint joint="b" coef="-1"/></fixed>
+           <fixed springlength="0.1 0.3"><joint joint="b" coef="1"/></fixed>"#,
+    ))
+    .unwrap();
+    let t = &m.tendons[0];
+    assert_eq!((t.stiffness, t.damping, t.range), (3.0, 0.5, Some((-1.0, 1.0))));
+    assert_eq!(t.joints.len(), 2);
+    // Default spring length: the length at the joints' springref, 2·20°.
+    let l0 = 2.0 * 20f64.to_radians();
+    assert_relative_eq!(t.lengthspring.0, l0, max_relative = 1e-15);
+    assert_eq!(m.tendons[1].lengthspring, (0.1, 0.3));
+    for (tendon, needle) in [
+        (r#"<fixed><joint joint="z" coef="1"/></fixed>"#, "no joint named \"z\""),
+        (r#"<fixed><joint joint="c" coef="1"/></fixed>"#, "hinge and slide"),
+        (r#"<spatial><site site="s"/></spatial>"#, "spatial tendons"),
+        (r#"<fixed frictionloss="1"><joint joint="a" coef="1"/></fixed>"#, "frictionloss"),
+        (r#"<fixed springlength="0.3 0.1"><joint joint="a" coef="1"/></fixed>"#, "lower must not exceed upper"),
+    ] {
+        let e = load(&with(tendon)).unwrap_err();
+        assert!(e.to_string().contains(needle), "{tendon}: {e}");
+    }
+}
+
+#[test]
+fn inertia_is_checked_as_mujocos_compiler_does() {
+    // The cases and verdicts were measured with MuJoCo 4.0.1's compiler.
+    let ok = [
+        r#"<body><joint/><inertial pos="0 0 0" mass="1" diaginertia="1 1 2"/></body>"#,
+        r#"<body><joint/><body pos="1 0 0"><geom size="0.1"/></body></body>"#,
+        r#"<body><joint/><geom size="0.1"/><body/></body>"#,
+        r#"<body><body><joint/><geom size=".1"/></body></body>"#,
+    ];
+    for world in ok {
+        load(&model("", world)).unwrap_or_else(|e| panic!("{world}: {e}"));
+    }
+    let refused = [
+        (r#"<body name="b"><joint/><inertial pos="0 0 0" mass="1" diaginertia="1 1 3"/></body>"#, "triangle"),
+        (r#"<body name="b"><inertial pos="0 0 0" mass="1" diaginertia="1 1 3"/></body>"#, "triangle"),
+        (r#"<body name="b"><joint/><inertial pos="0 0 0" mass="1" fullinertia="1 1 1 2 0 0"/></body>"#, "positive eigenvalues"),
+        (r#"<body name="b"><joint/><inertial pos="0 0 0" mass="1" fullinertia="1 1 3 0 0 0"/></body>"#, "triangle"),
+        (r#"<body name="b"><joint/><inertial pos="0 0 0" mass="1e-16" diaginertia="1 1 1"/></body>"#, "mjMINVAL"),
+        (r#"<body name="b"><joint/><inertial pos="0 0 0" mass="1" diaginertia="0 0 0"/></body>"#, "mjMINVAL"),
+        (r#"<body name="b"><joint/><body pos="1 0 0"><joint/><geom size="0.1"/></body></body>"#, "mjMINVAL"),
+        (r#"<body name="b"><joint/><body pos="1 0 0"><inertial pos="0 0 0" mass="1" diaginertia="0 0 0"/></body></body>"#, "mjMINVAL"),
+    ];
+    for (world, needle) in refused {
+        let e = load(&model("", world)).unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains(needle) && text.contains("body \"b\"") && e.line == 4, "{world}: {text}");
     }
 }
