@@ -9,6 +9,7 @@ use std::collections::HashMap;
 use roxmltree::{Document, Node};
 
 use super::error::{MjcfError, MjcfErrorKind};
+use super::include::SourceMap;
 
 /// The actuator elements: MuJoCo keeps one actuator default per class that all of them set.
 pub(super) const ACTUATOR_TAGS: &[&str] = &[
@@ -28,11 +29,17 @@ pub(super) const ACTUATOR_TAGS: &[&str] = &[
 pub(super) struct Source<'a, 'input> {
     pub name: &'a str,
     pub doc: &'a Document<'input>,
+    /// For a text expanded from `<include>`s: where each byte came from.
+    pub map: Option<&'a SourceMap>,
 }
 
 impl<'a, 'input> Source<'a, 'input> {
-    /// An error at byte offset `pos` of the text.
+    /// An error at byte offset `pos` of the text (of the file it came from, with includes).
     pub fn error_at(&self, pos: usize, kind: MjcfErrorKind) -> MjcfError {
+        if let Some(map) = self.map {
+            let (name, line, column) = map.locate(pos);
+            return MjcfError { source_name: name.to_string(), line, column, kind };
+        }
         let p = self.doc.text_pos_at(pos);
         MjcfError {
             source_name: self.name.to_string(),

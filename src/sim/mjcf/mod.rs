@@ -6,24 +6,28 @@
 //!   `inertiagrouprange`, `coordinate="local"`. Attributes that would change the physics in ways
 //!   not supported here (`coordinate="global"`, `balanceinertia`, `boundmass`, `boundinertia`,
 //!   `discardvisual`, `alignfree`) are errors.
-//! - `<option>`: `gravity` (default (0, 0, −9.81) m/s²) and `timestep`; the rest is ignored
-//!   (our integrator is our own).
+//! - `<option>` and `<flag>`: every attribute has its effect or is refused (module `option`):
+//!   `gravity` (default (0, 0, −9.81) m/s²), `timestep`, `density`/`viscosity`/`wind` (fluid
+//!   forces, `sim::fluid`), `integrator` (refused for simulation unless Euler, see [`Purpose`]).
 //! - `<default>` classes, nested, selected by `class` and by a body's `childclass`, for joints,
 //!   geoms and actuators.
 //! - `<worldbody>` and nested `<body>` with `pos` and one orientation (`quat` w x y z,
 //!   `axisangle`, `euler`, `xyaxes`, `zaxis`). A body without joints on the world is static;
 //!   one without joints on a moving body is welded to it (a [`JointType::Fixed`] link).
 //! - `<joint>` (free, ball, hinge, slide: `pos`, `axis`, `range`, `limited`, `stiffness`,
-//!   `damping`, `armature`) and `<freejoint/>`. `ref` and `springref` are ignored: q = 0 is the
-//!   pose the file gives, and springs pull toward 0. A free joint's `pos` is ignored, as in
-//!   MuJoCo. Limited ball joints are not supported.
+//!   `damping`, `armature`, `ref`, `springref`) and `<freejoint/>`. As in MuJoCo, q = `ref` is
+//!   the pose the file gives (`qpos0`; the joint's motion q − ref is folded into `x_pj`), and
+//!   springs pull toward `springref`. A free joint's `pos` is ignored, as in MuJoCo. Limited
+//!   ball joints are not supported.
 //! - `<geom>`: sphere, capsule and cylinder (`size` with `fromto`, or with `pos`/orientation and
 //!   a half-length), box, ellipsoid; `density` (default 1000 kg/m³) or `mass`; `group`. Planes
 //!   only on static bodies. Mass and inertia follow MuJoCo's compiler exactly (module `inertia`).
 //!   Cylinders and ellipsoids have no [`crate::sim::model::ShapeKind`], so they add inertia
 //!   but no shape.
 //! - `<inertial>` (`pos`, orientation, `mass`, `diaginertia` or `fullinertia`), used unless
-//!   `inertiafromgeom="true"` (an inertial that is discarded is not read).
+//!   `inertiafromgeom="true"` (an inertial that is discarded is not read), checked as MuJoCo's
+//!   compiler does (positive eigenvalues, triangle inequality); every moving body, with the
+//!   bodies welded to it, must have mass and principal moments of at least mjMINVAL.
 //! - `<actuator>`: `<motor joint gear>`, and `<general>` with the motor's gain and bias
 //!   (the gain `gainprm[0]` is folded into the gear); only the first gear entry acts on a joint.
 //!   Control ranges are ignored (the tasks clip their actions).
@@ -46,15 +50,17 @@
 //!
 //! The ground is off in a loaded model: `contacts` is empty, and the contact and limit penalty
 //! parameters (not MJCF's) are 0. A task that wants the ground derives the points from the
-//! shapes with the contact module's rule (dflex's, spec §3.8: sphere centres, capsule end
+//! shapes with the contact module's rule (dflex's `Model.collide`: sphere centres, capsule end
 //! points, box corners) and sets the parameters.
 //!
-//! Errors name the source, the line and column, and the reason; no input panics.
+//! Errors name the source (the included file, for text from an `<include>`), the line and
+//! column, and the reason; no input panics.
 
 mod attrs;
 mod builtin;
 mod error;
 mod geom;
+mod include;
 pub(crate) mod inertia;
 mod joint;
 mod option;
@@ -101,25 +107,27 @@ pub fn load_str(xml: &str, source_name: &str) -> Result<Model, MjcfError> {
     load_str_for(xml, source_name, Purpose::Simulation)
 }
 
-/// Loads a model from MJCF text for `purpose`.
+/// Loads a model from MJCF text for `purpose`. `<include>` needs a file to be relative to, so
+/// it is an error here ([`load_file`] expands it).
 pub fn load_str_for(xml: &str, source_name: &str, purpose: Purpose) -> Result<Model, MjcfError> {
-    let options = roxmltree::ParsingOptions {
-        allow_dtd: false,
-        ..Default::default()
-    };
-    let doc = roxmltree::Document::parse_with_options(xml, options).map_err(|e| {
-        let p = e.pos();
-        MjcfError {
-            source_name: source_name.to_string(),
-            line: p.row,
-            column: p.col,
-            kind: MjcfErrorKind::Xml(e.to_string()),
-        }
-    })?;
+    load_expanded(xml, source_name, None, purpose)
+}
+
+/// Loads MJCF text whose includes, if it came from a file, are expanded (`map`: where each
+/// byte came from).
+fn load_expanded(xml: &str, source_name: &str, map: Option<&include::SourceMap>, purpose: Purpose) -> Result<Model, MjcfError> {
+    let doc = include::parse(xml, source_name)?;
     let src = Source {
         name: source_name,
         doc: &doc,
+        map,
     };
+    if let Some(node) = doc.descendants().find(|n| n.has_tag_name("include")) {
+        return Err(src.error_node(
+            node,
+            MjcfErrorKind::Unsupported("<include> in a model given as text (load it from its file: paths are relative to the including file)".into()),
+        ));
+    }
     let root = doc.root_element();
     if !root.has_tag_name("mujoco") {
         return Err(src.error_node(
@@ -167,15 +175,14 @@ pub fn load_str_for(xml: &str, source_name: &str, purpose: Purpose) -> Result<Mo
     }
     let model = builder.finish(root)?;
     if purpose == Purpose::Simulation {
-        refuse_unstepped_passive_forces(&model, &doc, source_name, root)?;
+        refuse_unstepped_passive_forces(&model, &src, root)?;
     }
     Ok(model)
 }
 
 /// The simulator's substep does not yet apply fluid or tendon forces (only the dynamics probe
 /// does): refuses, for simulation, a model that has them rather than step it without.
-fn refuse_unstepped_passive_forces(model: &Model, doc: &roxmltree::Document, name: &str, root: Node) -> Result<(), MjcfError> {
-    let src = Source { name, doc };
+fn refuse_unstepped_passive_forces(model: &Model, src: &Source, root: Node) -> Result<(), MjcfError> {
     let find = |tag: &str| root.descendants().find(|n| n.has_tag_name(tag)).unwrap_or(root);
     if model.medium.is_active() {
         return Err(src.error_node(find("option"), MjcfErrorKind::Unsupported(
@@ -203,14 +210,8 @@ pub fn load_file_for_dynamics(path: impl AsRef<Path>) -> Result<Model, MjcfError
 /// Loads a model from an MJCF file for `purpose`; errors name the path.
 pub fn load_file_for(path: impl AsRef<Path>, purpose: Purpose) -> Result<Model, MjcfError> {
     let path = path.as_ref();
-    let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| MjcfError {
-        source_name: name.clone(),
-        line: 0,
-        column: 0,
-        kind: MjcfErrorKind::Io(e.to_string()),
-    })?;
-    load_str_for(&text, &name, purpose)
+    let (text, map) = include::expand_file(path)?;
+    load_expanded(&text, &path.display().to_string(), Some(&map), purpose)
 }
 
 fn unsupported_element(src: &Source, node: Node, element: &str, parent: &str) -> MjcfError {

@@ -12,6 +12,11 @@ fn load(xml: &str) -> Result<Model, MjcfError> {
     load_str(xml, "test.xml")
 }
 
+/// Loads for the dynamics ([`Purpose::Dynamics`]: any integrator, fluid and tendon forces).
+fn load_dynamics(xml: &str) -> Result<Model, MjcfError> {
+    load_str_for(xml, "test.xml", Purpose::Dynamics)
+}
+
 /// The error's kind and line, or a panic naming the unexpected success.
 fn error_of(xml: &str) -> (MjcfErrorKind, u32) {
     match load(xml) {
@@ -412,7 +417,7 @@ fn joint_ref_is_qpos0_and_springref_the_spring_target() {
 #[test]
 fn option_and_flags_have_their_effect() {
     let world = r#"<body><joint damping="1" stiffness="2" range="-1 1"/><geom size="0.1"/></body>"#;
-    let m = load(&model(
+    let m = load_dynamics(&model(
         r#"<option timestep="0.005" density="1.2" viscosity="2e-5" wind="1 2 3" gravity="0 0 -3" iterations="50" solver="PGS">
              <flag gravity="disable" spring="disable" energy="enable"/></option>"#,
         world,
@@ -423,6 +428,9 @@ fn option_and_flags_have_their_effect() {
     assert_eq!(m.medium.density, 1.2);
     assert_eq!(m.medium.viscosity, 2e-5);
     assert_eq!(m.medium.wind, Vector3::new(1.0, 2.0, 3.0));
+    // Until the substep applies fluid forces, simulation refuses them.
+    let e = load(&model(r#"<option density="1.2"/>"#, world)).unwrap_err();
+    assert!(e.line == 2 && e.to_string().contains("fluid"), "{e}");
     assert_eq!((m.links[0].joint.stiffness, m.links[0].joint.damping), (0.0, 1.0));
     let m = load(&model(r#"<option><flag damper="disable" limit="disable"/></option>"#, world)).unwrap();
     assert_eq!((m.links[0].joint.stiffness, m.links[0].joint.damping, m.links[0].joint.range), (2.0, 0.0, None));
@@ -455,7 +463,7 @@ fn fixed_tendons_are_read_and_checked() {
     let world = r#"<body><joint name="a" springref="20"/><geom size="0.1"/>
                      <body><joint name="b" type="slide"/><joint name="c" type="ball"/><geom size="0.1"/></body></body>"#;
     let with = |tendon: &str| format!("<mujoco>{head}<worldbody>{world}</worldbody><tendon>{tendon}</tendon></mujoco>");
-    let m = load(&with(
+    let m = load_dynamics(&with(
         r#"<fixed name="t" damping="0.5" range="-1 1" limited="true"><joint joint="a" coef="2"/><joint joint="b" coef="-1"/></fixed>
            <fixed springlength="0.1 0.3"><joint joint="b" coef="1"/></fixed>"#,
     ))
@@ -474,7 +482,7 @@ fn fixed_tendons_are_read_and_checked() {
         (r#"<fixed frictionloss="1"><joint joint="a" coef="1"/></fixed>"#, "frictionloss"),
         (r#"<fixed springlength="0.3 0.1"><joint joint="a" coef="1"/></fixed>"#, "lower must not exceed upper"),
     ] {
-        let e = load(&with(tendon)).unwrap_err();
+        let e = load_dynamics(&with(tendon)).unwrap_err();
         assert!(e.to_string().contains(needle), "{tendon}: {e}");
     }
 }
@@ -506,4 +514,37 @@ fn inertia_is_checked_as_mujocos_compiler_does() {
         let text = e.to_string();
         assert!(text.contains(needle) && text.contains("body \"b\"") && e.line == 4, "{world}: {text}");
     }
+}
+
+#[test]
+fn includes_nest_relative_to_the_including_file_and_errors_name_it() {
+    let dir = std::env::temp_dir().join(format!("shac-mjcf-include-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("parts")).unwrap();
+    let write = |name: &str, text: &str| std::fs::write(dir.join(name), text).unwrap();
+    write("main.xml", "<mujoco>\n<include file=\"parts/defaults.xml\"/>\n<worldbody>\n<include file=\"parts/arm.xml\"/>\n</worldbody>\n</mujoco>\n");
+    write("parts/defaults.xml", "<mujoco><default><joint damping=\"0.5\"/></default></mujoco>");
+    // Nested, and relative to parts/ (the including file's directory).
+    write("parts/arm.xml", "<mujoco>\n<body name=\"upper\"><joint/><geom size=\"0.1\"/>\n<include file=\"forearm.xml\"/></body>\n</mujoco>");
+    write("parts/forearm.xml", "<mujoco><body name=\"fore\" pos=\"0 0 -1\"><joint/><geom size=\"0.1\"/></body></mujoco>");
+    let m = load_file(dir.join("main.xml")).unwrap();
+    assert_eq!(m.links.iter().map(|l| l.name.as_str()).collect::<Vec<_>>(), ["upper", "fore"]);
+    assert!(m.links.iter().all(|l| l.joint.damping == 0.5));
+
+    // An error inside an included file names that file and its line.
+    write("parts/forearm.xml", "<mujoco>\n\n<body><joint type=\"twist\"/></body></mujoco>");
+    let e = load_file(dir.join("main.xml")).unwrap_err();
+    assert!(e.source_name.ends_with("forearm.xml") && e.line == 3, "{e}");
+    assert!(matches!(e.kind, MjcfErrorKind::UnknownJointType(_)), "{e}");
+    // A missing file: the including file and line, and the missing path.
+    write("parts/arm.xml", "<mujoco>\n<body><joint/><geom size=\"0.1\"/>\n<include file=\"nowhere.xml\"/></body>\n</mujoco>");
+    let e = load_file(dir.join("main.xml")).unwrap_err();
+    assert!(e.source_name.ends_with("arm.xml") && e.line == 3 && e.to_string().contains("nowhere.xml"), "{e}");
+    // A cycle.
+    write("parts/arm.xml", "<mujoco>\n<include file=\"../main.xml\"/>\n</mujoco>");
+    let e = load_file(dir.join("main.xml")).unwrap_err();
+    assert!(e.source_name.ends_with("arm.xml") && e.line == 2 && e.to_string().contains("cycle"), "{e}");
+    // Text has no directory to resolve against.
+    let e = load_str("<mujoco>\n<include file=\"x.xml\"/></mujoco>", "t.xml").unwrap_err();
+    assert!(e.line == 2 && e.to_string().contains("<include>"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
 }
