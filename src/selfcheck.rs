@@ -4,17 +4,10 @@
 //! Each check draws its inputs and probes from a seeded RNG, runs the dot-product test of
 //! `shac_oracles::check` against both oracles, and returns one line saying what it verified.
 
-use rand_chacha::ChaCha8Rng;
 use shac_oracles::check::{CheckFailure, DotOptions, DotProductReport};
 use shac_oracles::montecarlo::seeded_rng;
-
-/// One named check: it draws what it needs from the RNG and returns the dot-product report.
-pub struct NamedCheck {
-    /// What is verified, e.g. "spatial: motion cross product".
-    pub name: &'static str,
-    /// Runs the check.
-    pub run: fn(&mut ChaCha8Rng, &DotOptions) -> Result<DotProductReport, CheckFailure>,
-}
+/// Kept so code written against the old path still builds; import `shac_oracles::NamedCheck`.
+pub use shac_oracles::NamedCheck;
 
 /// The outcome of one registered check.
 pub struct CheckOutcome {
@@ -41,9 +34,6 @@ pub fn registry() -> Vec<NamedCheck> {
     checks.extend(crate::train::window_check::selfchecks());
     checks.extend(crate::sim::step::selfchecks());
     checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
-    checks.extend(crate::nn::selfchecks());
-    checks.extend(crate::envs::selfchecks());
-    checks.extend(crate::train::window_check::selfchecks());
     checks.extend(crate::envs::snu_humanoid::selfchecks());
     checks
 }

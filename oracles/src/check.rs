@@ -19,6 +19,19 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::fd::{self, FdOptions};
 use crate::{abs_dot, dot, dual, GenericFunction};
 
+/// One named check, as a self-check registry lists it: it draws its inputs and probes from the
+/// seeded RNG and returns the dot-product report (or the failure).
+///
+/// Each layer of a crate that uses this harness exposes its checks as a `Vec<NamedCheck>`; a
+/// registry at the top of that crate concatenates them, so nothing below the registry has to
+/// know it exists.
+pub struct NamedCheck {
+    /// What is verified, e.g. "spatial: motion cross product".
+    pub name: &'static str,
+    /// Runs the check.
+    pub run: fn(&mut rand_chacha::ChaCha8Rng, &DotOptions) -> Result<DotProductReport, CheckFailure>,
+}
+
 /// Settings of the harness. Every tolerance is relative to a magnitude the harness measures.
 #[derive(Clone, Debug)]
 pub struct DotOptions {

@@ -42,6 +42,8 @@ pub mod fd;
 pub mod montecarlo;
 pub mod strategies;
 
+pub use check::NamedCheck;
+
 use nalgebra::RealField;
 
 /// A vector function ℝⁿ → ℝᵐ written once, generic over the scalar, so that the dual-number

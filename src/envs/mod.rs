@@ -26,9 +26,9 @@ pub use task::{Rollout, StepCotangents, Task};
 
 /// The self-checks of this module for `shac check`: three chained CartPole steps (dynamics,
 /// observation, reward) and their reverse, against both oracles.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
     use rand::RngExt;
-    vec![crate::selfcheck::NamedCheck {
+    vec![shac_oracles::NamedCheck {
         name: "envs: CartPole 3-step rollout (state, observation, reward) VJP",
         run: |rng, opts| {
             let f = Rollout { task: &CartPole, steps: 3 };

@@ -435,7 +435,7 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
 
 /// The `shac check` entries of this module: the observation (reference layout, nq 29, nv 24) and
 /// the reward with the activation map, against both oracles.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
     use shac_oracles::check::dot_product_test_random;
     use shac_oracles::GenericFunction;
     const NQ: usize = 29;
@@ -467,7 +467,7 @@ pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
         }
     }
     vec![
-        crate::selfcheck::NamedCheck {
+        shac_oracles::NamedCheck {
             name: "envs::snu_humanoid: 53-value observation VJP",
             run: |rng, opts| {
                 let mut x: Vec<f64> = (0..NQ + NV).map(|_| rng.random_range(-2.0..2.0)).collect();
@@ -480,7 +480,7 @@ pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
                 dot_product_test_random(&Obs, vjp, &x, rng, opts)
             },
         },
-        crate::selfcheck::NamedCheck {
+        shac_oracles::NamedCheck {
             name: "envs::snu_humanoid: reward with activation map VJP",
             run: |rng, opts| {
                 // Excitations inside (−0.99, 0.99): the clip's kinks at ±1 are excluded.

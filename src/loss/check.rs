@@ -8,7 +8,7 @@ use shac_oracles::GenericFunction;
 use super::actor::{actor_loss, actor_loss_vjp};
 use super::window::{LossParams, LossWeights, Window};
 use crate::scalar::Real;
-use crate::selfcheck::NamedCheck;
+use shac_oracles::NamedCheck;
 
 /// x = [rewards (N·h), next_values (N·h)] ↦ (L₀, L_λ) for fixed masks, γ and λ. Its VJP with
 /// cotangent (ȳ₀, ȳ_λ) is [`actor_loss_vjp`] with weights (ȳ₀, ȳ_λ), so the dot-product test

@@ -90,8 +90,8 @@ pub enum NnError {
 
 /// The self-checks of this module for `shac check`: the MLP, actor (through tanh and before it)
 /// and critic adjoints on small random networks, against both oracles.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
-    use crate::selfcheck::NamedCheck;
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
+    use shac_oracles::NamedCheck;
     use oracle::{ActorFunction, CriticFunction, MlpFunction};
     use shac_oracles::check::dot_product_test_random;
     vec![

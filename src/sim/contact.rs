@@ -240,10 +240,10 @@ impl ContactForceCheck {
 /// Hopper's material (spec §2.0), drawn until it lies ≥ 0.01 m from the surface, ≥ 0.01 m/s from
 /// v_n = 0 and ≥ 10% of μ·ke·d from the friction cap (the finite differences move each by
 /// ≤ 10⁻⁴ of its scale), so either friction regime occurs.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
     use rand::RngExt;
     use shac_oracles::check::dot_product_test_random;
-    vec![crate::selfcheck::NamedCheck {
+    vec![shac_oracles::NamedCheck {
         name: "sim::contact: ground penalty force (normal spring-damper, capped friction)",
         run: |rng, opts| {
             let f = ContactForceCheck {

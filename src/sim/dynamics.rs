@@ -638,8 +638,8 @@ impl ForwardDynamicsFn {
 
 /// The dynamics layer's check for `shac check`: q̈(q, q̇, τ) on a random tree of 1–6 links and
 /// a random state, against its adjoint.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
-    vec![crate::selfcheck::NamedCheck {
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
+    vec![shac_oracles::NamedCheck {
         name: "sim: forward dynamics q̈(q, q̇, τ) on a random 1–6 link tree",
         run: |rng, opts| {
             let model = super::builder::random_tree(rng, 6);

@@ -435,7 +435,7 @@ impl BallStepCheck {
 }
 
 /// The `shac check` entries of this module: one ball-joint step in each frame convention.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
     use shac_oracles::check::{dot_product_test_random, standard_normal_vec};
     fn run(
         frame: AngularFrame,
@@ -447,11 +447,11 @@ pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
         dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
     }
     vec![
-        crate::selfcheck::NamedCheck {
+        shac_oracles::NamedCheck {
             name: "sim::integrate: ball-joint semi-implicit Euler step, ω in the parent frame",
             run: |rng, opts| run(AngularFrame::Parent, rng, opts),
         },
-        crate::selfcheck::NamedCheck {
+        shac_oracles::NamedCheck {
             name: "sim::integrate: ball-joint semi-implicit Euler step, ω in the child frame",
             run: |rng, opts| run(AngularFrame::Child, rng, opts),
         },

@@ -216,10 +216,10 @@ impl ScalarJointCheck {
 
 /// The `shac check` entries of this module: the scalar joint force below, inside and above its
 /// range, q kept ≥ 0.05 rad from each bound (the finite differences move it by ≤ 10⁻⁴).
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
     use rand::RngExt;
     use shac_oracles::check::dot_product_test_random;
-    vec![crate::selfcheck::NamedCheck {
+    vec![shac_oracles::NamedCheck {
         name: "sim::joint: revolute/prismatic force with spring, damping, actuation and limits",
         run: |rng, opts| {
             let (lower, upper) = (-0.5, 0.8);

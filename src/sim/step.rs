@@ -583,8 +583,8 @@ impl<M: MuscleModel> shac_oracles::GenericFunction for ControlStepFn<M> {
 /// The step's check for `shac check`: a 4-substep control step (H formed at substeps 0 and 2)
 /// of a random 1–4 link tree with one motor per scalar dof, ground off (contact has its own
 /// check; the property tests cover contact through the whole step).
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
-    vec![crate::selfcheck::NamedCheck {
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
+    vec![shac_oracles::NamedCheck {
         name: "sim::step: 4-substep control step (cached H every 2) on a random 1–4 link tree",
         run: |rng, opts| {
             let mut model = super::builder::random_tree(rng, 4);

@@ -36,7 +36,7 @@ pub fn skew<T: Real>(a: &Vector3<T>) -> Matrix3<T> {
 
 /// The spatial layer's checks for `shac check`: the motion cross product and the inertia
 /// transform, each against its adjoint on random inputs.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
     use nalgebra::RealField;
     use shac_oracles::check::{dot_product_test_random, standard_normal_vec};
     use shac_oracles::GenericFunction;
@@ -70,7 +70,7 @@ pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
         }
     }
     vec![
-        crate::selfcheck::NamedCheck {
+        shac_oracles::NamedCheck {
             name: "spatial: motion cross product v ×ₘ m",
             run: |rng, opts| {
                 let x = standard_normal_vec(rng, 12);
@@ -81,7 +81,7 @@ pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
                 dot_product_test_random(&CrossMotion, vjp, &x, rng, opts)
             },
         },
-        crate::selfcheck::NamedCheck {
+        shac_oracles::NamedCheck {
             name: "spatial: inertia transform X*·I·X⁻¹",
             run: |rng, opts| {
                 let x = standard_normal_vec(rng, 25);

@@ -35,7 +35,7 @@ use shac_oracles::check::dot_product_test_random;
 use shac_oracles::GenericFunction;
 
 use crate::scalar::Real;
-use crate::selfcheck::NamedCheck;
+use shac_oracles::NamedCheck;
 
 /// A cost f: ℝᵈ → ℝ to be smoothed, F(θ) = E_w f(θ + w), w ~ N(0, σ²I), and minimised.
 pub trait Objective {

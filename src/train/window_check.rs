@@ -98,8 +98,8 @@ impl GenericFunction for WindowCheck {
 }
 
 /// The self-check for `shac check`.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
-    vec![crate::selfcheck::NamedCheck {
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
+    vec![shac_oracles::NamedCheck {
         name: "train: SHAC window gradient (CartPole rollout with resets, bootstrap, L0/Llambda blend)",
         run: |rng, opts| {
             use rand::RngExt;

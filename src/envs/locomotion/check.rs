@@ -53,8 +53,8 @@ fn run(task: Locomotion, rng: &mut rand_chacha::ChaCha8Rng, opts: &shac_oracles:
 }
 
 /// One check per task: observation and reward adjoints against both oracles.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
-    use crate::selfcheck::NamedCheck;
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
+    use shac_oracles::NamedCheck;
     vec![
         NamedCheck { name: "locomotion: Hopper observation + reward VJP", run: |r, o| run(Locomotion::Hopper, r, o) },
         NamedCheck { name: "locomotion: Cheetah observation + reward VJP", run: |r, o| run(Locomotion::Cheetah, r, o) },

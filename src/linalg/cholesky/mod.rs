@@ -86,7 +86,7 @@ fn check_square(a_len: usize, n: usize) -> Result<(), CholeskyError> {
 
 /// The Cholesky layer's check for `shac check`: x = A⁻¹b through the factorisation, adjoint
 /// with respect to (A's lower triangle, b), on a random 8×8 SPD matrix.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
     use nalgebra::RealField;
     use shac_oracles::check::{dot_product_test_random, standard_normal_vec};
     use shac_oracles::GenericFunction;
@@ -109,7 +109,7 @@ pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
             b
         }
     }
-    vec![crate::selfcheck::NamedCheck {
+    vec![shac_oracles::NamedCheck {
         name: "linalg: Cholesky solve x = A⁻¹b, adjoint w.r.t. (A, b)",
         run: |rng, opts| {
             // A = M Mᵀ/n + ½·1: SPD with O(1) condition number.

@@ -216,7 +216,7 @@ impl<M: MuscleModel> MuscleForcesCheck<M> {
 /// (one crossing, one same-link segment) under the linear and the Hill model. For the Hill model
 /// the tendon slack and v_max are set from the drawn geometry so that l̃ = 1.2 and ṽ = −0.5,
 /// far from the kinks at l̃ = 1 and ṽ = −1.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
+pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
     use rand::RngExt;
     use shac_oracles::check::dot_product_test_random;
     type Rng = rand_chacha::ChaCha8Rng;
@@ -235,7 +235,7 @@ pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
         }
     }
     vec![
-        crate::selfcheck::NamedCheck {
+        shac_oracles::NamedCheck {
             name: "sim::muscle: linear (reference) muscle point forces along a via-point path",
             run: |rng, opts| {
                 let (path, x) = draw(rng);
@@ -243,7 +243,7 @@ pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
                 dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
             },
         },
-        crate::selfcheck::NamedCheck {
+        shac_oracles::NamedCheck {
             name: "sim::muscle: Hill-type muscle point forces along a via-point path",
             run: |rng, opts| {
                 let (path, x) = draw(rng);
