@@ -138,7 +138,7 @@ mod window_gradient {
                 let s: f64 = per_env.iter().map(|p| p[k]).sum();
                 prop_assert!((s - g).abs() <= 1e-12 * l1.max(1e-300), "coordinate {k}: {s} vs {g}");
             }
-            let theta = check.actor.params().to_vec();
+            let theta = check.actor().params().to_vec();
             let vjp = |x: &[f64], yb: &[f64]| {
                 assert_eq!(x, &theta[..], "the adjoint is evaluated at the recorded parameters");
                 grad.iter().map(|g| g * yb[0]).collect()

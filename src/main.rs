@@ -26,6 +26,21 @@ enum Command {
         /// Random trials per check.
         #[arg(long, default_value_t = 8)]
         trials: usize,
+        /// Re-run one failed in-run audit (`RUN/audit_failure_<epoch>.json`) alone and print
+        /// the harness's drill-down report.
+        #[arg(long, value_name = "FILE")]
+        replay: Option<PathBuf>,
+    },
+    /// Check the evidence a run folder carries: checkpoint and config integrity, provenance,
+    /// metrics rows, every gradient audit; writes RUN/audit_report.md and RUN/audit.png. Exit
+    /// status 0 only when everything holds.
+    Audit {
+        /// Run folders.
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Print the summaries as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Train a policy: `shac train --env cartpole --algo shac --seed 0 --out runs/cartpole`, or
     /// continue one with `shac train --resume runs/cartpole`.
@@ -116,7 +131,9 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Check { seed, trials } => run_check(seed, trials),
+        Command::Check { replay: Some(file), .. } => shac::train::audit::replay::main(&file),
+        Command::Check { seed, trials, replay: None } => run_check(seed, trials),
+        Command::Audit { runs, json } => shac::train::audit::report::main(&runs, json),
         Command::Train { env, algo, config, seed, epochs, mut overrides, assets, out, resume, stop_after, quiet } => {
             let opts = TrainOptions { stop_after, progress: !quiet };
             overrides.extend(assets.map(|dir| format!("assets={}", toml::Value::String(dir.display().to_string()))));

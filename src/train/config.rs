@@ -105,7 +105,18 @@ pub struct TrainConfig {
     pub full_body: bool,
     /// `snu_humanoid`: the muscles' tension model, `linear` (the reference's) or `hill`.
     pub muscle_model: MuscleKind,
+    /// The in-run gradient audit every this many epochs, and at the first and the last
+    /// (`train::audit`); 0 turns it off.
+    pub audit_every: usize,
+    /// Environments each audit re-runs.
+    pub audit_envs: usize,
+    /// Random directions in the actor's parameter space per audit.
+    pub audit_directions: usize,
 }
+
+/// The default audit cadence: the audit's cost stays within 3 % of an epoch's wall time on Ant
+/// and Humanoid (measured in BENCHMARKS.md, "In-run gradient audit").
+pub const DEFAULT_AUDIT_EVERY: usize = 50;
 
 impl Default for TrainConfig {
     fn default() -> Self {
@@ -139,6 +150,9 @@ impl Default for TrainConfig {
             assets: None,
             full_body: false,
             muscle_model: MuscleKind::Linear,
+            audit_every: DEFAULT_AUDIT_EVERY,
+            audit_envs: 2,
+            audit_directions: 2,
         }
     }
 }
@@ -238,6 +252,8 @@ impl TrainConfig {
             ("save_interval", self.save_interval),
             ("cgsg_queries", self.cgsg_queries),
             ("eval_episodes", self.eval_episodes),
+            ("audit_envs", self.audit_envs),
+            ("audit_directions", self.audit_directions),
         ];
         for (key, v) in counts {
             if v == 0 {

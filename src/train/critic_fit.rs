@@ -1,4 +1,4 @@
-//! The critic's update after each window (shac-reference §1.1 steps 3–6): `critic_iterations`
+//! The critic's update after each window (Xu et al. 2022, SHAC, Algorithm 1; DiffRL's `shac.py`): `critic_iterations`
 //! passes over the h·N (norm(oₜ), yₜ) pairs in `num_batch` contiguous, unshuffled minibatches of
 //! the time-major buffer; per minibatch the MSE loss (1/B)Σ(V(o) − y)², its gradient with NaN
 //! entries replaced by 0, clipped to `grad_norm`, one Adam step. (The target critic's Polyak
@@ -19,21 +19,14 @@ pub fn fit_critic(
 ) -> Result<f64, NnError> {
     let od = critic.obs_dim();
     let rows = targets.len();
-    let batch = rows / num_batch;
     let (mut tape, mut ws) = (MlpTape::new(), MlpWorkspace::new());
     let mut grad = vec![0.0; critic.num_params()];
     let mut last_pass_loss = 0.0;
     for _ in 0..iterations {
         let mut total = 0.0;
         for b in 0..num_batch {
-            let (lo, hi) = (b * batch, if b + 1 == num_batch { rows } else { (b + 1) * batch });
-            let m = (hi - lo) as f64;
-            let v = critic.forward(&inputs[lo * od..hi * od], &mut tape);
-            let resid: Vec<f64> = v.iter().zip(&targets[lo..hi]).map(|(v, y)| v - y).collect();
-            total += resid.iter().map(|r| r * r).sum::<f64>() / m;
-            let value_bar: Vec<f64> = resid.iter().map(|r| 2.0 * r / m).collect();
-            grad.fill(0.0);
-            critic.vjp(&tape, &value_bar, None, &mut grad, &mut ws);
+            let r = minibatch_rows(rows, num_batch, b);
+            total += minibatch_gradient(critic, &inputs[r.start * od..r.end * od], &targets[r], &mut grad, &mut tape, &mut ws);
             for g in grad.iter_mut().filter(|g| g.is_nan()) {
                 *g = 0.0;
             }
@@ -43,4 +36,41 @@ pub fn fit_critic(
         last_pass_loss = total / num_batch as f64;
     }
     Ok(last_pass_loss)
+}
+
+/// The MSE loss ℓ(φ) = (1/B) Σ_b (V_φ(o_b) − y_b)² of one minibatch and its gradient
+/// ∂ℓ/∂φ = (2/B) Σ_b (V_φ(o_b) − y_b) ∂V_φ(o_b)/∂φ, written into `grad` (overwritten): the
+/// gradient [`fit_critic`] hands to its optimiser (before the NaN guard and clipping), and the
+/// one the in-run audit checks against dual numbers. Returns ℓ.
+pub fn minibatch_gradient(
+    critic: &Critic,
+    inputs: &[f64],
+    targets: &[f64],
+    grad: &mut [f64],
+    tape: &mut MlpTape,
+    ws: &mut MlpWorkspace,
+) -> f64 {
+    let m = targets.len() as f64;
+    let v = critic.forward(inputs, tape);
+    let resid: Vec<f64> = v.iter().zip(targets).map(|(v, y)| v - y).collect();
+    let value_bar: Vec<f64> = resid.iter().map(|r| 2.0 * r / m).collect();
+    grad.fill(0.0);
+    critic.vjp(tape, &value_bar, None, grad, ws);
+    resid.iter().map(|r| r * r).sum::<f64>() / m
+}
+
+/// The critic's dataset of one window, time-major (row t·N + i): the inputs norm(oₜ) of
+/// `norm_obs` (`[t]`, N rows each) and the TD(λ) targets of `critic_targets` (env-major,
+/// `i·h + t`).
+pub fn dataset(norm_obs: &[Vec<f64>], critic_targets: &[f64], num_envs: usize) -> (Vec<f64>, Vec<f64>) {
+    let h = norm_obs.len();
+    let inputs = norm_obs.iter().flatten().copied().collect();
+    let targets = (0..h).flat_map(|t| (0..num_envs).map(move |i| critic_targets[i * h + t])).collect();
+    (inputs, targets)
+}
+
+/// The rows of minibatch `b` of `num_batch` over `rows` rows (the last takes the remainder).
+pub fn minibatch_rows(rows: usize, num_batch: usize, b: usize) -> std::ops::Range<usize> {
+    let batch = rows / num_batch;
+    b * batch..if b + 1 == num_batch { rows } else { (b + 1) * batch }
 }

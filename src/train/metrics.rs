@@ -36,10 +36,16 @@ pub struct EpochMetrics {
     pub policy_sigma: f64,
     /// Steps of this epoch flagged invalid (NaN/Inf or |x| > 1e6) and reset.
     pub invalid_steps: usize,
+    /// The in-run audit's worst |adjoint − dual| / magnitude (`None` on epochs without audit).
+    #[serde(default)]
+    pub audit_rel_err_dual: Option<f64>,
+    /// The in-run audit's worst |adjoint − finite difference| / magnitude.
+    #[serde(default)]
+    pub audit_rel_err_fd: Option<f64>,
 }
 
 /// The CSV columns, in order.
-pub const CSV_COLUMNS: [&str; 13] = [
+pub const CSV_COLUMNS: [&str; 15] = [
     "epoch",
     "env_steps",
     "wall_seconds",
@@ -53,6 +59,8 @@ pub const CSV_COLUMNS: [&str; 13] = [
     "bias_norm",
     "policy_sigma",
     "invalid_steps",
+    "audit_rel_err_dual",
+    "audit_rel_err_fd",
 ];
 
 fn cell(v: Option<f64>) -> String {
@@ -76,6 +84,8 @@ impl EpochMetrics {
             cell(self.bias_norm),
             cell(Some(self.policy_sigma)),
             self.invalid_steps.to_string(),
+            cell(self.audit_rel_err_dual),
+            cell(self.audit_rel_err_fd),
         ]
         .join(",")
     }

@@ -7,6 +7,7 @@ pub mod plot;
 
 pub use config::{Algo, ConfigError, TrainConfig};
 pub mod atomic;
+pub mod audit;
 pub mod presets;
 pub mod critic_fit;
 pub mod phase;

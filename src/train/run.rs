@@ -133,6 +133,8 @@ impl TaskVisitor for Drive<'_> {
             }
             Start::Resume(state) => Trainer::from_state(task, *state)?,
         };
+        let mut trainer = trainer;
+        trainer.auditor.attach(self.dir, trainer.epoch()).map_err(io_err(self.dir))?;
         drive(trainer, self.dir, self.opts)
     }
 }

@@ -1,4 +1,4 @@
-//! The SHAC training loop (shac-reference §1.1): per epoch, the learning-rate schedule, one
+//! The SHAC training loop (Xu et al. 2022, SHAC, Algorithm 1; DiffRL's `algorithms/shac.py`): per epoch, the learning-rate schedule, one
 //! actor step on the short-horizon loss through the simulator, the critic's TD(λ) fit and the
 //! target critic's Polyak update, then one row of metrics.
 
@@ -8,8 +8,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::audit::{self, AuditError, AuditInput, Auditor};
 use super::config::{Algo, TrainConfig};
-use super::critic_fit::fit_critic;
+use super::critic_fit::{dataset, fit_critic};
 use super::phase::PhaseTimes;
 use super::estimate::{blend, cgsg_empirical, first_order, zobg_theoretical, WindowStart};
 use super::metrics::{EpisodeTracker, EpochMetrics};
@@ -69,6 +70,17 @@ pub enum TrainError {
     /// A checkpoint does not fit the configuration.
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    /// The in-run gradient audit found a gradient that disagrees with the dual numbers.
+    #[error(transparent)]
+    Audit(Box<AuditError>),
+    /// The audit log could not be written.
+    #[error("{path}: {source}")]
+    AuditLog {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
 }
 
 /// Everything a run's future depends on; serialised as the checkpoint.
@@ -124,6 +136,8 @@ pub struct Trainer<K: Task> {
     record: WindowRecord<K::Tape>,
     sweep: SweepWorkspace,
     times: PhaseTimes,
+    /// The in-run gradient audit (`train::audit`).
+    pub auditor: Auditor,
 }
 
 /// The trainer's own stream: key from the seed, stream 0 (environments use 1…N).
@@ -160,6 +174,7 @@ impl<K: Task> Trainer<K> {
             record: WindowRecord::taped(),
             times: PhaseTimes::default(),
             sweep: SweepWorkspace::default(),
+            auditor: Auditor::default(),
         })
     }
 
@@ -194,6 +209,7 @@ impl<K: Task> Trainer<K> {
             record: WindowRecord::taped(),
             times: PhaseTimes::default(),
             sweep: SweepWorkspace::default(),
+            auditor: Auditor::default(),
         })
     }
 
@@ -288,7 +304,8 @@ impl<K: Task> Trainer<K> {
         let loss = actor_loss(&window, &params);
         let dloss = actor_loss_vjp(&window, &params, 1.0);
         let mut grad = vec![0.0; self.actor.num_params()];
-        let mut per_env = estimated.then(|| vec![vec![0.0; self.actor.num_params()]; cfg.num_envs]);
+        let audit_due = audit::due(epoch, cfg.epochs, cfg.audit_every);
+        let mut per_env = (estimated || audit_due).then(|| vec![vec![0.0; self.actor.num_params()]; cfg.num_envs]);
         reverse_sweep(
             self.env.task(),
             &self.actor,
@@ -300,6 +317,23 @@ impl<K: Task> Trainer<K> {
             per_env.as_deref_mut(),
             &mut self.sweep,
         );
+        let (inputs, targets) = dataset(&rec.norm_obs, &loss.critic_targets, cfg.num_envs);
+        let audit = match (audit_due, per_env.as_deref()) {
+            (true, Some(per_env)) => Some(self.auditor.audit(&AuditInput {
+                epoch,
+                config: &cfg,
+                task: self.env.task(),
+                actor: &self.actor,
+                target_critic: &self.target_critic,
+                record: rec,
+                params: &params,
+                per_env,
+                critic: &self.critic,
+                critic_inputs: &inputs,
+                critic_targets: &targets,
+            })?),
+            _ => None,
+        };
         let est_err = |source| TrainError::Estimator { epoch, source };
         let stats = match (per_env, window_start) {
             (Some(per_env), Some((start, rms))) => {
@@ -334,8 +368,6 @@ impl<K: Task> Trainer<K> {
         self.actor_opt.step(self.actor.params_mut(), &grad);
         // 3–4. Critic: TD(λ) targets (constants), minibatch fit on the time-major dataset.
         let (n, h) = (cfg.num_envs, cfg.horizon);
-        let inputs: Vec<f64> = rec.norm_obs.iter().flatten().copied().collect();
-        let targets: Vec<f64> = (0..h).flat_map(|t| (0..n).map(move |i| (t, i))).map(|(t, i)| loss.critic_targets[i * h + t]).collect();
         let critic = &mut self.critic;
         let critic_opt = &mut self.critic_opt;
         let mut fit_seconds = 0.0;
@@ -365,6 +397,8 @@ impl<K: Task> Trainer<K> {
             bias_norm: stats.map(|s| s.bias_norm),
             policy_sigma: logstd.iter().map(|l| l.exp()).sum::<f64>() / logstd.len() as f64,
             invalid_steps: rec.invalid_steps,
+            audit_rel_err_dual: audit.as_ref().map(|a| a.rel_err_dual),
+            audit_rel_err_fd: audit.as_ref().map(|a| a.rel_err_fd),
         });
         let mut epoch_times = std::mem::take(&mut self.record.times);
         epoch_times.add(&std::mem::take(&mut self.sweep.times));
