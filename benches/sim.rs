@@ -13,11 +13,9 @@ use shac::sim::builder::{random_state, random_tree_with, LinkSpec, ModelBuilder,
 use shac::sim::model::JointType;
 use shac::linalg::cholesky::{factor_in_place, ltl_factor_in_place};
 use shac::sim::dynamics::{
-    bias_forces, forward_dynamics, forward_dynamics_vjp, mass_matrix, BiasForces, ForwardDynamics, ForwardDynamicsBar,
+    crb, forward_dynamics, forward_dynamics_vjp, position_stage, rne, velocity_stage, ForwardDynamics, ForwardDynamicsBar,
     MassMatrixMode,
 };
-use shac::sim::kinematics::{forward_kinematics, Kinematics};
-use shac::spatial::SpatialInertia;
 use shac::sim::model::Model;
 use shac::sim::state::State;
 use shac_oracles::montecarlo::seeded_rng;
@@ -62,7 +60,8 @@ fn forward(m: &Model, s: &State<f64>, tau: &[f64], d: &mut ForwardDynamics<f64>,
 fn forward_and_vjp(m: &Model, s: &State<f64>, tau: &[f64], d: &mut ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, qdd_bar: &[f64]) {
     forward(m, s, tau, d, MassMatrixMode::Refresh);
     bar.clear();
-    forward_dynamics_vjp(m, &s.q, &s.qd, d, qdd_bar, MassMatrixMode::Refresh, bar).unwrap();
+    bar.qacc.copy_from_slice(qdd_bar);
+    forward_dynamics_vjp(m, &s.q, &s.qd, d, MassMatrixMode::Refresh, bar).unwrap();
 }
 
 fn bench(c: &mut Criterion) {
@@ -90,21 +89,20 @@ fn bench_model(c: &mut Criterion, label: &str, m: &Model) {
         b.iter(|| forward_and_vjp(&m, black_box(&s), &tau, &mut d, &mut bar, &qdd_bar))
     });
 
-    let mut kin = Kinematics::new(&m);
-    forward_kinematics(&m, &s.q, &mut kin).unwrap();
+    let mut st = ForwardDynamics::new(&m);
     c.bench_function(&format!("sim stage: forward kinematics [{name}]"), |b| {
-        b.iter(|| forward_kinematics(&m, black_box(&s.q), &mut kin).unwrap())
+        b.iter(|| position_stage(&m, black_box(&s.q), &mut st).unwrap())
     });
-    let mut bias = BiasForces::new(&m);
-    c.bench_function(&format!("sim stage: bias forces [{name}]"), |b| {
-        b.iter(|| bias_forces(&m, &kin, black_box(&s.qd), &[], &mut bias).unwrap())
+    velocity_stage(&m, &s.qd, &mut st).unwrap();
+    c.bench_function(&format!("sim stage: bias forces (RNEA) [{name}]"), |b| {
+        b.iter(|| rne(&m, black_box(&s.qd), &mut st))
     });
-    let mut comp = vec![SpatialInertia::zero(); m.links.len()];
-    let mut h = vec![0.0; m.nv * m.nv];
-    mass_matrix(&m, &kin, &mut comp, &mut h).unwrap();
-    c.bench_function(&format!("sim stage: mass matrix [{name}]"), |b| {
-        b.iter(|| mass_matrix(&m, black_box(&kin), &mut comp, &mut h).unwrap())
+    crb(&m, &mut st);
+    c.bench_function(&format!("sim stage: mass matrix (CRBA) [{name}]"), |b| {
+        b.iter(|| crb(&m, black_box(&mut st)))
     });
+    let kin = &st.kinematics;
+    let h = st.qm.clone();
     let mut l = h.clone();
     let mut work = vec![0; m.nv];
     c.bench_function(&format!("sim stage: tree Cholesky LᵀL [{name}]"), |b| {

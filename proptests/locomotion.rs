@@ -173,10 +173,10 @@ fn observation_sizes_and_start_states() {
 
 use shac::envs::locomotion::env::LocomotionEnv;
 use shac::envs::{Rollout, Task};
-use shac::sim::contact::{contact_application_point, contact_regime, ContactRegime};
+use shac::sim::contact::{contact_application_point, contact_regime, point_velocity, ContactRegime};
 use shac::sim::joint::violated_bound;
 use shac::sim::state::State;
-use shac::sim::step::{point_velocity, Inputs, StepWorkspace};
+use shac::sim::step::{Inputs, StepWorkspace};
 use shac_oracles::check::{dot_product_test, smooth_direction, standard_normal_vec};
 
 /// Substeps of the property tests: 2 (h = 1/120 s) keeps each case cheap; the reference's 16 or
@@ -197,7 +197,7 @@ fn regime_signature(env: &LocomotionEnv, s: &[f64], a: &[f64]) -> Option<(Vec<Co
     let (mut contacts, mut limits) = (Vec::new(), Vec::new());
     for (i, x) in tape.states.iter().enumerate() {
         sim.substep_dynamics(i, x, &u, sim.config().mass_matrix_mode(i), &mut work).ok()?;
-        let (pose, twist) = (&work.dynamics.kinematics.pose, &work.dynamics.bias.velocity);
+        let (pose, twist) = (&work.data.kinematics.pose, &work.data.cvel);
         for cp in &m.contacts {
             let p = pose[cp.link].transform_point(&cp.local);
             let v = point_velocity(&twist[cp.link], &contact_application_point(&p, cp.offset));

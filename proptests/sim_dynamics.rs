@@ -9,15 +9,14 @@ use num_dual::Dual64;
 use proptest::prelude::*;
 use shac::sim::builder::{random_state, random_tree, random_tree_with, RandomTree};
 use shac::sim::dynamics::{
-    acceleration_stage_vjp, bias_forces, bias_forces_vjp, forward_dynamics, forward_dynamics_vjp, mass_matrix,
-    mass_matrix_vjp, position_stage_vjp, velocity_stage_vjp, BiasForces, DynamicsScratch, ForwardDynamics,
-    ForwardDynamicsBar, MassMatrixMode,
+    acceleration_stage_vjp, crb, crb_vjp, forward_dynamics, forward_dynamics_vjp, position_stage, position_stage_vjp, rne,
+    rne_vjp, velocity_stage, velocity_stage_vjp, ForwardDynamics, ForwardDynamicsBar, MassMatrixMode,
 };
 use shac::sim::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, Kinematics, KinematicsBar};
 use shac::sim::model::{JointType, Model};
-use shac::linalg::cholesky::{ltl_factor_in_place, ltl_solve_in_place, CholeskyError};
-use shac::spatial::{Force, Motion, SpatialInertia};
-use shac_oracles::check::{dot_product_test, dot_product_test_random, standard_normal_vec, DotOptions};
+use shac::linalg::cholesky::CholeskyError;
+use shac::spatial::{Force, Motion};
+use shac_oracles::check::{dot_product_test, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::seed;
 use shac_oracles::GenericFunction;
@@ -61,6 +60,16 @@ fn forces<T: RealField + Copy>(x: &[T], n: usize) -> Vec<Force<T>> {
     (0..n).map(|i| Force::from_slice(&x[6 * i..6 * i + 6])).collect()
 }
 
+/// The position, velocity and RNEA stages at (q, q̇) with external wrenches `f_ext`.
+fn bias_at<T: RealField + Copy>(m: &Model, q: &[T], qd: &[T], f_ext: &[Force<T>]) -> ForwardDynamics<T> {
+    let mut d = ForwardDynamics::new(m);
+    position_stage(m, q, &mut d).unwrap();
+    velocity_stage(m, qd, &mut d).unwrap();
+    d.cfrc_ext.copy_from_slice(f_ext);
+    rne(m, qd, &mut d);
+    d
+}
+
 impl GenericFunction for StageFn {
     fn input_dim(&self) -> usize {
         let (nq, nv, nl) = self.sizes();
@@ -101,15 +110,14 @@ impl GenericFunction for StageFn {
                 v.iter().for_each(|v| out.extend(v.to_array()));
             }
             Stage::Bias => {
-                forward_kinematics(m, &x[..nq], &mut kin).unwrap();
-                let mut b = BiasForces::new(m);
-                bias_forces(m, &kin, &x[nq..nq + nv], &forces(&x[nq + nv..], nl), &mut b).unwrap();
-                out = b.bias;
+                let d = bias_at(m, &x[..nq], &x[nq..nq + nv], &forces(&x[nq + nv..], nl));
+                out = d.qfrc_bias;
             }
             Stage::MassMatrix => {
-                forward_kinematics(m, x, &mut kin).unwrap();
-                let mut h = vec![T::zero(); nv * nv];
-                mass_matrix(m, &kin, &mut vec![SpatialInertia::zero(); nl], &mut h).unwrap();
+                let mut d = ForwardDynamics::new(m);
+                position_stage(m, x, &mut d).unwrap();
+                crb(m, &mut d);
+                let h = &d.qm;
                 out = (0..nv).flat_map(|i| (0..=i).map(move |j| (i, j))).map(|(i, j)| h[i * nv + j]).collect();
             }
             Stage::Acceleration => {
@@ -118,9 +126,9 @@ impl GenericFunction for StageFn {
                 let (qd, rest) = rest.split_at(nv);
                 let (tau, fe) = rest.split_at(nv);
                 forward_dynamics(m, q, qd, tau, &forces(fe, nl), MassMatrixMode::Refresh, &mut d).unwrap();
-                out = d.qdd.clone();
+                out = d.qacc.clone();
                 d.kinematics.pose.iter().for_each(|p| push_transform(&mut out, p));
-                d.bias.velocity.iter().for_each(|v| out.extend(v.to_array()));
+                d.cvel.iter().for_each(|v| out.extend(v.to_array()));
             }
             Stage::CachedAcceleration => {
                 let mut d = ForwardDynamics::new(m);
@@ -130,7 +138,7 @@ impl GenericFunction for StageFn {
                 let zero = vec![T::zero(); nv];
                 forward_dynamics(m, q0, &zero, &zero, &[], MassMatrixMode::Refresh, &mut d).unwrap();
                 forward_dynamics(m, q, qd, tau, &[], MassMatrixMode::Cached, &mut d).unwrap();
-                out = d.qdd;
+                out = d.qacc;
             }
         }
         out
@@ -143,7 +151,6 @@ fn stage_vjp(f: &StageFn, x: &[f64], yb: &[f64]) -> Vec<f64> {
     let (nq, nv, nl) = f.sizes();
     let mut kin = Kinematics::new(m);
     let mut kb = KinematicsBar::new(m);
-    let mut scratch = DynamicsScratch::new(m);
     let mut out = vec![0.0; x.len()];
     match f.stage {
         Stage::Kinematics => {
@@ -168,33 +175,33 @@ fn stage_vjp(f: &StageFn, x: &[f64], yb: &[f64]) -> Vec<f64> {
         Stage::Bias => {
             let (q, rest) = x.split_at(nq);
             let (qd, fe) = rest.split_at(nv);
-            forward_kinematics(m, q, &mut kin).unwrap();
-            let mut b = BiasForces::new(m);
-            bias_forces(m, &kin, qd, &forces(fe, nl), &mut b).unwrap();
-            let mut feb = vec![Force::zero(); nl];
-            let (oq, rest) = out.split_at_mut(nq);
-            let (oqd, ofe) = rest.split_at_mut(nv);
-            bias_forces_vjp(m, &kin, qd, &b, yb, &mut kb, oqd, &mut feb, &mut scratch).unwrap();
-            forward_kinematics_vjp(m, q, &kin, &mut kb, oq).unwrap();
+            let d = bias_at(m, q, qd, &forces(fe, nl));
+            let mut bar = ForwardDynamicsBar::new(m);
+            bar.qfrc_bias.copy_from_slice(yb);
+            rne_vjp(m, qd, &d, &mut bar);
+            velocity_stage_vjp(m, qd, &d, &mut bar).unwrap();
+            position_stage_vjp(m, q, &d, &mut bar).unwrap();
+            out[..nq].copy_from_slice(&bar.q);
+            out[nq..nq + nv].copy_from_slice(&bar.qd);
             for i in 0..nl {
-                ofe[6 * i..6 * i + 6].copy_from_slice(&feb[i].to_array());
+                out[nq + nv + 6 * i..nq + nv + 6 * i + 6].copy_from_slice(&bar.cfrc_ext[i].to_array());
             }
         }
         Stage::MassMatrix => {
-            forward_kinematics(m, x, &mut kin).unwrap();
-            let mut h = vec![0.0; nv * nv];
-            let mut comp = vec![SpatialInertia::zero(); nl];
-            mass_matrix(m, &kin, &mut comp, &mut h).unwrap();
-            let mut hb = vec![0.0; nv * nv];
+            let mut d = ForwardDynamics::new(m);
+            position_stage(m, x, &mut d).unwrap();
+            crb(m, &mut d);
+            let mut bar = ForwardDynamicsBar::new(m);
             let mut k = 0;
             for i in 0..nv {
                 for j in 0..=i {
-                    hb[i * nv + j] = yb[k];
+                    bar.qm[i * nv + j] = yb[k];
                     k += 1;
                 }
             }
-            mass_matrix_vjp(m, &kin, &comp, &hb, &mut kb, &mut scratch).unwrap();
-            forward_kinematics_vjp(m, x, &kin, &mut kb, &mut out).unwrap();
+            crb_vjp(m, &d, &mut bar);
+            position_stage_vjp(m, x, &d, &mut bar).unwrap();
+            out.copy_from_slice(&bar.q);
         }
         Stage::Acceleration => {
             let (q, rest) = x.split_at(nq);
@@ -205,9 +212,10 @@ fn stage_vjp(f: &StageFn, x: &[f64], yb: &[f64]) -> Vec<f64> {
             let mut bar = ForwardDynamicsBar::new(m);
             // The stages' adjoints in reverse, with the pose and twist cotangents injected the
             // way contact's adjoint injects them.
-            acceleration_stage_vjp(m, qd, &d, &yb[..nv], MassMatrixMode::Refresh, &mut bar).unwrap();
+            bar.qacc.copy_from_slice(&yb[..nv]);
+            acceleration_stage_vjp(m, qd, &d, MassMatrixMode::Refresh, &mut bar).unwrap();
             for i in 0..nl {
-                bar.velocity[i] += Motion::from_slice(&yb[nv + 12 * nl + 6 * i..]);
+                bar.cvel[i] += Motion::from_slice(&yb[nv + 12 * nl + 6 * i..]);
             }
             velocity_stage_vjp(m, qd, &d, &mut bar).unwrap();
             for i in 0..nl {
@@ -216,9 +224,9 @@ fn stage_vjp(f: &StageFn, x: &[f64], yb: &[f64]) -> Vec<f64> {
             position_stage_vjp(m, q, &d, &mut bar).unwrap();
             out[..nq].copy_from_slice(&bar.q);
             out[nq..nq + nv].copy_from_slice(&bar.qd);
-            out[nq + nv..nq + 2 * nv].copy_from_slice(&bar.tau);
+            out[nq + nv..nq + 2 * nv].copy_from_slice(&bar.qfrc);
             for i in 0..nl {
-                out[nq + 2 * nv + 6 * i..nq + 2 * nv + 6 * i + 6].copy_from_slice(&bar.f_ext[i].to_array());
+                out[nq + 2 * nv + 6 * i..nq + 2 * nv + 6 * i + 6].copy_from_slice(&bar.cfrc_ext[i].to_array());
             }
         }
         Stage::CachedAcceleration => {
@@ -232,12 +240,14 @@ fn stage_vjp(f: &StageFn, x: &[f64], yb: &[f64]) -> Vec<f64> {
             forward_dynamics(m, q, qd, tau, &[], MassMatrixMode::Cached, &mut d).unwrap();
             let mut bar = ForwardDynamicsBar::new(m);
             // Reverse sweep: the later (cached) substep first, then the one that formed H.
-            forward_dynamics_vjp(m, q, qd, &d, yb, MassMatrixMode::Cached, &mut bar).unwrap();
+            bar.qacc.copy_from_slice(yb);
+            forward_dynamics_vjp(m, q, qd, &d, MassMatrixMode::Cached, &mut bar).unwrap();
             out[nq..2 * nq].copy_from_slice(&bar.q);
             out[2 * nq..2 * nq + nv].copy_from_slice(&bar.qd);
-            out[2 * nq + nv..].copy_from_slice(&bar.tau);
+            out[2 * nq + nv..].copy_from_slice(&bar.qfrc);
             bar.q.iter_mut().for_each(|v| *v = 0.0);
-            forward_dynamics_vjp(m, q0, &zero, &at_q0, &zero, MassMatrixMode::Refresh, &mut bar).unwrap();
+            bar.qacc.iter_mut().for_each(|v| *v = 0.0);
+            forward_dynamics_vjp(m, q0, &zero, &at_q0, MassMatrixMode::Refresh, &mut bar).unwrap();
             out[..nq].copy_from_slice(&bar.q);
         }
     }
@@ -313,11 +323,10 @@ fn check_stage(f: &StageFn, x: &[f64], rng: &mut rand_chacha::ChaCha8Rng) -> Res
 
 /// κ(H(q)) = λ_max/λ_min of the mass matrix.
 fn condition_number(m: &Model, q: &[f64]) -> f64 {
-    let mut kin = Kinematics::new(m);
-    forward_kinematics(m, q, &mut kin).unwrap();
-    let mut h = vec![0.0; m.nv * m.nv];
-    mass_matrix(m, &kin, &mut vec![SpatialInertia::zero(); m.links.len()], &mut h).unwrap();
-    let e = DMatrix::from_row_slice(m.nv, m.nv, &h).symmetric_eigenvalues();
+    let mut d = ForwardDynamics::new(m);
+    position_stage(m, q, &mut d).unwrap();
+    crb(m, &mut d);
+    let e = DMatrix::from_row_slice(m.nv, m.nv, &d.qm).symmetric_eigenvalues();
     e.max() / e.min()
 }
 
@@ -388,11 +397,12 @@ proptest! {
         let m = random_tree(&mut rng, 6);
         let st = random_state(&m, &mut rng);
         let nv = m.nv;
-        let mut kin = Kinematics::new(&m);
-        forward_kinematics(&m, &st.q, &mut kin).unwrap();
-        let mut h = vec![0.0; nv * nv];
-        mass_matrix(&m, &kin, &mut vec![SpatialInertia::zero(); m.links.len()], &mut h).unwrap();
-        let hm = DMatrix::from_row_slice(nv, nv, &h);
+        let mut d = ForwardDynamics::new(&m);
+        position_stage(&m, &st.q, &mut d).unwrap();
+        crb(&m, &mut d);
+        let kin = &d.kinematics;
+        let h = &d.qm;
+        let hm = DMatrix::from_row_slice(nv, nv, h);
         prop_assert_eq!(&hm, &hm.transpose());
         let eig = hm.clone().symmetric_eigenvalues();
         prop_assert!(eig.min() > 0.0, "H not positive definite: eigenvalues {eig:?}");
@@ -442,12 +452,9 @@ proptest! {
         let mut rng = seeded_rng(s);
         let m = random_tree(&mut rng, 6);
         let st = random_state(&m, &mut rng);
-        let mut kin = Kinematics::new(&m);
-        forward_kinematics(&m, &st.q, &mut kin).unwrap();
-        let mut b = BiasForces::new(&m);
-        bias_forces(&m, &kin, &vec![0.0; m.nv], &[], &mut b).unwrap();
-        let power: f64 = b.bias.iter().zip(&st.qd).map(|(g, v)| g * v).sum();
-        let mag: f64 = b.bias.iter().zip(&st.qd).map(|(g, v)| (g * v).abs()).sum();
+        let d = bias_at(&m, &st.q, &vec![0.0; m.nv], &vec![Force::zero(); m.links.len()]);
+        let power: f64 = d.qfrc_bias.iter().zip(&st.qd).map(|(g, v)| g * v).sum();
+        let mag: f64 = d.qfrc_bias.iter().zip(&st.qd).map(|(g, v)| (g * v).abs()).sum();
         let dk = kinematics_along(&m, &st.q, &position_derivative(&m, &st.q, &st.qd));
         let g = m.gravity.map(Dual64::from);
         let du: Dual64 = m.links.iter().enumerate().map(|(i, l)| {
@@ -470,7 +477,7 @@ proptest! {
         let zero = vec![0.0; m.nv];
         forward_dynamics(&m, &st.q, &st.qd, &zero, &[], MassMatrixMode::Refresh, &mut d).unwrap();
         let dk = kinematics_along(&m, &st.q, &position_derivative(&m, &st.q, &st.qd));
-        let qd: Vec<Dual64> = st.qd.iter().zip(&d.qdd).map(|(a, b)| Dual64::new(*a, *b)).collect();
+        let qd: Vec<Dual64> = st.qd.iter().zip(&d.qacc).map(|(a, b)| Dual64::new(*a, *b)).collect();
         let mut v = vec![Motion::zero(); m.links.len()];
         body_velocities(&m, &dk, &qd, &mut v).unwrap();
         let mut h = Force::<Dual64>::zero();
@@ -483,71 +490,6 @@ proptest! {
         for x in h.to_array() {
             prop_assert!(x.eps.abs() <= 1e-10 * mag, "dh/dt = {} (scale {mag})", x.eps);
         }
-    }
-}
-
-/// q̈ as a function of the joints' armatures (model parameters), for the armature cotangent.
-struct ArmatureFn {
-    model: Model,
-    q: Vec<f64>,
-    qd: Vec<f64>,
-    tau: Vec<f64>,
-}
-impl GenericFunction for ArmatureFn {
-    fn input_dim(&self) -> usize {
-        self.model.links.len()
-    }
-    fn output_dim(&self) -> usize {
-        self.model.nv
-    }
-    fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        // H + diag(armature) with the armatures as inputs: form H with zero armature in the
-        // model, add x on the diagonal, factor and solve, exactly as `acceleration_stage` does.
-        let mut m = self.model.clone();
-        m.links.iter_mut().for_each(|l| l.joint.armature = 0.0);
-        let lift = |v: &[f64]| v.iter().map(|a| T::from_subset(a)).collect::<Vec<T>>();
-        let nv = m.nv;
-        let mut kin = Kinematics::new(&m);
-        forward_kinematics(&m, &lift(&self.q), &mut kin).unwrap();
-        let mut bias = BiasForces::new(&m);
-        bias_forces(&m, &kin, &lift(&self.qd), &[], &mut bias).unwrap();
-        let mut h = vec![T::zero(); nv * nv];
-        mass_matrix(&m, &kin, &mut vec![SpatialInertia::zero(); m.links.len()], &mut h).unwrap();
-        for (i, l) in m.links.iter().enumerate() {
-            for k in l.joint.v_start..l.joint.v_start + l.joint.kind.nv() {
-                h[k * nv + k] += x[i];
-            }
-        }
-        let mut b: Vec<T> = (0..nv).map(|k| lift(&self.tau)[k] - bias.bias[k]).collect();
-        ltl_factor_in_place(&mut h, nv, &kin.dof_parent, &mut vec![0; nv]).unwrap();
-        ltl_solve_in_place(&h, nv, &kin.dof_parent, &mut b).unwrap();
-        b
-    }
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
-
-    /// The armature cotangent `ForwardDynamicsBar::armature` (summed over each joint's dofs)
-    /// passes the dot-product test against both oracles, and the forward with the model's
-    /// armature equals the one with armature as an input (bitwise: the same operations).
-    #[test]
-    fn armature_cotangent(s in seed()) {
-        let mut rng = seeded_rng(s);
-        let model = random_tree(&mut rng, 6);
-        let st = random_state(&model, &mut rng);
-        let tau = standard_normal_vec(&mut rng, model.nv);
-        let x: Vec<f64> = model.links.iter().map(|l| l.joint.armature).collect();
-        let f = ArmatureFn { model: model.clone(), q: st.q.clone(), qd: st.qd.clone(), tau: tau.clone() };
-        let mut d = ForwardDynamics::new(&model);
-        forward_dynamics(&model, &st.q, &st.qd, &tau, &[], MassMatrixMode::Refresh, &mut d).unwrap();
-        prop_assert_eq!(&f.eval_f64(&x), &d.qdd);
-        let vjp = |_: &[f64], yb: &[f64]| {
-            let mut bar = ForwardDynamicsBar::new(&model);
-            forward_dynamics_vjp(&model, &st.q, &st.qd, &d, yb, MassMatrixMode::Refresh, &mut bar).unwrap();
-            model.links.iter().map(|l| (l.joint.v_start..l.joint.v_start + l.joint.kind.nv()).map(|k| bar.armature[k]).sum()).collect()
-        };
-        dot_product_test_random(&f, vjp, &x, &mut rng, &DotOptions::default())?;
     }
 }
 
@@ -667,8 +609,8 @@ fn dynamics_match_mujoco() {
 
             let mut d = ForwardDynamics::new(&m);
             forward_dynamics(&m, &q, qd.as_slice(), &vec![0.0; nv], &[], MassMatrixMode::Refresh, &mut d).unwrap();
-            let h = DMatrix::from_row_slice(nv, nv, &d.mass_matrix) - DMatrix::from_diagonal(&DVector::from_vec(arm.clone()));
-            let c = DVector::from_vec(d.bias.bias.clone());
+            let h = DMatrix::from_row_slice(nv, nv, &d.qm) - DMatrix::from_diagonal(&DVector::from_vec(arm.clone()));
+            let c = DVector::from_vec(d.qfrc_bias.clone());
             let (eh, ec) = ((&h - &h_expected).norm(), (&c - &c_expected).norm());
             assert!(
                 eh <= 1e-9 * h_expected.norm().max(1.0),
@@ -686,7 +628,7 @@ fn dynamics_match_mujoco() {
                 let tau = fixture_numbers(&state["qfrc_passive"]);
                 forward_dynamics(&m, &q, qd.as_slice(), &tau, &[], MassMatrixMode::Refresh, &mut d).unwrap();
                 let qacc = DVector::from_vec(fixture_numbers(&state["qacc"]));
-                let e = (DVector::from_vec(d.qdd.clone()) - &qacc).norm();
+                let e = (DVector::from_vec(d.qacc.clone()) - &qacc).norm();
                 assert!(e <= 1e-9 * qacc.norm().max(1.0), "{} state {s}: q̈ differs from MuJoCo's qacc by {e:e}", file.display());
                 compared_qacc += 1;
             }

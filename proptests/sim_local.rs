@@ -11,7 +11,9 @@
 
 use nalgebra::{Isometry3, Matrix3, Quaternion, RealField, Vector3};
 use proptest::prelude::*;
+use shac::sim::check::{BallStepCheck, ContactForceCheck, MuscleForcesCheck, ScalarJointCheck};
 use shac::sim::contact::*;
+use shac::sim::dynamics::{ForwardDynamics, ForwardDynamicsBar};
 use shac::sim::joint::*;
 use shac::sim::model::*;
 use shac_oracles::check::{dot_product_test_random, DotOptions};
@@ -105,8 +107,17 @@ impl GenericFunction for BallJoint {
     }
 }
 
-/// x = (q, q̇, ctrl) ↦ τ (nv).
+/// x = (q, q̇, ctrl) ↦ τ (nv): the passive stage's joint terms plus the actuators.
 struct AllJoints(Model);
+
+/// (passive joint forces + actuator forces) at x = (q, q̇, ctrl).
+fn all_joint_forces<T: RealField + Copy>(m: &Model, x: &[T]) -> Vec<T> {
+    let (nq, nv) = (m.nq, m.nv);
+    let mut d = ForwardDynamics::<T>::new(m);
+    shac::sim::passive::passive_forces(m, &x[..nq], &x[nq..nq + nv], &mut d);
+    actuator_forces(m, &x[nq + nv..], &mut d.qfrc_actuator);
+    d.qfrc_passive.iter().zip(&d.qfrc_actuator).map(|(a, b)| *a + *b).collect()
+}
 impl GenericFunction for AllJoints {
     fn input_dim(&self) -> usize {
         self.0.nq + self.0.nv + self.0.actuators.len()
@@ -115,8 +126,7 @@ impl GenericFunction for AllJoints {
         self.0.nv
     }
     fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let (nq, nv) = (self.0.nq, self.0.nv);
-        joint_forces(&self.0, &x[..nq], &x[nq..nq + nv], &x[nq + nv..])
+        all_joint_forces(&self.0, x)
     }
 }
 
@@ -152,14 +162,14 @@ proptest! {
         gains in proptest::collection::vec(float_in(0.0, 2.0), 5),
         lower in float_in(-1.5, -0.1), upper in float_in(0.1, 1.5),
         region in 0usize..4, frac in float_in(0.0, 1.0),
-        qd in float_in(-3.0, 3.0), applied in float_in(-3.0, 3.0), s in seed(),
+        qd in float_in(-3.0, 3.0), s in seed(),
     ) {
         let limited = region < 3;
         let j = scalar_joint_with(&gains, limited.then_some((lower, upper)));
         let q = if limited { place_in_region(region, frac, (lower, upper)) } else { 4.0 * frac - 2.0 };
         prop_assert_eq!(violated_bound(&j, q).is_some(), limited && region != 1);
         let f = ScalarJointCheck(j);
-        dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &[q, qd, applied], &mut seeded_rng(s), &DotOptions::default())?;
+        dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &[q, qd], &mut seeded_rng(s), &DotOptions::default())?;
     }
 
     /// The limit force pushes back into the range and vanishes inside it; limit damping acts only
@@ -175,7 +185,7 @@ proptest! {
         let q = place_in_region(region, frac, range);
         let mut free = j.clone();
         free.range = None;
-        let limit = scalar_joint_force(&j, q, qd, 0.0) - scalar_joint_force(&free, q, qd, 0.0);
+        let limit = scalar_joint_force(&j, q, qd) - scalar_joint_force(&free, q, qd);
         let expected = match region {
             0 => j.limit_ke * (range.0 - q) - j.limit_kd * qd,
             1 => 0.0,
@@ -191,7 +201,7 @@ proptest! {
         };
         let dflex = -j.stiffness * (q - j.target) - j.damping * qd + bound_term - j.limit_kd * qd;
         // Same terms summed in another order: a few ε of the largest term (≤ 10³).
-        prop_assert!((scalar_joint_force(&reference, q, qd, 0.0) - dflex).abs() <= 1e-10);
+        prop_assert!((scalar_joint_force(&reference, q, qd) - dflex).abs() <= 1e-10);
     }
 
     /// Ball joint force: adjoint vs both oracles on random (not necessarily unit) quaternions.
@@ -227,14 +237,17 @@ proptest! {
         x.extend_from_slice(&qd);
         x.extend_from_slice(&ctrl);
         let vjp = |x: &[f64], yb: &[f64]| {
-            let (mut a, b, c) = joint_forces_vjp(&model, &x[..13], yb);
-            a.extend(b);
-            a.extend(c);
-            a
+            let mut bar = ForwardDynamicsBar::new(&model);
+            bar.qfrc.copy_from_slice(yb);
+            let d = ForwardDynamics::<f64>::new(&model);
+            shac::sim::passive::passive_forces_vjp(&model, &x[..13], &x[13..24], &d, &mut bar);
+            let mut ctrl_bar = vec![0.0; model.actuators.len()];
+            actuator_forces_vjp(&model, yb, &mut ctrl_bar);
+            [bar.q, bar.qd, ctrl_bar].concat()
         };
         dot_product_test_random(&AllJoints(model.clone()), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
         // The free joint gets no joint force.
-        let tau = joint_forces(&model, &q, &qd, &ctrl);
+        let tau = all_joint_forces(&model, &[q.clone(), qd.clone(), ctrl.clone()].concat());
         prop_assert!(tau[..6].iter().all(|t| *t == 0.0));
     }
 }
@@ -428,9 +441,6 @@ use shac::sim::integrate::*;
 /// coarse 1/60.
 const SUBSTEPS: [f64; 4] = [1.0 / 240.0, 1.0 / 960.0, 1.0 / 2880.0, 1.0 / 60.0];
 
-const FRAMES: [AngularFrame; 2] = [AngularFrame::Parent, AngularFrame::Child];
-const CONVENTIONS: [IntegratorConventions; 2] =
-    [IntegratorConventions::REFERENCE, IntegratorConventions::MUJOCO];
 
 fn quat(x: &[f64]) -> Quaternion<f64> {
     Quaternion::new(x[0], x[1], x[2], x[3])
@@ -455,7 +465,7 @@ impl GenericFunction for ScalarStep {
 }
 
 /// x = (q, q̇, q̈) of a whole model ↦ (q', q̇').
-struct JointsStep(Model, f64, IntegratorConventions);
+struct JointsStep(Model, f64);
 impl GenericFunction for JointsStep {
     fn input_dim(&self) -> usize {
         self.0.nq + 2 * self.0.nv
@@ -465,8 +475,8 @@ impl GenericFunction for JointsStep {
     }
     fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
         let (nq, nv) = (self.0.nq, self.0.nv);
-        let (mut q, qd) =
-            integrate_joints(&self.0, &x[..nq], &x[nq..nq + nv], &x[nq + nv..], self.1, self.2);
+        let (mut q, mut qd) = (vec![x[0]; nq], vec![x[0]; nv]);
+        integrate_joints(&self.0, &x[..nq], &x[nq..nq + nv], &x[nq + nv..], self.1, &mut q, &mut qd);
         q.extend(qd);
         q
     }
@@ -486,30 +496,29 @@ proptest! {
         dot_product_test_random(&ScalarStep(h), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
     }
 
-    /// Ball step adjoint vs both oracles, both frames, on unit quaternions and on quaternions
-    /// off the unit sphere (the normalisation's adjoint must hold there too).
+    /// Ball step adjoint vs both oracles, on unit quaternions and on quaternions off the unit
+    /// sphere (the normalisation's adjoint must hold there too).
     #[test]
     fn integrate_ball_adjoint(
         r in unit_quaternion(), scale in float_in(0.5, 2.0), w in symmetric_vec(3, 4.0),
-        a in symmetric_vec(3, 4.0), hi in 0usize..4, fi in 0usize..2, s in seed(),
+        a in symmetric_vec(3, 4.0), hi in 0usize..4, s in seed(),
     ) {
-        let (h, frame) = (SUBSTEPS[hi], FRAMES[fi]);
+        let h = SUBSTEPS[hi];
         let mut x: Vec<f64> = r.iter().map(|c| c * scale).collect();
         x.extend(w.iter().chain(&a));
-        let f = BallStepCheck { h, frame };
+        let f = BallStepCheck { h };
         dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut seeded_rng(s), &DotOptions::default())?;
     }
 
-    /// The whole-model step (free, revolute, ball, prismatic) adjoint vs both oracles, under the
-    /// reference's and MuJoCo's conventions.
+    /// The whole-model step (free, revolute, ball, prismatic) adjoint vs both oracles.
     #[test]
     fn integrate_joints_adjoint(
         free_p in symmetric_vec(3, 2.0), r_free in unit_quaternion(), r_ball in unit_quaternion(),
         scalars in symmetric_vec(2, 1.0), qd in symmetric_vec(11, 4.0), qdd in symmetric_vec(11, 4.0),
-        hi in 0usize..4, ci in 0usize..2, s in seed(),
+        hi in 0usize..4, s in seed(),
     ) {
         let model = four_joint_model(&[1.0]);
-        let (h, conv) = (SUBSTEPS[hi], CONVENTIONS[ci]);
+        let h = SUBSTEPS[hi];
         let mut x = free_p.clone();
         x.extend_from_slice(&r_free);
         x.push(scalars[0]);
@@ -517,37 +526,33 @@ proptest! {
         x.push(scalars[1]);
         x.extend(qd.iter().chain(&qdd));
         let vjp = |x: &[f64], yb: &[f64]| {
-            let (mut a, b, c) = integrate_joints_vjp(&model, &x[..13], &x[13..24], &x[24..], h, conv, &yb[..13], &yb[13..]);
-            a.extend(b);
-            a.extend(c);
-            a
+            let mut bar = ForwardDynamicsBar::new(&model);
+            integrate_joints_vjp(&model, &x[..13], &x[13..24], &x[24..], h, (&yb[..13], &yb[13..]), &mut bar);
+            [bar.q, bar.qd, bar.qacc].concat()
         };
-        dot_product_test_random(&JointsStep(model.clone(), h, conv), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
+        dot_product_test_random(&JointsStep(model.clone(), h), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;
     }
 
     /// |r'| = 1 after many steps; for a constant ω each step rotates by exactly 2·atan(|ω|h/2)
-    /// about ω (in the parent frame: r_N = R⊗r₀; in the child frame: r_N = r₀⊗R), which agrees
-    /// with |ω|·N·h to first order: the gap is at most N·(|ω|h)³/12.
+    /// about ω (r_N = R⊗r₀, ω in the parent frame), which agrees with |ω|·N·h to first order:
+    /// the gap is at most N·(|ω|h)³/12.
     #[test]
     fn integrate_rotation_constant_omega(
         r0 in unit_quaternion(), axis in unit_vector3(), speed in float_in(0.1, 6.0),
-        hi in 0usize..4, fi in 0usize..2, steps in 1usize..200,
+        hi in 0usize..4, steps in 1usize..200,
     ) {
-        let (h, frame) = (SUBSTEPS[hi], FRAMES[fi]);
+        let h = SUBSTEPS[hi];
         let omega = v3(&axis) * speed;
         // Keep the total angle below 3 < π, where the measured angle (w ≥ 0) does not wrap.
         let per_step = 2.0 * (speed * h / 2.0).atan();
         let steps = steps.min((3.0 / per_step) as usize);
         let mut r = quat(&r0);
         for _ in 0..steps {
-            r = integrate_rotation(&r, &omega, h, frame);
+            r = integrate_rotation(&r, &omega, h);
         }
         // Each step renormalises: |r| = 1 to a few ε.
         prop_assert!((r.norm() - 1.0).abs() <= 8.0 * f64::EPSILON);
-        let rel = match frame {
-            AngularFrame::Parent => r * quat(&r0).conjugate(),
-            AngularFrame::Child => quat(&r0).conjugate() * r,
-        };
+        let rel = r * quat(&r0).conjugate();
         let rel = if rel.w < 0.0 { -rel } else { rel };
         let angle = 2.0 * rel.imag().norm().atan2(rel.w);
         let exact = steps as f64 * per_step;
@@ -851,31 +856,6 @@ fn reference_limit_damping_all_joints() {
                 assert_eq!((b.joint.damping, b.joint.limit_kd), (a.joint.damping, a.joint.limit_kd))
             }
         }
-    }
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
-
-    /// The two free-joint conventions describe the same motion: with ω_body = Rᵀω_world and
-    /// v_origin = v_twist + ω_world×p, one step without acceleration lands on the same pose
-    /// (r⊗(0, Rᵀω) = (0, ω)⊗r exactly; p + (v + ω×p)h = p + v_origin·h).
-    #[test]
-    fn free_conventions_agree(
-        p in symmetric_vec(3, 2.0), r in unit_quaternion(), w in symmetric_vec(3, 4.0),
-        v in symmetric_vec(3, 4.0), hi in 0usize..4,
-    ) {
-        let h = SUBSTEPS[hi];
-        let (p, r, w, v) = (v3(&p), quat(&r), v3(&w), v3(&v));
-        let rot = nalgebra::UnitQuaternion::from_quaternion(r);
-        let twist = FreeState { position: p, rotation: r, angular: w, linear: v };
-        let mujoco = FreeState { position: p, rotation: r, angular: rot.inverse() * w, linear: v + w.cross(&p) };
-        let zero = Vector3::zeros();
-        let a = integrate_free(&twist, &zero, &zero, h, FreeConvention::SpatialTwist);
-        let b = integrate_free(&mujoco, &zero, &zero, h, FreeConvention::MuJoCo);
-        // Rounding of a handful of products of O(10)-sized terms: 10⁻¹³.
-        prop_assert!((a.position - b.position).norm() <= 1e-13);
-        prop_assert!((a.rotation - b.rotation).norm() <= 1e-13);
     }
 }
 

@@ -10,7 +10,7 @@ use shac::sim::kinematics::{body_velocities, forward_kinematics, Kinematics};
 use shac::sim::model::{JointType, Model};
 use shac::sim::mujoco_coords::{velocity_from_mujoco, velocity_map, velocity_map_inverse, velocity_to_mujoco};
 use shac::sim::probe_dynamics::{dynamics_at, MujocoState};
-use shac::sim::step::point_velocity;
+use shac::sim::contact::point_velocity;
 use shac::spatial::Motion;
 use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::seed;

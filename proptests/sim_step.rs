@@ -9,11 +9,12 @@ use rand::RngExt;
 use shac::sim::builder::{random_state, random_tree_with, RandomTree};
 use shac::sim::dynamics::{ForwardDynamics, MassMatrixMode};
 use shac::sim::kinematics::{forward_kinematics, Kinematics};
-use shac::sim::contact::{contact_application_point, contact_regime, ContactRegime};
+use shac::sim::check::ControlStepFn;
+use shac::sim::contact::{contact_application_point, contact_regime, point_velocity, ContactRegime};
 use shac::sim::model::{ContactParams, ContactPoint, Model, Muscle, ViaPoint};
 use shac::sim::muscle::LinearMuscle;
 use shac::sim::state::State;
-use shac::sim::step::{point_velocity, ControlStepFn, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
+use shac::sim::step::{Inputs, Simulator, StepConfig, StepError, StepWorkspace};
 use shac_oracles::check::{dot_product_test, smooth_direction, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::seed;
@@ -89,7 +90,7 @@ fn condition_number(m: &Model, q: &[f64]) -> f64 {
     let mut d = ForwardDynamics::<f64>::new(m);
     let zero = vec![0.0; m.nv];
     shac::sim::dynamics::forward_dynamics(m, q, &zero, &zero, &[], MassMatrixMode::Refresh, &mut d).unwrap();
-    let e = DMatrix::from_row_slice(m.nv, m.nv, &d.mass_matrix).symmetric_eigenvalues();
+    let e = DMatrix::from_row_slice(m.nv, m.nv, &d.qm).symmetric_eigenvalues();
     e.max() / e.min()
 }
 
@@ -105,7 +106,7 @@ fn regime_signature(f: &ControlStepFn<LinearMuscle>, x: &[f64]) -> Option<Vec<Co
     let mut out = Vec::new();
     for (i, st) in tape.states.iter().enumerate() {
         f.sim.substep_dynamics(i, st, &u, f.sim.config().mass_matrix_mode(i), &mut work).ok()?;
-        let (pose, twist) = (&work.dynamics.kinematics.pose, &work.dynamics.bias.velocity);
+        let (pose, twist) = (&work.data.kinematics.pose, &work.data.cvel);
         for cp in &m.contacts {
             let p = pose[cp.link].transform_point(&cp.local);
             let v = point_velocity(&twist[cp.link], &contact_application_point(&p, cp.offset));
@@ -215,7 +216,7 @@ fn energy(m: &Model, s: &State<f64>) -> f64 {
     let mut d = ForwardDynamics::<f64>::new(m);
     let zero = vec![0.0; m.nv];
     shac::sim::dynamics::forward_dynamics(m, &s.q, &s.qd, &zero, &[], MassMatrixMode::Refresh, &mut d).unwrap();
-    let h = DMatrix::from_row_slice(m.nv, m.nv, &d.mass_matrix);
+    let h = DMatrix::from_row_slice(m.nv, m.nv, &d.qm);
     let qd = nalgebra::DVector::from_column_slice(&s.qd);
     let kinetic = 0.5 * (qd.transpose() * h * &qd)[0];
     let potential: f64 = m.links.iter().zip(&d.kinematics.pose).map(|(l, x)| -l.inertia.mass * m.gravity.dot(&x.transform_point(&l.inertia.com))).sum();

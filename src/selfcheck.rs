@@ -30,16 +30,11 @@ pub fn registry() -> Vec<NamedCheck> {
     checks.extend(oracle_checks());
     checks.extend(crate::spatial::selfchecks());
     checks.extend(crate::linalg::cholesky::selfchecks());
-    checks.extend(crate::sim::dynamics::selfchecks());
-    checks.extend(crate::sim::joint::selfchecks());
-    checks.extend(crate::sim::contact::selfchecks());
-    checks.extend(crate::sim::integrate::selfchecks());
-    checks.extend(crate::sim::muscle::selfchecks());
+    checks.extend(crate::sim::check::selfchecks());
     checks.extend(crate::nn::selfchecks());
     checks.extend(crate::envs::selfchecks());
     checks.extend(crate::envs::locomotion::check::selfchecks());
     checks.extend(crate::train::window_check::selfchecks());
-    checks.extend(crate::sim::step::selfchecks());
     checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
     checks.extend(crate::nn::selfchecks());
     checks.extend(crate::envs::selfchecks());

@@ -3,7 +3,7 @@
 //!
 //! A control step maps the state sₜ and the action aₜ to sₜ₊₁ = f(sₜ, aₜ), the observation
 //! oₜ₊₁ = obs(sₜ₊₁) and the reward rₜ = r(sₜ₊₁, aₜ) (computed after the step, as the reference
-//! does, shac-reference §2.0). [`Task::step_vjp`] is the reverse of that whole map.
+//! does in DiffRL's `envs/*.py`). [`Task::step_vjp`] is the reverse of that whole map.
 
 use rand_chacha::ChaCha8Rng;
 

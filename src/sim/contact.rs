@@ -1,6 +1,8 @@
-//! Ground penalty contact at a point (spec/shac-reference §3.8, dflex
-//! `eval_rigid_contacts_art` and `Model.collide`), on the z-up ground plane z = 0 with normal
-//! n = (0, 0, 1) (design.md: models are z-up; the reference's plane is y = 0 in its y-up world).
+//! Ground penalty contact at a point (dflex `eval_rigid_contacts_art` in `dflex/adjoint.py`'s
+//! kernels and `Model.collide` in `dflex/model.py`), on the z-up ground plane z = 0 with
+//! normal n = (0, 0, 1) (our models are z-up, as in MJCF; dflex's plane is y = 0 in its y-up
+//! world), and the contact stage of a substep ([`contact_wrenches`]) that turns every contact
+//! point's force into a wrench on its link.
 //!
 //! For a contact point at world position p with offset (radius) δ, the depth is
 //! d = −(n·p − δ). Nothing acts while d ≤ 0. In contact the force on the body, applied at the
@@ -25,7 +27,9 @@
 use nalgebra::Vector3;
 
 use crate::scalar::{c, re, Real};
-use crate::sim::model::{ContactParams, ContactPoint, Link, ShapeKind};
+use crate::sim::dynamics::{ForwardDynamics, ForwardDynamicsBar};
+use crate::sim::model::{ContactParams, ContactPoint, Link, Model, ShapeKind};
+use crate::spatial::{Force, Motion};
 
 /// Which pieces of the contact law are active at a state (from real parts).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -127,7 +131,7 @@ pub fn ground_contact_force_vjp(
 }
 
 /// The spatial force (torque about the world origin, force) = (p×F, F) of a force F (N) acting
-/// at world point p (m): N·m and N, angular first as in the reference (spec §3.2). Used for
+/// at world point p (m): N·m and N, angular first (Featherstone 2008 §2.9). Used for
 /// contact and muscle forces alike.
 pub fn point_force_wrench<T: Real>(p: &Vector3<T>, force: &Vector3<T>) -> (Vector3<T>, Vector3<T>) {
     (p.cross(force), *force)
@@ -174,7 +178,7 @@ pub fn ground_contact_wrench_vjp(
     (p_bar + pc_bar, v_bar)
 }
 
-/// The ground-contact points of a set of links (dflex `Model.collide`, spec §3.8), fixed on the
+/// The ground-contact points of a set of links (dflex `Model.collide`), fixed on the
 /// links, in link order and shape order:
 /// - sphere: its centre, offset = radius;
 /// - capsule: its two end points, ±half_length along the shape's local x axis, offset = radius;
@@ -205,70 +209,49 @@ pub fn contact_points(links: &[Link]) -> Vec<ContactPoint> {
     points
 }
 
-/// [`ground_contact_force`] flattened for the gradient oracles: x = (p, v) ↦ F.
-pub struct ContactForceCheck {
-    /// The material.
-    pub params: ContactParams,
-    /// The point's offset (m).
-    pub offset: f64,
+/// The velocity (m/s) of the material point at world position p of a body with world twist
+/// (ω, v₀) about the world origin: v₀ + ω × p (Featherstone 2008 §2.8).
+#[inline(always)]
+pub fn point_velocity<T: Real>(twist: &Motion<T>, p: &Vector3<T>) -> Vector3<T> {
+    twist.lin + twist.ang.cross(p)
 }
 
-impl shac_oracles::GenericFunction for ContactForceCheck {
-    fn input_dim(&self) -> usize {
-        6
-    }
-    fn output_dim(&self) -> usize {
-        3
-    }
-    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let (p, v) = (Vector3::new(x[0], x[1], x[2]), Vector3::new(x[3], x[4], x[5]));
-        ground_contact_force(&self.params, &p, &v, self.offset).as_slice().to_vec()
+/// Adjoint of [`point_velocity`]: given v̄, adds (ω̄ += p × v̄, v̄₀ += v̄) to `twist_bar` and
+/// returns p̄ = v̄ × ω.
+#[inline(always)]
+pub fn point_velocity_vjp(twist: &Motion<f64>, p: &Vector3<f64>, v_bar: &Vector3<f64>, twist_bar: &mut Motion<f64>) -> Vector3<f64> {
+    twist_bar.ang += p.cross(v_bar);
+    twist_bar.lin += v_bar;
+    v_bar.cross(&twist.ang)
+}
+
+/// The contact stage: adds the ground's wrench at every contact point of `model` into
+/// `data.cfrc_ext` (per link, world frame about the world origin; N·m, N). For a point c on
+/// link i, p = X_i·c, the application point p_c = p − n·offset moves with
+/// v = [`point_velocity`](v_i, p_c), and f_ext,i += [`ground_contact_wrench`](p, v). Needs the
+/// position and velocity stages.
+pub fn contact_wrenches<T: Real>(model: &Model, data: &mut ForwardDynamics<T>) {
+    let (pose, twist) = (&data.kinematics.pose, &data.cvel);
+    for cp in &model.contacts {
+        let p = pose[cp.link].transform_point(&cp.local.map(c));
+        let v = point_velocity(&twist[cp.link], &contact_application_point(&p, cp.offset));
+        let (ang, lin) = ground_contact_wrench(&model.contact, &p, &v, cp.offset);
+        data.cfrc_ext[cp.link] += Force::new(ang, lin);
     }
 }
 
-impl ContactForceCheck {
-    /// The adjoint in the flattened layout, from [`ground_contact_force_vjp`].
-    pub fn vjp(&self, x: &[f64], ybar: &[f64]) -> Vec<f64> {
-        let (p, v) = (Vector3::new(x[0], x[1], x[2]), Vector3::new(x[3], x[4], x[5]));
-        let fb = Vector3::new(ybar[0], ybar[1], ybar[2]);
-        let (pb, vb) = ground_contact_force_vjp(&self.params, &p, &v, self.offset, &fb);
-        vec![pb.x, pb.y, pb.z, vb.x, vb.y, vb.z]
+/// Adjoint of [`contact_wrenches`]: given f̄_ext in `bar.cfrc_ext`, adds X̄_i into
+/// `bar.kinematics.pose` and v̄_i into `bar.cvel`.
+pub fn contact_wrenches_vjp(model: &Model, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
+    let (pose, twist) = (&data.kinematics.pose, &data.cvel);
+    for cp in &model.contacts {
+        let x = &pose[cp.link];
+        let p = x.transform_point(&cp.local);
+        let pc = contact_application_point(&p, cp.offset);
+        let v = point_velocity(&twist[cp.link], &pc);
+        let fb = &bar.cfrc_ext[cp.link];
+        let (mut p_bar, v_bar) = ground_contact_wrench_vjp(&model.contact, &p, &v, cp.offset, &fb.ang, &fb.lin);
+        p_bar += point_velocity_vjp(&twist[cp.link], &pc, &v_bar, &mut bar.cvel[cp.link]);
+        bar.kinematics.pose[cp.link].accumulate(&x.transform_point_vjp(&cp.local, &p_bar).0);
     }
-}
-
-/// The `shac check` entries of this module: the contact force of a penetrating point with the
-/// Hopper's material (spec §2.0), drawn until it lies ≥ 0.01 m from the surface, ≥ 0.01 m/s from
-/// v_n = 0 and ≥ 10% of μ·ke·d from the friction cap (the finite differences move each by
-/// ≤ 10⁻⁴ of its scale), so either friction regime occurs.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
-    use rand::RngExt;
-    use shac_oracles::check::dot_product_test_random;
-    vec![crate::selfcheck::NamedCheck {
-        name: "sim::contact: ground penalty force (normal spring-damper, capped friction)",
-        run: |rng, opts| {
-            let f = ContactForceCheck {
-                params: ContactParams { ke: 2e4, kd: 1e3, kf: 1e3, mu: 0.9 },
-                offset: rng.random_range(0.0..0.1),
-            };
-            let x = loop {
-                let d: f64 = rng.random_range(0.01..0.05);
-                let vz: f64 = rng.random_range(-1.0..1.0);
-                let (vx, vy): (f64, f64) =
-                    (rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
-                let cap = f.params.mu * f.params.ke * d;
-                let gap = (f.params.kf * vx.hypot(vy) - cap).abs();
-                if vz.abs() >= 0.01 && gap >= 0.1 * cap {
-                    break [
-                        rng.random_range(-1.0..1.0),
-                        rng.random_range(-1.0..1.0),
-                        f.offset - d,
-                        vx,
-                        vy,
-                        vz,
-                    ];
-                }
-            };
-            dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
-        },
-    }]
 }

@@ -1,9 +1,10 @@
-//! Joint forces: springs toward a target, viscous damping, actuation and limit penalties, in
-//! generalised coordinates (spec/shac-reference §3.5, dflex `jcalc_tau`, without its −Sᵀf term,
-//! which belongs to the dynamics).
+//! Joint forces: the passive springs toward a target, viscous damping and limit penalties
+//! (summed into `qfrc_passive` by `sim::passive`), and the actuators' gear·u (into
+//! `qfrc_actuator`), in generalised coordinates (dflex `jcalc_tau` in
+//! `dflex/sim.py`/`adjoint.py`, without its −Sᵀf term, which belongs to the dynamics).
 //!
 //! - Revolute and prismatic (one dof):
-//!   τ = −ke·(q − q_target) − kd·q̇ + act·strength + f_limit, with
+//!   τ = −ke·(q − q_target) − kd·q̇ + f_limit, with
 //!   f_limit = limit_ke·(lower − q) − limit_kd·q̇ while q < lower,
 //!   f_limit = limit_ke·(upper − q) − limit_kd·q̇ while q > upper, and 0 inside the range.
 //!   Units: N (prismatic) or N·m (revolute).
@@ -37,35 +38,34 @@ pub fn violated_bound(joint: &Joint, q: f64) -> Option<f64> {
     }
 }
 
-/// The generalised force of a revolute or prismatic joint (N or N·m):
+/// The passive generalised force of a revolute or prismatic joint (N or N·m):
 ///
-/// τ = −ke·(q − q_target) − kd·q̇ + applied + [limit_ke·(bound − q) − limit_kd·q̇ while violated],
+/// τ = −ke·(q − q_target) − kd·q̇ + [limit_ke·(bound − q) − limit_kd·q̇ while violated].
 ///
-/// where `applied` = act·strength is the actuator force on this dof ([`actuator_forces`]).
-/// Source: spec/shac-reference §3.5, with limit damping only while violated (module docs).
-pub fn scalar_joint_force<T: Real>(joint: &Joint, q: T, qd: T, applied: T) -> T {
-    let mut tau =
-        -c::<T>(joint.stiffness) * (q - c(joint.target)) - c::<T>(joint.damping) * qd + applied;
+/// Source: dflex `jcalc_tau` (its −Sᵀf term belongs to the dynamics and its actuation to
+/// [`actuator_forces`]), with limit damping only while violated (module docs).
+pub fn scalar_joint_force<T: Real>(joint: &Joint, q: T, qd: T) -> T {
+    let mut tau = -c::<T>(joint.stiffness) * (q - c(joint.target)) - c::<T>(joint.damping) * qd;
     if let Some(bound) = violated_bound(joint, re(q)) {
         tau += c::<T>(joint.limit_ke) * (c::<T>(bound) - q) - c::<T>(joint.limit_kd) * qd;
     }
     tau
 }
 
-/// Adjoint of [`scalar_joint_force`]: given τ̄, returns (q̄, q̇̄, applied̄) =
-/// (−(ke + limit_ke·𝟙(violated))·τ̄, −(kd + limit_kd·𝟙(violated))·τ̄, τ̄).
-pub fn scalar_joint_force_vjp(joint: &Joint, q: f64, tau_bar: f64) -> (f64, f64, f64) {
+/// Adjoint of [`scalar_joint_force`]: given τ̄, returns (q̄, q̇̄) =
+/// (−(ke + limit_ke·𝟙(violated))·τ̄, −(kd + limit_kd·𝟙(violated))·τ̄).
+pub fn scalar_joint_force_vjp(joint: &Joint, q: f64, tau_bar: f64) -> (f64, f64) {
     let (mut ke, mut kd) = (joint.stiffness, joint.damping);
     if violated_bound(joint, q).is_some() {
         ke += joint.limit_ke;
         kd += joint.limit_kd;
     }
-    (-ke * tau_bar, -kd * tau_bar, tau_bar)
+    (-ke * tau_bar, -kd * tau_bar)
 }
 
 /// The generalised force of a ball joint (N·m, three components along the joint's angular
 /// velocity coordinates): τ = −kd·ω − ke·r, with r = (x, y, z) the imaginary part of the joint
-/// quaternion. Source: spec/shac-reference §3.5 (dflex `jcalc_tau`, ball).
+/// quaternion. Source: dflex `jcalc_tau` (ball).
 ///
 /// The law holds whichever frame ω is expressed in (sim::integrate's `AngularFrame`): r's
 /// imaginary part is sin(θ/2)·axis, and a rotation's axis has the same coordinates in the parent
@@ -91,7 +91,7 @@ pub fn ball_joint_force_vjp(
 
 /// Every revolute and prismatic joint of `model` as the reference runs it
 /// ([`with_reference_limit_damping`]); ball, free and fixed joints have no limit damping in the
-/// reference (spec §3.5) and are left as they are.
+/// reference and are left as they are.
 pub fn with_reference_limit_damping_all(model: &Model) -> Model {
     let mut out = model.clone();
     for link in &mut out.links {
@@ -104,26 +104,29 @@ pub fn with_reference_limit_damping_all(model: &Model) -> Model {
 
 /// The joint as the reference simulator runs it: limit damping applied at every instant.
 /// Returns a copy with `damping + limit_kd` as its damping and `limit_kd = 0`, so that
-/// [`scalar_joint_force`] then equals dflex's `jcalc_tau` exactly (spec/shac-reference §3.5,
-/// "Quirk"). Use it when building reference-faithful task configurations.
+/// [`scalar_joint_force`] then equals dflex's `jcalc_tau` exactly. Use it when building reference-faithful task configurations.
 pub fn with_reference_limit_damping(joint: &Joint) -> Joint {
     Joint { damping: joint.damping + joint.limit_kd, limit_kd: 0.0, ..joint.clone() }
 }
 
-/// The generalised actuator forces (nv): τ_dof = Σ over the actuators on that dof of gear·u
-/// (N or N·m), with `ctrl` the actuator inputs u in model order.
-pub fn actuator_forces<T: Real>(model: &Model, ctrl: &[T]) -> Vec<T> {
-    assert_eq!(ctrl.len(), model.actuators.len(), "actuator_forces: one control per actuator");
-    let mut tau = vec![T::zero(); model.nv];
+/// The generalised actuator forces (nv) into `qfrc_actuator`: τ_dof = Σ over the actuators on
+/// that dof of gear·u (N or N·m), with `ctrl` the actuator inputs u in model order.
+#[track_caller]
+pub fn actuator_forces<T: Real>(model: &Model, ctrl: &[T], qfrc_actuator: &mut [T]) {
+    assert_eq!((ctrl.len(), qfrc_actuator.len()), (model.actuators.len(), model.nv), "actuator_forces: one control per actuator, one force per dof");
+    qfrc_actuator.iter_mut().for_each(|x| *x = T::zero());
     for (act, &u) in model.actuators.iter().zip(ctrl) {
-        tau[act.dof] += c::<T>(act.gear) * u;
+        qfrc_actuator[act.dof] += c::<T>(act.gear) * u;
     }
-    tau
 }
 
-/// Adjoint of [`actuator_forces`]: ū_a = gear_a·τ̄(dof_a).
-pub fn actuator_forces_vjp(model: &Model, tau_bar: &[f64]) -> Vec<f64> {
-    model.actuators.iter().map(|a| a.gear * tau_bar[a.dof]).collect()
+/// Adjoint of [`actuator_forces`]: adds ū_a += gear_a·τ̄(dof_a) into `ctrl_bar`.
+#[track_caller]
+pub fn actuator_forces_vjp(model: &Model, qfrc_bar: &[f64], ctrl_bar: &mut [f64]) {
+    assert_eq!(ctrl_bar.len(), model.actuators.len(), "actuator_forces_vjp: one cotangent per actuator");
+    for (a, u) in model.actuators.iter().zip(ctrl_bar) {
+        *u += a.gear * qfrc_bar[a.dof];
+    }
 }
 
 /// The four position coordinates of a ball or free joint's quaternion at `start` in q, ordered
@@ -132,51 +135,40 @@ pub fn quaternion_at<T: Real>(q: &[T], start: usize) -> Quaternion<T> {
     Quaternion::new(q[start], q[start + 1], q[start + 2], q[start + 3])
 }
 
-/// Every joint's force plus the actuator forces, as one generalised-force vector (nv):
-/// τ = joint forces (per type, module docs) + [`actuator_forces`]. `q` has nq entries, `qd` nv,
-/// `ctrl` one per actuator.
-pub fn joint_forces<T: Real>(model: &Model, q: &[T], qd: &[T], ctrl: &[T]) -> Vec<T> {
-    assert_eq!((q.len(), qd.len()), (model.nq, model.nv), "joint_forces: q and q̇ sizes");
-    let mut tau = actuator_forces(model, ctrl);
+/// Every joint's passive force (module docs) added into `qfrc` (nv): revolute and prismatic by
+/// [`scalar_joint_force`], ball by [`ball_joint_force`], free and fixed none.
+pub fn add_joint_forces<T: Real>(model: &Model, q: &[T], qd: &[T], qfrc: &mut [T]) {
     for link in &model.links {
         let j = &link.joint;
         let (qs, vs) = (j.q_start, j.v_start);
         match j.kind {
-            JointType::Revolute | JointType::Prismatic => {
-                tau[vs] = scalar_joint_force(j, q[qs], qd[vs], tau[vs]);
-            }
+            JointType::Revolute | JointType::Prismatic => qfrc[vs] += scalar_joint_force(j, q[qs], qd[vs]),
             JointType::Ball => {
                 let omega = Vector3::new(qd[vs], qd[vs + 1], qd[vs + 2]);
                 let t = ball_joint_force(j, &quaternion_at(q, qs), &omega);
                 for k in 0..3 {
-                    tau[vs + k] += t[k];
+                    qfrc[vs + k] += t[k];
                 }
             }
             JointType::Free | JointType::Fixed => {}
         }
     }
-    tau
 }
 
-/// Adjoint of [`joint_forces`]: given τ̄ (nv), returns (q̄ (nq), q̇̄ (nv), ū (one per actuator)).
-pub fn joint_forces_vjp(
-    model: &Model,
-    q: &[f64],
-    tau_bar: &[f64],
-) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let mut q_bar = vec![0.0; model.nq];
-    let mut qd_bar = vec![0.0; model.nv];
+/// Adjoint of [`add_joint_forces`]: given τ̄ (nv), adds q̄ (nq) into `q_bar` and q̇̄ (nv) into
+/// `qd_bar`.
+pub fn add_joint_forces_vjp(model: &Model, q: &[f64], qfrc_bar: &[f64], q_bar: &mut [f64], qd_bar: &mut [f64]) {
     for link in &model.links {
         let j = &link.joint;
         let (qs, vs) = (j.q_start, j.v_start);
         match j.kind {
             JointType::Revolute | JointType::Prismatic => {
-                let (qb, qdb, _) = scalar_joint_force_vjp(j, q[qs], tau_bar[vs]);
+                let (qb, qdb) = scalar_joint_force_vjp(j, q[qs], qfrc_bar[vs]);
                 q_bar[qs] += qb;
                 qd_bar[vs] += qdb;
             }
             JointType::Ball => {
-                let tb = Vector3::new(tau_bar[vs], tau_bar[vs + 1], tau_bar[vs + 2]);
+                let tb = Vector3::new(qfrc_bar[vs], qfrc_bar[vs + 1], qfrc_bar[vs + 2]);
                 let (rb, wb) = ball_joint_force_vjp(j, &tb);
                 for (k, v) in [rb.w, rb.i, rb.j, rb.k].into_iter().enumerate() {
                     q_bar[qs + k] += v;
@@ -188,63 +180,4 @@ pub fn joint_forces_vjp(
             JointType::Free | JointType::Fixed => {}
         }
     }
-    (q_bar, qd_bar, actuator_forces_vjp(model, tau_bar))
-}
-
-/// [`scalar_joint_force`] flattened for the gradient oracles: x = (q, q̇, applied) ↦ (τ).
-pub struct ScalarJointCheck(pub Joint);
-
-impl shac_oracles::GenericFunction for ScalarJointCheck {
-    fn input_dim(&self) -> usize {
-        3
-    }
-    fn output_dim(&self) -> usize {
-        1
-    }
-    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        vec![scalar_joint_force(&self.0, x[0], x[1], x[2])]
-    }
-}
-
-impl ScalarJointCheck {
-    /// The adjoint in the flattened layout, from [`scalar_joint_force_vjp`].
-    pub fn vjp(&self, x: &[f64], ybar: &[f64]) -> Vec<f64> {
-        let (q, qd, applied) = scalar_joint_force_vjp(&self.0, x[0], ybar[0]);
-        vec![q, qd, applied]
-    }
-}
-
-/// The `shac check` entries of this module: the scalar joint force below, inside and above its
-/// range, q kept ≥ 0.05 rad from each bound (the finite differences move it by ≤ 10⁻⁴).
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
-    use rand::RngExt;
-    use shac_oracles::check::dot_product_test_random;
-    vec![crate::selfcheck::NamedCheck {
-        name: "sim::joint: revolute/prismatic force with spring, damping, actuation and limits",
-        run: |rng, opts| {
-            let (lower, upper) = (-0.5, 0.8);
-            let joint = Joint {
-                name: String::new(),
-                kind: JointType::Revolute,
-                axis: Vector3::z(),
-                q_start: 0,
-                v_start: 0,
-                stiffness: rng.random_range(0.0..5.0),
-                damping: rng.random_range(0.0..2.0),
-                armature: 0.0,
-                target: rng.random_range(-0.3..0.3),
-                range: Some((lower, upper)),
-                limit_ke: rng.random_range(10.0..1000.0),
-                limit_kd: rng.random_range(0.0..10.0),
-            };
-            let q = match rng.random_range(0..3) {
-                0 => rng.random_range(lower - 1.0..lower - 0.05),
-                1 => rng.random_range(lower + 0.05..upper - 0.05),
-                _ => rng.random_range(upper + 0.05..upper + 1.0),
-            };
-            let x = [q, rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0)];
-            let f = ScalarJointCheck(joint);
-            dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
-        },
-    }]
 }

@@ -1,6 +1,6 @@
 //! Joint kinematics, forward kinematics and body velocities, with their adjoints.
 //!
-//! # Frame convention (dflex's; spec/shac-reference §3.2)
+//! # Frame convention (dflex's, `dflex/adjoint.py` spatial kernels)
 //!
 //! All spatial quantities the simulator computes are **world-frame spatial vectors**: expressed
 //! in world coordinates and taken **about the world origin**, angular first. In particular:
@@ -24,7 +24,7 @@
 //!
 //! So for ball and free joints the quaternion obeys quaṫ = ½ (0, ω) ⊗ quat with ω in the
 //! anchor frame (the "spatial" angular velocity), and a root free joint's position obeys
-//! ṗ = v + ω × p — exactly dflex's integrator (§3.7). A quaternion is normalised before use,
+//! ṗ = v + ω × p — exactly dflex's integrator (`jcalc_integrate`; `sim::integrate`). A quaternion is normalised before use,
 //! R(quat/‖quat‖), as MuJoCo's `mj_kinematics` does: every q then gives proper rotations (so H
 //! stays positive definite off the unit sphere, e.g. under finite-difference probes), and the
 //! derivative along quat itself is zero.
@@ -192,7 +192,7 @@ pub fn joint_subspace_local<T: Real>(joint: &Joint, k: usize) -> Motion<T> {
 }
 
 /// Forward kinematics: for each link in order, X_a = X_parent · x_pj, X_i = X_a · X_J(q_i),
-/// S_i = X_a · S_J, I_i = X_i* · I_local · X_i⁻¹ (world frame; spec/shac-reference §3.3 step 1).
+/// S_i = X_a · S_J, I_i = X_i* · I_local · X_i⁻¹ (world frame; Featherstone 2008 §4.1; dflex `eval_rigid_fk`).
 /// No allocation: writes into `kin`, made by [`Kinematics::new`] for this model.
 pub fn forward_kinematics<T: Real>(model: &Model, q: &[T], kin: &mut Kinematics<T>) -> Result<(), StateError> {
     check_len("q", model.nq, q.len())?;
@@ -286,7 +286,7 @@ pub fn joint_velocity<T: Real>(s: &[Motion<T>], qd: &[T]) -> Motion<T> {
 }
 
 /// Body twists v_i = v_parent + S_i q̇_i (world frame about the world origin; Featherstone
-/// eq. 3.29 in world coordinates; spec §3.3 step 2). Writes one twist per link into `v`.
+/// eq. 3.29 in world coordinates; dflex `eval_rigid_id`'s first pass). Writes one twist per link into `v`.
 pub fn body_velocities<T: Real>(model: &Model, kin: &Kinematics<T>, qd: &[T], v: &mut [Motion<T>]) -> Result<(), StateError> {
     check_len("qd", model.nv, qd.len())?;
     check_len("velocities", model.links.len(), v.len())?;

@@ -1,7 +1,9 @@
-//! The differentiable articulated-body simulator (reduced coordinates, semi-implicit Euler,
-//! ground penalty contact), after dflex as described in spec/shac-reference §3.
+//! The differentiable articulated-body simulator: reduced coordinates, semi-implicit Euler,
+//! ground penalty contact and muscles, after dflex (DiffRL's `dflex/sim.py` and its kernels);
+//! its stages are named and ordered as MuJoCo's (`dynamics` module docs, `step` for a substep).
 
 pub mod builder;
+pub mod check;
 pub mod contact;
 pub mod dynamics;
 pub mod integrate;
@@ -11,6 +13,7 @@ pub mod kinematics;
 pub mod mjcf;
 pub mod model;
 pub mod muscle;
+pub mod passive;
 pub mod state;
 pub mod step;
 pub mod mujoco_coords;

@@ -16,8 +16,7 @@ use std::process::ExitCode;
 
 use serde::{Deserialize, Serialize};
 
-use super::dynamics::{forward_dynamics, DynamicsError, ForwardDynamics, MassMatrixMode};
-use super::joint::joint_forces;
+use super::dynamics::{acceleration_stage, position_stage, velocity_stage, DynamicsError, ForwardDynamics, MassMatrixMode};
 use super::mjcf::{load_file, MjcfError};
 use super::model::{JointType, Model};
 use super::mujoco_coords::{dynamics_to_mujoco, velocity_from_mujoco};
@@ -107,10 +106,12 @@ pub fn dynamics_at(model: &Model, state: &MujocoState, file: &str) -> Result<Dyn
     }
     let q = &state.qpos;
     let qd = velocity_from_mujoco(model, q, &state.qvel).map_err(shape)?;
-    let tau = joint_forces(model, q, &qd, &vec![0.0; model.actuators.len()]);
     let mut data = ForwardDynamics::new(model);
-    forward_dynamics(model, q, &qd, &tau, &[], MassMatrixMode::Refresh, &mut data)?;
-    let mj = dynamics_to_mujoco(model, q, &qd, &data.mass_matrix, &data.bias.bias, &data.qdd).map_err(shape)?;
+    position_stage(model, q, &mut data)?;
+    velocity_stage(model, &qd, &mut data)?;
+    super::passive::passive_forces(model, q, &qd, &mut data);
+    acceleration_stage(model, &qd, MassMatrixMode::Refresh, &mut data)?;
+    let mj = dynamics_to_mujoco(model, q, &qd, &data.qm, &data.qfrc_bias, &data.qacc).map_err(shape)?;
     let finite = |name, v: &[f64]| if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(DynamicsProbeError::NonFiniteOutput(name)) };
     finite("mass_matrix", mj.mass_matrix.as_slice())?;
     finite("bias_forces", mj.bias_forces.as_slice())?;

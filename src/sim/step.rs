@@ -1,20 +1,21 @@
-//! One substep composed of the simulator's primitives, one control step of several substeps,
-//! and their reverse sweep (spec/shac-reference §3.3; design.md "step").
+//! One substep composed of the simulator's stages, one control step of several substeps, and
+//! their reverse sweep (the loop of dflex's `SemiImplicitIntegrator.forward` with
+//! `MM_caching_frequency`, in `dflex/sim.py`).
 //!
-//! # One substep (h = dt / substeps)
+//! # One substep (h = dt / substeps), stage by stage into [`ForwardDynamics`]
 //! 1. position stage: link poses X_i(q), motion subspaces S, world inertias I_i
 //!    (`dynamics::position_stage`);
-//! 2. velocity stage: link twists v_i(q, q̇) (`dynamics::velocity_stage`);
-//! 3. external wrenches f_ext,i from the poses and twists: ground contact at every
-//!    [`ContactPoint`](super::model::ContactPoint) ([`contact_wrenches`]) and muscle forces at
-//!    every via point ([`muscle_wrenches`]), world frame about the world origin;
-//! 4. joint forces τ(q, q̇, u) (springs, damping, limits, gear·u; `joint::joint_forces`);
-//! 5. acceleration stage: q̈ = (H + diag(armature))⁻¹(τ − c(q, q̇) + Σ Jᵢᵀ f_ext,i), with H
-//!    and its factor formed only on substeps i with i mod K = 0 (K = `mass_matrix_every`, i
-//!    counted within the control step, as the reference's `MM_caching_frequency`);
-//! 6. semi-implicit Euler: q̇' = q̇ + h q̈, q' = q ⊕ h q̇' (`integrate::integrate_joints` with
-//!    [`IntegratorConventions::REFERENCE`], which is the kinematics' velocity convention: ball ω
-//!    in the parent-joint frame, free (ω, v) the world twist about the world origin).
+//! 2. velocity stage: link twists v_i(q, q̇) → `cvel` (`dynamics::velocity_stage`);
+//! 3. passive stage: joint springs, damping, limits → `qfrc_passive` (`passive::passive_forces`);
+//! 4. external wrenches → `cfrc_ext`: ground contact at every
+//!    [`ContactPoint`](super::model::ContactPoint) (`contact::contact_wrenches`) and muscle
+//!    forces at every via point (`muscle::muscle_wrenches`), world frame about the world origin;
+//! 5. actuation: gear·u → `qfrc_actuator` (`joint::actuator_forces`);
+//! 6. acceleration stage: q̈ = (H + diag(armature))⁻¹(τ − c(q, q̇) + Σ Jᵢᵀ f_ext,i) → `qacc`,
+//!    with H and its factor formed only on substeps i with i mod K = 0 (K =
+//!    `mass_matrix_every`, i counted within the control step, as dflex's
+//!    `MM_caching_frequency`);
+//! 7. semi-implicit Euler: q̇' = q̇ + h q̈, q' = q ⊕ h q̇' (`integrate::integrate_joints`).
 //!
 //! # Tape and reverse sweep
 //! [`Simulator::control_step_taped`] keeps only the state at the start of every substep
@@ -22,33 +23,30 @@
 //! [`Simulator::control_step_vjp`] walks the substeps backwards. For each group of substeps that
 //! share one mass-matrix factor it recomputes the forward of the group's first substep (which
 //! forms H), then, last substep first, recomputes each substep's intermediates from its stored
-//! start state and applies the primitives' adjoints in reverse: integrator, acceleration stage
-//! (H̄ accumulates over the group and is flushed into q̄ at the substep that formed H), joint
-//! forces, contact and muscle wrenches, velocity stage, position stage.
+//! start state and applies the stages' adjoints in reverse into one [`ForwardDynamicsBar`]:
+//! integrator, acceleration stage (H̄ accumulates over the group and is flushed into q̄ at the
+//! substep that formed H), actuation, passive forces, contact and muscle wrenches, velocity
+//! stage, position stage.
 //!
 //! Inputs are held constant over the control step: joint actuation `ctrl` (one per actuator,
 //! generalised force gear·u) and muscle activations (one per muscle, the muscle model's input).
 
-use nalgebra::Vector3;
-
-use super::contact::{contact_application_point, contact_points, ground_contact_wrench, ground_contact_wrench_vjp, point_force_wrench, point_force_wrench_vjp};
+use super::contact::{contact_points, contact_wrenches, contact_wrenches_vjp};
 use super::dynamics::{
     acceleration_stage, acceleration_stage_vjp, position_stage, position_stage_vjp, velocity_stage, velocity_stage_vjp,
     DynamicsError, ForwardDynamics, ForwardDynamicsBar, MassMatrixMode,
 };
-use super::integrate::{integrate_joints, integrate_joints_vjp, IntegratorConventions};
-use super::joint::{joint_forces, joint_forces_vjp};
+use super::integrate::{integrate_joints, integrate_joints_vjp};
+use super::joint::{actuator_forces, actuator_forces_vjp};
 use super::model::Model;
-use super::muscle::{muscle_point_forces, muscle_point_forces_vjp, LinearMuscle, MuscleModel};
+use super::muscle::{muscle_wrenches, muscle_wrenches_vjp, LinearMuscle, MuscleModel};
+use super::passive::{passive_forces, passive_forces_vjp};
 use super::state::{check_len, State, StateError};
-use crate::scalar::{c, re, Real};
-use crate::spatial::{Force, Motion, Transform};
-
-/// The integrator conventions that match `sim::kinematics`' velocity coordinates.
-pub const CONVENTIONS: IntegratorConventions = IntegratorConventions::REFERENCE;
+use crate::scalar::{re, Real};
+use crate::spatial::Force;
 
 /// The time-stepping parameters (dflex's `integrator.forward(…, sim_dt, substeps,
-/// MM_caching_frequency)` and the environment's ground switch; spec §2.0 table).
+/// MM_caching_frequency)` and the environment's ground switch; DiffRL's `envs/*.py`).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepConfig {
     /// Control step dt (s); every task uses 1/60.
@@ -63,7 +61,8 @@ pub struct StepConfig {
 }
 
 impl StepConfig {
-    /// Ant, Hopper and Cheetah: dt = 1/60 s, 16 substeps, H every 16, ground on (spec §2.0).
+    /// Ant, Hopper and Cheetah: dt = 1/60 s, 16 substeps, H every 16, ground on (DiffRL's
+/// `envs/ant.py`, `hopper.py`, `cheetah.py`).
     pub const LOCOMOTION: StepConfig = StepConfig { dt: 1.0 / 60.0, substeps: 16, mass_matrix_every: 16, ground: true };
 
     /// The substep length h = dt / substeps (s).
@@ -169,7 +168,7 @@ pub struct Tape {
 }
 
 /// A copy of the model ready to step: with the ground on, its contact points are the shapes'
-/// (spec §3.8, `contact_points`) unless the model already lists some (then they are kept); with
+/// (`contact_points`) unless the model already lists some (then they are kept); with
 /// the ground off it has none.
 pub fn prepare_model(model: &Model, ground: bool) -> Model {
     let mut out = model.clone();
@@ -181,134 +180,21 @@ pub fn prepare_model(model: &Model, ground: bool) -> Model {
     out
 }
 
-/// The velocity (m/s) of the material point at world position p of a body with world twist
-/// (ω, v₀) about the world origin: v₀ + ω × p.
-#[inline(always)]
-pub fn point_velocity<T: Real>(twist: &Motion<T>, p: &Vector3<T>) -> Vector3<T> {
-    twist.lin + twist.ang.cross(p)
-}
-
-/// Adjoint of [`point_velocity`]: given v̄, adds (ω̄ += p × v̄, v̄₀ += v̄) to `twist_bar` and
-/// returns p̄ = v̄ × ω.
-#[inline(always)]
-pub fn point_velocity_vjp(twist: &Motion<f64>, p: &Vector3<f64>, v_bar: &Vector3<f64>, twist_bar: &mut Motion<f64>) -> Vector3<f64> {
-    twist_bar.ang += p.cross(v_bar);
-    twist_bar.lin += v_bar;
-    v_bar.cross(&twist.ang)
-}
-
-/// Adds the ground's wrench at every contact point of `model` into `f_ext` (per link, world
-/// frame about the world origin; N·m, N): for a point c on link i, p = X_i·c, the application
-/// point p_c = p − n·offset moves with v = [`point_velocity`](v_i, p_c), and
-/// f_ext,i += [`ground_contact_wrench`](p, v). Source: spec §3.8.
-pub fn contact_wrenches<T: Real>(model: &Model, pose: &[Transform<T>], twist: &[Motion<T>], f_ext: &mut [Force<T>]) {
-    for cp in &model.contacts {
-        let p = pose[cp.link].transform_point(&cp.local.map(c));
-        let v = point_velocity(&twist[cp.link], &contact_application_point(&p, cp.offset));
-        let (ang, lin) = ground_contact_wrench(&model.contact, &p, &v, cp.offset);
-        f_ext[cp.link] += Force::new(ang, lin);
-    }
-}
-
-/// Adjoint of [`contact_wrenches`]: given f̄_ext, adds X̄_i into `pose_bar` and v̄_i into
-/// `twist_bar`.
-pub fn contact_wrenches_vjp(
-    model: &Model,
-    pose: &[Transform<f64>],
-    twist: &[Motion<f64>],
-    f_ext_bar: &[Force<f64>],
-    pose_bar: &mut [Transform<f64>],
-    twist_bar: &mut [Motion<f64>],
-) {
-    for cp in &model.contacts {
-        let x = &pose[cp.link];
-        let p = x.transform_point(&cp.local);
-        let pc = contact_application_point(&p, cp.offset);
-        let v = point_velocity(&twist[cp.link], &pc);
-        let fb = &f_ext_bar[cp.link];
-        let (mut p_bar, v_bar) = ground_contact_wrench_vjp(&model.contact, &p, &v, cp.offset, &fb.ang, &fb.lin);
-        p_bar += point_velocity_vjp(&twist[cp.link], &pc, &v_bar, &mut twist_bar[cp.link]);
-        pose_bar[cp.link].accumulate(&x.transform_point_vjp(&cp.local, &p_bar).0);
-    }
-}
-
-/// World positions and velocities of a muscle's via points.
-fn via_points<T: Real>(muscle: &super::model::Muscle, pose: &[Transform<T>], twist: &[Motion<T>]) -> (Vec<Vector3<T>>, Vec<Vector3<T>>) {
-    let points: Vec<Vector3<T>> = muscle.path.iter().map(|v| pose[v.link].transform_point(&v.local.map(c))).collect();
-    let velocities = muscle.path.iter().zip(&points).map(|(v, p)| point_velocity(&twist[v.link], p)).collect();
-    (points, velocities)
-}
-
-/// Adds every muscle's forces into `f_ext`: the via points P_k = X·local_k move with
-/// Ṗ_k = [`point_velocity`]; `muscle_point_forces` gives F_k; f_ext,link_k += (P_k × F_k, F_k)
-/// (spec §3.9). `models[m]` is the tension model of `model.muscles[m]`, `activations[m]` its input.
-pub fn muscle_wrenches<T: Real, M: MuscleModel>(
-    model: &Model,
-    models: &[M],
-    activations: &[T],
-    pose: &[Transform<T>],
-    twist: &[Motion<T>],
-    f_ext: &mut [Force<T>],
-) {
-    for ((muscle, tension), &a) in model.muscles.iter().zip(models).zip(activations) {
-        let (points, velocities) = via_points(muscle, pose, twist);
-        let forces = muscle_point_forces(tension, &muscle.path, &points, &velocities, a);
-        for ((via, p), f) in muscle.path.iter().zip(&points).zip(&forces) {
-            let (ang, lin) = point_force_wrench(p, f);
-            f_ext[via.link] += Force::new(ang, lin);
-        }
-    }
-}
-
-/// Adjoint of [`muscle_wrenches`]: given f̄_ext, adds X̄ into `pose_bar`, v̄ into `twist_bar` and
-/// ā into `activations_bar`.
-#[allow(clippy::too_many_arguments)] // the forward's inputs and one cotangent per input
-pub fn muscle_wrenches_vjp<M: MuscleModel>(
-    model: &Model,
-    models: &[M],
-    activations: &[f64],
-    pose: &[Transform<f64>],
-    twist: &[Motion<f64>],
-    f_ext_bar: &[Force<f64>],
-    pose_bar: &mut [Transform<f64>],
-    twist_bar: &mut [Motion<f64>],
-    activations_bar: &mut [f64],
-) {
-    for (m, ((muscle, tension), &a)) in model.muscles.iter().zip(models).zip(activations).enumerate() {
-        let (points, velocities) = via_points(muscle, pose, twist);
-        let forces = muscle_point_forces(tension, &muscle.path, &points, &velocities, a);
-        let mut p_bar = Vec::with_capacity(points.len());
-        let mut f_bar = Vec::with_capacity(points.len());
-        for ((via, p), f) in muscle.path.iter().zip(&points).zip(&forces) {
-            let fb = &f_ext_bar[via.link];
-            let (pb, fbi) = point_force_wrench_vjp(p, f, &fb.ang, &fb.lin);
-            p_bar.push(pb);
-            f_bar.push(fbi);
-        }
-        let bar = muscle_point_forces_vjp(tension, &muscle.path, &points, &velocities, a, &f_bar);
-        activations_bar[m] += bar.activation;
-        for (k, via) in muscle.path.iter().enumerate() {
-            let pb = p_bar[k] + bar.points[k] + point_velocity_vjp(&twist[via.link], &points[k], &bar.velocities[k], &mut twist_bar[via.link]);
-            pose_bar[via.link].accumulate(&pose[via.link].transform_point_vjp(&via.local, &pb).0);
-        }
-    }
-}
-
-/// The forward workspace of one environment (no allocation in the substep loop beyond the
-/// integrator's and joint forces' small vectors). Make one per thread with
-/// [`StepWorkspace::new`] for the simulator's model.
+/// The forward workspace of one environment: the stages' data and the next state (no
+/// allocation in the substep loop). Make one per thread with [`StepWorkspace::new`] for the
+/// simulator's model.
 #[derive(Clone, Debug)]
 pub struct StepWorkspace<T: Real> {
-    /// The dynamics stages' data of the current substep.
-    pub dynamics: ForwardDynamics<T>,
-    /// External wrenches per link of the current substep.
-    pub f_ext: Vec<Force<T>>,
+    /// The stages' data of the current substep.
+    pub data: ForwardDynamics<T>,
+    /// The state after the current substep.
+    next: State<T>,
 }
 
 impl<T: Real> StepWorkspace<T> {
     /// Storage for `model`.
     pub fn new(model: &Model) -> Self {
-        StepWorkspace { dynamics: ForwardDynamics::new(model), f_ext: vec![Force::zero(); model.links.len()] }
+        StepWorkspace { data: ForwardDynamics::new(model), next: State { q: vec![T::zero(); model.nq], qd: vec![T::zero(); model.nv] } }
     }
 }
 
@@ -367,43 +253,31 @@ impl<M: MuscleModel> Simulator<M> {
         &self.muscles
     }
 
-    /// Stages 1–5 of a substep (module docs) at `state`: afterwards `work.dynamics.qdd` holds
-    /// q̈, `work.f_ext` the external wrenches, and the stages' data their intermediates.
-    pub fn substep_dynamics<T: Real>(
-        &self,
-        substep: usize,
-        state: &State<T>,
-        inputs: &Inputs<T>,
-        mode: MassMatrixMode,
-        work: &mut StepWorkspace<T>,
-    ) -> Result<(), StepError> {
+    /// Stages 1–6 of a substep (module docs) at `state`: afterwards `work.data.qacc` holds q̈
+    /// and the other fields the stages' intermediates.
+    pub fn substep_dynamics<T: Real>(&self, substep: usize, state: &State<T>, inputs: &Inputs<T>, mode: MassMatrixMode, work: &mut StepWorkspace<T>) -> Result<(), StepError> {
         let m = &self.model;
         let at = |source| StepError::Dynamics { substep, source };
-        position_stage(m, &state.q, &mut work.dynamics).map_err(at)?;
-        velocity_stage(m, &state.qd, &mut work.dynamics).map_err(at)?;
-        work.f_ext.iter_mut().for_each(|f| *f = Force::zero());
-        let (pose, twist) = (&work.dynamics.kinematics.pose, &work.dynamics.bias.velocity);
-        contact_wrenches(m, pose, twist, &mut work.f_ext);
-        muscle_wrenches(m, &self.muscles, &inputs.activations, pose, twist, &mut work.f_ext);
-        let tau = joint_forces(m, &state.q, &state.qd, &inputs.ctrl);
-        acceleration_stage(m, &state.qd, &tau, &work.f_ext, mode, &mut work.dynamics).map_err(at)
+        let d = &mut work.data;
+        position_stage(m, &state.q, d).map_err(at)?;
+        velocity_stage(m, &state.qd, d).map_err(at)?;
+        passive_forces(m, &state.q, &state.qd, d);
+        d.cfrc_ext.iter_mut().for_each(|f| *f = Force::zero());
+        contact_wrenches(m, d);
+        muscle_wrenches(m, &self.muscles, &inputs.activations, d);
+        actuator_forces(m, &inputs.ctrl, &mut d.qfrc_actuator);
+        acceleration_stage(m, &state.qd, mode, d).map_err(at)
     }
 
-    /// One substep (module docs) from `state`: (q', q̇'). Errors name the substep index.
-    pub fn substep<T: Real>(
-        &self,
-        substep: usize,
-        state: &State<T>,
-        inputs: &Inputs<T>,
-        mode: MassMatrixMode,
-        work: &mut StepWorkspace<T>,
-    ) -> Result<State<T>, StepError> {
+    /// One substep (module docs) from `state` into `work`'s next state. Errors name the
+    /// substep index.
+    fn substep<T: Real>(&self, substep: usize, state: &State<T>, inputs: &Inputs<T>, mode: MassMatrixMode, work: &mut StepWorkspace<T>) -> Result<(), StepError> {
         self.substep_dynamics(substep, state, inputs, mode, work)?;
         let h = self.config.substep_dt();
-        let (q, qd) = integrate_joints(&self.model, &state.q, &state.qd, &work.dynamics.qdd, h, CONVENTIONS);
-        check_finite(substep, "q", &q)?;
-        check_finite(substep, "qd", &qd)?;
-        Ok(State { q, qd })
+        let next = &mut work.next;
+        integrate_joints(&self.model, &state.q, &state.qd, &work.data.qacc, h, &mut next.q, &mut next.qd);
+        check_finite(substep, "q", &next.q)?;
+        check_finite(substep, "qd", &next.qd)
     }
 
     fn check_call<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>) -> Result<(), StepError> {
@@ -429,73 +303,37 @@ impl<M: MuscleModel> Simulator<M> {
         Ok((next, Tape { states, inputs: inputs.clone() }))
     }
 
-    fn control_step_recording<T: Real>(
-        &self,
-        state: &State<T>,
-        inputs: &Inputs<T>,
-        work: &mut StepWorkspace<T>,
-        mut record: impl FnMut(&State<T>),
-    ) -> Result<State<T>, StepError> {
+    fn control_step_recording<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>, mut record: impl FnMut(&State<T>)) -> Result<State<T>, StepError> {
         self.check_call(state, inputs)?;
         let mut s = state.clone();
         for i in 0..self.config.substeps {
             record(&s);
-            s = self.substep(i, &s, inputs, self.config.mass_matrix_mode(i), work)?;
+            self.substep(i, &s, inputs, self.config.mass_matrix_mode(i), work)?;
+            std::mem::swap(&mut s, &mut work.next);
         }
         Ok(s)
     }
 
-    /// Adjoint of one substep whose stages 1–5 were just run into `work` at `state`
-    /// ([`Simulator::substep_dynamics`]): given (q̄', q̇̄') in `state_bar`, replaces it with
-    /// (q̄, q̇̄) and adds ū, ā into `inputs_bar`. `bar.mass_matrix` carries H̄ between the
-    /// substeps of one factor group (flushed when `mode` is `Refresh`).
-    #[allow(clippy::too_many_arguments)] // the forward's state, inputs, data, and cotangents
-    fn substep_vjp(
-        &self,
-        substep: usize,
-        state: &State<f64>,
-        inputs: &Inputs<f64>,
-        mode: MassMatrixMode,
-        work: &StepWorkspace<f64>,
-        bar: &mut ForwardDynamicsBar,
-        state_bar: &mut State<f64>,
-        inputs_bar: &mut Inputs<f64>,
-    ) -> Result<(), StepError> {
+    /// Adjoint of substep `substep` of `tape`, whose stages were just run into `data`
+    /// ([`Simulator::substep_dynamics`]): given (q̄', q̇̄') in `cot.0`, replaces it with
+    /// (q̄, q̇̄) and adds ū, ā into `cot.1`. `bar.qm` carries H̄ between the substeps of one
+    /// factor group (flushed at the substep that formed H).
+    fn substep_vjp(&self, tape: &Tape, substep: usize, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, cot: &mut (State<f64>, Inputs<f64>)) -> Result<(), StepError> {
         let m = &self.model;
+        let (state, inputs, mode) = (&tape.states[substep], &tape.inputs, self.config.mass_matrix_mode(substep));
+        let (state_bar, inputs_bar) = cot;
         let at = |source| StepError::Dynamics { substep, source };
-        let d = &work.dynamics;
-        let h = self.config.substep_dt();
-        let (q_int, qd_int, qdd_bar) = integrate_joints_vjp(m, &state.q, &state.qd, &d.qdd, h, CONVENTIONS, &state_bar.q, &state_bar.qd);
-        bar.q.iter_mut().for_each(|x| *x = 0.0);
-        bar.qd.iter_mut().for_each(|x| *x = 0.0);
-        bar.tau.iter_mut().for_each(|x| *x = 0.0);
-        bar.f_ext.iter_mut().for_each(|x| *x = Force::zero());
-        acceleration_stage_vjp(m, &state.qd, d, &qdd_bar, mode, bar).map_err(at)?;
-        let (q_joint, qd_joint, ctrl_bar) = joint_forces_vjp(m, &state.q, &bar.tau);
-        let (pose, twist) = (&d.kinematics.pose, &d.bias.velocity);
-        contact_wrenches_vjp(m, pose, twist, &bar.f_ext, &mut bar.kinematics.pose, &mut bar.velocity);
-        muscle_wrenches_vjp(
-            m,
-            &self.muscles,
-            &inputs.activations,
-            pose,
-            twist,
-            &bar.f_ext,
-            &mut bar.kinematics.pose,
-            &mut bar.velocity,
-            &mut inputs_bar.activations,
-        );
-        velocity_stage_vjp(m, &state.qd, d, bar).map_err(at)?;
-        position_stage_vjp(m, &state.q, d, bar).map_err(at)?;
-        for (k, x) in state_bar.q.iter_mut().enumerate() {
-            *x = q_int[k] + q_joint[k] + bar.q[k];
-        }
-        for (k, x) in state_bar.qd.iter_mut().enumerate() {
-            *x = qd_int[k] + qd_joint[k] + bar.qd[k];
-        }
-        for (u, b) in inputs_bar.ctrl.iter_mut().zip(&ctrl_bar) {
-            *u += b;
-        }
+        bar.clear_substep();
+        integrate_joints_vjp(m, &state.q, &state.qd, &data.qacc, self.config.substep_dt(), (&state_bar.q, &state_bar.qd), bar);
+        acceleration_stage_vjp(m, &state.qd, data, mode, bar).map_err(at)?;
+        actuator_forces_vjp(m, &bar.qfrc, &mut inputs_bar.ctrl);
+        passive_forces_vjp(m, &state.q, &state.qd, data, bar);
+        contact_wrenches_vjp(m, data, bar);
+        muscle_wrenches_vjp(m, &self.muscles, &inputs.activations, data, bar, &mut inputs_bar.activations);
+        velocity_stage_vjp(m, &state.qd, data, bar).map_err(at)?;
+        position_stage_vjp(m, &state.q, data, bar).map_err(at)?;
+        state_bar.q.copy_from_slice(&bar.q);
+        state_bar.qd.copy_from_slice(&bar.qd);
         check_finite(substep, "q_bar", &state_bar.q)?;
         check_finite(substep, "qd_bar", &state_bar.qd)
     }
@@ -509,8 +347,7 @@ impl<M: MuscleModel> Simulator<M> {
         next_state_bar.check(&self.model)?;
         check_len("tape", cfg.substeps, tape.states.len())?;
         tape.inputs.check(&self.model)?;
-        let mut state_bar = next_state_bar.clone();
-        let mut inputs_bar = Inputs { ctrl: vec![0.0; tape.inputs.ctrl.len()], activations: vec![0.0; tape.inputs.activations.len()] };
+        let mut cot = (next_state_bar.clone(), Inputs { ctrl: vec![0.0; tape.inputs.ctrl.len()], activations: vec![0.0; tape.inputs.activations.len()] });
         work.bar.clear();
         let group = cfg.mass_matrix_every;
         let first_of_last_group = (cfg.substeps - 1) / group * group;
@@ -518,90 +355,12 @@ impl<M: MuscleModel> Simulator<M> {
             let end = (start + group).min(cfg.substeps);
             self.substep_dynamics(start, &tape.states[start], &tape.inputs, MassMatrixMode::Refresh, &mut work.refresh)?;
             for i in (start + 1..end).rev() {
-                work.current.dynamics.factor.copy_from_slice(&work.refresh.dynamics.factor);
+                work.current.data.qld.copy_from_slice(&work.refresh.data.qld);
                 self.substep_dynamics(i, &tape.states[i], &tape.inputs, MassMatrixMode::Cached, &mut work.current)?;
-                self.substep_vjp(i, &tape.states[i], &tape.inputs, MassMatrixMode::Cached, &work.current, &mut work.bar, &mut state_bar, &mut inputs_bar)?;
+                self.substep_vjp(tape, i, &work.current.data, &mut work.bar, &mut cot)?;
             }
-            self.substep_vjp(start, &tape.states[start], &tape.inputs, MassMatrixMode::Refresh, &work.refresh, &mut work.bar, &mut state_bar, &mut inputs_bar)?;
+            self.substep_vjp(tape, start, &work.refresh.data, &mut work.bar, &mut cot)?;
         }
-        Ok((state_bar, inputs_bar))
+        Ok(cot)
     }
-}
-
-/// A control step as one flat function for the gradient oracles: x = (q, q̇, u, a) ↦ (q', q̇');
-/// [`ControlStepFn::vjp`] is its reverse sweep. A forward failure yields NaN outputs, which every
-/// oracle reports.
-pub struct ControlStepFn<M: MuscleModel = LinearMuscle> {
-    /// The simulator.
-    pub sim: Simulator<M>,
-}
-
-impl<M: MuscleModel> ControlStepFn<M> {
-    /// x split into the state and the inputs.
-    pub fn split<T: Real>(&self, x: &[T]) -> (State<T>, Inputs<T>) {
-        let m = &self.sim.model;
-        let (q, rest) = x.split_at(m.nq);
-        let (qd, rest) = rest.split_at(m.nv);
-        let (ctrl, act) = rest.split_at(m.actuators.len());
-        (State { q: q.to_vec(), qd: qd.to_vec() }, Inputs { ctrl: ctrl.to_vec(), activations: act.to_vec() })
-    }
-
-    /// (q̄, q̇̄, ū, ā) = Jᵀ·(q̄', q̇̄') at x.
-    pub fn vjp(&self, x: &[f64], y_bar: &[f64]) -> Result<Vec<f64>, StepError> {
-        let m = &self.sim.model;
-        check_len("x", self.input_len(), x.len())?;
-        check_len("y_bar", m.nq + m.nv, y_bar.len())?;
-        let (s, u) = self.split(x);
-        let (_, tape) = self.sim.control_step_taped(&s, &u, &mut StepWorkspace::new(m))?;
-        let bar = State { q: y_bar[..m.nq].to_vec(), qd: y_bar[m.nq..].to_vec() };
-        let (sb, ub) = self.sim.control_step_vjp(&tape, &bar, &mut AdjointWorkspace::new(m))?;
-        Ok([sb.q, sb.qd, ub.ctrl, ub.activations].concat())
-    }
-
-    fn input_len(&self) -> usize {
-        let m = &self.sim.model;
-        m.nq + m.nv + m.actuators.len() + m.muscles.len()
-    }
-}
-
-impl<M: MuscleModel> shac_oracles::GenericFunction for ControlStepFn<M> {
-    fn input_dim(&self) -> usize {
-        self.input_len()
-    }
-    fn output_dim(&self) -> usize {
-        self.sim.model.nq + self.sim.model.nv
-    }
-    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let (s, u) = self.split(x);
-        match self.sim.control_step(&s, &u, &mut StepWorkspace::new(&self.sim.model)) {
-            Ok(n) => [n.q, n.qd].concat(),
-            Err(_) => vec![c(f64::NAN); self.output_dim()],
-        }
-    }
-}
-
-/// The step's check for `shac check`: a 4-substep control step (H formed at substeps 0 and 2)
-/// of a random 1–4 link tree with one motor per scalar dof, ground off (contact has its own
-/// check; the property tests cover contact through the whole step).
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
-    vec![crate::selfcheck::NamedCheck {
-        name: "sim::step: 4-substep control step (cached H every 2) on a random 1–4 link tree",
-        run: |rng, opts| {
-            let mut model = super::builder::random_tree(rng, 4);
-            for i in 0..model.links.len() {
-                let j = &model.links[i].joint;
-                if j.kind.nv() == 1 {
-                    let dof = j.v_start;
-                    model.actuators.push(super::model::Actuator { name: String::new(), dof, gear: 1.0 });
-                }
-            }
-            let s = super::builder::random_state(&model, rng);
-            let ctrl = shac_oracles::check::standard_normal_vec(rng, model.actuators.len());
-            let config = StepConfig { dt: 4.0 / 960.0, substeps: 4, mass_matrix_every: 2, ground: false };
-            let f = ControlStepFn { sim: Simulator::new(&model, config).expect("valid config") };
-            let x = [s.q, s.qd, ctrl].concat();
-            let vjp = |x: &[f64], yb: &[f64]| f.vjp(x, yb).unwrap_or_else(|_| vec![f64::NAN; x.len()]);
-            shac_oracles::check::dot_product_test_random(&f, vjp, &x, rng, opts)
-        },
-    }]
 }

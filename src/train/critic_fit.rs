@@ -1,4 +1,4 @@
-//! The critic's update after each window (shac-reference §1.1 steps 3–6): `critic_iterations`
+//! The critic's update after each window (Xu et al. 2022, Algorithm 1, critic update; DiffRL's `shac.py` `compute_critic_loss` loop): `critic_iterations`
 //! passes over the h·N (norm(oₜ), yₜ) pairs in `num_batch` contiguous, unshuffled minibatches of
 //! the time-major buffer; per minibatch the MSE loss (1/B)Σ(V(o) − y)², its gradient with NaN
 //! entries replaced by 0, clipped to `grad_norm`, one Adam step. (The target critic's Polyak

@@ -1,7 +1,7 @@
 //! A Hill-type muscle–tendon unit with a rigid tendon (Zajac 1989), the normalised curves of
 //! Thelen (2003, J. Biomech. Eng. 125:70–77) and first-order activation dynamics
 //! (Winters 1995; Thelen 2003). Not in the reference, which uses the linear model
-//! (spec/shac-reference §3.9); offered for the muscle humanoid as a documented option
+//! (dflex `compute_muscle_force`); offered for the muscle humanoid as a documented option
 //! (docs/deviations.md).
 //!
 //! With path length L (m), its rate L̇ (m/s), activation a ∈ [0, 1]:

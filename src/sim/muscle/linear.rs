@@ -1,6 +1,6 @@
-//! The reference's muscle (spec/shac-reference §3.9): a tension equal to the activation force,
+//! The reference's muscle (dflex `compute_muscle_force`): a tension equal to the activation force,
 //! T = a·F_max, independent of length and speed, with no activation dynamics. In the SNU task
-//! a = 0.5·clip(action) + 0.5 ∈ [0, 1] and F_max = 0.36·f0 (spec §2.6: the reference applies
+//! a = 0.5·clip(action) + 0.5 ∈ [0, 1] and F_max = 0.36·f0 (DiffRL's `snu_humanoid.py` applies
 //! its strength scale 0.6 twice).
 
 use super::MuscleModel;

@@ -1,4 +1,5 @@
-//! Muscle forces along via-point paths (spec/shac-reference §3.9, dflex `compute_muscle_force`),
+//! Muscle forces along via-point paths (dflex `compute_muscle_force` in `dflex/adjoint.py`'s
+//! kernels),
 //! behind the [`MuscleModel`] trait: the reference's linear model ([`LinearMuscle`]) and a
 //! Hill-type model ([`HillMuscle`]).
 //!
@@ -14,14 +15,16 @@
 //! Same-link segments produce no force (their pair would cancel within the link) but count in L.
 //! A zero-length segment has û = 0 (the reference's `normalize(0) = 0`); its length has no
 //! derivative there, so paths must keep consecutive via points apart (they do in every model file).
-//! The point forces are world-frame; [`crate::sim::contact::point_force_wrench`] turns each into
-//! the spatial force (P×F, F) on its link.
+//! The point forces are world-frame; [`muscle_wrenches`], the muscle stage of a substep, turns
+//! each into the spatial force (P×F, F) on its link.
 
 mod hill;
 mod linear;
+mod wrench;
 
 pub use hill::{ActivationDynamics, ForceCurves, HillMuscle, MuscleParamError};
 pub use linear::LinearMuscle;
+pub use wrench::{muscle_wrenches, muscle_wrenches_vjp};
 
 use nalgebra::Vector3;
 
@@ -168,104 +171,4 @@ pub fn muscle_point_forces_vjp<M: MuscleModel>(
         bar.velocities[k] -= u * speed_bar;
     }
     bar
-}
-
-/// [`muscle_point_forces`] flattened for the gradient oracles:
-/// x = (P (3n), Ṗ (3n), a) ↦ F (3n), for the via-point links of `path`.
-pub struct MuscleForcesCheck<M: MuscleModel> {
-    /// The muscle model.
-    pub model: M,
-    /// The path (only the links are used).
-    pub path: Vec<ViaPoint>,
-}
-
-fn vectors_of<T: Real>(x: &[T]) -> Vec<Vector3<T>> {
-    x.chunks(3).map(|c| Vector3::new(c[0], c[1], c[2])).collect()
-}
-
-impl<M: MuscleModel> shac_oracles::GenericFunction for MuscleForcesCheck<M> {
-    fn input_dim(&self) -> usize {
-        6 * self.path.len() + 1
-    }
-    fn output_dim(&self) -> usize {
-        3 * self.path.len()
-    }
-    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let n = self.path.len();
-        let (p, v) = (vectors_of(&x[..3 * n]), vectors_of(&x[3 * n..6 * n]));
-        let forces = muscle_point_forces(&self.model, &self.path, &p, &v, x[6 * n]);
-        forces.iter().flat_map(|f| [f.x, f.y, f.z]).collect()
-    }
-}
-
-impl<M: MuscleModel> MuscleForcesCheck<M> {
-    /// The adjoint in the flattened layout, from [`muscle_point_forces_vjp`].
-    pub fn vjp(&self, x: &[f64], ybar: &[f64]) -> Vec<f64> {
-        let n = self.path.len();
-        let (p, v) = (vectors_of(&x[..3 * n]), vectors_of(&x[3 * n..6 * n]));
-        let bar =
-            muscle_point_forces_vjp(&self.model, &self.path, &p, &v, x[6 * n], &vectors_of(ybar));
-        let mut out: Vec<f64> =
-            bar.points.iter().chain(&bar.velocities).flat_map(|f| [f.x, f.y, f.z]).collect();
-        out.push(bar.activation);
-        out
-    }
-}
-
-/// The `shac check` entries of this module: point forces of a three-point path over two links
-/// (one crossing, one same-link segment) under the linear and the Hill model. For the Hill model
-/// the tendon slack and v_max are set from the drawn geometry so that l̃ = 1.2 and ṽ = −0.5,
-/// far from the kinks at l̃ = 1 and ṽ = −1.
-pub fn selfchecks() -> Vec<crate::selfcheck::NamedCheck> {
-    use rand::RngExt;
-    use shac_oracles::check::dot_product_test_random;
-    type Rng = rand_chacha::ChaCha8Rng;
-    /// Three via points ≥ 0.3 m apart, velocities with |L̇| ≥ 0.2, and an activation.
-    fn draw(rng: &mut Rng) -> (Vec<ViaPoint>, Vec<f64>) {
-        let path = [0, 1, 1].map(|link| ViaPoint { link, local: Vector3::zeros() }).to_vec();
-        loop {
-            let x: Vec<f64> = (0..19).map(|_| rng.random_range(-1.0..1.0)).collect();
-            let p = vectors_of(&x[..9]);
-            let (_, speed) = path_length_and_speed(&p, &vectors_of(&x[9..18]));
-            if (p[1] - p[0]).norm() >= 0.3 && (p[2] - p[1]).norm() >= 0.3 && speed.abs() >= 0.2 {
-                let mut x = x;
-                x[18] = x[18].abs();
-                return (path, x);
-            }
-        }
-    }
-    vec![
-        crate::selfcheck::NamedCheck {
-            name: "sim::muscle: linear (reference) muscle point forces along a via-point path",
-            run: |rng, opts| {
-                let (path, x) = draw(rng);
-                let f = MuscleForcesCheck { model: LinearMuscle { max_force: 300.0 }, path };
-                dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
-            },
-        },
-        crate::selfcheck::NamedCheck {
-            name: "sim::muscle: Hill-type muscle point forces along a via-point path",
-            run: |rng, opts| {
-                let (path, x) = draw(rng);
-                let (length, speed) =
-                    path_length_and_speed(&vectors_of(&x[..9]), &vectors_of(&x[9..18]));
-                let (l_opt, pen) = (0.5 * length, 0.2f64);
-                let mut model = HillMuscle::new(
-                    "selfcheck",
-                    800.0,
-                    l_opt,
-                    length - 1.2 * l_opt * pen.cos(),
-                    pen,
-                )
-                .expect("valid parameters");
-                model.curves.max_speed = speed.abs() / (0.5 * l_opt * pen.cos());
-                let mut x = x;
-                if speed > 0.0 {
-                    x[9..18].iter_mut().for_each(|v| *v = -*v);
-                }
-                let f = MuscleForcesCheck { model, path };
-                dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
-            },
-        },
-    ]
 }

@@ -1,0 +1,189 @@
+//! The smooth dynamics of a substep, split as MuJoCo's `mj_forward` is (engine_forward.c), each
+//! stage reading and writing named fields of [`ForwardDynamics`] (MuJoCo's `mjData`), and
+//! each stage's adjoint accumulating into [`ForwardDynamicsBar`]:
+//!
+//! | stage | computes | fields written | algorithm |
+//! |---|---|---|---|
+//! | [`position_stage`] | link poses X_i(q), motion subspace S, world inertias I_i | `kinematics` | forward kinematics (`sim::kinematics`) |
+//! | [`velocity_stage`] | link twists v_i(q, q̇) | `cvel` | Featherstone eq. 3.29 |
+//! | (passive, `sim::passive`) | joint springs, damping, limits | `qfrc_passive` | per joint |
+//! | (external, `sim::contact`, `sim::muscle`) | contact and muscle wrenches | `cfrc_ext` | per point |
+//! | (actuation, `sim::joint::actuator_forces`) | gear·u | `qfrc_actuator` | per actuator |
+//! | [`acceleration_stage`] | c(q, q̇) − Σ Jᵢᵀ f_ext,i; with [`MassMatrixMode::Refresh`] H + diag(armature) and H = LᵀL; q̈ = H⁻¹(τ − c) | `cacc`, `cfrc_int`, `qfrc_bias`, `crb`, `qm`, `qld`, `qacc` | RNEA ([`rnea`]), CRBA ([`crba`]), tree Cholesky (`linalg::cholesky`) |
+//!
+//! with τ = `qfrc_passive` + `qfrc_actuator` + `qfrc_applied`. World-frame spatial vectors
+//! throughout (`sim::kinematics`). [`forward_dynamics`] runs the stages with τ given (the
+//! public, length-checked entry point). The adjoints run in reverse:
+//! [`acceleration_stage_vjp`] (yields τ̄, f̄_ext and the twists' cotangents), then the callers'
+//! passive/contact/muscle adjoints add pose and twist cotangents into [`ForwardDynamicsBar`],
+//! then [`velocity_stage_vjp`] and [`position_stage_vjp`] give q̇̄ and q̄. With a cached factor,
+//! H̄ accumulates in `ForwardDynamicsBar::qm` until the adjoint of the substep that formed H
+//! (mode `Refresh`) pushes it into that substep's q̄.
+//!
+//! The stages' kernels check no lengths: the workspace is made for the model
+//! ([`ForwardDynamics::new`]) and the public entry points check the state once.
+
+pub mod crba;
+mod data;
+pub mod rnea;
+
+pub use crba::{crb, crb_vjp};
+pub use data::{ForwardDynamics, ForwardDynamicsBar};
+pub use rnea::{rne, rne_vjp};
+
+use super::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp};
+use super::model::Model;
+use super::state::{check_len, StateError};
+use crate::linalg::cholesky::{ltl_factor_in_place, ltl_solve_in_place, ltl_solve_vjp, CholeskyError};
+use crate::scalar::{re, Real};
+use crate::spatial::{Force, Motion};
+
+/// Why forward dynamics failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DynamicsError {
+    /// A state, force or cotangent vector has the wrong length.
+    #[error(transparent)]
+    State(#[from] StateError),
+    /// The mass matrix is not positive definite (e.g. a massless link without armature).
+    #[error("mass matrix: {0}")]
+    MassMatrix(#[from] CholeskyError),
+    /// A result is NaN or infinite (a non-finite input, or a state far outside the model's range).
+    #[error("{quantity}[{index}] is {value}, not finite")]
+    NonFinite {
+        /// Which result (q̈, q̄, q̇̄, τ̄).
+        quantity: &'static str,
+        /// Its first non-finite entry.
+        index: usize,
+        /// That entry's value (its real part).
+        value: f64,
+    },
+}
+
+/// `Ok` if every entry of `v` is finite (on the real part), else [`DynamicsError::NonFinite`].
+fn check_finite<T: Real>(quantity: &'static str, v: &[T]) -> Result<(), DynamicsError> {
+    match v.iter().position(|x| !re(*x).is_finite()) {
+        None => Ok(()),
+        Some(index) => Err(DynamicsError::NonFinite { quantity, index, value: re(v[index]) }),
+    }
+}
+
+/// Whether the acceleration stage forms and factors H at this call or reuses the last one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MassMatrixMode {
+    /// Form H(q) + diag(armature) and its Cholesky factor now.
+    Refresh,
+    /// Reuse H and L from the last `Refresh` call (dflex's `MM_caching_frequency`).
+    Cached,
+}
+
+/// Forward dynamics q̈ = H(q)⁻¹(τ − c(q, q̇) + Σ Jᵢᵀ f_ext,i) with τ given (no passive or
+/// actuator forces: `tau` goes into `qfrc_applied`): [`position_stage`], [`velocity_stage`]
+/// and [`acceleration_stage`] in a row. `tau` is the generalised force (N, N·m) per dof;
+/// `f_ext` world-frame wrenches per link, or empty. Results in `data`. Errors: wrong lengths, a
+/// mass matrix that is not positive definite, a non-finite q̈.
+pub fn forward_dynamics<T: Real>(
+    model: &Model,
+    q: &[T],
+    qd: &[T],
+    tau: &[T],
+    f_ext: &[Force<T>],
+    mode: MassMatrixMode,
+    data: &mut ForwardDynamics<T>,
+) -> Result<(), DynamicsError> {
+    check_len("qd", model.nv, qd.len())?;
+    check_len("tau", model.nv, tau.len())?;
+    if !f_ext.is_empty() {
+        check_len("f_ext", model.links.len(), f_ext.len())?;
+    }
+    position_stage(model, q, data)?;
+    velocity_stage(model, qd, data)?;
+    data.qfrc_passive.iter_mut().for_each(|x| *x = T::zero());
+    data.qfrc_actuator.iter_mut().for_each(|x| *x = T::zero());
+    data.qfrc_applied.copy_from_slice(tau);
+    if f_ext.is_empty() {
+        data.cfrc_ext.iter_mut().for_each(|f| *f = Force::zero());
+    } else {
+        data.cfrc_ext.copy_from_slice(f_ext);
+    }
+    acceleration_stage(model, qd, mode, data)
+}
+
+/// Position stage: forward kinematics at q into `data.kinematics` (link poses
+/// `data.kinematics.pose`, world frame).
+pub fn position_stage<T: Real>(model: &Model, q: &[T], data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
+    Ok(forward_kinematics(model, q, &mut data.kinematics)?)
+}
+
+/// Velocity stage: the link twists at (q, q̇) into `data.cvel` (world frame about the world
+/// origin). Needs the position stage.
+pub fn velocity_stage<T: Real>(model: &Model, qd: &[T], data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
+    Ok(body_velocities(model, &data.kinematics, qd, &mut data.cvel)?)
+}
+
+/// Acceleration stage: RNEA ([`rne`], with the external wrenches `data.cfrc_ext`), then with
+/// [`MassMatrixMode::Refresh`] CRBA ([`crb`]) and the tree Cholesky factor `data.qld`, then
+/// the solve q̈ = H⁻¹(τ − c) into `data.qacc`, τ = `qfrc_passive` + `qfrc_actuator` +
+/// `qfrc_applied`. Needs the position and velocity stages and the force stages' fields.
+pub fn acceleration_stage<T: Real>(model: &Model, qd: &[T], mode: MassMatrixMode, data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
+    rne(model, qd, data);
+    if mode == MassMatrixMode::Refresh {
+        crb(model, data);
+        data.qld.copy_from_slice(&data.qm);
+        ltl_factor_in_place(&mut data.qld, model.nv, &data.kinematics.dof_parent, &mut data.factor_work)?;
+    }
+    for k in 0..model.nv {
+        data.qacc[k] = data.qfrc_passive[k] + data.qfrc_actuator[k] + data.qfrc_applied[k] - data.qfrc_bias[k];
+    }
+    ltl_solve_in_place(&data.qld, model.nv, &data.kinematics.dof_parent, &mut data.qacc)?;
+    check_finite("qdd", &data.qacc)
+}
+
+/// Adjoint of [`forward_dynamics`] (all three stages) at (q, q̇) with `data` its forward
+/// result and q̈̄ in `bar.qacc`: [`acceleration_stage_vjp`], [`velocity_stage_vjp`],
+/// [`position_stage_vjp`] in a row; τ̄ (of `qfrc_applied`) is then in `bar.qfrc`, f̄_ext in
+/// `bar.cfrc_ext`.
+pub fn forward_dynamics_vjp(model: &Model, q: &[f64], qd: &[f64], data: &ForwardDynamics<f64>, mode: MassMatrixMode, bar: &mut ForwardDynamicsBar) -> Result<(), DynamicsError> {
+    check_len("q", model.nq, q.len())?;
+    check_len("qd", model.nv, qd.len())?;
+    acceleration_stage_vjp(model, qd, data, mode, bar)?;
+    velocity_stage_vjp(model, qd, data, bar)?;
+    position_stage_vjp(model, q, data, bar)
+}
+
+/// Adjoint of [`acceleration_stage`]: given q̈̄ in `bar.qacc`, sets τ̄ = b̄ = H⁻¹q̈̄ in
+/// `bar.qfrc`; adds H̄ += −sym(b̄ q̈ᵀ) into `bar.qm`; with c̄ = −b̄ the RNEA adjoint adds
+/// f̄_ext (into `bar.cfrc_ext`), q̇̄, S̄ and Ī (into `bar.kinematics`) and the twist
+/// cotangents (into `bar.cvel`). If `mode` is `Refresh` (H was formed at this call), the
+/// accumulated H̄ is also pushed through [`crb_vjp`] and cleared; with `Cached`, H̄ waits for
+/// the `Refresh` call (sweep the substeps in reverse).
+pub fn acceleration_stage_vjp(model: &Model, qd: &[f64], data: &ForwardDynamics<f64>, mode: MassMatrixMode, bar: &mut ForwardDynamicsBar) -> Result<(), DynamicsError> {
+    let nv = model.nv;
+    ltl_solve_vjp(&data.qld, nv, &data.kinematics.dof_parent, &data.qacc, &bar.qacc, &mut bar.qfrc, &mut bar.qm)?;
+    for k in 0..nv {
+        bar.qfrc_bias[k] = -bar.qfrc[k];
+    }
+    rne_vjp(model, qd, data, bar);
+    if mode == MassMatrixMode::Refresh {
+        crb_vjp(model, data, bar);
+        bar.qm.iter_mut().for_each(|x| *x = 0.0);
+    }
+    check_finite("qd_bar", &bar.qd)?;
+    check_finite("tau_bar", &bar.qfrc)
+}
+
+/// Adjoint of [`velocity_stage`]: pushes the twist cotangents in `bar.cvel` (from the
+/// acceleration stage's adjoint and any other consumer) into S̄ and q̇̄, and leaves
+/// `bar.cvel` zero.
+pub fn velocity_stage_vjp(model: &Model, qd: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) -> Result<(), DynamicsError> {
+    body_velocities_vjp(model, &data.kinematics, qd, &mut bar.cvel, &mut bar.kinematics.subspace, &mut bar.qd)?;
+    bar.cvel.iter_mut().for_each(|x| *x = Motion::zero());
+    check_finite("qd_bar", &bar.qd)
+}
+
+/// Adjoint of [`position_stage`]: pushes `bar.kinematics` (poses, including any other
+/// consumer's cotangents, S̄ and Ī) into q̄, and leaves `bar.kinematics` zero.
+pub fn position_stage_vjp(model: &Model, q: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) -> Result<(), DynamicsError> {
+    forward_kinematics_vjp(model, q, &data.kinematics, &mut bar.kinematics, &mut bar.q)?;
+    bar.kinematics.clear();
+    check_finite("q_bar", &bar.q)
+}

@@ -1,0 +1,36 @@
+//! The passive stage of a substep (MuJoCo's `mj_passive`, engine_passive.c): every passive
+//! generalised force, summed into `ForwardDynamics::qfrc_passive`.
+//!
+//! Terms today:
+//! - joint springs toward a target, viscous damping and limit penalties
+//!   ([`add_joint_forces`], `sim::joint`).
+//!
+//! **Adding a term** (tendons, fluid forces, joint springs with a reference position): write
+//! its forward as `add_…(model, …, &mut data.qfrc_passive)` reading any of the position and
+//! velocity stages' fields (`data.kinematics`, `data.cvel`), call it in [`passive_forces`], and
+//! its adjoint in [`passive_forces_vjp`], which reads τ̄ = `bar.qfrc` and **adds** into `bar.q`,
+//! `bar.qd`, and for terms that read poses or twists into `bar.kinematics.pose` and `bar.cvel`
+//! (the position and velocity stages' adjoints run afterwards and push those into q̄, q̇̄). A
+//! term that is a body wrench rather than a generalised force may instead add into
+//! `data.cfrc_ext` (forward) and read `bar.cfrc_ext` (adjoint), as contact does. Each term
+//! needs its dot-product test (`sim::check`, `proptests/`).
+
+use super::dynamics::{ForwardDynamics, ForwardDynamicsBar};
+use super::joint::{add_joint_forces, add_joint_forces_vjp};
+use super::model::Model;
+use crate::scalar::Real;
+
+/// The passive stage at (q, q̇): zeroes `data.qfrc_passive` and sums every term (module docs)
+/// into it. Needs the position and velocity stages (for terms that read them).
+pub fn passive_forces<T: Real>(model: &Model, q: &[T], qd: &[T], data: &mut ForwardDynamics<T>) {
+    data.qfrc_passive.iter_mut().for_each(|x| *x = T::zero());
+    add_joint_forces(model, q, qd, &mut data.qfrc_passive);
+}
+
+/// Adjoint of [`passive_forces`]: with τ̄ = `bar.qfrc` (the cotangent of `qfrc_passive`, set by
+/// the acceleration stage's adjoint), adds every term's cotangents into `bar` (module docs).
+/// `data` is the forward's.
+pub fn passive_forces_vjp(model: &Model, q: &[f64], _qd: &[f64], _data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
+    let ForwardDynamicsBar { qfrc, q: q_bar, qd: qd_bar, .. } = bar;
+    add_joint_forces_vjp(model, q, qfrc, q_bar, qd_bar);
+}
