@@ -16,13 +16,10 @@ use std::process::ExitCode;
 
 use serde::{Deserialize, Serialize};
 
-use super::dynamics::{forward_dynamics, DynamicsError, ForwardDynamics, MassMatrixMode};
+use super::dynamics::{acceleration_stage, position_stage, velocity_stage, DynamicsError, ForwardDynamics, MassMatrixMode};
 use super::fluid::add_fluid_forces;
-use super::joint::joint_forces;
-use super::kinematics::{body_velocities, forward_kinematics, Kinematics};
-use super::tendon::add_tendon_forces;
-use crate::spatial::Motion;
 use super::mjcf::{load_file_for_dynamics, MjcfError};
+use super::tendon::add_tendon_forces;
 use super::model::{JointType, Model};
 use super::mujoco_coords::{dynamics_to_mujoco, velocity_from_mujoco};
 use super::state::StateError;
@@ -113,16 +110,14 @@ pub fn dynamics_at(model: &Model, state: &MujocoState, file: &str) -> Result<Dyn
     }
     let q = &state.qpos;
     let qd = velocity_from_mujoco(model, q, &state.qvel).map_err(shape)?;
-    let mut tau = joint_forces(model, q, &qd, &vec![0.0; model.actuators.len()]);
-    add_tendon_forces(model, q, &qd, &mut tau);
-    let mut kin = Kinematics::new(model);
-    forward_kinematics(model, q, &mut kin).map_err(shape)?;
-    let mut cvel = vec![Motion::zero(); model.links.len()];
-    body_velocities(model, &kin, &qd, &mut cvel).map_err(shape)?;
-    add_fluid_forces(model, &kin, &cvel, &mut tau);
     let mut data = ForwardDynamics::new(model);
-    forward_dynamics(model, q, &qd, &tau, &[], MassMatrixMode::Refresh, &mut data)?;
-    let mj = dynamics_to_mujoco(model, q, &qd, &data.mass_matrix, &data.bias.bias, &data.qdd, &tau).map_err(shape)?;
+    position_stage(model, q, &mut data)?;
+    velocity_stage(model, &qd, &mut data)?;
+    super::passive::passive_forces(model, q, &qd, &mut data);
+    add_tendon_forces(model, q, &qd, &mut data.qfrc_passive);
+    add_fluid_forces(model, &data.kinematics, &data.cvel, &mut data.qfrc_passive);
+    acceleration_stage(model, &qd, MassMatrixMode::Refresh, &mut data)?;
+    let mj = dynamics_to_mujoco(model, q, &qd, &data.qm, &data.qfrc_bias, &data.qacc, &data.qfrc_passive).map_err(shape)?;
     let finite = |name, v: &[f64]| if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(DynamicsProbeError::NonFiniteOutput(name)) };
     finite("mass_matrix", mj.mass_matrix.as_slice())?;
     finite("bias_forces", mj.bias_forces.as_slice())?;
