@@ -339,3 +339,45 @@ proptest! {
         dot_product_test(&f, |x, yb| f.vjp(x, yb), &x, &u, &ybar, &opts)?;
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The same terms inside the simulator's control step (two substeps, the passive stage's
+    /// adjoint feeding the velocity and position stages'): the step's VJP against both oracles,
+    /// on random trees in a random medium with random fixed tendons, along directions that keep
+    /// every substep's tendon lengths on one side of their dead bands. FD noise scaled by κ(H)
+    /// as in `sim_step`.
+    #[test]
+    fn control_step_with_fluid_and_tendons_passes_dot_product_test(s in seed()) {
+        use shac::sim::check::ControlStepFn;
+        use shac::sim::step::{Simulator, StepConfig, StepWorkspace};
+        let mut rng = seeded_rng(s);
+        let (model, mut x) = passive_model(&mut rng);
+        let config = StepConfig { dt: 2.0 / 960.0, substeps: 2, mass_matrix_every: 1, ground: false };
+        let f = ControlStepFn { sim: Simulator::new(&model, config).unwrap() };
+        x.extend(standard_normal_vec(&mut rng, model.actuators.len()));
+        let bands = |z: &[f64]| -> Option<Vec<i8>> {
+            let (st, u) = f.split(z);
+            let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).ok()?;
+            Some(tape.states.iter().flat_map(|st| model.tendons.iter().map(|t| {
+                let l = t.length(&st.q);
+                if l > t.lengthspring.1 { 1 } else if l < t.lengthspring.0 { -1 } else { 0 }
+            }).collect::<Vec<i8>>()).collect())
+        };
+        let (st, u) = f.split(&x);
+        let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).unwrap();
+        let kappa = tape.states.iter().map(|st| {
+            let mut d = shac::sim::dynamics::ForwardDynamics::<f64>::new(&model);
+            let zero = vec![0.0; model.nv];
+            shac::sim::dynamics::forward_dynamics(&model, &st.q, &zero, &zero, &[], shac::sim::dynamics::MassMatrixMode::Refresh, &mut d).unwrap();
+            let e = DMatrix::from_row_slice(model.nv, model.nv, &d.qm).symmetric_eigenvalues();
+            e.max() / e.min()
+        }).fold(1.0, f64::max);
+        let mut opts = DotOptions::default();
+        opts.fd.relative_noise *= kappa;
+        let Some(u_dir) = smooth_direction(&x, bands, &opts, &mut rng, 20) else { return Ok(()) };
+        let ybar = standard_normal_vec(&mut rng, model.nq + model.nv);
+        dot_product_test(&f, |x, yb| f.vjp(x, yb).unwrap(), &x, &u_dir, &ybar, &opts)?;
+    }
+}

@@ -3,7 +3,9 @@
 //!
 //! Terms today:
 //! - joint springs toward a target, viscous damping and limit penalties
-//!   ([`add_joint_forces`], `sim::joint`).
+//!   ([`add_joint_forces`], `sim::joint`);
+//! - fixed-tendon spring-dampers ([`add_tendon_forces`], `sim::tendon`);
+//! - fluid forces, MuJoCo's inertia-box model ([`add_fluid_forces`], `sim::fluid`).
 //!
 //! **Adding a term** (tendons, fluid forces, joint springs with a reference position): write
 //! its forward as `add_…(model, …, &mut data.qfrc_passive)` reading any of the position and
@@ -16,7 +18,9 @@
 //! needs its dot-product test (`sim::check`, `proptests/`).
 
 use super::dynamics::{ForwardDynamics, ForwardDynamicsBar};
+use super::fluid::{add_fluid_forces, add_fluid_forces_vjp};
 use super::joint::{add_joint_forces, add_joint_forces_vjp};
+use super::tendon::{add_tendon_forces, add_tendon_forces_vjp};
 use super::model::Model;
 use crate::scalar::Real;
 
@@ -25,12 +29,16 @@ use crate::scalar::Real;
 pub fn passive_forces<T: Real>(model: &Model, q: &[T], qd: &[T], data: &mut ForwardDynamics<T>) {
     data.qfrc_passive.iter_mut().for_each(|x| *x = T::zero());
     add_joint_forces(model, q, qd, &mut data.qfrc_passive);
+    add_tendon_forces(model, q, qd, &mut data.qfrc_passive);
+    add_fluid_forces(model, &data.kinematics, &data.cvel, &mut data.qfrc_passive);
 }
 
 /// Adjoint of [`passive_forces`]: with τ̄ = `bar.qfrc` (the cotangent of `qfrc_passive`, set by
 /// the acceleration stage's adjoint), adds every term's cotangents into `bar` (module docs).
 /// `data` is the forward's.
-pub fn passive_forces_vjp(model: &Model, q: &[f64], _qd: &[f64], _data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
-    let ForwardDynamicsBar { qfrc, q: q_bar, qd: qd_bar, .. } = bar;
+pub fn passive_forces_vjp(model: &Model, q: &[f64], _qd: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
+    let ForwardDynamicsBar { qfrc, q: q_bar, qd: qd_bar, kinematics, cvel, .. } = bar;
     add_joint_forces_vjp(model, q, qfrc, q_bar, qd_bar);
+    add_tendon_forces_vjp(model, q, qfrc, q_bar, qd_bar);
+    add_fluid_forces_vjp(model, &data.kinematics, &data.cvel, qfrc, &mut kinematics.pose, &mut kinematics.subspace, cvel);
 }

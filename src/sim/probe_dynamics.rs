@@ -17,9 +17,7 @@ use std::process::ExitCode;
 use serde::{Deserialize, Serialize};
 
 use super::dynamics::{acceleration_stage, position_stage, velocity_stage, DynamicsError, ForwardDynamics, MassMatrixMode};
-use super::fluid::add_fluid_forces;
 use super::mjcf::{load_file_for_dynamics, MjcfError};
-use super::tendon::add_tendon_forces;
 use super::model::{JointType, Model};
 use super::mujoco_coords::{dynamics_to_mujoco, velocity_from_mujoco};
 use super::state::StateError;
@@ -114,8 +112,6 @@ pub fn dynamics_at(model: &Model, state: &MujocoState, file: &str) -> Result<Dyn
     position_stage(model, q, &mut data)?;
     velocity_stage(model, &qd, &mut data)?;
     super::passive::passive_forces(model, q, &qd, &mut data);
-    add_tendon_forces(model, q, &qd, &mut data.qfrc_passive);
-    add_fluid_forces(model, &data.kinematics, &data.cvel, &mut data.qfrc_passive);
     acceleration_stage(model, &qd, MassMatrixMode::Refresh, &mut data)?;
     let mj = dynamics_to_mujoco(model, q, &qd, &data.qm, &data.qfrc_bias, &data.qacc, &data.qfrc_passive).map_err(shape)?;
     let finite = |name, v: &[f64]| if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(DynamicsProbeError::NonFiniteOutput(name)) };

@@ -173,28 +173,7 @@ fn load_expanded(xml: &str, source_name: &str, map: Option<&include::SourceMap>,
     for section in root.children().filter(|n| n.has_tag_name("actuator")) {
         builder.actuators(section)?;
     }
-    let model = builder.finish(root)?;
-    if purpose == Purpose::Simulation {
-        refuse_unstepped_passive_forces(&model, &src, root)?;
-    }
-    Ok(model)
-}
-
-/// The simulator's substep does not yet apply fluid or tendon forces (only the dynamics probe
-/// does): refuses, for simulation, a model that has them rather than step it without.
-fn refuse_unstepped_passive_forces(model: &Model, src: &Source, root: Node) -> Result<(), MjcfError> {
-    let find = |tag: &str| root.descendants().find(|n| n.has_tag_name(tag)).unwrap_or(root);
-    if model.medium.is_active() {
-        return Err(src.error_node(find("option"), MjcfErrorKind::Unsupported(
-            "fluid forces (density or viscosity) in simulation: only `shac probe dynamics` evaluates them".into(),
-        )));
-    }
-    if model.tendons.iter().any(|t| t.stiffness != 0.0 || t.damping != 0.0) {
-        return Err(src.error_node(find("tendon"), MjcfErrorKind::Unsupported(
-            "tendon stiffness or damping in simulation: only `shac probe dynamics` evaluates them".into(),
-        )));
-    }
-    Ok(())
+    builder.finish(root)
 }
 
 /// Loads a model from an MJCF file for simulation; errors name the path.

@@ -428,9 +428,6 @@ fn option_and_flags_have_their_effect() {
     assert_eq!(m.medium.density, 1.2);
     assert_eq!(m.medium.viscosity, 2e-5);
     assert_eq!(m.medium.wind, Vector3::new(1.0, 2.0, 3.0));
-    // Until the substep applies fluid forces, simulation refuses them.
-    let e = load(&model(r#"<option density="1.2"/>"#, world)).unwrap_err();
-    assert!(e.line == 2 && e.to_string().contains("fluid"), "{e}");
     assert_eq!((m.links[0].joint.stiffness, m.links[0].joint.damping), (0.0, 1.0));
     let m = load(&model(r#"<option><flag damper="disable" limit="disable"/></option>"#, world)).unwrap();
     assert_eq!((m.links[0].joint.stiffness, m.links[0].joint.damping, m.links[0].joint.range), (2.0, 0.0, None));
