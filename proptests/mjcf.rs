@@ -33,7 +33,7 @@ const FEATURES: &str = r#"<mujoco model="features">
           <geom class="foot" pos="0 0 -0.3" xyaxes="0 1 0 -1 0 0"/>
           <body name="toe" pos="0 0 -0.35" zaxis="1 0 1">
             <joint name="toe_ball" type="ball" limited="false"/>
-            <inertial pos="0 0 0.01" mass="0.5" fullinertia="0.01 0.02 0.03 0.001 0 0.002"/>
+            <inertial pos="0 0 0.01" mass="0.5" fullinertia="0.02 0.02 0.03 0.001 0 0.002"/>
           </body>
         </body>
       </body>
@@ -405,7 +405,8 @@ fn joint_names(m: &Model) -> Vec<&str> {
 }
 
 /// Each built-in model loads with the joint order, action order (actuator dofs), total mass
-/// and contact-point count that spec/shac-reference.md §2.1–2.5 state.
+/// and contact-point count of the SHAC paper's environments as DiffRL builds them (Xu et al.
+/// 2022, appendix; DiffRL's `envs/` and `envs/assets/`).
 #[test]
 fn builtin_models_have_the_specified_structure() {
     let leg = |s: &str| {
@@ -424,7 +425,7 @@ fn builtin_models_have_the_specified_structure() {
         .chain((1..=4).flat_map(|i| [format!("hip_{i}"), format!("ankle_{i}")]))
         .collect();
     let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
-    // (model, joints, actuated dofs, spec mass (kg), half-width of the spec's rounding (kg),
+    // (model, joints, actuated dofs, reference mass (kg), half-width of its rounding (kg),
     // spheres, capsules, boxes)
     type Case = (
         BuiltinModel,
@@ -490,10 +491,10 @@ fn builtin_models_have_the_specified_structure() {
         );
         assert!(
             (m.total_mass() - mass).abs() <= tol,
-            "{which:?}: mass {} vs the spec's {mass}",
+            "{which:?}: mass {} vs the reference's {mass}",
             m.total_mass()
         );
-        // The spec's contact-point counts (Ant 25, Hopper 8, Cheetah 16, Humanoid 35) are one per
+        // The reference's contact-point counts (Ant 25, Hopper 8, Cheetah 16, Humanoid 35) are one per
         // sphere and two per capsule of these shapes.
         let count = |f: fn(&ShapeKind) -> bool| {
             m.links
@@ -514,7 +515,7 @@ fn builtin_models_have_the_specified_structure() {
         );
         assert_eq!(m.gravity, nalgebra::Vector3::new(0.0, 0.0, -9.81));
     }
-    // The cart-pole's bodies exactly (spec §2.1): cart 0.5×0.5×0.2 m and pole 0.05×0.05×1 m at
+    // The cart-pole's bodies exactly (DiffRL's `envs/cartpole_swing_up.py`): cart 0.5×0.5×0.2 m and pole 0.05×0.05×1 m at
     // 1000 kg/m³, the pole's centre 0.5 m along it.
     let m = BuiltinModel::Cartpole.load().unwrap();
     assert!(
@@ -539,7 +540,7 @@ fn reference_files_give_our_masses() {
     ];
     for (which, file) in cases {
         let path = assets.join(file);
-        let reference = shac::sim::mjcf::load_file(&path).unwrap_or_else(|e| panic!("{e}"));
+        let reference = shac::sim::mjcf::load_file_for_dynamics(&path).unwrap_or_else(|e| panic!("{e}"));
         let ours = which.load().unwrap();
         assert_eq!(
             joint_names(&reference),

@@ -381,3 +381,21 @@ proptest! {
         dot_product_test(&f, |x, yb| f.vjp(x, yb).unwrap(), &x, &u_dir, &ybar, &opts)?;
     }
 }
+
+/// A singular mass matrix names the dof, its joint and its body (a model edited after loading:
+/// the loader itself refuses massless moving bodies, as MuJoCo's compiler does).
+#[test]
+fn singular_mass_matrix_names_the_joint_and_body() {
+    let path = root().join("fixtures/gymnasium/models/inverted_double_pendulum.xml");
+    let mut model = shac::sim::mjcf::load_file_for_dynamics(&path).unwrap();
+    let k = model.links.iter().rposition(|l| l.joint.kind == JointType::Revolute).unwrap();
+    for l in &mut model.links[k..] {
+        l.inertia.mass = 0.0;
+        l.inertia.inertia = nalgebra::Matrix3::zeros();
+        l.joint.armature = 0.0;
+    }
+    let (joint, body) = (model.links[k].joint.name.clone(), model.links[k].name.clone());
+    let st = MujocoState { qpos: model.qpos0.clone(), qvel: vec![0.0; model.nv] };
+    let e = dynamics_at(&model, &st, "s.json").unwrap_err().to_string();
+    assert!(e.contains(&format!("joint \"{joint}\" of body \"{body}\"")), "{e}");
+}
