@@ -20,6 +20,7 @@ pub mod estimators;
 pub mod linalg;
 pub mod loss;
 pub mod probe;
+pub mod probe_rollout;
 pub mod nn;
 pub mod render;
 pub mod spatial;

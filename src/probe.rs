@@ -22,6 +22,8 @@ pub enum ProbeKind {
     /// Mass matrix, bias forces and qacc of a model file at a state file, in MuJoCo's
     /// coordinates (`sim::probe_dynamics`; takes `--model` and `--state`, not stdin).
     Dynamics,
+    /// N environments of a task stepped with given actions (`probe_rollout`).
+    Rollout,
 }
 
 /// Why a probe failed.
@@ -105,6 +107,7 @@ pub fn run(kind: ProbeKind, input: &str) -> Result<String, ProbeError> {
     let output = match kind {
         ProbeKind::ActorLoss => serde_json::to_string(&probe_actor_loss(serde_json::from_str(input)?)?)?,
         ProbeKind::Aobg => serde_json::to_string(&probe_aobg(serde_json::from_str(input)?)?)?,
+        ProbeKind::Rollout => serde_json::to_string(&crate::probe_rollout::rollout(serde_json::from_str(input)?)?)?,
         ProbeKind::Dynamics => {
             return Err(ProbeError::Shape { field: "dynamics", reason: "reads --model and --state files, not stdin".into() })
         }
