@@ -11,6 +11,7 @@ mod sim_local;
 mod toys;
 mod nn;
 mod train;
+mod runs;
 mod locomotion;
 mod linalg;
 mod sim_dynamics;

@@ -175,7 +175,7 @@ mod runs {
     }
 
     fn comparable(mut s: TrainerState) -> TrainerState {
-        s.wall_seconds = 0.0;
+        s.learner.wall_seconds = 0.0;
         s.metrics = without_wall(&s.metrics);
         s
     }
@@ -217,17 +217,24 @@ mod runs {
         }
     }
 
-    /// A policy producing NaN actions makes every step invalid (flagged, reset, never trained
-    /// on) and the NaN gradient stops training with a clear error instead of an update.
+    /// A policy producing NaN actions (weights of 1e308: the first layer meets ∞ − ∞) makes
+    /// every step invalid (flagged, reset, never trained on) and the NaN gradient stops training
+    /// with a clear error instead of an update; the trainer is rewound to the epoch's start, the
+    /// last good state. A NaN parameter itself is refused by `from_state`, naming the field.
     #[test]
     fn nan_policy_stops_with_an_error() {
         let mut state = Trainer::new(CartPole, small(Algo::Shac)).unwrap().state();
-        state.actor.params_mut()[0] = f64::NAN;
-        let mut t = Trainer::from_state(CartPole, state).unwrap();
+        state.learner.actor.params_mut()[0] = f64::NAN;
+        let err = Trainer::from_state(CartPole, state.clone()).err().expect("a NaN parameter is refused").to_string();
+        assert!(err.contains("learner.actor.params[0]"), "{err}");
+        let ls = state.learner.actor.logstd_offset();
+        state.learner.actor.params_mut()[..ls].fill(1e308);
+        let mut t = Trainer::from_state(CartPole, state.clone()).unwrap();
         let err = t.run_epoch().unwrap_err();
         assert!(matches!(err, shac::train::TrainError::GradientExplosion { epoch: 0, .. }), "{err}");
         assert!(err.to_string().contains("NaN"));
         assert!(t.metrics().is_empty());
+        assert_eq!(t.state(), state, "rewound to the epoch's start");
     }
 
     /// Every task of the registry (and the muscle humanoid with Hill muscles) runs through
@@ -245,7 +252,7 @@ mod runs {
             let (a, b) = (temp(&format!("{env}-a")), temp(&format!("{env}-b")));
             let full = run::train(cfg.clone(), &a, &TrainOptions::default()).unwrap();
             assert!(full.metrics.iter().all(|m| m.actor_loss.is_finite() && m.grad_norm.is_finite()), "{env} {extra:?}");
-            run::train(cfg, &b, &TrainOptions { stop_after: Some(1), progress: false }).unwrap();
+            run::train(cfg, &b, &TrainOptions { stop_after: Some(1), ..TrainOptions::default() }).unwrap();
             let resumed = run::resume(&b, &TrainOptions::default()).unwrap();
             assert_eq!(comparable(resumed), comparable(full), "{env} {extra:?}");
             assert!(run::eval(&a, 1).unwrap().mean_return.is_finite(), "{env} {extra:?}");
@@ -318,8 +325,8 @@ mod runs {
     fn resume_matches_uninterrupted_run() {
         let (a, b) = (temp("a"), temp("b"));
         let full = run::train(small(Algo::Shac), &a, &TrainOptions::default()).unwrap();
-        let half = run::train(small(Algo::Shac), &b, &TrainOptions { stop_after: Some(4), progress: false }).unwrap();
-        assert_eq!(half.epoch, 4);
+        let half = run::train(small(Algo::Shac), &b, &TrainOptions { stop_after: Some(4), ..TrainOptions::default() }).unwrap();
+        assert_eq!(half.learner.epoch, 4);
         let resumed = run::resume(&b, &TrainOptions::default()).unwrap();
         assert_eq!(comparable(resumed), comparable(full));
         let csv = |d: &Path| {

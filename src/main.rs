@@ -1,12 +1,13 @@
 //! The `shac` command line.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicUsize};
+use std::sync::Arc;
 
 use clap::{Parser, Subcommand};
 use shac::train::config::{Algo, TrainConfig};
-use shac::train::presets::preset;
-use shac::train::run::{self, TrainOptions};
+use shac::train::run::{self, RunError, TrainOptions};
 
 #[derive(Parser)]
 #[command(name = "shac", version, about = "SHAC through a differentiable simulator, every gradient checked")]
@@ -30,13 +31,15 @@ enum Command {
     /// Train a policy: `shac train --env cartpole --algo shac --seed 0 --out runs/cartpole`, or
     /// continue one with `shac train --resume runs/cartpole`.
     Train {
-        /// Task (with --algo, selects the shipped config `configs/<env>_<algo>.toml`).
-        #[arg(long, default_value = "cartpole")]
-        env: String,
-        /// Variant: shac, shac-td, aobg-theo, aobg-emp, zobg-theo, zobg-emp.
-        #[arg(long, default_value = "shac")]
-        algo: String,
-        /// A TOML config file instead of the shipped one.
+        /// Task (with --algo, selects the shipped preset `configs/<env>_<algo>.toml`).
+        /// Default: cartpole.
+        #[arg(long)]
+        env: Option<String>,
+        /// Variant: shac, shac-td, aobg-theo, aobg-emp, zobg-theo, zobg-emp. Default: shac.
+        #[arg(long)]
+        algo: Option<String>,
+        /// A TOML config file instead of the shipped preset; it must name `env`, and every key
+        /// it leaves out comes from that env × algo's preset.
         #[arg(long)]
         config: Option<PathBuf>,
         /// Run seed (overrides the config's).
@@ -52,11 +55,14 @@ enum Command {
         /// instead of the shipped model (the same as --set assets=DIR).
         #[arg(long, value_name = "DIR")]
         assets: Option<PathBuf>,
-        /// The run folder.
-        #[arg(long, default_value = "runs/run")]
-        out: PathBuf,
-        /// Continue the run in this folder from its checkpoint.
-        #[arg(long, conflicts_with_all = ["config", "seed", "epochs", "overrides", "assets"])]
+        /// The run folder (new or empty). Default: runs/run.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Train into a non-empty --out folder (never one holding a checkpoint).
+        #[arg(long)]
+        force: bool,
+        /// Continue the run in this folder from its checkpoint, with its own configuration.
+        #[arg(long)]
         resume: Option<PathBuf>,
         /// Stop after this many epochs of this invocation (resume later with --resume).
         #[arg(long)]
@@ -117,14 +123,15 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Check { seed, trials } => run_check(seed, trials),
-        Command::Train { env, algo, config, seed, epochs, mut overrides, assets, out, resume, stop_after, quiet } => {
-            let opts = TrainOptions { stop_after, progress: !quiet };
+        Command::Train { env, algo, config, seed, epochs, mut overrides, assets, out, force, resume, stop_after, quiet } => {
+            let opts = TrainOptions { stop_after, progress: !quiet, force, interrupt: None };
             overrides.extend(assets.map(|dir| format!("assets={}", toml::Value::String(dir.display().to_string()))));
-            report(train(env, algo, config, seed, epochs, overrides, out, resume, &opts))
+            let fresh = FreshRun { env, algo, config, seed, epochs, overrides, out };
+            report(train(fresh, resume, opts))
         }
         Command::Eval { run, episodes, json } => report(eval(run, episodes, json)),
         Command::Plot { runs, out, title } => report(run::plot_runs(&runs, &title, &out).map(|()| println!("wrote {}", out.display())).map_err(Into::into)),
-        Command::Render { run, out } => report(shac::render::render_run(&run, &out).map(|steps| println!("wrote {} ({steps} control steps)", out.display())).map_err(Into::into)),
+        Command::Render { run, out } => report(render(&run, &out)),
         Command::Probe { kind: shac::probe::ProbeKind::Dynamics, model, state } => {
             shac::sim::probe_dynamics::main(model.as_deref(), state.as_deref())
         }
@@ -132,53 +139,112 @@ fn main() -> ExitCode {
     }
 }
 
+/// Prints the error as a sentence; the exit status is 130/143 for a run stopped by
+/// SIGINT/SIGTERM, 1 for any other error.
 fn report(r: Result<(), Box<dyn std::error::Error>>) -> ExitCode {
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::FAILURE
+            ExitCode::from(e.downcast_ref::<RunError>().map_or(1, RunError::exit_code))
         }
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn train(
-    env: String,
-    algo: String,
+/// The arguments of `shac train` that start a fresh run (none of them may go with --resume).
+struct FreshRun {
+    env: Option<String>,
+    algo: Option<String>,
     config: Option<PathBuf>,
     seed: Option<u64>,
     epochs: Option<usize>,
-    mut overrides: Vec<String>,
-    out: PathBuf,
-    resume: Option<PathBuf>,
-    opts: &TrainOptions,
-) -> Result<(), Box<dyn std::error::Error>> {
-    let state = if let Some(dir) = resume {
-        run::resume(&dir, opts)?
-    } else {
-        overrides.extend(seed.map(|s| format!("seed={s}")));
-        overrides.extend(epochs.map(|e| format!("epochs={e}")));
-        let cfg = match config {
-            Some(path) => TrainConfig::load(&path, &overrides)?,
+    overrides: Vec<String>,
+    out: Option<PathBuf>,
+}
+
+impl FreshRun {
+    /// The flags given, as the command line spells them.
+    fn given(&self) -> Vec<&'static str> {
+        let flags = [
+            ("--env", self.env.is_some()),
+            ("--algo", self.algo.is_some()),
+            ("--config", self.config.is_some()),
+            ("--seed", self.seed.is_some()),
+            ("--epochs", self.epochs.is_some()),
+            ("--set/--assets", !self.overrides.is_empty()),
+            ("--out", self.out.is_some()),
+        ];
+        flags.iter().filter(|f| f.1).map(|f| f.0).collect()
+    }
+
+    /// The resolved configuration: the --config file, or the shipped preset of --env × --algo,
+    /// with --seed, --epochs and --set applied.
+    fn config(mut self) -> Result<(TrainConfig, PathBuf), Box<dyn std::error::Error>> {
+        self.overrides.extend(self.seed.map(|s| format!("seed={s}")));
+        self.overrides.extend(self.epochs.map(|e| format!("epochs={e}")));
+        let out = self.out.unwrap_or_else(|| PathBuf::from("runs/run"));
+        let cfg = match self.config {
+            Some(path) => {
+                if self.env.is_some() || self.algo.is_some() {
+                    return Err("--env and --algo choose a shipped preset, and --config replaces it; put `env` and `algo` in the file (or use --set env=…)".into());
+                }
+                TrainConfig::load(&path, &self.overrides)?
+            }
             None => {
-                let a: Algo = toml::Value::String(algo.clone())
-                    .try_into()
-                    .map_err(|_| format!("unknown --algo {algo:?} (shac, shac-td, aobg-theo, aobg-emp, zobg-theo, zobg-emp)"))?;
-                let text = preset(&env, a).ok_or_else(|| format!("no shipped config for --env {env} --algo {algo}; pass --config"))?;
-                TrainConfig::from_toml(text, std::path::Path::new(&format!("configs/{env}_{}.toml", algo.replace('-', "_"))), &overrides)?
+                let (env, algo) = (self.env.unwrap_or_else(|| "cartpole".into()), self.algo.unwrap_or_else(|| "shac".into()));
+                let _: Algo = toml::Value::String(algo.clone()).try_into().map_err(|_| {
+                    format!("unknown --algo {algo:?}; choose one of shac, shac-td, aobg-theo, aobg-emp, zobg-theo, zobg-emp")
+                })?;
+                let text = format!("env = {}\nalgo = {}\n", toml::Value::String(env), toml::Value::String(algo));
+                TrainConfig::from_toml(&text, Path::new("--env/--algo"), &self.overrides)?
             }
         };
-        run::train(cfg, &out, opts)?
+        Ok((cfg, out))
+    }
+}
+
+/// Installs the SIGINT/SIGTERM handlers: the first signal sets the flag the trainer polls after
+/// each epoch (it then checkpoints and exits 130/143); a second one exits at once.
+fn interrupt_flag() -> std::io::Result<Arc<AtomicUsize>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    use signal_hook::flag;
+    let (which, pressed) = (Arc::new(AtomicUsize::new(0)), Arc::new(AtomicBool::new(false)));
+    for sig in [SIGINT, SIGTERM] {
+        flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&pressed))?;
+        flag::register(sig, Arc::clone(&pressed))?;
+        flag::register_usize(sig, Arc::clone(&which), sig as usize)?;
+    }
+    Ok(which)
+}
+
+fn train(fresh: FreshRun, resume: Option<PathBuf>, mut opts: TrainOptions) -> Result<(), Box<dyn std::error::Error>> {
+    let state = if let Some(dir) = resume {
+        let given = fresh.given();
+        if !given.is_empty() {
+            return Err(format!(
+                "--resume continues {} with the configuration and folder stored in its checkpoint, so {} cannot apply; drop {}, or start a new run with --out",
+                dir.display(),
+                given.join(", "),
+                if given.len() == 1 { "it" } else { "them" }
+            )
+            .into());
+        }
+        opts.interrupt = Some(interrupt_flag()?);
+        run::resume(&dir, &opts)?
+    } else {
+        let (cfg, out) = fresh.config()?;
+        opts.interrupt = Some(interrupt_flag()?);
+        run::train(cfg, &out, &opts)?
     };
     let last = state.metrics.last();
+    let l = &state.learner;
     println!(
         "epoch {}/{}  env_steps {}  episode_reward {}  wall {:.1}s",
-        state.epoch,
-        state.config.epochs,
-        state.env_steps,
+        l.epoch,
+        l.config.epochs,
+        l.env_steps,
         last.and_then(|m| m.episode_reward).map_or("–".into(), |r| format!("{r:.2}")),
-        state.wall_seconds
+        l.wall_seconds
     );
     Ok(())
 }
@@ -186,7 +252,7 @@ fn train(
 fn eval(dir: PathBuf, episodes: Option<usize>, json: bool) -> Result<(), Box<dyn std::error::Error>> {
     let episodes = match episodes {
         Some(k) => k,
-        None => run::load_checkpoint(&dir)?.config.eval_episodes,
+        None => run::load_checkpoint(&dir)?.learner.config.eval_episodes,
     };
     let r = run::eval(&dir, episodes)?;
     if json {
@@ -194,6 +260,13 @@ fn eval(dir: PathBuf, episodes: Option<usize>, json: bool) -> Result<(), Box<dyn
     } else {
         println!("mean return {:.3} ± {:.3} over {} episodes", r.mean_return, r.std_return, r.episodes);
     }
+    Ok(())
+}
+
+fn render(dir: &Path, out: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    run::check_output_file(out, "gif")?;
+    let steps = shac::render::render_run(dir, out)?;
+    println!("wrote {} ({steps} control steps)", out.display());
     Ok(())
 }
 

@@ -112,6 +112,14 @@ impl Mlp {
         if let Some(index) = widths.iter().position(|&w| w == 0) {
             return Err(NnError::ZeroWidth { index });
         }
+        // Every offset below is at most the total count, so one checked total covers them.
+        let total = widths.windows(2).enumerate().try_fold(0usize, |acc, (k, w)| {
+            let norm = if k + 2 < widths.len() { 2 } else { 0 };
+            w[0].checked_add(1 + norm)?.checked_mul(w[1])?.checked_add(acc)
+        });
+        if total.is_none() {
+            return Err(NnError::TooManyParams { widths });
+        }
         let mut blocks = Vec::with_capacity(widths.len() - 1);
         let mut offset = 0;
         for k in 0..widths.len() - 1 {

@@ -60,6 +60,12 @@ pub enum NnError {
         /// The length given.
         got: usize,
     },
+    /// Widths whose parameter count does not fit in memory's address space.
+    #[error("widths {widths:?} need more parameters than a usize can count")]
+    TooManyParams {
+        /// The widths [input, hidden…, output].
+        widths: Vec<usize>,
+    },
     /// A critic must have exactly one output.
     #[error("a critic has one output, this network has {got}")]
     CriticOutput {
@@ -78,6 +84,28 @@ pub enum NnError {
     /// A NaN or infinite learning rate.
     #[error("learning rates must be finite")]
     NonFiniteLearningRate,
+    /// A state vector of the wrong length for the network it belongs to.
+    #[error("{what} has {found} entries, {expected} expected")]
+    StateLength {
+        /// Which vector (`m`, `v`, `mean`, `var`).
+        what: &'static str,
+        /// The length the network needs.
+        expected: usize,
+        /// The length found.
+        found: usize,
+    },
+    /// An entry of a state vector that is NaN, infinite or out of its range.
+    #[error("{what}[{index}] = {value} is {reason}")]
+    BadEntry {
+        /// Which vector.
+        what: &'static str,
+        /// The entry's position.
+        index: usize,
+        /// Its value.
+        value: f64,
+        /// What it should be ("not finite", "negative").
+        reason: &'static str,
+    },
     /// A deserialised state whose parts do not fit together.
     #[error("inconsistent {what}: {reason}")]
     InconsistentState {

@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::optim::check_entries;
 use super::NnError;
 use crate::scalar::{c, Real};
 
@@ -95,6 +96,19 @@ impl RunningMeanStd {
     /// The count n.
     pub fn count(&self) -> f64 {
         self.count
+    }
+
+    /// Checks loaded statistics against the observation width `dim`: mean and var of length
+    /// `dim`, the mean finite, the variance finite and ≥ 0 (the count is checked on load). A
+    /// typed error instead of the shape assertions of [`RunningMeanStd::normalize`].
+    pub fn check(&self, dim: usize) -> Result<(), NnError> {
+        for (what, x) in [("mean", &self.mean), ("var", &self.var)] {
+            if x.len() != dim {
+                return Err(NnError::StateLength { what, expected: dim, found: x.len() });
+            }
+        }
+        check_entries("mean", &self.mean, false)?;
+        check_entries("var", &self.var, true)
     }
 
     /// Merges a batch (B×dim, row-major, B ≥ 1) with Chan's parallel update.

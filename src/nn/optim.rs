@@ -109,6 +109,24 @@ impl Adam {
         self.m.is_empty()
     }
 
+    /// The moments (m, v).
+    pub fn moments(&self) -> (&[f64], &[f64]) {
+        (&self.m, &self.v)
+    }
+
+    /// Checks a loaded optimiser against the network it drives: m and v of length `n`, every
+    /// m finite, every v finite and ≥ 0 (v is an average of squares). A typed error instead of
+    /// the length assertion in [`Adam::step`].
+    pub fn check(&self, n: usize) -> Result<(), NnError> {
+        for (what, x) in [("m", &self.m), ("v", &self.v)] {
+            if x.len() != n {
+                return Err(NnError::StateLength { what, expected: n, found: x.len() });
+            }
+        }
+        check_entries("m", &self.m, false)?;
+        check_entries("v", &self.v, true)
+    }
+
     /// One update of `params` with gradient `grad` (both of length [`Adam::len`]).
     pub fn step(&mut self, params: &mut [f64], grad: &[f64]) {
         assert_eq!(
@@ -137,6 +155,22 @@ impl Adam {
             *p -= step_size * *m / (v.sqrt() / sqrt_bc2 + eps);
         }
     }
+}
+
+/// The first entry of `x` that is not finite (or, with `non_negative`, is negative), as an
+/// error naming `what`.
+pub(crate) fn check_entries(what: &'static str, x: &[f64], non_negative: bool) -> Result<(), NnError> {
+    for (index, &value) in x.iter().enumerate() {
+        let reason = if !value.is_finite() {
+            "not finite"
+        } else if non_negative && value < 0.0 {
+            "negative"
+        } else {
+            continue;
+        };
+        return Err(NnError::BadEntry { what, index, value, reason });
+    }
+    Ok(())
 }
 
 /// Global-norm clipping as `clip_grad_norm_`: n = ‖g‖₂; if n > max_norm, g ← g·max_norm/(n + 1e-6).

@@ -35,8 +35,9 @@ const RENDER_SEED_SALT: u64 = 0x9e1d_e7a1;
 pub fn render_run(dir: &Path, out: &Path) -> Result<usize, RenderRunError> {
     let state = load_checkpoint(dir)?;
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let snu = state.config.snu_options();
-    build(&state.config.env, &snu, Render { state: &state, name: &name, out })?
+    let config = &state.learner.config;
+    let render = Render { state: &state, name: &name, out, path: dir.join(crate::train::checkpoint::FILE_NAME) };
+    build(&config.env, &config.snu_options(), render)?
 }
 
 /// Renders the run's deterministic policy on its task.
@@ -44,11 +45,14 @@ struct Render<'a> {
     state: &'a TrainerState,
     name: &'a str,
     out: &'a Path,
+    path: std::path::PathBuf,
 }
 
 impl TaskVisitor for Render<'_> {
     type Output = Result<usize, RenderRunError>;
     fn visit<K: Scene + 'static>(self, task: K) -> Self::Output {
+        let path = self.path;
+        crate::train::checkpoint::check_task(self.state, &task).map_err(|source| RunError::Task { path, source })?;
         render_task(task, self.state, self.name, self.out)
     }
 }
@@ -60,14 +64,14 @@ pub fn render_task<K: Scene>(task: K, state: &TrainerState, name: &str, out: &Pa
     let title = format!("{} {}", task.name(), name);
     let steps = task.episode_length();
     let od = task.obs_dim();
-    let mut env = BatchedEnv::new(task, 1, state.config.seed ^ RENDER_SEED_SALT, state.config.stochastic_init);
+    let mut env = BatchedEnv::new(task, 1, state.learner.config.seed ^ RENDER_SEED_SALT, state.learner.config.stochastic_init);
     let mut tape = ActorTape::new();
     let mut nobs = vec![0.0; od];
     let mut frames = vec![env.task().scene_q(env.states())];
     let mut drawn = 0;
     for t in 0..steps {
-        state.obs_rms.normalize(&env.observations(), &mut nobs);
-        let actions = state.actor.forward(&nobs, None, &mut tape).to_vec();
+        state.learner.obs_rms.normalize(&env.observations(), &mut nobs);
+        let actions = state.learner.actor.forward(&nobs, None, &mut tape).to_vec();
         let before = env.states().to_vec();
         let out = env.step(&actions);
         drawn = t + 1;

@@ -1,13 +1,17 @@
 //! Training configuration: one TOML file per task × variant under `configs/`, every key
 //! overridable with `--set key=value`, validated before anything runs.
 //!
-//! Defaults are the reference's common SHAC settings (shac-reference §1.6) with CartPole's
-//! per-task values; each file under `configs/` states every key explicitly.
+//! A configuration names its task (`env`) and, optionally, its variant (`algo`, default `shac`);
+//! every key it leaves out is taken from that task × variant's shipped preset (`configs/`,
+//! [`super::presets`]), or from the task's `shac` preset where the variant has none. The
+//! [`Default`] values below (DiffRL's `cfg/shac/cartpole_swing_up.yaml`, the settings common to
+//! SHAC's tasks in Xu et al. 2022, Appendix B) fill only keys that no preset states.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::presets::preset;
 use crate::envs::registry::{MuscleKind, SnuOptions, TASK_NAMES};
 
 /// The gradient estimator / actor loss of a run.
@@ -88,6 +92,8 @@ pub struct TrainConfig {
     pub stochastic_init: bool,
     /// A checkpoint every this many epochs (and at the end).
     pub save_interval: usize,
+    /// A checkpoint also every this many minutes of wall time (0: off).
+    pub checkpoint_minutes: f64,
     /// α of the `shac-td` blend α·L₀ + (1−α)·L_λ.
     pub td_blend_alpha: f64,
     /// σ of the weight-space perturbation (`aobg-emp`, `zobg-emp`).
@@ -131,6 +137,7 @@ impl Default for TrainConfig {
             actor_logstd_init: -1.0,
             stochastic_init: true,
             save_interval: 100,
+            checkpoint_minutes: 5.0,
             td_blend_alpha: 0.83,
             cgsg_sigma: 0.1,
             cgsg_queries: 5,
@@ -162,6 +169,24 @@ pub enum ConfigError {
         /// toml's message, with line and column.
         message: String,
     },
+    /// The file does not say which task it trains.
+    #[error("config {path} names no `env`: add a line such as `env = \"ant\"` (tasks: {tasks}); every key it leaves out is then taken from that task's shipped preset", tasks = TASK_NAMES.join(", "))]
+    NoEnv {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The run would need more memory than the machine has.
+    #[error("this run needs about {needed} of memory (networks, optimiser moments, the {envs} × {horizon} rollout window and its tapes), more than this machine's {available}; lower num_envs, horizon or the hidden widths")]
+    TooLarge {
+        /// The estimate, printed (`12.3 GiB`).
+        needed: String,
+        /// The machine's memory, printed.
+        available: String,
+        /// num_envs.
+        envs: usize,
+        /// horizon.
+        horizon: usize,
+    },
     /// An override is not of the form `key=value`.
     #[error("--set {0:?}: expected key=value")]
     Override(String),
@@ -192,7 +217,9 @@ impl TrainConfig {
         Self::from_toml(&text, path, overrides)
     }
 
-    /// Parses TOML `text` (named `origin` in errors), applies `overrides` and validates.
+    /// Parses TOML `text` (named `origin` in errors), applies `overrides`, completes the keys
+    /// it leaves out from the shipped preset of its `env` × `algo` (both after the overrides),
+    /// and validates. A text without `env` (an empty file, say) is refused.
     pub fn from_toml(text: &str, origin: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
         let parse_err = |e: toml::de::Error| ConfigError::Parse { path: origin.into(), message: e.to_string() };
         // Parse the file alone first, straight from the text, so that its errors carry lines.
@@ -202,7 +229,18 @@ impl TrainConfig {
             let (k, v) = o.split_once('=').ok_or_else(|| ConfigError::Override(o.clone()))?;
             table.insert(k.trim().to_string(), override_value(v.trim()));
         }
-        let cfg = Self::from_table(table, Path::new("--set"))?;
+        let env = match table.get("env") {
+            Some(toml::Value::String(env)) => env.clone(),
+            Some(_) => String::new(), // a type error, reported by `from_table` below
+            None => return Err(ConfigError::NoEnv { path: origin.into() }),
+        };
+        let algo = table.get("algo").cloned().map_or(Ok(Algo::Shac), toml::Value::try_into);
+        let mut merged = match algo.ok().and_then(|a| preset(&env, a)).or_else(|| preset(&env, Algo::Shac)) {
+            Some(text) => toml::from_str::<toml::Table>(text).expect("shipped presets parse"),
+            None => toml::Table::new(),
+        };
+        merged.extend(table);
+        let cfg = Self::from_table(merged, Path::new("--set"))?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -263,8 +301,23 @@ impl TrainConfig {
         if !self.actor_logstd_init.is_finite() {
             return bad("actor_logstd_init", "must be finite");
         }
-        if self.num_batch > self.num_envs * self.horizon {
-            return bad("num_batch", "must not exceed num_envs × horizon (the critic dataset size)");
+        let Some(dataset) = self.num_envs.checked_mul(self.horizon) else {
+            return bad("horizon", &format!("num_envs × horizon = {} × {} overflows; lower either", self.num_envs, self.horizon));
+        };
+        if self.num_batch > dataset {
+            return bad("num_batch", &format!("is {}, more than num_envs × horizon = {dataset} (the critic dataset size)", self.num_batch));
+        }
+        if !(self.checkpoint_minutes >= 0.0 && self.checkpoint_minutes.is_finite()) {
+            return bad("checkpoint_minutes", &format!("must be a finite number ≥ 0 (0 turns it off), got {}", self.checkpoint_minutes));
+        }
+        let estimated = !matches!(self.algo, Algo::Shac | Algo::ShacTd);
+        if estimated && self.num_envs < 2 {
+            let reason = format!("is 1, but {} estimates the gradient's variance from per-environment samples and needs num_envs ≥ 2", self.algo.name());
+            return bad("num_envs", &reason);
+        }
+        if matches!(self.algo, Algo::AobgEmp | Algo::ZobgEmp) && self.cgsg_queries < 2 {
+            let reason = format!("is {}, but {}'s cGSG estimate needs at least 2 queries for its variance", self.cgsg_queries, self.algo.name());
+            return bad("cgsg_queries", &reason);
         }
         if self.actor_hidden.contains(&0) || self.actor_hidden.is_empty() {
             return bad("actor_hidden", "needs at least one layer, each of width ≥ 1");
@@ -287,8 +340,54 @@ impl TrainConfig {
         Ok(())
     }
 
+    /// A lower bound on the bytes a run needs on a task with these observation, action and state
+    /// widths: the actor (parameters, gradient, two Adam moments, the epoch's rewind copy, and
+    /// one gradient per environment for the estimator variants), the critic and target critic
+    /// likewise, and the window: per step and environment the observations, actions, states and
+    /// every layer's activations of both networks. `None` when it overflows a `u128`.
+    pub fn memory_estimate(&self, obs_dim: usize, act_dim: usize, state_dim: usize) -> Option<u128> {
+        let params = |input: usize, hidden: &[usize], output: usize| -> Option<u128> {
+            let w: Vec<u128> = std::iter::once(input).chain(hidden.iter().copied()).chain([output]).map(|x| x as u128).collect();
+            w.windows(2).try_fold(0u128, |acc, p| acc.checked_add(p[0].checked_add(3)?.checked_mul(p[1])?))
+        };
+        let (od, ad, sd) = (obs_dim as u128, act_dim as u128, state_dim as u128);
+        let n = self.num_envs as u128;
+        let actor = params(obs_dim, &self.actor_hidden, act_dim)?.checked_add(ad)?;
+        let critic = params(obs_dim, &self.critic_hidden, 1)?;
+        let per_env = if matches!(self.algo, Algo::Shac | Algo::ShacTd) { 0 } else { n };
+        let nets = actor.checked_mul(per_env.checked_add(6)?)?.checked_add(critic.checked_mul(9)?)?;
+        let widths: u128 = self.actor_hidden.iter().chain(&self.critic_hidden).map(|&w| w as u128).sum();
+        let per_step = od.checked_mul(4)?.checked_add(ad.checked_mul(4)?)?.checked_add(sd.checked_mul(2)?)?.checked_add(widths.checked_mul(4)?)?;
+        let window = n.checked_mul(self.horizon as u128)?.checked_mul(per_step)?;
+        nets.checked_add(window)?.checked_mul(8)
+    }
+
+    /// Refuses the run when [`TrainConfig::memory_estimate`] exceeds the machine's memory
+    /// (`MemTotal` of `/proc/meminfo`; not checked where that is unknown).
+    pub fn check_memory(&self, obs_dim: usize, act_dim: usize, state_dim: usize) -> Result<(), ConfigError> {
+        let Some(total) = machine_memory() else { return Ok(()) };
+        let needed = self.memory_estimate(obs_dim, act_dim, state_dim);
+        if needed.is_some_and(|b| b <= total as u128) {
+            return Ok(());
+        }
+        let needed = needed.map_or("more than 2^128 bytes".to_string(), |b| gib(b as f64));
+        Err(ConfigError::TooLarge { needed, available: gib(total as f64), envs: self.num_envs, horizon: self.horizon })
+    }
+
     /// How to build `snu_humanoid` from this configuration.
     pub fn snu_options(&self) -> SnuOptions<'_> {
         SnuOptions { assets: self.assets.as_deref().map(Path::new), full_body: self.full_body, muscles: self.muscle_model }
     }
+}
+
+/// The machine's memory in bytes (`MemTotal` in `/proc/meminfo`), if known.
+fn machine_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kib: u64 = text.lines().find_map(|l| l.strip_prefix("MemTotal:"))?.trim().trim_end_matches("kB").trim().parse().ok()?;
+    kib.checked_mul(1024)
+}
+
+/// Bytes in GiB, one decimal.
+fn gib(bytes: f64) -> String {
+    format!("{:.1} GiB", bytes / (1u64 << 30) as f64)
 }

@@ -7,13 +7,16 @@ pub mod plot;
 
 pub use config::{Algo, ConfigError, TrainConfig};
 pub mod atomic;
+pub mod checkpoint;
+pub mod lock;
+pub mod provenance;
 pub mod presets;
 pub mod critic_fit;
 pub mod phase;
 pub mod rollout;
 pub mod trainer;
 
-pub use trainer::{Trainer, TrainerState, TrainError};
+pub use trainer::{Learner, Trainer, TrainerState, TrainError};
 pub mod run;
 pub mod estimate;
 pub mod window_check;

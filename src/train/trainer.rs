@@ -8,6 +8,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::checkpoint::{check_finite, check_state, check_task, StateError};
 use super::config::{Algo, TrainConfig};
 use super::critic_fit::fit_critic;
 use super::phase::PhaseTimes;
@@ -66,14 +67,31 @@ pub enum TrainError {
         /// The estimator's error.
         source: EstimatorError,
     },
-    /// A checkpoint does not fit the configuration.
-    #[error("checkpoint: {0}")]
-    Checkpoint(String),
+    /// The environments' state could not be restored within an epoch (a batch snapshot that
+    /// does not fit the batch it was taken from).
+    #[error("epoch {epoch}: restoring the environments failed: {reason}")]
+    Env {
+        /// The epoch.
+        epoch: usize,
+        /// What did not fit.
+        reason: String,
+    },
+    /// The epoch left a NaN or infinite number in the run's state or metrics (a diverging run:
+    /// a learning rate too large, say); the trainer is rewound to the epoch's start.
+    #[error("epoch {epoch}: the run diverged: {source}; stopping (try a lower actor_lr or lr_end)")]
+    NonFinite {
+        /// The epoch.
+        epoch: usize,
+        /// The first non-finite field.
+        source: StateError,
+    },
 }
 
-/// Everything a run's future depends on; serialised as the checkpoint.
+/// The learning part of a run: configuration, counters, networks, optimisers, normaliser and
+/// episode tracker. The trainer works on it in place, and the checkpoint stores it as it is.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrainerState {
+#[serde(deny_unknown_fields)]
+pub struct Learner {
     /// The run's configuration.
     pub config: TrainConfig,
     /// The next epoch to run.
@@ -94,33 +112,31 @@ pub struct TrainerState {
     pub critic_opt: Adam,
     /// The live observation normaliser.
     pub obs_rms: RunningMeanStd,
+    /// Episode returns.
+    pub tracker: EpisodeTracker,
+}
+
+/// Everything a run's future depends on; serialised as the checkpoint's state. The live random
+/// stream and environments of a [`Trainer`] appear here as their snapshots.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainerState {
+    /// Networks, optimisers, counters.
+    pub learner: Learner,
     /// The policy-noise stream.
     pub rng: RngSnapshot,
     /// The environments.
     pub envs: BatchSnapshot,
-    /// Episode returns.
-    pub tracker: EpisodeTracker,
     /// All completed epochs' metrics.
     pub metrics: Vec<EpochMetrics>,
 }
 
 /// A SHAC run on task `K`.
 pub struct Trainer<K: Task> {
-    /// The configuration.
-    pub config: TrainConfig,
-    env: BatchedEnv<K>,
-    actor: Actor,
-    critic: Critic,
-    target_critic: Critic,
-    actor_opt: Adam,
-    critic_opt: Adam,
-    obs_rms: RunningMeanStd,
-    rng: ChaCha8Rng,
-    tracker: EpisodeTracker,
-    epoch: usize,
-    env_steps: u64,
-    wall_seconds: f64,
+    learner: Learner,
     metrics: Vec<EpochMetrics>,
+    env: BatchedEnv<K>,
+    rng: ChaCha8Rng,
     record: WindowRecord<K::Tape>,
     sweep: SweepWorkspace,
     times: PhaseTimes,
@@ -142,8 +158,8 @@ impl<K: Task> Trainer<K> {
         actor.params_mut()[ls..].fill(config.actor_logstd_init);
         let critic = Critic::new(od, &config.critic_hidden, &mut rng).map_err(nn_err)?;
         let adam = |lr, n| Adam::new(n, AdamConfig { lr, beta1: config.betas[0], beta2: config.betas[1], ..AdamConfig::default() });
-        Ok(Self {
-            env: BatchedEnv::new(task, config.num_envs, config.seed, config.stochastic_init),
+        let env = BatchedEnv::new(task, config.num_envs, config.seed, config.stochastic_init);
+        let learner = Learner {
             actor_opt: adam(config.actor_lr, actor.num_params()),
             critic_opt: adam(config.critic_lr, critic.num_params()),
             target_critic: critic.clone(),
@@ -151,79 +167,56 @@ impl<K: Task> Trainer<K> {
             tracker: EpisodeTracker::new(config.num_envs),
             actor,
             critic,
-            rng,
             config,
             epoch: 0,
             env_steps: 0,
             wall_seconds: 0.0,
-            metrics: Vec::new(),
-            record: WindowRecord::taped(),
-            times: PhaseTimes::default(),
-            sweep: SweepWorkspace::default(),
-        })
+        };
+        Ok(Self::assemble(learner, Vec::new(), env, rng))
     }
 
-    /// A run resumed from a saved state.
-    pub fn from_state(task: K, s: TrainerState) -> Result<Self, TrainError> {
-        let cfg = &s.config;
-        let ok = s.actor.obs_dim() == task.obs_dim()
-            && s.actor.act_dim() == task.act_dim()
-            && s.critic.obs_dim() == task.obs_dim()
-            && s.tracker.running.len() == cfg.num_envs;
-        if !ok {
-            return Err(TrainError::Checkpoint(format!("it does not fit task {} with {} environments", task.name(), cfg.num_envs)));
-        }
+    fn assemble(learner: Learner, metrics: Vec<EpochMetrics>, env: BatchedEnv<K>, rng: ChaCha8Rng) -> Self {
+        Self { learner, metrics, env, rng, record: WindowRecord::taped(), sweep: SweepWorkspace::default(), times: PhaseTimes::default() }
+    }
+
+    /// A run resumed from a saved state, after checking every field against the configuration
+    /// and the task ([`check_state`], [`check_task`]).
+    pub fn from_state(task: K, s: TrainerState) -> Result<Self, StateError> {
+        check_state(&s)?;
+        check_task(&s, &task)?;
+        let cfg = &s.learner.config;
         let mut env = BatchedEnv::new(task, cfg.num_envs, cfg.seed, cfg.stochastic_init);
-        env.restore(&s.envs).map_err(TrainError::Checkpoint)?;
-        let rng = s.rng.restore().ok_or_else(|| TrainError::Checkpoint("bad random-stream position".into()))?;
-        Ok(Self {
-            config: s.config,
-            env,
-            actor: s.actor,
-            critic: s.critic,
-            target_critic: s.target_critic,
-            actor_opt: s.actor_opt,
-            critic_opt: s.critic_opt,
-            obs_rms: s.obs_rms,
-            rng,
-            tracker: s.tracker,
-            epoch: s.epoch,
-            env_steps: s.env_steps,
-            wall_seconds: s.wall_seconds,
-            metrics: s.metrics,
-            record: WindowRecord::taped(),
-            times: PhaseTimes::default(),
-            sweep: SweepWorkspace::default(),
-        })
+        let invalid = |field: &str, reason: String| StateError::Invalid { field: field.into(), reason };
+        env.restore(&s.envs).map_err(|reason| invalid("envs", reason))?;
+        let rng = s.rng.restore().ok_or_else(|| invalid("rng.word_pos", "is not a whole number".into()))?;
+        Ok(Self::assemble(s.learner, s.metrics, env, rng))
     }
 
     /// The saved state (the checkpoint's content).
     pub fn state(&self) -> TrainerState {
         TrainerState {
-            config: self.config.clone(),
-            epoch: self.epoch,
-            env_steps: self.env_steps,
-            wall_seconds: self.wall_seconds,
-            actor: self.actor.clone(),
-            critic: self.critic.clone(),
-            target_critic: self.target_critic.clone(),
-            actor_opt: self.actor_opt.clone(),
-            critic_opt: self.critic_opt.clone(),
-            obs_rms: self.obs_rms.clone(),
+            learner: self.learner.clone(),
             rng: RngSnapshot::of(&self.rng),
             envs: self.env.snapshot(),
-            tracker: self.tracker.clone(),
             metrics: self.metrics.clone(),
         }
     }
 
+    /// The learning part of the state (networks, optimisers, counters).
+    pub fn learner(&self) -> &Learner {
+        &self.learner
+    }
+    /// The configuration.
+    pub fn config(&self) -> &TrainConfig {
+        &self.learner.config
+    }
     /// The next epoch to run.
     pub fn epoch(&self) -> usize {
-        self.epoch
+        self.learner.epoch
     }
     /// Whether every configured epoch has run.
     pub fn finished(&self) -> bool {
-        self.epoch >= self.config.epochs
+        self.learner.epoch >= self.learner.config.epochs
     }
     /// Wall time per phase over the epochs this trainer ran (not saved in checkpoints).
     pub fn phase_times(&self) -> &PhaseTimes {
@@ -236,41 +229,56 @@ impl<K: Task> Trainer<K> {
     }
     /// The policy.
     pub fn actor(&self) -> &Actor {
-        &self.actor
+        &self.learner.actor
     }
     /// The live observation normaliser.
     pub fn obs_rms(&self) -> &RunningMeanStd {
-        &self.obs_rms
+        &self.learner.obs_rms
     }
 
     /// The actor loss: the TD(λ) blend for `shac-td`, L₀ for every other variant.
     fn loss_weights(&self) -> LossWeights {
-        match self.config.algo {
-            Algo::ShacTd => LossWeights::blend(self.config.td_blend_alpha),
+        match self.learner.config.algo {
+            Algo::ShacTd => LossWeights::blend(self.learner.config.td_blend_alpha),
             _ => LossWeights::blend(1.0),
         }
     }
 
-    /// Runs one epoch and returns its metrics.
+    /// Runs one epoch and returns its metrics. On an error the trainer is rewound to the
+    /// epoch's start, so that [`Trainer::state`] is the last good state.
     pub fn run_epoch(&mut self) -> Result<&EpochMetrics, TrainError> {
+        let (learner, rng, envs) = (self.learner.clone(), self.rng.clone(), self.env.snapshot());
+        match self.advance() {
+            Ok(()) => Ok(self.metrics.last().expect("just pushed")),
+            Err(e) => {
+                self.learner = learner;
+                self.rng = rng;
+                self.env.restore(&envs).expect("a snapshot of this very batch fits it");
+                Err(e)
+            }
+        }
+    }
+
+    /// One epoch: learning rates, actor step, critic fit, target critic, metrics.
+    fn advance(&mut self) -> Result<(), TrainError> {
         let start = Instant::now();
-        let epoch = self.epoch;
-        let cfg = self.config.clone();
+        let epoch = self.learner.epoch;
+        let cfg = self.learner.config.clone();
         let nn_err = |source| TrainError::Nn { epoch, source };
         let weights = self.loss_weights();
         let estimated = !matches!(cfg.algo, Algo::Shac | Algo::ShacTd);
-        let window_start = estimated.then(|| (self.env.snapshot(), self.obs_rms.clone()));
+        let window_start = estimated.then(|| (self.env.snapshot(), self.learner.obs_rms.clone()));
         // 1. Learning rates.
         let decay = |lr0| LinearLrDecay::new(lr0, cfg.lr_end, cfg.epochs).map(|d| d.at(epoch)).map_err(nn_err);
-        self.actor_opt.config.lr = decay(cfg.actor_lr)?;
-        self.critic_opt.config.lr = decay(cfg.critic_lr)?;
+        self.learner.actor_opt.config.lr = decay(cfg.actor_lr)?;
+        self.learner.critic_opt.config.lr = decay(cfg.critic_lr)?;
         // 2. Actor: rollout, loss, reverse sweep, clip, Adam.
-        let tracker = &mut self.tracker;
+        let tracker = &mut self.learner.tracker;
         rollout(
             &mut self.env,
-            &self.actor,
-            &self.target_critic,
-            &mut self.obs_rms,
+            &self.learner.actor,
+            &self.learner.target_critic,
+            &mut self.learner.obs_rms,
             &mut self.rng,
             cfg.horizon,
             true,
@@ -287,12 +295,12 @@ impl<K: Task> Trainer<K> {
             .map_err(loss_err)?;
         let loss = actor_loss(&window, &params);
         let dloss = actor_loss_vjp(&window, &params, 1.0);
-        let mut grad = vec![0.0; self.actor.num_params()];
-        let mut per_env = estimated.then(|| vec![vec![0.0; self.actor.num_params()]; cfg.num_envs]);
+        let mut grad = vec![0.0; self.learner.actor.num_params()];
+        let mut per_env = estimated.then(|| vec![vec![0.0; self.learner.actor.num_params()]; cfg.num_envs]);
         reverse_sweep(
             self.env.task(),
-            &self.actor,
-            &self.target_critic,
+            &self.learner.actor,
+            &self.learner.target_critic,
             rec,
             &dloss.d_rewards,
             &dloss.d_next_values,
@@ -309,16 +317,16 @@ impl<K: Task> Trainer<K> {
                     env: &mut self.env,
                     start: &start,
                     obs_rms: &rms,
-                    target_critic: &self.target_critic,
+                    target_critic: &self.learner.target_critic,
                     horizon: cfg.horizon,
                     params: &params,
                 };
                 let zeroth = match cfg.algo {
-                    Algo::AobgTheo | Algo::ZobgTheo => zobg_theoretical(&mut from, &self.actor, rec),
-                    _ => cgsg_empirical(&mut from, &self.actor, cfg.cgsg_sigma, cfg.cgsg_queries, &mut self.rng),
+                    Algo::AobgTheo | Algo::ZobgTheo => zobg_theoretical(&mut from, &self.learner.actor, rec),
+                    _ => cgsg_empirical(&mut from, &self.learner.actor, cfg.cgsg_sigma, cfg.cgsg_queries, &mut self.rng),
                 }
                 .map_err(est_err)?;
-                self.env.restore(&after).map_err(TrainError::Checkpoint)?;
+                self.env.restore(&after).map_err(|reason| TrainError::Env { epoch, reason })?;
                 let fixed = matches!(cfg.algo, Algo::ZobgTheo | Algo::ZobgEmp).then_some(0.0);
                 let (g, stats) = blend(&first, &zeroth, cfg.alpha_bound, fixed).map_err(est_err)?;
                 grad = g;
@@ -331,31 +339,31 @@ impl<K: Task> Trainer<K> {
             Ok(n) => return Err(TrainError::GradientExplosion { epoch, norm: n }),
             Err(_) => return Err(TrainError::GradientExplosion { epoch, norm: f64::NAN }),
         };
-        self.actor_opt.step(self.actor.params_mut(), &grad);
+        self.learner.actor_opt.step(self.learner.actor.params_mut(), &grad);
         // 3–4. Critic: TD(λ) targets (constants), minibatch fit on the time-major dataset.
         let (n, h) = (cfg.num_envs, cfg.horizon);
         let inputs: Vec<f64> = rec.norm_obs.iter().flatten().copied().collect();
         let targets: Vec<f64> = (0..h).flat_map(|t| (0..n).map(move |i| (t, i))).map(|(t, i)| loss.critic_targets[i * h + t]).collect();
-        let critic = &mut self.critic;
-        let critic_opt = &mut self.critic_opt;
+        let critic = &mut self.learner.critic;
+        let critic_opt = &mut self.learner.critic_opt;
         let mut fit_seconds = 0.0;
         let critic_loss = PhaseTimes::time(&mut fit_seconds, || {
             fit_critic(critic, critic_opt, &inputs, &targets, cfg.critic_iterations, cfg.num_batch, cfg.grad_norm)
         })
         .map_err(nn_err)?;
         // 6. Target critic.
-        polyak_update(self.target_critic.params_mut(), self.critic.params(), cfg.target_alpha);
+        polyak_update(self.learner.target_critic.params_mut(), self.learner.critic.params(), cfg.target_alpha);
         // 5. Record.
-        self.env_steps += (n * h) as u64;
+        self.learner.env_steps += (n * h) as u64;
         let elapsed = start.elapsed().as_secs_f64();
-        self.wall_seconds += elapsed;
+        self.learner.wall_seconds += elapsed;
 
-        let logstd = self.actor.logstd();
-        self.metrics.push(EpochMetrics {
+        let logstd = self.learner.actor.logstd();
+        let row = EpochMetrics {
             epoch,
-            env_steps: self.env_steps,
-            wall_seconds: self.wall_seconds,
-            episode_reward: self.tracker.mean(),
+            env_steps: self.learner.env_steps,
+            wall_seconds: self.learner.wall_seconds,
+            episode_reward: self.learner.tracker.mean(),
             actor_loss: loss.loss,
             critic_loss,
             grad_norm: norm,
@@ -365,13 +373,15 @@ impl<K: Task> Trainer<K> {
             bias_norm: stats.map(|s| s.bias_norm),
             policy_sigma: logstd.iter().map(|l| l.exp()).sum::<f64>() / logstd.len() as f64,
             invalid_steps: rec.invalid_steps,
-        });
+        };
+        check_finite(&self.learner, std::slice::from_ref(&row)).map_err(|source| TrainError::NonFinite { epoch, source })?;
+        self.metrics.push(row);
         let mut epoch_times = std::mem::take(&mut self.record.times);
         epoch_times.add(&std::mem::take(&mut self.sweep.times));
         epoch_times.critic += fit_seconds;
         epoch_times.total = elapsed;
         self.times.add(&epoch_times);
-        self.epoch += 1;
-        Ok(self.metrics.last().expect("just pushed"))
+        self.learner.epoch += 1;
+        Ok(())
     }
 }
