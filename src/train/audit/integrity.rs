@@ -10,7 +10,7 @@ use crate::train::trainer::TrainerState;
 /// The run's checkpoint, read and verified; with what was verified.
 pub fn checkpoint(dir: &Path) -> Result<(TrainerState, String), String> {
     let state = run::load_checkpoint(dir).map_err(|e| e.to_string())?;
-    let detail = format!("{} read, epoch {}", dir.join(run::CHECKPOINT).display(), state.epoch);
+    let detail = format!("{} read, epoch {}", dir.join(crate::train::checkpoint::FILE_NAME).display(), state.learner.epoch);
     Ok((state, detail))
 }
 
