@@ -101,6 +101,7 @@ def main():
     args = p.parse_args()
     torch.manual_seed(args.seed)
     torch.set_default_dtype(torch.float64)
+    torch.set_num_threads(1)  # tiny tensors: one thread is fastest, and leaves the cores to the simulator
     gamma, lam, actor_lr, critic_lr, lr_end = 0.99, 0.95, 1e-2, 1e-3, 1e-5
     critic_iterations, num_batch, target_alpha, grad_norm = 16, 4, 0.2, 1.0
     n, h = args.num_envs, args.horizon

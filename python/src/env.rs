@@ -157,13 +157,16 @@ pub fn make(py: Python<'_>, task: &str, num_envs: usize, seed: u64, overrides: V
     let inner = py
         .detach(|| registry::build(&config.env, &snu, visitor).map_err(|e| e.to_string()))
         .map_err(crate::errors::model_error)?;
-    Ok(Env { inner })
+    Ok(Env { inner, fresh: true })
 }
 
 /// A batch of environments of one task (see `shac.make`).
 #[pyclass(module = "shac._core")]
 pub struct Env {
     inner: Box<dyn DynEnv>,
+    /// Nothing has happened since `make` drew the starts: the first `reset` returns them, so
+    /// that `make(seed)`, `reset()`, `step(...)` runs the trainer's random streams exactly.
+    fresh: bool,
 }
 
 impl Env {
@@ -216,11 +219,12 @@ impl Env {
     }
 
     /// Resets every environment (fresh start states from each one's random stream); returns
-    /// the observations, float64 [num_envs, obs_dim].
+    /// the observations, float64 [num_envs, obs_dim]. The first call after `make` returns the
+    /// starts `make` drew (as the trainer's batch starts).
     fn reset<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         let d = self.inner.dims();
         let inner = &mut self.inner;
-        let obs = py.detach(|| inner.reset());
+        let obs = if std::mem::take(&mut self.fresh) { inner.observations() } else { py.detach(|| inner.reset()) };
         to_matrix(py, obs, d.num_envs, d.obs)
     }
 
@@ -239,6 +243,7 @@ impl Env {
     ) -> PyResult<(Bound<'py, numpy::PyArray2<f64>>, Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray1<bool>>, Bound<'py, numpy::PyArray1<bool>>, Bound<'py, PyDict>)> {
         let d = self.inner.dims();
         let (_, a) = matrix(actions, &self.shape("actions", Some(d.num_envs), d.act, "act_dim"))?;
+        self.fresh = false;
         let inner = &mut self.inner;
         let out = py.detach(|| inner.step(&a));
         let done: Vec<bool> = (0..d.num_envs).map(|i| out.done(i)).collect();
@@ -266,6 +271,7 @@ impl Env {
     fn set_state(&mut self, state: &Bound<'_, PyAny>) -> PyResult<()> {
         let d = self.inner.dims();
         let (_, s) = matrix(state, &self.shape("state", Some(d.num_envs), d.state, "state_dim"))?;
+        self.fresh = false;
         self.inner.set_states(&s).map_err(value_error)
     }
 
