@@ -14,11 +14,11 @@ use std::any::Any;
 use shac::envs::locomotion::env::LocomotionEnv;
 use shac::envs::snu_humanoid::{muscle_activations, SnuHumanoid};
 use shac::envs::CartPole;
-use shac::sim::contact::{contact_application_point, contact_regime};
+use shac::sim::contact::{contact_application_point, contact_regime, point_velocity};
 use shac::sim::joint::violated_bound;
 use shac::sim::muscle::{HillMuscle, LinearMuscle, MuscleModel};
 use shac::sim::state::State;
-use shac::sim::step::{point_velocity, Inputs, Simulator, StepWorkspace};
+use shac::sim::step::{Inputs, Simulator, StepWorkspace};
 
 /// The signature of the step of `task` at (state, action), as small integers; None if the task
 /// is not one of the known types or the step fails.
@@ -66,7 +66,7 @@ fn simulator_signature<M: MuscleModel>(sim: &Simulator<M>, state: &[f64], nq: us
     let (_, tape) = sim.control_step_taped(&start, &inputs, &mut work).ok()?;
     for (i, x) in tape.states.iter().enumerate() {
         sim.substep_dynamics(i, x, &inputs, sim.config().mass_matrix_mode(i), &mut work).ok()?;
-        let (pose, twist) = (&work.dynamics.kinematics.pose, &work.dynamics.bias.velocity);
+        let (pose, twist) = (&work.data.kinematics.pose, &work.data.cvel);
         for cp in &m.contacts {
             let p = pose[cp.link].transform_point(&cp.local);
             let v = point_velocity(&twist[cp.link], &contact_application_point(&p, cp.offset));
