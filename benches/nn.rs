@@ -7,7 +7,7 @@
 //! jobs on a shared machine inflate far less than the wall clock (they take turns on the cores;
 //! CPU time counts only our turns).
 //!
-//! Sizes (shac-reference.md §1.2, §2): Ant obs 37, act 8, actor [128, 64, 32], critic [64, 64];
+//! Sizes (DiffRL's `examples/cfg/shac/ant.yaml` and `envs/ant.py`): Ant obs 37, act 8, actor [128, 64, 32], critic [64, 64];
 //! Humanoid obs 76, act 21, actor [256, 128], critic [128, 128].
 
 use std::hint::black_box;

@@ -1,11 +1,12 @@
 //! The muscle humanoid's control step (48 substeps, H every 8): forward alone, and forward with
 //! the tape plus the reverse sweep, on our own model (26 muscles) and on the reference lower body
-//! (152 muscles). One control step is one env-step; env-steps/s = 1 / time.
+//! (152 muscles, when the reference's MASS files are present; see `shac_oracles::external`).
+//! One control step is one env-step; env-steps/s = 1 / time.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use shac::envs::snu_humanoid::SnuHumanoid;
 use shac::envs::Task;
-use shac::sim::mass::{load_snu_dir, BodyFilter, BuiltinMass};
+use shac::sim::mass_format::{load_snu_dir, BodyFilter, BuiltinMass};
 use shac::sim::model::Model;
 
 fn bench_model(c: &mut Criterion, label: &str, model: &Model) {
@@ -24,8 +25,10 @@ fn bench_model(c: &mut Criterion, label: &str, model: &Model) {
 
 fn control_step(c: &mut Criterion) {
     bench_model(c, "own_26_muscles", &BuiltinMass::SnuLower.load().unwrap());
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/snu");
-    bench_model(c, "reference_152_muscles", &load_snu_dir(dir, BodyFilter::LowerBody).unwrap());
+    let files = ["human.xml", "muscle284.xml"];
+    if let Some(dir) = shac_oracles::external::reference_files(env!("CARGO_MANIFEST_DIR"), "snu", &files, "the 152-muscle bench") {
+        bench_model(c, "reference_152_muscles", &load_snu_dir(dir, BodyFilter::LowerBody).unwrap());
+    }
 }
 
 criterion_group!(benches, control_step);

@@ -4,7 +4,7 @@
 //! column is reported as missing).
 //!
 //! A "substep" is one control step divided by its substeps, with the reference's settings
-//! (spec §2.0): Ant 16 substeps of 1/960 s, H formed once per control step; Humanoid 48 of
+//! (DiffRL's `envs/ant.py` and `envs/humanoid.py`): Ant 16 substeps of 1/960 s, H formed once per control step; Humanoid 48 of
 //! 1/2880 s, H once. Both start from the state reached after 0.5 s of falling onto the ground
 //! from `qpos0` with zero actuation, so the feet are in contact. The ratios are printed from
 //! interleaved timing loops in this run (median of 7 rounds).

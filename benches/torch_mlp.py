@@ -2,7 +2,7 @@
 """The baseline of benches/nn.rs: SHAC's actor and critic, forward + backward (gradients with
 respect to the observations and every parameter) on a batch of 2048, in PyTorch on the CPU.
 
-Sizes (shac-reference.md §1.2): Ant obs 37, act 8, actor [128, 64, 32], critic [64, 64];
+Sizes (DiffRL's `examples/cfg/shac/ant.yaml`): Ant obs 37, act 8, actor [128, 64, 32], critic [64, 64];
 Humanoid obs 76, act 21, actor [256, 128], critic [128, 128]. The actor step is
 y = tanh(mu(obs) + exp(logstd) * eps), y.backward(ybar); the critic step is V(obs).backward(vbar).
 

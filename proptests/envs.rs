@@ -3,7 +3,8 @@
 //! time-out and determinism semantics.
 
 use proptest::prelude::*;
-use shac::envs::{BatchedEnv, CartPole, Rollout, Task};
+use shac::envs::check::StepChain;
+use shac::envs::{BatchedEnv, CartPole, Task};
 use shac_oracles::check::{dot_product_test, smooth_direction, standard_normal_vec, DotOptions};
 use shac_oracles::GenericFunction;
 use shac_oracles::montecarlo::seeded_rng;
@@ -18,7 +19,7 @@ fn off_kink(lo: f64, hi: f64) -> impl Strategy<Value = f64> {
 
 /// The kink signatures ([`CartPole::kink_signature`]) of every step of a CartPole rollout from
 /// x = [s₀, a₀, a₁, …].
-fn rollout_kinks(f: &Rollout<CartPole>, x: &[f64]) -> Vec<i8> {
+fn chain_kinks(f: &StepChain<CartPole>, x: &[f64]) -> Vec<i8> {
     let mut s = x[..4].to_vec();
     let mut sig = Vec::new();
     for a in x[4..].chunks(1).take(f.steps) {
@@ -42,13 +43,13 @@ proptest! {
         s in seed(),
     ) {
         let task = CartPole;
-        let f = Rollout { task: &task, steps: 3 };
+        let f = StepChain { task: &task, steps: 3 };
         let input = [x, th, xd, thd, a0, a1, a2];
         let mut rng = seeded_rng(s);
         let opts = DotOptions::default();
         // The cart may cross its limit, or an action its clip, inside the stencil: keep to
         // directions whose stencil stays in one smooth piece of the whole 3-step rollout.
-        let dir = smooth_direction(&input, |z| rollout_kinks(&f, z), &opts, &mut rng, 8);
+        let dir = smooth_direction(&input, |z| chain_kinks(&f, z), &opts, &mut rng, 8);
         prop_assume!(dir.is_some(), "every direction crosses a limit or clip");
         let yb = standard_normal_vec(&mut rng, f.output_dim());
         dot_product_test(&f, |x: &[f64], yb: &[f64]| f.vjp(x, yb), &input, &dir.unwrap(), &yb, &opts)?;
@@ -74,10 +75,10 @@ proptest! {
 #[test]
 fn cartpole_rollout_across_the_cart_limit_is_rejected() {
     let input = [-4.041015625, -2.9140625, 4.90625, -7.2421875, 0.076171875, 0.001953125, 0.001953125];
-    let f = Rollout { task: &CartPole, steps: 3 };
-    let sig = rollout_kinks(&f, &input);
+    let f = StepChain { task: &CartPole, steps: 3 };
+    let sig = chain_kinks(&f, &input);
     assert!(sig.contains(&-1) && sig.contains(&0), "the rollout should cross the limit: {sig:?}");
-    let dir = smooth_direction(&input, |z| rollout_kinks(&f, z), &DotOptions::default(), &mut seeded_rng(870870), 8);
+    let dir = smooth_direction(&input, |z| chain_kinks(&f, z), &DotOptions::default(), &mut seeded_rng(870870), 8);
     assert!(dir.is_none());
 }
 

@@ -5,7 +5,7 @@
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use proptest::prelude::*;
 use shac::envs::locomotion::check::ObsReward;
-use shac::envs::locomotion::Locomotion;
+use shac::envs::locomotion::{Locomotion, StateDims};
 use shac_oracles::check::{dot_product_test_random, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::{seed, vec_in, STEP};
@@ -21,7 +21,7 @@ fn off_grid(n: usize, lo: f64, hi: f64) -> impl Strategy<Value = Vec<f64>> {
 /// Inputs for `task`: positions within ±2 m (so heights span the clipped-height kinks and the
 /// termination heights), any (unnormalised) quaternion, velocities ±5, actions in [−1, 1].
 fn inputs(task: Locomotion) -> impl Strategy<Value = Vec<f64>> {
-    let (nq, nv, na) = task.dims();
+    let StateDims { nq, nv, act: na } = task.dims();
     (off_grid(nq, -2.0, 2.0), off_grid(nv, -5.0, 5.0), off_grid(na, -1.0, 1.0)).prop_map(|(q, qd, a)| [q, qd, a].concat())
 }
 
@@ -98,14 +98,14 @@ proptest! {
     }
 }
 
-/// The motor gears are the spec's action strengths (§2.2–2.5), one motor per actuated hinge in
+/// The motor gears are the task files' action strengths (DiffRL's `envs/*.py`), one motor per actuated hinge in
 /// joint order, none on the root.
 #[test]
 fn gears_are_the_action_strengths() {
     let humanoid = [70.0, 70.0, 70.0, 70.0, 70.0, 210.0, 140.0, 35.0, 35.0, 70.0, 70.0, 210.0, 140.0, 35.0, 35.0, 35.0, 35.0, 70.0, 35.0, 35.0, 70.0];
     for task in Locomotion::ALL {
         let model = task.model().unwrap();
-        let (nq, nv, na) = task.dims();
+        let StateDims { nq, nv, act: na } = task.dims();
         assert_eq!((model.nq, model.nv, model.actuators.len()), (nq, nv, na), "{}", task.name());
         let root = nv - na;
         for (k, act) in model.actuators.iter().enumerate() {
@@ -116,8 +116,9 @@ fn gears_are_the_action_strengths() {
     }
 }
 
-/// Contact points (§2.2–2.5: Hopper 8, Cheetah 16, Ant 25, Humanoid 35), the task's contact
-/// parameters, and the always-on limit damping folded into the joint damping (§3.5).
+/// Contact points (as dflex places them for the task files: Hopper 8, Cheetah 16, Ant 25,
+/// Humanoid 35), the task's contact
+/// parameters, and the always-on limit damping folded into the joint damping (dflex's `jcalc_tau`).
 #[test]
 fn ground_and_joint_parameters() {
     for (task, points, ke) in [(Locomotion::Hopper, 8, 2e4), (Locomotion::Cheetah, 16, 2e4), (Locomotion::Ant, 25, 4e4), (Locomotion::Humanoid, 35, 2e4)] {
@@ -131,7 +132,7 @@ fn ground_and_joint_parameters() {
             }
         }
     }
-    // Ant hinges: damping 1 + limit 10 (§3.5); Hopper root slides: 0 + 10.
+    // Ant hinges: damping 1 + limit 10 (`jcalc_tau`); Hopper root slides: 0 + 10.
     let ant = Locomotion::Ant.model().unwrap();
     assert_eq!(ant.links[ant.joint_by_name("hip_1").unwrap()].joint.damping, 11.0);
     let hopper = Locomotion::Hopper.model().unwrap();
@@ -139,7 +140,7 @@ fn ground_and_joint_parameters() {
     assert_eq!(hopper.links[hopper.joint_by_name("thigh_joint").unwrap()].joint.damping, 12.0);
 }
 
-/// Observation sizes (§2.2–2.5) and start states: nominal ones do not terminate; randomised
+/// Observation sizes (the task files' `num_obs`) and start states: nominal ones do not terminate; randomised
 /// ones stay within the spec's boxes and keep a unit quaternion.
 #[test]
 fn observation_sizes_and_start_states() {
@@ -149,7 +150,7 @@ fn observation_sizes_and_start_states() {
         assert_eq!(task.obs_dim(), od);
         let (q0, qd0) = task.nominal_state();
         assert!(!task.terminated(&q0));
-        assert_eq!(task.observation(&q0, &qd0, &vec![0.0; task.dims().2]).len(), od);
+        assert_eq!(task.observation(&q0, &qd0, &vec![0.0; task.dims().act]).len(), od);
         for _ in 0..64 {
             let (q, qd) = task.start_state(&mut rng, true);
             assert!(!task.terminated(&q), "{}", task.name());
@@ -172,7 +173,8 @@ fn observation_sizes_and_start_states() {
 // The whole control step of each task (simulator + observation + reward) and its reverse.
 
 use shac::envs::locomotion::env::LocomotionEnv;
-use shac::envs::{Rollout, Task};
+use shac::envs::check::StepChain;
+use shac::envs::Task;
 use shac::sim::contact::{contact_application_point, contact_regime, ContactRegime};
 use shac::sim::joint::violated_bound;
 use shac::sim::state::State;
@@ -189,7 +191,7 @@ const PROPERTY_SUBSTEPS: usize = 2;
 fn regime_signature(env: &LocomotionEnv, s: &[f64], a: &[f64]) -> Option<(Vec<ContactRegime>, Vec<Option<f64>>)> {
     let sim = env.simulator();
     let m = sim.model();
-    let (nq, nv, _) = env.task().dims();
+    let StateDims { nq, nv, .. } = env.task().dims();
     let st = State { q: s[..nq].to_vec(), qd: s[nq..nq + nv].to_vec() };
     let u = Inputs { ctrl: a.to_vec(), activations: Vec::new() };
     let mut work = StepWorkspace::new(m);
@@ -236,7 +238,7 @@ fn random_step_input(env: &LocomotionEnv, rng: &mut rand_chacha::ChaCha8Rng) -> 
     for v in &mut qd {
         *v = rng.random_range(-0.5..0.5);
     }
-    let na = task.dims().2;
+    let na = task.dims().act;
     let a: Vec<f64> = (0..na).map(|_| rng.random_range(-0.95..0.95)).collect();
     let prev: Vec<f64> = (0..na).map(|_| rng.random_range(-1.0..1.0)).collect();
     [q, qd, prev, a].concat()
@@ -247,7 +249,7 @@ fn random_step_input(env: &LocomotionEnv, rng: &mut rand_chacha::ChaCha8Rng) -> 
 /// x ± t·dir, t = δ/2 … 4δ, δ twice the oracle's base step 2η^{1/3}·max(1, ‖x‖∞)/‖dir‖∞, as in
 /// `sim_step`); up to 8 directions, a case with none is rejected.
 fn check_step(env: &LocomotionEnv, x: &[f64], rng: &mut rand_chacha::ChaCha8Rng) -> Result<(), TestCaseError> {
-    let f = Rollout { task: env, steps: 1 };
+    let f = StepChain { task: env, steps: 1 };
     let sd = env.state_dim();
     let opts = DotOptions::default();
     prop_assume!(regime_signature(env, &x[..sd], &x[sd..]).is_some());

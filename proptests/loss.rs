@@ -111,7 +111,7 @@ fn brute_force(cs: &Case, lambda: f64) -> (Vec<f64>, f64, f64) {
     (targets, sum_full, sum_lambda)
 }
 
-/// The reference's recursion (shac-reference §1.4), literally, for λ < 1.
+/// The reference's recursion (DiffRL's `SHAC.compute_target_values`), literally, for λ < 1.
 fn reference_recursion(cs: &Case) -> Vec<f64> {
     let (g, l, h) = (cs.gamma, cs.lambda, cs.h);
     let mut y = vec![0.0; cs.n * h];
@@ -388,7 +388,7 @@ fn bad_inputs_are_typed_errors() {
     assert!(LossParams::new(0.9, 0.5, LossWeights { l0: f64::INFINITY, l_lambda: 0.0 }).is_err());
 }
 
-/// Hand-checked values (shac-reference §1.4): one step gives y = r + γV; two steps give
+/// Hand-checked values: one step gives y = r + γV; two steps give
 /// (1−λ)(r₀ + γV₁) + λ(r₀ + γr₁ + γ²V₂). With r = (1, 2), V = (3, 5), γ = ½, λ = ¼:
 /// y₀ = ¾·2.5 + ¼·(1 + 1 + 1.25) = 2.6875, y₁ = 2 + 2.5 = 4.5; L₀ = −3.25/2, L_λ = −2.6875/2.
 #[test]

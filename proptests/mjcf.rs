@@ -524,13 +524,17 @@ fn builtin_models_have_the_specified_structure() {
     assert!((m.links[1].inertia.com - nalgebra::Vector3::new(0.0, 0.0, 0.5)).norm() < 1e-15);
 }
 
-/// The original DiffRL files (`../shared/assets/diffrl`) load with our joint order, and give
+/// The original DiffRL files (`envs/assets/` of DiffRL's repository; skipped where absent, see
+/// `shac_oracles::external`) load with our joint order, and give
 /// our masses body by body once their own mass settings are undone: the ant file's density 5
 /// (ours is 1000, which the reference uses) and the cheetah's settotalmass = 14 (the reference
 /// ignores it; ours are the capsules at density 1000). Hopper and humanoid agree as they are.
 #[test]
 fn reference_files_give_our_masses() {
-    let assets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/diffrl");
+    let files = ["hopper.xml", "ant.xml", "half_cheetah.xml", "humanoid.xml"];
+    let Some(assets) = shac_oracles::external::reference_files(env!("CARGO_MANIFEST_DIR"), "diffrl", &files, "reference_files_give_our_masses") else {
+        return;
+    };
     let cases = [
         (BuiltinModel::Hopper, "hopper.xml"),
         (BuiltinModel::Ant, "ant.xml"),

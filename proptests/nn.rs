@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use shac::nn::elu::{elu_in_place, elu_in_place_f64, elu_vjp_in_place, expm1_nonpositive};
 use shac::nn::layer_norm::{layer_norm_forward, layer_norm_vjp};
 use shac::nn::linear::{linear_forward, linear_forward_gemm, linear_vjp};
-use shac::nn::oracle::{
+use shac::nn::check::{
     kink_distance, random_mlp_params, ActorFunction, CriticFunction, MlpFunction,
 };
 use shac::nn::{

@@ -242,7 +242,7 @@ proptest! {
 // ---------------------------------------------------------------------------------------------
 // Ground contact
 
-/// The reference tasks' contact materials (spec §2.0 table): ke, kd, kf, μ.
+/// The reference tasks' contact materials (DiffRL's `envs/*.py`): ke, kd, kf, μ.
 const MATERIALS: [ContactParams; 5] = [
     ContactParams { ke: 4e4, kd: 1e4, kf: 3e3, mu: 0.75 }, // Ant
     ContactParams { ke: 2e4, kd: 1e3, kf: 1e3, mu: 0.9 },  // Hopper
@@ -424,7 +424,7 @@ fn contact_points_from_shapes() {
 
 use shac::sim::integrate::*;
 
-/// The substeps of the reference tasks (spec §2.0: dt = 1/60 over 4, 16 or 48 substeps) and a
+/// The substeps of the reference tasks (DiffRL's `envs/*.py`: dt = 1/60 over 4, 16 or 48 substeps) and a
 /// coarse 1/60.
 const SUBSTEPS: [f64; 4] = [1.0 / 240.0, 1.0 / 960.0, 1.0 / 2880.0, 1.0 / 60.0];
 

@@ -299,7 +299,7 @@ proptest! {
 }
 
 /// A 40 kg box (0.4 × 0.3 × 0.2 m, about the Ant torso's mass) set on the ground sliding at
-/// 0.1 m/s, with the Ant's material (spec §2.0: ke 4e4, kd 1e4, kf 3e3, μ 0.75), settles: after
+/// 0.1 m/s, with the Ant's material (`envs/ant.py`: ke 4e4, kd 1e4, kf 3e3, μ 0.75), settles: after
 /// 10 s (600 control steps of 16 substeps) its speed is below 1e-3 m/s and rad/s and its centre
 /// sits at the penalty equilibrium, half-height − m·g/(4·ke) (four bottom corners carry it), to within 1e-5 m. (The damping is
 /// proportional to depth and acts only while approaching, so the bounce decays at only

@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 use proptest::prelude::*;
 use shac::envs::snu_humanoid::*;
 use shac::sim::kinematics::{forward_kinematics, Kinematics};
-use shac::sim::mass::{load_snu_dir, BodyFilter, BuiltinMass};
+use shac::sim::mass_format::{load_snu_dir, BodyFilter, BuiltinMass};
 use shac::sim::model::Model;
 use shac::sim::muscle::{muscle_point_forces, LinearMuscle};
 use shac_oracles::check::{dot_product_test_random, DotOptions};
@@ -14,7 +14,8 @@ use shac_oracles::montecarlo::seeded_rng;
 use shac_oracles::strategies::{seed, vec_in, STEP};
 use shac_oracles::GenericFunction;
 
-/// The reference lower body's layout: nq = 29, nv = 24 (spec §2.0).
+/// The reference lower body's layout: nq = 29, nv = 24 (a free pelvis, four ball joints, six
+/// hinges).
 const NQ: usize = 29;
 const NV: usize = 24;
 
@@ -101,9 +102,18 @@ fn check_muscle_forces(model: &Model, q: &[f64], activations: &[f64]) -> Result<
     Ok(())
 }
 
-fn reference_lower_body() -> Model {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/snu");
-    load_snu_dir(dir, BodyFilter::LowerBody).unwrap()
+/// The reference's lower body (SNU's human below the waist, 152 muscles), loaded once, if its
+/// MASS files are present; the tests on it are skipped otherwise (saying so, once), and their
+/// twins on our own model always run.
+fn reference_lower_body() -> Option<&'static Model> {
+    static MODEL: std::sync::OnceLock<Option<Model>> = std::sync::OnceLock::new();
+    MODEL
+        .get_or_init(|| {
+            let files = ["human.xml", "muscle284.xml"];
+            let dir = shac_oracles::external::reference_files(env!("CARGO_MANIFEST_DIR"), "snu", &files, "proptests/snu.rs: the reference lower-body tests")?;
+            Some(load_snu_dir(dir, BodyFilter::LowerBody).unwrap())
+        })
+        .as_ref()
 }
 
 #[test]
@@ -116,12 +126,12 @@ fn own_model_muscle_forces_at_qpos0() {
 
 #[test]
 fn reference_lower_body_force_range() {
-    let model = reference_lower_body();
+    let Some(model) = reference_lower_body() else { return };
     assert_eq!(observation_dim(model.nq, model.nv), 53);
     let f = max_forces(&model);
     let (lo, hi) = f.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
-    // Spec §2.6: F_max from 16.2 to 645 N (f0 45 to 1793 N, ×0.36), mean 131 N; the spec
-    // rounds, so ±0.5 N (±1 N on the mean).
+    // F_max = 0.36·f0 from 16.2 to 645 N (the files' f0 from 45 to 1793 N), mean 131 N, each
+    // rounded, so ±0.5 N (±1 N on the mean).
     assert!((lo - 16.2).abs() < 0.5 && (hi - 645.0).abs() < 0.5, "{lo} {hi}");
     let mean = f.iter().sum::<f64>() / f.len() as f64;
     assert!((mean - 131.0).abs() < 1.0, "{mean}");
@@ -199,7 +209,7 @@ proptest! {
     /// at random unit quaternions) and random activations.
     #[test]
     fn reference_muscle_forces(u in vec_in(152, -1.0, 1.0), angles in vec_in(NQ, -1.0, 1.0)) {
-        let model = reference_lower_body();
+        let Some(model) = reference_lower_body() else { return Ok(()) };
         let mut q = model.qpos0.clone();
         for link in &model.links {
             let j = &link.joint;
@@ -213,7 +223,7 @@ proptest! {
                 _ => {}
             }
         }
-        check_muscle_forces(&model, &q, &muscle_activations(&u))?;
+        check_muscle_forces(model, &q, &muscle_activations(&u))?;
     }
 }
 
@@ -243,7 +253,8 @@ fn termination_rules() {
 /// activation dynamics).
 fn check_control_step<M: shac::sim::muscle::MuscleModel + Send + Sync>(task: &SnuHumanoid<M>, label: &str) {
     use rand::RngExt;
-    use shac::envs::{Rollout, Task};
+    use shac::envs::check::StepChain;
+    use shac::envs::Task;
     let m = task.simulator().model();
     for (seed, height) in [(3u64, START_HEIGHT), (4, START_HEIGHT - 0.025)] {
         let mut rng = seeded_rng(seed);
@@ -269,7 +280,7 @@ fn check_control_step<M: shac::sim::muscle::MuscleModel + Send + Sync>(task: &Sn
         }
         // Excitations inside (−1, 1), off the clip's kinks.
         x.extend((0..task.act_dim()).map(|k| 0.9 * ((k as f64 * 0.77).sin())));
-        let f = Rollout { task, steps: 1 };
+        let f = StepChain { task, steps: 1 };
         dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut rng, &DotOptions::default())
             .unwrap_or_else(|e| panic!("{label}, height {height}: {e}"));
     }
@@ -291,14 +302,15 @@ fn own_model_hill_control_step_dot_product() {
 /// The control step on the reference's lower body (152 muscles) with its linear muscles.
 #[test]
 fn reference_model_control_step_dot_product() {
-    check_control_step(&SnuHumanoid::new(&reference_lower_body()).unwrap(), "reference, linear");
+    let Some(model) = reference_lower_body() else { return };
+    check_control_step(&SnuHumanoid::new(model).unwrap(), "reference, linear");
 }
 
 /// The module's `shac check` entries pass on 16 random inputs each.
 #[test]
 fn selfchecks_pass() {
     let mut rng = seeded_rng(7);
-    for check in shac::envs::snu_humanoid::selfchecks() {
+    for check in shac::envs::check::selfchecks().into_iter().filter(|c| c.name.starts_with("envs::snu_humanoid")) {
         for _ in 0..16 {
             (check.run)(&mut rng, &DotOptions::default()).unwrap_or_else(|e| panic!("{}: {e}", check.name));
         }
@@ -315,5 +327,7 @@ fn hill_muscles_switch() {
     let state = task.initial_state(&mut seeded_rng(5), false);
     let next = task.dynamics(&state, &vec![0.3; task.act_dim()]);
     assert!(next.iter().all(|x| x.is_finite()) && !task.terminated(&next));
-    assert_eq!(SnuHumanoid::with_hill(&reference_lower_body()).unwrap().act_dim(), 152);
+    if let Some(model) = reference_lower_body() {
+        assert_eq!(SnuHumanoid::with_hill(model).unwrap().act_dim(), 152);
+    }
 }

@@ -6,6 +6,7 @@
 
 use shac_oracles::check::{CheckFailure, DotOptions, DotProductReport};
 use shac_oracles::montecarlo::seeded_rng;
+
 /// Kept so code written against the old path still builds; import `shac_oracles::NamedCheck`.
 pub use shac_oracles::NamedCheck;
 
@@ -17,25 +18,34 @@ pub struct CheckOutcome {
     pub result: Result<DotProductReport, CheckFailure>,
 }
 
-/// Every registered check, in layer order (lowest first).
+/// Every registered check, in layer order (lowest first): each layer's `check::selfchecks()`.
 pub fn registry() -> Vec<NamedCheck> {
-    let mut checks = Vec::new();
-    checks.extend(oracle_checks());
-    checks.extend(crate::spatial::selfchecks());
-    checks.extend(crate::linalg::cholesky::selfchecks());
-    checks.extend(crate::sim::dynamics::selfchecks());
-    checks.extend(crate::sim::joint::selfchecks());
-    checks.extend(crate::sim::contact::selfchecks());
-    checks.extend(crate::sim::integrate::selfchecks());
-    checks.extend(crate::sim::muscle::selfchecks());
-    checks.extend(crate::nn::selfchecks());
-    checks.extend(crate::envs::selfchecks());
-    checks.extend(crate::envs::locomotion::check::selfchecks());
-    checks.extend(crate::train::window_check::selfchecks());
-    checks.extend(crate::sim::step::selfchecks());
-    checks.extend(crate::loss::selfchecks().into_iter().chain(crate::toys::selfchecks()));
-    checks.extend(crate::envs::snu_humanoid::selfchecks());
-    checks
+    // The estimators' gradients are judged statistically (`proptests/estimators.rs`), not here.
+    let layers: [fn() -> Vec<NamedCheck>; 9] = [
+        shac_oracles::check::selfchecks,
+        crate::spatial::check::selfchecks,
+        crate::linalg::check::selfchecks,
+        sim_selfchecks,
+        crate::nn::check::selfchecks,
+        crate::envs::check::selfchecks,
+        crate::loss::check::selfchecks,
+        crate::toys::check::selfchecks,
+        crate::train::check::selfchecks,
+    ];
+    layers.iter().flat_map(|layer| layer()).collect()
+}
+
+/// The simulator's checks, stage by stage.
+fn sim_selfchecks() -> Vec<NamedCheck> {
+    [
+        crate::sim::dynamics::selfchecks(),
+        crate::sim::joint::selfchecks(),
+        crate::sim::contact::selfchecks(),
+        crate::sim::integrate::selfchecks(),
+        crate::sim::muscle::selfchecks(),
+        crate::sim::step::selfchecks(),
+    ]
+    .concat()
 }
 
 /// Runs every registered check, `trials` times each on fresh random inputs from `seed`.
@@ -61,35 +71,18 @@ pub fn run_all(seed: u64, trials: usize) -> Vec<CheckOutcome> {
     out
 }
 
-/// Checks of the harness itself on functions whose adjoints are written here by hand.
-fn oracle_checks() -> Vec<NamedCheck> {
-    use shac_oracles::check::{dot_product_test_random, standard_normal_vec};
-    use shac_oracles::GenericFunction;
+#[cfg(test)]
+mod tests {
+    use std::collections::HashSet;
 
-    /// y = x / ‖x‖ in ℝ³; J = (I − n nᵀ)/‖x‖.
-    struct Normalize;
-    impl GenericFunction for Normalize {
-        fn input_dim(&self) -> usize {
-            3
+    /// Every check is registered once: no two share a name.
+    #[test]
+    fn every_name_is_unique() {
+        let checks = super::registry();
+        let mut seen = HashSet::new();
+        for check in &checks {
+            assert!(seen.insert(check.name), "check {:?} is registered twice", check.name);
         }
-        fn output_dim(&self) -> usize {
-            3
-        }
-        fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-            let n = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-            x.iter().map(|v| *v / n).collect()
-        }
+        assert!(checks.len() > 20, "only {} checks registered", checks.len());
     }
-    fn normalize_vjp(x: &[f64], yb: &[f64]) -> Vec<f64> {
-        let n = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-        let nd: f64 = x.iter().zip(yb).map(|(a, b)| a * b).sum::<f64>() / (n * n);
-        (0..3).map(|i| (yb[i] - x[i] * nd) / n).collect()
-    }
-    vec![NamedCheck {
-        name: "oracles: vector normalisation x/‖x‖ (harness self-test)",
-        run: |rng, opts| {
-            let x = standard_normal_vec(rng, 3);
-            dot_product_test_random(&Normalize, normalize_vjp, &x, rng, opts)
-        },
-    }]
 }

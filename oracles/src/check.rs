@@ -25,6 +25,7 @@ use crate::{abs_dot, dot, dual, GenericFunction};
 /// Each layer of a crate that uses this harness exposes its checks as a `Vec<NamedCheck>`; a
 /// registry at the top of that crate concatenates them, so nothing below the registry has to
 /// know it exists.
+#[derive(Clone, Copy)]
 pub struct NamedCheck {
     /// What is verified, e.g. "spatial: motion cross product".
     pub name: &'static str,
@@ -412,4 +413,36 @@ where
     let kind =
         if adjoint_wrong { FailureKind::AdjointVsDual } else { FailureKind::DualVsFiniteDifference };
     Err(CheckFailure { name, kind, report: None, entries })
+}
+
+/// Checks of the harness itself, for a self-check registry: functions whose adjoints are written
+/// here by hand.
+pub fn selfchecks() -> Vec<NamedCheck> {
+
+    /// y = x / ‖x‖ in ℝ³; J = (I − n nᵀ)/‖x‖.
+    struct Normalize;
+    impl GenericFunction for Normalize {
+        fn input_dim(&self) -> usize {
+            3
+        }
+        fn output_dim(&self) -> usize {
+            3
+        }
+        fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+            let n = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+            x.iter().map(|v| *v / n).collect()
+        }
+    }
+    fn normalize_vjp(x: &[f64], yb: &[f64]) -> Vec<f64> {
+        let n = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+        let nd: f64 = x.iter().zip(yb).map(|(a, b)| a * b).sum::<f64>() / (n * n);
+        (0..3).map(|i| (yb[i] - x[i] * nd) / n).collect()
+    }
+    vec![NamedCheck {
+        name: "oracles: vector normalisation x/‖x‖ (harness self-test)",
+        run: |rng, opts| {
+            let x = standard_normal_vec(rng, 3);
+            dot_product_test_random(&Normalize, normalize_vjp, &x, rng, opts)
+        },
+    }]
 }

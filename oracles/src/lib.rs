@@ -15,8 +15,12 @@
 //! single input coordinate (and, for small functions, the Jacobian entry) that is wrong, and
 //! prints all three numbers beside the relative error.
 //!
-//! [`montecarlo`] holds the statistics used by the estimator property tests, and
-//! [`strategies`] the proptest strategies for well-conditioned inputs.
+//! [`montecarlo`] holds the seeded RNG and the statistics used by the estimator property tests,
+//! and `strategies` the proptest strategies for well-conditioned inputs. The statistical tests
+//! and the strategies are test code: they, and their crates `statrs` and `proptest`, are built
+//! only with the feature `testing`, which the test suites turn on as a dev-dependency, so a
+//! release binary links neither. `external` (also test code) finds the original authors' files
+//! that some comparison tests read when they are present.
 //!
 //! ## A first check
 //! ```
@@ -38,8 +42,11 @@
 
 pub mod check;
 pub mod dual;
+#[cfg(feature = "testing")]
+pub mod external;
 pub mod fd;
 pub mod montecarlo;
+#[cfg(feature = "testing")]
 pub mod strategies;
 
 pub use check::NamedCheck;

@@ -3,10 +3,12 @@
 //! Every statistical test in the project draws from a seeded RNG ([`seeded_rng`]) and states its
 //! false-failure probability. The tests here are large-sample z-tests: by the central limit
 //! theorem the standardised mean difference is approximately N(0, 1), so a test that fails
-//! when |z| > Φ⁻¹(1 − p/2) fails with probability ≈ p when the null hypothesis holds.
+//! when |z| > Φ⁻¹(1 − p/2) fails with probability ≈ p when the null hypothesis holds. The
+//! tests and the normal quantile (from `statrs`) need the feature `testing`.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+#[cfg(feature = "testing")]
 use statrs::distribution::{ContinuousCDF, Normal};
 
 /// The project's reproducible RNG stream for tests: ChaCha8 from a 64-bit seed.
@@ -65,12 +67,14 @@ pub fn summarize(samples: &[f64]) -> Summary {
 }
 
 /// Φ⁻¹(p), the standard normal quantile.
+#[cfg(feature = "testing")]
 pub fn normal_quantile(p: f64) -> f64 {
     assert!(p > 0.0 && p < 1.0, "normal_quantile: p must lie in (0, 1)");
     Normal::standard().inverse_cdf(p)
 }
 
 /// The two-sided normal confidence interval mean ± Φ⁻¹(1 − (1−c)/2)·SE at confidence c.
+#[cfg(feature = "testing")]
 pub fn confidence_interval(samples: &[f64], confidence: f64) -> (f64, f64) {
     let s = summarize(samples);
     let z = normal_quantile(1.0 - (1.0 - confidence) / 2.0);
@@ -78,6 +82,7 @@ pub fn confidence_interval(samples: &[f64], confidence: f64) -> (f64, f64) {
 }
 
 /// The result of a mean test.
+#[cfg(feature = "testing")]
 #[derive(Clone, Copy, Debug)]
 pub struct MeanTest {
     /// The standardised statistic.
@@ -91,6 +96,7 @@ pub struct MeanTest {
 /// Welch's large-sample z-test that two independent samples have the same mean:
 /// z = (x̄_a − x̄_b)/√(s_a²/N_a + s_b²/N_b). With `false_failure_prob` = p it fails with
 /// probability ≈ p when the means are equal (asymptotically, by the CLT).
+#[cfg(feature = "testing")]
 pub fn two_sample_mean_test(a: &[f64], b: &[f64], false_failure_prob: f64) -> MeanTest {
     let (sa, sb) = (summarize(a), summarize(b));
     let se = (sa.std_error.powi(2) + sb.std_error.powi(2)).sqrt();
@@ -99,11 +105,13 @@ pub fn two_sample_mean_test(a: &[f64], b: &[f64], false_failure_prob: f64) -> Me
 
 /// The one-sample z-test that the mean of `a` equals `mu0`, failing with probability ≈ p when
 /// it does.
+#[cfg(feature = "testing")]
 pub fn one_sample_mean_test(a: &[f64], mu0: f64, false_failure_prob: f64) -> MeanTest {
     let s = summarize(a);
     z_test((s.mean - mu0) / s.std_error.max(f64::MIN_POSITIVE), false_failure_prob)
 }
 
+#[cfg(feature = "testing")]
 fn z_test(z: f64, p: f64) -> MeanTest {
     let threshold = normal_quantile(1.0 - p / 2.0);
     MeanTest { z, threshold, passed: z.abs() <= threshold }

@@ -1,5 +1,5 @@
-//! The action clip every environment applies before actuation (spec/shac-reference §2.0,
-//! step 1): one home for it, shared by all tasks.
+//! The action clip every environment applies before actuation (DiffRL's `envs/*.py`, first line
+//! of every `step`: `torch.clip(actions, -1., 1.)`): one home for it, shared by all tasks.
 
 use crate::scalar::{c, re, Real};
 

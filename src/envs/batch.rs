@@ -1,5 +1,6 @@
 //! N environments of one task stepped together, with gymnasium's terminated/truncated
-//! semantics and the reference's reset-inside-step (shac-reference §2.0).
+//! semantics and the reference's reset-inside-step (DiffRL's `envs/*.py`: each `step` resets the environments
+//! that are done before it returns).
 //!
 //! Each environment has its own random stream ([`super::rng::env_rng`]) and is stepped in
 //! parallel with rayon; every environment's result depends only on its own state and stream, so

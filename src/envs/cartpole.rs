@@ -1,4 +1,4 @@
-//! CartPole swing-up (shac-reference §2.1, §2.0, §3.5–3.7) in closed form.
+//! CartPole swing-up (DiffRL's `envs/cartpole_swing_up.py` on dflex) in closed form.
 //!
 //! A cart slides along world x; a pole hinges on it about world y, z up. Coordinates
 //! q = (x, θ): θ = 0 is the pole pointing **up**, and the pole's direction is (sin θ, 0, cos θ).
@@ -9,8 +9,9 @@
 //! - cart mass M = 1000·0.5·0.5·0.2 = 50 kg; pole mass m = 1000·0.05·0.05·1.0 = 2.5 kg, its
 //!   centre of mass l = 0.5 m along the pole, its inertia about the hinge axis through the COM
 //!   I = m(0.05² + 1.0²)/12 (a 0.05×0.05×1.0 box);
-//! - armature 0.01 on both dofs, added to the mass-matrix diagonal (§3.6);
-//! - viscous damping (joint damping 0 + the always-on limit_kd 1.0, §3.5) on both dofs;
+//! - armature 0.01 on both dofs, added to the mass-matrix diagonal (dflex's `eval_rigid_mass`);
+//! - viscous damping (joint damping 0 + the always-on limit_kd 1.0, dflex's `jcalc_tau`; see
+//!   docs/deviations.md) on both dofs;
 //! - limit springs limit_ke = 100 outside [−4, 4] m (cart) and [−1000, 1000] rad (pole, the
 //!   default for a continuous joint);
 //! - actuation τ_x = 1000·clip(a, −1, 1) N;
@@ -22,7 +23,7 @@
 //!   b_θ = −d·θ̇ + f_lim(θ) + m g l sin θ.
 //!
 //! Integration: 4 substeps of h = 1/240 s, semi-implicit Euler q̇ ← q̇ + h q̈, q ← q + h q̇
-//! (§3.7). The reference rebuilds the mass matrix only every MM_caching_frequency = 4 substeps,
+//! (dflex's `jcalc_integrate`). The reference rebuilds the mass matrix only every MM_caching_frequency = 4 substeps,
 //! counted within one control step, so **H is evaluated once per control step, at the state the
 //! step starts from, and reused by all four substeps**; b is re-evaluated every substep.
 
@@ -66,7 +67,7 @@ pub const EPISODE_LENGTH: usize = 240;
 #[derive(Clone, Debug, Default)]
 pub struct CartPole;
 
-/// f_lim(q) = ke·(lo − q) below lo, ke·(hi − q) above hi, else 0 (§3.5); returns the force and
+/// f_lim(q) = ke·(lo − q) below lo, ke·(hi − q) above hi, else 0 (dflex's `jcalc_tau`); returns the force and
 /// its derivative ∂f/∂q.
 fn limit_force<T: Real>(q: T, limit: f64) -> (T, f64) {
     if re(q) < -limit {
@@ -156,7 +157,7 @@ impl CartPole {
 
 impl Task for CartPole {
     fn name(&self) -> &'static str {
-        "cartpole"
+        super::registry::TaskKind::CartPole.name()
     }
     fn state_dim(&self) -> usize {
         4
@@ -172,7 +173,7 @@ impl Task for CartPole {
     }
 
     /// Nominal (x, θ, ẋ, θ̇) = (0, −π, 0, 0), hanging down; with `stochastic`,
-    /// x, θ += π(U − ½) and ẋ, θ̇ += ½(U − ½), U ~ U[0, 1) (§2.1).
+    /// x, θ += π(U − ½) and ẋ, θ̇ += ½(U − ½), U ~ U[0, 1) (`cartpole_swing_up.py`, `reset`).
     fn initial_state(&self, rng: &mut ChaCha8Rng, stochastic: bool) -> Vec<f64> {
         let mut s = vec![0.0, -std::f64::consts::PI, 0.0, 0.0];
         if stochastic {
@@ -221,7 +222,7 @@ impl Task for CartPole {
         next_state_bar: &[f64],
         obs_bar: &[f64],
         reward_bar: f64,
-    ) -> StepCotangents {
+    ) -> Option<StepCotangents> {
         let h = DT / SUBSTEPS as f64;
         let ml = POLE_MASS * POLE_COM;
         let theta0 = state[1];
@@ -274,6 +275,6 @@ impl Task for CartPole {
             action_bar += bb[0] * ACTION_STRENGTH * du;
         }
         qb[1] += theta0_bar;
-        StepCotangents { state: vec![qb[0], qb[1], qdb[0], qdb[1]], action: vec![action_bar] }
+        Some(StepCotangents { state: vec![qb[0], qb[1], qdb[0], qdb[1]], action: vec![action_bar] })
     }
 }

@@ -8,11 +8,14 @@
 //! - [`locomotion`], [`snu_humanoid`]: the simulator's tasks.
 //! - [`registry`]: every task by name, built from a run's configuration.
 //! - [`scene`]: how a task's state is drawn.
+//! - [`check`]: the oracle adaptors ([`check::StepChain`]: K steps as one function) and this
+//!   layer's `shac check` entries.
 //! - [`rng`]: per-environment random streams and their checkpoint snapshots.
 
 pub mod action;
 pub mod batch;
 pub mod cartpole;
+pub mod check;
 pub mod locomotion;
 pub mod registry;
 pub mod rng;
@@ -22,27 +25,4 @@ pub mod task;
 
 pub use batch::{BatchSnapshot, BatchedEnv, StepOutput};
 pub use cartpole::CartPole;
-pub use task::{Rollout, StepCotangents, Task};
-
-/// The self-checks of this module for `shac check`: three chained CartPole steps (dynamics,
-/// observation, reward) and their reverse, against both oracles.
-pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
-    use rand::RngExt;
-    vec![shac_oracles::NamedCheck {
-        name: "envs: CartPole 3-step rollout (state, observation, reward) VJP",
-        run: |rng, opts| {
-            let f = Rollout { task: &CartPole, steps: 3 };
-            // Random states (cart within its limits, any pole angle) and actions inside the clip.
-            let x = vec![
-                rng.random_range(-3.5..3.5),
-                rng.random_range(-7.0..7.0),
-                rng.random_range(-5.0..5.0),
-                rng.random_range(-10.0..10.0),
-                rng.random_range(-0.95..0.95),
-                rng.random_range(-0.95..0.95),
-                rng.random_range(-0.95..0.95),
-            ];
-            shac_oracles::check::dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
-        },
-    }]
-}
+pub use task::{StepCotangents, Task};

@@ -12,11 +12,52 @@ use super::locomotion::Locomotion;
 use super::scene::Scene;
 use super::snu_humanoid::SnuHumanoid;
 use super::CartPole;
-use crate::sim::mass::{load_snu_dir, BodyFilter, BuiltinMass};
+use crate::sim::mass_format::{load_snu_dir, BodyFilter, BuiltinMass};
 use crate::sim::model::Model;
 
-/// The task names `build` knows, as the command line spells them.
-pub const TASK_NAMES: &[&str] = &["cartpole", "hopper", "cheetah", "ant", "humanoid", "snu_humanoid"];
+/// A task, whatever its name: the one place the tasks are listed ([`TASKS`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TaskKind {
+    /// CartPole swing-up.
+    CartPole,
+    /// Hopper, Cheetah, Ant or Humanoid.
+    Locomotion(Locomotion),
+    /// The muscle-actuated humanoid.
+    SnuHumanoid,
+}
+
+/// Every task by the name the command line and the configurations spell.
+pub const TASKS: [(&str, TaskKind); 6] = [
+    ("cartpole", TaskKind::CartPole),
+    ("hopper", TaskKind::Locomotion(Locomotion::Hopper)),
+    ("cheetah", TaskKind::Locomotion(Locomotion::Cheetah)),
+    ("ant", TaskKind::Locomotion(Locomotion::Ant)),
+    ("humanoid", TaskKind::Locomotion(Locomotion::Humanoid)),
+    ("snu_humanoid", TaskKind::SnuHumanoid),
+];
+
+/// The task names `build` knows, in [`TASKS`]' order.
+pub const TASK_NAMES: &[&str] = &{
+    let mut names = [""; TASKS.len()];
+    let mut i = 0;
+    while i < TASKS.len() {
+        names[i] = TASKS[i].0;
+        i += 1;
+    }
+    names
+};
+
+impl TaskKind {
+    /// The task named `name`, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        TASKS.iter().find(|(n, _)| *n == name).map(|&(_, kind)| kind)
+    }
+
+    /// Its name in [`TASKS`].
+    pub fn name(self) -> &'static str {
+        TASKS.iter().find(|(_, kind)| *kind == self).map(|&(n, _)| n).expect("every task kind is listed in TASKS")
+    }
+}
 
 /// The tension model of the muscle humanoid's muscles.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -35,7 +76,8 @@ pub struct SnuOptions<'a> {
     /// A folder with the reference's MASS files (`human.xml`, `muscle284.xml`); None for the
     /// model shipped with the crate (`models/snu_lower*.xml`).
     pub assets: Option<&'a Path>,
-    /// Keep every body of the reference skeleton instead of the lower body (spec §2.6).
+    /// Keep every body of the reference skeleton instead of the lower body (the reference keeps
+    /// the 11 bodies below the waist, [`crate::sim::mass_format::LOWER_BODY`]).
     pub full_body: bool,
     /// Linear (reference) or Hill muscles.
     pub muscles: MuscleKind,
@@ -47,6 +89,23 @@ pub trait TaskVisitor {
     type Output;
     /// Does it with `task`.
     fn visit<K: Scene + 'static>(self, task: K) -> Self::Output;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{TaskKind, TASKS, TASK_NAMES};
+
+    /// Each name is listed once, and names and kinds map to each other both ways.
+    #[test]
+    fn names_and_kinds_round_trip() {
+        for (i, &(name, kind)) in TASKS.iter().enumerate() {
+            assert_eq!(TASK_NAMES[i], name);
+            assert_eq!(TaskKind::from_name(name), Some(kind));
+            assert_eq!(kind.name(), name);
+            assert!(TASKS[..i].iter().all(|&(n, k)| n != name && k != kind), "{name} listed twice");
+        }
+        assert_eq!(TaskKind::from_name("walker"), None);
+    }
 }
 
 /// Why a task could not be built.
@@ -67,19 +126,18 @@ pub enum TaskError {
 
 /// Builds the task named `env` as the reference runs it and hands it to `visitor`.
 pub fn build<V: TaskVisitor>(env: &str, snu: &SnuOptions, visitor: V) -> Result<V::Output, TaskError> {
-    if env == "cartpole" {
-        return Ok(visitor.visit(CartPole));
+    match TaskKind::from_name(env).ok_or_else(|| TaskError::Unknown(env.to_string()))? {
+        TaskKind::CartPole => Ok(visitor.visit(CartPole)),
+        TaskKind::SnuHumanoid => build_snu(snu, visitor),
+        TaskKind::Locomotion(task) => {
+            let built = LocomotionEnv::new(task).map_err(|e| TaskError::Build { task: task.name(), reason: e.to_string() })?;
+            Ok(visitor.visit(built))
+        }
     }
-    if env == "snu_humanoid" {
-        return build_snu(snu, visitor);
-    }
-    let task = Locomotion::from_name(env).ok_or_else(|| TaskError::Unknown(env.to_string()))?;
-    let built = LocomotionEnv::new(task).map_err(|e| TaskError::Build { task: task.name(), reason: e.to_string() })?;
-    Ok(visitor.visit(built))
 }
 
 fn build_snu<V: TaskVisitor>(snu: &SnuOptions, visitor: V) -> Result<V::Output, TaskError> {
-    let fail = |reason: String| TaskError::Build { task: "snu_humanoid", reason };
+    let fail = |reason: String| TaskError::Build { task: TaskKind::SnuHumanoid.name(), reason };
     let model: Model = match snu.assets {
         Some(dir) => {
             let filter = if snu.full_body { BodyFilter::Full } else { BodyFilter::LowerBody };

@@ -38,7 +38,7 @@ impl Scene for LocomotionEnv {
         self.simulator().model().clone()
     }
     fn scene_q(&self, state: &[f64]) -> Vec<f64> {
-        state[..self.task().dims().0].to_vec()
+        state[..self.task().dims().nq].to_vec()
     }
     fn follow_root(&self) -> bool {
         true

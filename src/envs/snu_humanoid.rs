@@ -1,13 +1,13 @@
-//! The muscle-actuated humanoid ("Humanoid MTU", spec/shac-reference §2.6, the reference's
-//! `snu_humanoid.py`): its pure functions, generic over the scalar, with hand-written adjoints.
+//! The muscle-actuated humanoid ("Humanoid MTU" in Xu et al. 2022's experiments; DiffRL's
+//! `envs/snu_humanoid.py`): its pure functions, generic over the scalar, with hand-written adjoints.
 //!
-//! **State** s = (q, q̇) of a MASS model loaded by [`crate::sim::mass`]: a free pelvis first
+//! **State** s = (q, q̇) of a MASS model loaded by [`crate::sim::mass_format`]: a free pelvis first
 //! (q = p (3), quat (4, w x y z), then the other joints; q̇ = the pelvis's world twist (ω, v),
 //! angular first, v the velocity of the body-fixed point at the world origin (`sim::kinematics`),
 //! then the other joints' rates).
 //!
 //! **Adapted to our conventions** (the reference is y-up with a start rotation of π/2 about y;
-//! our loader maps MASS to z-up with the character facing +x at the identity, see `sim::mass`):
+//! our loader maps MASS to z-up with the character facing +x at the identity, see `sim::mass_format`):
 //! - height is p_z, "up" is the z component of R(quat)·e_z, "heading" is R(quat)·e_x, so the
 //!   reference's `q·start_rot⁻¹` is our quat itself;
 //! - the quaternion is observed in our (w, x, y, z) order (the reference: x, y, z, w);
@@ -37,14 +37,14 @@ use crate::scalar::{c, Real};
 use crate::sim::joint::with_reference_limit_damping_all;
 use crate::sim::kinematics::{forward_kinematics, unit_quat_to_rotation, unit_quat_to_rotation_vjp, Kinematics};
 use crate::sim::model::Model;
-use crate::sim::muscle::{path_length_and_speed, HillMuscle, LinearMuscle, MuscleModel};
+use crate::sim::muscle::{path_length_and_speed, HillMuscle, LinearMuscle, MuscleModel, MuscleParamError};
 use crate::sim::state::State;
 use crate::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace, Tape as StepTape};
 
 /// The reference's strength scale `str_scale` = 0.6.
 pub const STRENGTH_SCALE: f64 = 0.6;
 /// F_max/f0 = `str_scale`² = 0.36: the reference multiplies by `str_scale` twice (once when it
-/// writes the activation, once in the muscle strength), which looks unintentional (spec §2.6);
+/// writes the activation, once in the muscle strength), which looks unintentional;
 /// reproduced here as one explicit constant.
 pub const FORCE_SCALE: f64 = STRENGTH_SCALE * STRENGTH_SCALE;
 /// Distance of the walking target ahead of the start (m), along +x.
@@ -74,7 +74,7 @@ pub const RANDOM_ANGLE: f64 = std::f64::consts::PI / 24.0;
 /// See [`RANDOM_POSITION`].
 pub const RANDOM_RATE: f64 = 0.25;
 
-/// α = 0.5·clip(u, −1, 1) + 0.5 ∈ [0, 1] per muscle (spec §2.6). The clip branches on the real
+/// α = 0.5·clip(u, −1, 1) + 0.5 ∈ [0, 1] per muscle (`snu_humanoid.py`, `step`). The clip branches on the real
 /// part, so f64 and dual numbers agree; its derivative is 1 inside, 0 outside.
 pub fn muscle_activations<T: Real>(actions: &[T]) -> Vec<T> {
     let half = c::<T>(0.5);
@@ -178,7 +178,7 @@ pub fn observation_vjp(
 }
 
 /// r = v_x + 0.1·up_z + heading − 0.001·Σ|αᵢ| from the post-step observation and the
-/// activations (spec §2.6). The reference also computes a height term but never adds it; it is
+/// activations (`snu_humanoid.py`, `calculateObservations` and the reward). The reference also computes a height term but never adds it; it is
 /// absent here.
 pub fn reward<T: Real>(obs: &[T], activations: &[T]) -> T {
     let n = obs.len();
@@ -205,7 +205,7 @@ pub fn terminated(q: &[f64], qd: &[f64]) -> bool {
 }
 
 /// The start state (q, q̇) from `qpos0`: the pelvis at (0, 0, [`START_HEIGHT`]) with the
-/// identity orientation, the joints at qpos0, q̇ = 0. When `stochastic` (spec §2.6): the position
+/// identity orientation, the joints at qpos0, q̇ = 0. When `stochastic` (`snu_humanoid.py`, `reset`): the position
 /// ±[`RANDOM_POSITION`] per axis, the orientation multiplied on the right by a rotation of angle
 /// U(−7.5°, 7.5°) about a normalised axis from U(−½, ½)³, joint angles unchanged, every rate
 /// U(−0.25, 0.25) (overwritten, as the reference does).
@@ -235,9 +235,20 @@ pub fn initial_state(qpos0: &[f64], nv: usize, rng: &mut ChaCha8Rng, stochastic:
     (q, qd)
 }
 
-/// The reference's stepping (spec §2.0, SNU row): dt = 1/60 s, 48 substeps (1/2880 s), the mass
+/// The reference's stepping (`snu_humanoid.py`: `sim_substeps`, `MM_caching_frequency`): dt = 1/60 s, 48 substeps (1/2880 s), the mass
 /// matrix formed every 8 substeps, ground on.
 pub const STEP_CONFIG: StepConfig = StepConfig { dt: DT, substeps: 48, mass_matrix_every: 8, ground: true };
+
+/// Why the muscle humanoid could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SnuError {
+    /// The model cannot be simulated (a wrong-length qpos0, an invalid step configuration).
+    #[error(transparent)]
+    Step(#[from] StepError),
+    /// A muscle's MASS parameters do not make a Hill-type muscle.
+    #[error(transparent)]
+    Muscle(#[from] MuscleParamError),
+}
 
 /// The `snu_humanoid` task on a MASS model (free pelvis first): actions are muscle excitations
 /// u ∈ [−1, 1] per muscle, mapped to α by [`muscle_activations`]; the muscle model `M` turns α
@@ -260,9 +271,9 @@ impl SnuHumanoid<LinearMuscle> {
 impl SnuHumanoid<HillMuscle> {
     /// Hill-type muscles from the MASS parameters ([`HillMuscle::from_mass`]) with their path
     /// lengths at qpos0 as reference lengths, f0 scaled by [`FORCE_SCALE`] like the linear model.
-    pub fn with_hill(model: &Model) -> Result<Self, Box<dyn std::error::Error>> {
+    pub fn with_hill(model: &Model) -> Result<Self, SnuError> {
         let mut kin = Kinematics::new(model);
-        forward_kinematics(model, &model.qpos0, &mut kin)?;
+        forward_kinematics(model, &model.qpos0, &mut kin).map_err(StepError::from)?;
         let mut muscles = Vec::with_capacity(model.muscles.len());
         for m in &model.muscles {
             let points: Vec<Vector3<f64>> =
@@ -327,7 +338,7 @@ impl<M: MuscleModel + Send + Sync> SnuHumanoid<M> {
 
 impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
     fn name(&self) -> &'static str {
-        "snu_humanoid"
+        super::registry::TaskKind::SnuHumanoid.name()
     }
     /// (q, q̇), and with activation dynamics ([`MuscleModel::ACTIVATION_STATE`], Hill) the
     /// muscles' activations a.
@@ -384,8 +395,8 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
     }
 
     /// Reverse of one step: reward → (ō, ᾱ), observation → (q̄', q̇̄') added to s̄', the control
-    /// step's VJP → (s̄, ā'), the activation dynamics → (ᾱ, ā), then the excitation map. A failed
-    /// step gives NaN cotangents.
+    /// step's VJP → (s̄, ā'), the activation dynamics → (ᾱ, ā), then the excitation map. None
+    /// for a failed step.
     fn step_vjp_taped(
         &self,
         tape: &Self::Tape,
@@ -394,12 +405,9 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
         next_state_bar: &[f64],
         obs_bar: &[f64],
         reward_bar: f64,
-    ) -> StepCotangents {
+    ) -> Option<StepCotangents> {
         let model = self.sim.model();
-        let failed = || StepCotangents { state: vec![f64::NAN; state.len()], action: vec![f64::NAN; action.len()] };
-        let Some((next, tape)) = tape else {
-            return failed();
-        };
+        let (next, tape) = tape.as_ref()?;
         let excitations = muscle_activations(action);
         let obs = observation(&next.q, &next.qd, &self.start);
         let (obs_from_reward, mut act_bar) = reward_vjp(&obs, &excitations, reward_bar);
@@ -409,11 +417,7 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
         q_bar.iter_mut().zip(nq_bar).for_each(|(a, b)| *a += b);
         qd_bar.iter_mut().zip(nqd_bar).for_each(|(a, b)| *a += b);
         let mut adjoint = AdjointWorkspace::new(model);
-        let Ok((state_bar, mut inputs_bar)) =
-            self.sim.control_step_vjp(tape, &State { q: q_bar, qd: qd_bar }, &mut adjoint)
-        else {
-            return failed();
-        };
+        let (state_bar, mut inputs_bar) = self.sim.control_step_vjp(tape, &State { q: q_bar, qd: qd_bar }, &mut adjoint).ok()?;
         // ā' of the activations the step ran with: from the step, and from the next state.
         inputs_bar.activations.iter_mut().zip(na_bar).for_each(|(a, b)| *a += b);
         let (_, _, activations) = self.split(state);
@@ -426,73 +430,9 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
                 *slot = a_bar;
             }
         }
-        StepCotangents {
+        Some(StepCotangents {
             state: [state_bar.q, state_bar.qd, activations_bar].concat(),
             action: muscle_activations_vjp(action, &act_bar),
-        }
+        })
     }
-}
-
-/// The `shac check` entries of this module: the observation (reference layout, nq 29, nv 24) and
-/// the reward with the activation map, against both oracles.
-pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
-    use shac_oracles::check::dot_product_test_random;
-    use shac_oracles::GenericFunction;
-    const NQ: usize = 29;
-    const NV: usize = 24;
-    /// x = (q, q̇) ↦ observation (start at the origin, height 1).
-    struct Obs;
-    impl GenericFunction for Obs {
-        fn input_dim(&self) -> usize {
-            NQ + NV
-        }
-        fn output_dim(&self) -> usize {
-            observation_dim(NQ, NV)
-        }
-        fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-            observation(&x[..NQ], &x[NQ..], &Vector3::new(0.0, 0.0, START_HEIGHT))
-        }
-    }
-    /// x = (obs (53), u (8)) ↦ r(obs, α(u)).
-    struct Rew;
-    impl GenericFunction for Rew {
-        fn input_dim(&self) -> usize {
-            61
-        }
-        fn output_dim(&self) -> usize {
-            1
-        }
-        fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-            vec![reward(&x[..53], &muscle_activations(&x[53..]))]
-        }
-    }
-    vec![
-        shac_oracles::NamedCheck {
-            name: "envs::snu_humanoid: 53-value observation VJP",
-            run: |rng, opts| {
-                let mut x: Vec<f64> = (0..NQ + NV).map(|_| rng.random_range(-2.0..2.0)).collect();
-                x[3] = 2.5 + x[3].abs(); // pelvis quaternion away from zero norm
-                let start = Vector3::new(0.0, 0.0, START_HEIGHT);
-                let vjp = |x: &[f64], yb: &[f64]| {
-                    let (qb, qdb) = observation_vjp(&x[..NQ], &x[NQ..], &start, yb);
-                    [qb, qdb].concat()
-                };
-                dot_product_test_random(&Obs, vjp, &x, rng, opts)
-            },
-        },
-        shac_oracles::NamedCheck {
-            name: "envs::snu_humanoid: reward with activation map VJP",
-            run: |rng, opts| {
-                // Excitations inside (−0.99, 0.99): the clip's kinks at ±1 are excluded.
-                let mut x: Vec<f64> = (0..53).map(|_| rng.random_range(-3.0..3.0)).collect();
-                x.extend((0..8).map(|_| rng.random_range(-0.99..0.99)));
-                let vjp = |x: &[f64], yb: &[f64]| {
-                    let alpha = muscle_activations(&x[53..]);
-                    let (ob, ab) = reward_vjp(&x[..53], &alpha, yb[0]);
-                    [ob, muscle_activations_vjp(&x[53..], &ab)].concat()
-                };
-                dot_product_test_random(&Rew, vjp, &x, rng, opts)
-            },
-        },
-    ]
 }

@@ -3,7 +3,7 @@
 //!
 //! A control step maps the state sₜ and the action aₜ to sₜ₊₁ = f(sₜ, aₜ), the observation
 //! oₜ₊₁ = obs(sₜ₊₁) and the reward rₜ = r(sₜ₊₁, aₜ) (computed after the step, as the reference
-//! does, shac-reference §2.0). [`Task::step_vjp`] is the reverse of that whole map.
+//! does: DiffRL's `envs/*.py` compute the reward from the stepped state). [`Task::step_vjp`] is the reverse of that whole map.
 
 use rand_chacha::ChaCha8Rng;
 
@@ -16,6 +16,18 @@ pub struct StepCotangents {
     pub state: Vec<f64>,
     /// āₜ, the same with ∂/∂aₜ.
     pub action: Vec<f64>,
+}
+
+impl StepCotangents {
+    /// Zero cotangents: what a failed or invalid step passes back. A step whose forward or
+    /// reverse failed (a non-finite state, a mass matrix that is not positive definite) or whose
+    /// result exploded has no derivative; the reverse sweep (`train::rollout`) gives it these,
+    /// as the reference's NaN-to-zero gradient hooks do (DiffRL, `shac.py`). The one place the
+    /// rule is applied is the sweep; tasks only report the failure ([`Task::step_vjp_taped`]
+    /// returns None).
+    pub fn zeros(state_dim: usize, act_dim: usize) -> Self {
+        StepCotangents { state: vec![0.0; state_dim], action: vec![0.0; act_dim] }
+    }
 }
 
 /// A differentiable task: dynamics, observation, reward, start distribution and time-out.
@@ -47,7 +59,9 @@ pub trait Task: Send + Sync {
     /// sₜ₊₁ = f(sₜ, aₜ) on f64 (the same numbers as [`Task::dynamics`]), with its tape.
     fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, Self::Tape);
     /// The reverse of one step: given sₜ, aₜ, the step's tape and the cotangents s̄ₜ₊₁, ōₜ₊₁,
-    /// r̄ₜ of the step's outputs, returns s̄ₜ and āₜ (see [`StepCotangents`]).
+    /// r̄ₜ of the step's outputs, returns s̄ₜ and āₜ (see [`StepCotangents`]); None if the step
+    /// failed, forward (no tape) or in its reverse (see [`StepCotangents::zeros`] for the rule
+    /// the caller applies).
     #[allow(clippy::too_many_arguments)] // the forward's inputs, its tape, one cotangent per output
     fn step_vjp_taped(
         &self,
@@ -57,7 +71,7 @@ pub trait Task: Send + Sync {
         next_state_bar: &[f64],
         obs_bar: &[f64],
         reward_bar: f64,
-    ) -> StepCotangents;
+    ) -> Option<StepCotangents>;
     /// [`Task::step_vjp_taped`] after re-running the forward for its tape.
     fn step_vjp(
         &self,
@@ -66,69 +80,8 @@ pub trait Task: Send + Sync {
         next_state_bar: &[f64],
         obs_bar: &[f64],
         reward_bar: f64,
-    ) -> StepCotangents {
+    ) -> Option<StepCotangents> {
         let (_, tape) = self.dynamics_taped(state, action);
         self.step_vjp_taped(&tape, state, action, next_state_bar, obs_bar, reward_bar)
-    }
-}
-
-/// One step of `task` as a vector function [sₜ, aₜ] ↦ [sₜ₊₁, oₜ₊₁, rₜ] over `steps` consecutive
-/// steps: input [s₀, a₀, …, a_{K−1}], output [s₁, o₁, r₀, …, s_K, o_K, r_{K−1}]. For the oracles.
-pub struct Rollout<'a, K: Task> {
-    /// The task.
-    pub task: &'a K,
-    /// K, the number of steps.
-    pub steps: usize,
-}
-
-impl<K: Task> Rollout<'_, K> {
-    /// Length of one step's output block [s, o, r].
-    fn block(&self) -> usize {
-        self.task.state_dim() + self.task.obs_dim() + 1
-    }
-
-    /// The adjoint of [`Rollout`]: chains [`Task::step_vjp`] backwards over the K steps.
-    pub fn vjp(&self, x: &[f64], ybar: &[f64]) -> Vec<f64> {
-        let (sd, ad, od) = (self.task.state_dim(), self.task.act_dim(), self.task.obs_dim());
-        let mut states = vec![x[..sd].to_vec()];
-        for k in 0..self.steps {
-            let a = &x[sd + k * ad..sd + (k + 1) * ad];
-            let next = self.task.dynamics(&states[k], a);
-            states.push(next);
-        }
-        let mut xbar = vec![0.0; x.len()];
-        let mut sbar = vec![0.0; sd];
-        for k in (0..self.steps).rev() {
-            let out = &ybar[k * self.block()..(k + 1) * self.block()];
-            let next_bar: Vec<f64> = out[..sd].iter().zip(&sbar).map(|(a, b)| a + b).collect();
-            let a = &x[sd + k * ad..sd + (k + 1) * ad];
-            let cot = self.task.step_vjp(&states[k], a, &next_bar, &out[sd..sd + od], out[sd + od]);
-            xbar[sd + k * ad..sd + (k + 1) * ad].copy_from_slice(&cot.action);
-            sbar = cot.state;
-        }
-        xbar[..sd].copy_from_slice(&sbar);
-        xbar
-    }
-}
-
-impl<K: Task> shac_oracles::GenericFunction for Rollout<'_, K> {
-    fn input_dim(&self) -> usize {
-        self.task.state_dim() + self.steps * self.task.act_dim()
-    }
-    fn output_dim(&self) -> usize {
-        self.steps * self.block()
-    }
-    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
-        let (sd, ad) = (self.task.state_dim(), self.task.act_dim());
-        let mut s = x[..sd].to_vec();
-        let mut y = Vec::with_capacity(self.output_dim());
-        for k in 0..self.steps {
-            let a = &x[sd + k * ad..sd + (k + 1) * ad];
-            s = self.task.dynamics(&s, a);
-            y.extend_from_slice(&s);
-            y.extend(self.task.observation(&s));
-            y.push(self.task.reward(&s, a));
-        }
-        y
     }
 }

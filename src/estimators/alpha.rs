@@ -71,7 +71,7 @@ pub fn alpha_gamma(
 }
 
 /// The confidence radius of a ZoBG mean from the vector Bernstein inequality (Suh et al. 2022,
-/// `compute_confidence_interval`; estimators-reference §2.1):
+/// `compute_confidence_interval` in `hjsuh94/alpha_gradient`):
 ///
 ///   ε = √(2σ̂₀² ln((d+1)/δ) / N) + (2L / (3N)) ln((d+1)/δ),
 ///

@@ -5,4 +5,5 @@
 //! on caller-owned storage (nothing allocates on the hot path; the one adjoint that needs
 //! scratch says how much with a `*_scratch_len` query), and typed errors.
 
+pub mod check;
 pub mod cholesky;

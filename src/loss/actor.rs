@@ -30,8 +30,8 @@ pub struct ActorLossGradient {
     pub d_next_values: Vec<f64>,
 }
 
-/// L₀, L_λ, their blend and the critic targets of one window (module docs; shac-reference
-/// §1.3–1.4; Strozzi & Kick 2024, §3.2). Units: those of the rewards, per step.
+/// L₀, L_λ, their blend and the critic targets of one window (module docs; DiffRL's
+/// `SHAC.compute_actor_loss` and `compute_target_values`; Strozzi & Kick 2024, §3.2). Units: those of the rewards, per step.
 ///
 /// L₀ sums, per segment starting at t₀ and ending at e (K = e − t₀ + 1 steps), the discounted
 /// rewards and the discounted bootstrap value γᴷ V̂_{e+1}; L_λ sums the λ-return G^λ_{t₀} of

@@ -3,12 +3,11 @@
 use nalgebra::RealField;
 use rand::{Rng, RngExt};
 use shac_oracles::check::{dot_product_test_random, standard_normal_vec};
-use shac_oracles::GenericFunction;
+use shac_oracles::{GenericFunction, NamedCheck};
 
 use super::actor::{actor_loss, actor_loss_vjp};
 use super::window::{LossParams, LossWeights, Window};
 use crate::scalar::Real;
-use shac_oracles::NamedCheck;
 
 /// x = [rewards (N·h), next_values (N·h)] ↦ (L₀, L_λ) for fixed masks, γ and λ. Its VJP with
 /// cotangent (ȳ₀, ȳ_λ) is [`actor_loss_vjp`] with weights (ȳ₀, ȳ_λ), so the dot-product test

@@ -4,7 +4,7 @@ use super::window::Window;
 use crate::scalar::{c, Real};
 
 /// The TD(λ) targets y_t = G^λ_t for every step (env-major, like the inputs): the critic's
-/// regression targets (shac-reference §1.4) and, at segment starts, the summands of L_λ.
+/// regression targets (DiffRL's `SHAC.compute_target_values`, `critic_method: td-lambda`) and, at segment starts, the summands of L_λ.
 ///
 /// For a segment that ends at step e ≥ t, with K = e − t + 1 steps left,
 ///

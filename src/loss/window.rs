@@ -167,7 +167,8 @@ impl<T: Real> Window<'_, T> {
 ///
 /// Any real weights are allowed. [`LossWeights::blend`] gives the paper's convex blend.
 /// [`LossWeights::seed_code`] gives the objective the seed repository actually minimises
-/// (estimators-reference §1.6 (a)): its `td_lambda_loss` is a *positive* λ-return, i.e. −L_λ, so
+/// (`algorithms/shac_tdlambda.py` of `vstrozzi/FRL-SHAC-Extension`; docs/training.md): its
+/// `td_lambda_loss` is a *positive* λ-return, i.e. −L_λ, so
 /// `α·L₀ + (1−α)·td_lambda_loss = α·L₀ − (1−α)·L_λ`, the weights (α, −(1−α)).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LossWeights {

@@ -131,6 +131,7 @@ impl Actor {
     }
 
     /// The action tanh(a) of [`Actor::pre_tanh_generic`], generic over the scalar.
+    #[track_caller]
     pub fn forward_generic<T: Real>(
         &self,
         params: &[T],
@@ -145,6 +146,7 @@ impl Actor {
 
     /// The fast forward pass on `f64`: records μ, a = μ + σ ⊙ ε and y = tanh(a) in `tape` and
     /// returns y (B×act_dim). `noise` is ε, or `None` for the deterministic action tanh(μ).
+    #[track_caller]
     pub fn forward<'t>(
         &self,
         obs: &[f64],
@@ -169,6 +171,7 @@ impl Actor {
     /// The adjoint of [`Actor::forward`] for the cotangent ȳ on the action tanh(a) (B×act_dim):
     /// writes obs̄ into `obs_bar` when given and ADDS θ̄ (μ network and logstd) to `params_bar`.
     /// The actor's parameters must not have changed since the forward pass.
+    #[track_caller]
     pub fn vjp(
         &self,
         tape: &ActorTape,
@@ -197,6 +200,7 @@ impl Actor {
     /// The adjoint for a cotangent ā on the PRE-tanh action a = μ + σ ⊙ ε (B×act_dim): writes
     /// obs̄ when asked and ADDS θ̄ = (∂a/∂θ)ᵀā to `params_bar`. This is the policy VJP
     /// D_θπ(s)ᵀw of the estimators (accumulate over t by calling it per step).
+    #[track_caller]
     pub fn vjp_pre_tanh(
         &self,
         tape: &ActorTape,
@@ -244,6 +248,7 @@ impl Actor {
 }
 
 /// a ← a + exp(logstd) ⊙ ε, row by row (a and ε are B×act_dim).
+#[track_caller]
 fn add_scaled_noise<T: Real>(a: &mut [T], logstd: &[T], eps: &[f64]) {
     assert_eq!(eps.len(), a.len(), "Actor: noise must be B×act_dim");
     let act = logstd.len();

@@ -95,16 +95,19 @@ impl Critic {
 
     /// V(obs) for a batch (B values), generic over the scalar, with `params` in this critic's
     /// layout (the oracles' path).
+    #[track_caller]
     pub fn forward_generic<T: Real>(&self, params: &[T], obs: &[T]) -> Vec<T> {
         self.mlp.forward_generic(params, obs)
     }
 
     /// The fast forward pass: V(obs) for a batch (B values), recorded in `tape`.
+    #[track_caller]
     pub fn forward<'t>(&self, obs: &[f64], tape: &'t mut MlpTape) -> &'t [f64] {
         self.mlp.forward(&self.params, obs, tape)
     }
 
     /// The adjoint for the cotangent V̄ (B values): writes obs̄ when asked and ADDS φ̄.
+    #[track_caller]
     pub fn vjp(
         &self,
         tape: &MlpTape,

@@ -119,6 +119,7 @@ pub fn elu_derivative_from_output(h: f64) -> f64 {
 }
 
 /// The adjoint in place: turns h̄ (the cotangent of the outputs `h`) into z̄ = h̄ ⊙ elu′(z).
+#[track_caller]
 pub fn elu_vjp_in_place(h: &[f64], grad: &mut [f64]) {
     assert_eq!(h.len(), grad.len(), "elu_vjp: length mismatch");
     for (g, hv) in grad.iter_mut().zip(h) {

@@ -26,6 +26,7 @@ pub enum LinearInit {
 
 /// Fills `params` (in the layout of `mlp`) with a fresh initialisation drawn from `rng`.
 /// Blocks are drawn in forward order, each weight before its bias.
+#[track_caller]
 pub fn init_mlp<R: Rng + ?Sized>(mlp: &Mlp, init: LinearInit, params: &mut [f64], rng: &mut R) {
     assert_eq!(
         params.len(),

@@ -17,6 +17,7 @@ pub const LAYER_NORM_EPS: f64 = 1e-5;
 
 /// The forward pass on a batch of rows of `width` entries: writes y, and the tape's x̂ and
 /// r = 1/√(σ² + ε) per row (`rstd`, one entry per row).
+#[track_caller]
 pub fn layer_norm_forward<T: Real>(
     x: &[T],
     gain: &[T],
@@ -74,6 +75,7 @@ fn sum_by<T: Real>(v: &[T], f: impl Fn(T) -> T) -> T {
 }
 
 /// The adjoint: from ȳ writes x̄ into `x_bar` and ADDS ḡ and β̄ into `gain_bar`, `bias_bar`.
+#[track_caller]
 pub fn layer_norm_vjp(
     x_hat: &[f64],
     rstd: &[f64],

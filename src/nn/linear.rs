@@ -15,6 +15,7 @@ use crate::scalar::Real;
 /// y_bo = bias_o + Σᵢ weight_oi·x_bi, generic over the scalar (the oracle's path).
 ///
 /// The batch size is `x.len() / n_in`. Source: the definition of `torch.nn.Linear`.
+#[track_caller]
 pub fn linear_forward<T: Real>(
     weight: &[T],
     bias: &[T],
@@ -37,6 +38,7 @@ pub fn linear_forward<T: Real>(
 
 /// The same y = x·Wᵀ + b on `f64` with a faer GEMM (the fast path). Equal to
 /// [`linear_forward`] up to the rounding of a reordered sum (tested in `proptests/nn.rs`).
+#[track_caller]
 pub fn linear_forward_gemm(
     weight: &[f64],
     bias: &[f64],
@@ -60,6 +62,7 @@ pub fn linear_forward_gemm(
 /// writes x̄ = ȳ·W into `x_bar` when given, and ADDS W̄ = ȳᵀ·x to `weight_bar` and
 /// b̄ = Σ_b ȳ_b to `bias_bar`.
 #[allow(clippy::too_many_arguments)]
+#[track_caller]
 pub fn linear_vjp(
     weight: &[f64],
     x: &[f64],
@@ -105,6 +108,7 @@ pub fn linear_vjp(
     }
 }
 
+#[track_caller]
 fn check_shapes(w: usize, b: usize, x: usize, y: usize, n_in: usize, n_out: usize) {
     assert!(
         n_in > 0 && n_out > 0,

@@ -157,6 +157,7 @@ impl Mlp {
     fn max_width(&self) -> usize {
         *self.widths.iter().max().expect("nonempty")
     }
+    #[track_caller]
     fn check(&self, params: usize, x: usize) -> usize {
         assert_eq!(
             params, self.num_params,
@@ -173,6 +174,7 @@ impl Mlp {
     /// The forward pass, generic over the scalar: y = MLP_θ(x) for a batch x (B×input) with
     /// parameters θ in the layout above. Allocates; it is the oracles' path and the reference
     /// for the fast path [`Mlp::forward`].
+    #[track_caller]
     pub fn forward_generic<T: Real>(&self, params: &[T], x: &[T]) -> Vec<T> {
         let batch = self.check(params.len(), x.len());
         let mut a = x.to_vec();
@@ -197,6 +199,7 @@ impl Mlp {
 
     /// The fast forward pass on `f64` (faer GEMM, chunked and parallel): y = MLP_θ(x), recorded
     /// in `tape` for [`Mlp::vjp`]. Returns y (B×output), which lives in the tape.
+    #[track_caller]
     pub fn forward<'t>(&self, params: &[f64], x: &[f64], tape: &'t mut MlpTape) -> &'t [f64] {
         let batch = self.check(params.len(), x.len());
         tape.prepare(self, batch);
@@ -244,6 +247,7 @@ impl Mlp {
     /// (B×output): writes x̄ = (∂y/∂x)ᵀȳ into `x_bar` when given (B×input), and ADDS
     /// θ̄ = (∂y/∂θ)ᵀȳ to `params_bar` (layout above). The Jacobian is never formed.
     /// `params` must be the parameters the tape was recorded with.
+    #[track_caller]
     pub fn vjp(
         &self,
         params: &[f64],

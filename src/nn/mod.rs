@@ -1,5 +1,6 @@
 //! The learning parts: layers, SHAC's actor and critic, Adam, clipping, the LR schedule and the
-//! observation normaliser (spec: `shac-reference.md` §1.2, §1.5).
+//! observation normaliser of Xu et al. (2022), as DiffRL implements them (`models/actor.py`,
+//! `models/critic.py`, `utils/running_mean_std.py` and `algorithms/shac.py`).
 //!
 //! | module | what it holds |
 //! |---|---|
@@ -10,7 +11,7 @@
 //! | [`critic`] | the value network V_φ(s) |
 //! | [`optim`] | Adam, global-norm clipping, linear LR decay, Polyak averaging |
 //! | [`normalizer`] | running mean/std with Chan's update, differentiable normalisation |
-//! | [`oracle`] | the networks as [`shac_oracles::GenericFunction`]s, for the gradient checks |
+//! | [`check`] | the networks as [`shac_oracles::GenericFunction`]s, and this layer's `shac check` entries |
 //!
 //! Every network keeps ALL its parameters in one flat `Vec<f64>` (layouts in [`mlp`] and
 //! [`actor`]), so optimisers, clipping, checkpoints and weight-space perturbations act on a
@@ -18,8 +19,15 @@
 //! dual numbers; it is the reference) and `forward` on `f64` (faer GEMM, chunked, parallel,
 //! recorded on a tape); the adjoints (`vjp`) are hand-written on `f64` and checked against the
 //! generic forward by the dot-product test.
+//!
+//! **Errors.** A slice of the wrong length is a programmer error: the public entry points
+//! (`forward`, `vjp`, `normalize`, `step`, …) check every length once with `assert!` and carry
+//! `#[track_caller]`, so the panic names the caller's line. What comes from a user (widths,
+//! learning rates, a checkpoint's parameters) or from the numbers (a non-finite gradient norm)
+//! is an [`NnError`].
 
 pub mod actor;
+pub mod check;
 pub mod critic;
 pub mod elu;
 pub mod init;
@@ -28,7 +36,6 @@ pub mod linear;
 pub mod mlp;
 pub mod normalizer;
 pub mod optim;
-pub mod oracle;
 
 pub use actor::{Actor, ActorTape, ActorWorkspace, LOGSTD_INIT};
 pub use critic::{Critic, CRITIC_INIT_GAIN};
@@ -86,52 +93,4 @@ pub enum NnError {
         /// What is wrong with it.
         reason: String,
     },
-}
-
-/// The self-checks of this module for `shac check`: the MLP, actor (through tanh and before it)
-/// and critic adjoints on small random networks, against both oracles.
-pub fn selfchecks() -> Vec<shac_oracles::NamedCheck> {
-    use shac_oracles::NamedCheck;
-    use oracle::{ActorFunction, CriticFunction, MlpFunction};
-    use shac_oracles::check::dot_product_test_random;
-    vec![
-        NamedCheck {
-            name: "nn: MLP (Linear→ELU→LayerNorm ×2, Linear) VJP w.r.t. inputs and parameters",
-            run: |rng, opts| {
-                let f = MlpFunction::new(Mlp::new(5, &[7, 4], 3).expect("valid widths"), 3);
-                let x = f.random_point(rng);
-                dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
-            },
-        },
-        NamedCheck {
-            name: "nn: actor tanh(μ + σ⊙ε) VJP w.r.t. observations, weights and logstd",
-            run: |rng, opts| {
-                let f = ActorFunction::new(
-                    Mlp::new(4, &[6, 5], 3).expect("valid widths"),
-                    3,
-                    true,
-                    rng,
-                );
-                let x = f.random_point(rng);
-                dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
-            },
-        },
-        NamedCheck {
-            name: "nn: actor pre-tanh μ + σ⊙ε VJP (the estimators' policy VJP)",
-            run: |rng, opts| {
-                let f =
-                    ActorFunction::new(Mlp::new(4, &[6], 2).expect("valid widths"), 3, false, rng);
-                let x = f.random_point(rng);
-                dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
-            },
-        },
-        NamedCheck {
-            name: "nn: critic V(s) VJP w.r.t. observations and parameters",
-            run: |rng, opts| {
-                let f = CriticFunction::new(Mlp::new(5, &[6, 6], 1).expect("valid widths"), 4);
-                let x = f.random_point(rng);
-                dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
-            },
-        },
-    ]
 }

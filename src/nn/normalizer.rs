@@ -98,6 +98,7 @@ impl RunningMeanStd {
     }
 
     /// Merges a batch (B×dim, row-major, B ≥ 1) with Chan's parallel update.
+    #[track_caller]
     pub fn update(&mut self, batch: &[f64]) {
         let dim = self.dim();
         assert!(
@@ -135,6 +136,7 @@ impl RunningMeanStd {
     }
 
     /// y = (x − μ)/√(σ² + 1e-5) for a batch (B×dim), generic over the scalar (oracles' path).
+    #[track_caller]
     pub fn normalize_generic<T: Real>(&self, x: &[T]) -> Vec<T> {
         let dim = self.dim();
         assert_eq!(
@@ -149,6 +151,7 @@ impl RunningMeanStd {
     }
 
     /// The same on `f64`, into `out` (B×dim) without allocating.
+    #[track_caller]
     pub fn normalize(&self, x: &[f64], out: &mut [f64]) {
         let dim = self.dim();
         assert!(
@@ -161,6 +164,7 @@ impl RunningMeanStd {
     }
 
     /// The adjoint of [`RunningMeanStd::normalize`] at frozen statistics: x̄ = ȳ/√(σ² + 1e-5).
+    #[track_caller]
     pub fn normalize_vjp(&self, y_bar: &[f64], x_bar: &mut [f64]) {
         let dim = self.dim();
         assert!(

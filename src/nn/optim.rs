@@ -110,6 +110,7 @@ impl Adam {
     }
 
     /// One update of `params` with gradient `grad` (both of length [`Adam::len`]).
+    #[track_caller]
     pub fn step(&mut self, params: &mut [f64], grad: &[f64]) {
         assert_eq!(
             params.len(),
@@ -158,7 +159,8 @@ pub fn clip_grad_norm(grad: &mut [f64], max_norm: f64) -> Result<f64, NnError> {
 
 /// Polyak averaging of a target network (SHAC's target critic, once per epoch):
 /// θ_targ ← α·θ_targ + (1 − α)·θ, with α = `target_critic_alpha` (0.2, or 0.995 for the
-/// humanoids; shac-reference.md §1.1 step 6).
+/// humanoids; DiffRL's `SHAC.train` and `examples/cfg/shac/*.yaml`).
+#[track_caller]
 pub fn polyak_update(target: &mut [f64], source: &[f64], alpha: f64) {
     assert_eq!(target.len(), source.len(), "polyak_update: length mismatch");
     for (t, s) in target.iter_mut().zip(source) {

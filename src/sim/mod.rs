@@ -5,7 +5,7 @@ pub mod builder;
 pub mod contact;
 pub mod dynamics;
 pub mod integrate;
-pub mod mass;
+pub mod mass_format;
 pub mod joint;
 pub mod kinematics;
 pub mod mjcf;

@@ -1,7 +1,7 @@
 //! Toy problems for the gradient estimators, after Suh et al. (2022) and its repository
-//! `hjsuh94/alpha_gradient` (constants from estimators-reference §2.2). They are plain functions
-//! of a parameter vector (or short rollouts), not batched `Env`s, so they live here rather than
-//! under `envs/`. They double as user examples of [`crate::estimators`].
+//! `hjsuh94/alpha_gradient` (constants from its `examples/`). They are plain functions of a
+//! parameter vector (or short rollouts), not batched tasks ([`crate::envs::Task`]), so they live
+//! here rather than under `envs/`. They double as user examples of [`crate::estimators`].
 //!
 //! | problem | smooth? | what it shows |
 //! |---|---|---|
@@ -17,25 +17,24 @@
 //! [`AsFunction`] wherever it is differentiable.
 
 mod ball_wall;
+pub mod check;
+mod closed_form;
+mod gradient_samples;
 mod heaviside;
 mod lqr;
 mod pushing;
-mod smooth;
-mod smoothing;
 
 pub use ball_wall::BallWall;
+pub use closed_form::{Quadratic, Sine};
+pub use gradient_samples::{first_order_samples, zeroth_order_samples};
 pub use heaviside::{Heaviside, SoftHeaviside};
 pub use lqr::{LinearQuadratic, LqrFunction, LqrGradient};
 pub use pushing::Pushing;
-pub use smooth::{Quadratic, Sine};
-pub use smoothing::{first_order_samples, zeroth_order_samples};
 
 use nalgebra::RealField;
-use shac_oracles::check::dot_product_test_random;
 use shac_oracles::GenericFunction;
 
 use crate::scalar::Real;
-use shac_oracles::NamedCheck;
 
 /// A cost f: ℝᵈ → ℝ to be smoothed, F(θ) = E_w f(θ + w), w ~ N(0, σ²I), and minimised.
 pub trait Objective {
@@ -73,40 +72,3 @@ impl<P: Objective> GenericFunction for AsFunction<'_, P> {
 /// difference step (≈ 2.4·10⁻⁵ in u) moves the positions by at most T·h²/m·δu ≈ 10⁻⁶ over
 /// T = 400 steps, a tenth of this.
 pub const CONTACT_MARGIN: f64 = 1e-5;
-
-/// The toys' entries in `shac check`: the gradients of the differentiable toys at random points
-/// where they are smooth, so that the finite-difference oracle is meaningful. (Pushing rollouts
-/// can graze contact, with penetrations within 10⁻⁶ of 0 where the contact switches, closer than
-/// finite differences can resolve; such control sequences are redrawn, and over its full horizon
-/// the stiff case's adjoint is compared with the dual oracle alone, in `proptests/toys.rs`.)
-pub fn selfchecks() -> Vec<NamedCheck> {
-    use rand::RngExt;
-    vec![
-        NamedCheck {
-            name: "toys: pushing (k = 10, T = 400, contact margin ≥ 1e-5) gradient w.r.t. the controls",
-            run: |rng, opts| {
-                let p = Pushing::soft();
-                // 64 draws all fail with probability ≈ 0.21⁶⁴ < 10⁻⁴³.
-                let u = p.controls_with_margin(CONTACT_MARGIN, rng).expect("no smooth controls in 64 draws");
-                dot_product_test_random(&AsFunction(&p), |x, y| AsFunction(&p).vjp(x, y), &u, rng, opts)
-            },
-        },
-        NamedCheck {
-            name: "toys: pushing (k = 1000, first 6 steps, contact held) gradient w.r.t. the controls",
-            run: |rng, opts| {
-                let p = Pushing { horizon: Pushing::STIFF_CONTACT_HELD, ..Pushing::stiff() };
-                let u = Pushing::controls_near_initial(p.horizon, rng);
-                dot_product_test_random(&AsFunction(&p), |x, y| AsFunction(&p).vjp(x, y), &u, rng, opts)
-            },
-        },
-        NamedCheck {
-            name: "toys: LQR rollout gradient w.r.t. the linear policy and the noise",
-            run: |rng, opts| {
-                let lqr = LinearQuadratic::example();
-                let f = lqr.as_function(vec![1.0, -0.5]);
-                let x: Vec<f64> = (0..f.input_dim()).map(|_| 0.3 * rng.random_range(-1.0..1.0)).collect();
-                dot_product_test_random(&f, |x, y| f.vjp(x, y), &x, rng, opts)
-            },
-        },
-    ]
-}

@@ -1,8 +1,8 @@
-//! The critic's update after each window (shac-reference §1.1 steps 3–6): `critic_iterations`
-//! passes over the h·N (norm(oₜ), yₜ) pairs in `num_batch` contiguous, unshuffled minibatches of
-//! the time-major buffer; per minibatch the MSE loss (1/B)Σ(V(o) − y)², its gradient with NaN
-//! entries replaced by 0, clipped to `grad_norm`, one Adam step. (The target critic's Polyak
-//! update follows, with `nn::polyak_update`.)
+//! The critic's update after each window (DiffRL's `SHAC.train` in `algorithms/shac.py`, after
+//! `compute_target_values`): `critic_iterations` passes over the h·N (norm(oₜ), yₜ) pairs in
+//! `num_batch` contiguous, unshuffled minibatches of the time-major buffer; per minibatch the MSE
+//! loss (1/B)Σ(V(o) − y)², its gradient with NaN entries replaced by 0, clipped to `grad_norm`, one
+//! Adam step. (The target critic's Polyak update follows, with `nn::polyak_update`.)
 
 use crate::nn::{clip_grad_norm, Adam, Critic, MlpTape, MlpWorkspace, NnError};
 

@@ -129,7 +129,7 @@ pub fn read_rewards(path: &Path) -> Result<Vec<(usize, u64, f64)>, String> {
 }
 
 /// Undiscounted returns of the running episodes and the last 100 finished ones
-/// (the reference's `AverageMeter(1, 100)`, §1.5).
+/// (the reference's `AverageMeter(1, 100)`, DiffRL's `utils/average_meter.py`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeTracker {
     /// Return so far of each environment's current episode.

@@ -1,6 +1,7 @@
 //! Training runs: configuration, metrics, plots (and, with the networks and losses, the SHAC
 //! loop, checkpoints and evaluation).
 
+pub mod check;
 pub mod config;
 pub mod metrics;
 pub mod plot;

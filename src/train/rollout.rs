@@ -1,8 +1,7 @@
 //! One short-horizon window: the differentiable rollout of the stochastic policy through the
-//! batched environment (design.md, "How data flows through one training epoch", steps 1–3),
-//! and its reverse sweep.
+//! batched environment (steps 1–3 of one epoch in docs/architecture.md), and its reverse sweep.
 //!
-//! Forward, for t = 0 … h−1 (shac-reference §1.3):
+//! Forward, for t = 0 … h−1 (DiffRL's `SHAC.compute_actor_loss` in `algorithms/shac.py`):
 //!   aₜ = tanh(μ_θ(norm(oₜ)) + σ ⊙ εₜ), (sₜ₊₁, oₜ₊₁, rₜ) = step(sₜ, aₜ),
 //!   V̂ₜ = V′(norm(ōₜ₊₁)) with ōₜ₊₁ the pre-reset observation,
 //! where `norm` is the normaliser frozen at the window start and V′ the target critic. The live
@@ -211,21 +210,25 @@ pub fn reverse_sweep<K: Task>(
         for (o, c) in obs_bar.iter_mut().zip(&carry_obs) {
             *o += c;
         }
-        // Environment step VJP, per environment in parallel; an invalid step passes nothing.
+        // Environment step VJP, per environment in parallel. The failed-step rule, applied here
+        // only: an invalid step (flagged by the batch) or one whose reverse fails passes zero
+        // cotangents (`StepCotangents::zeros`).
         let actions = rec.actor_tapes[t].action();
         let states = &rec.states[t];
         let cots: Vec<StepCotangents> = PhaseTimes::time(&mut ws.times.sim_vjp, || (0..n)
             .into_par_iter()
             .map(|i| {
-                if rec.invalid[t][i] {
-                    return StepCotangents { state: vec![0.0; sd], action: vec![0.0; ad] };
-                }
                 let (s, a) = (&states[i * sd..(i + 1) * sd], &actions[i * ad..(i + 1) * ad]);
                 let (s_bar, o_bar, r_bar) = (&carry_state[i * sd..(i + 1) * sd], &obs_bar[i * od..(i + 1) * od], d_rewards[i * h + t]);
-                match rec.tapes.get(t) {
-                    Some(tapes) => task.step_vjp_taped(&tapes[i], s, a, s_bar, o_bar, r_bar),
-                    None => task.step_vjp(s, a, s_bar, o_bar, r_bar),
-                }
+                let cotangents = if rec.invalid[t][i] {
+                    None
+                } else {
+                    match rec.tapes.get(t) {
+                        Some(tapes) => task.step_vjp_taped(&tapes[i], s, a, s_bar, o_bar, r_bar),
+                        None => task.step_vjp(s, a, s_bar, o_bar, r_bar),
+                    }
+                };
+                cotangents.unwrap_or_else(|| StepCotangents::zeros(sd, ad))
             })
             .collect());
         // Policy VJP: āₜ → θ̄ (accumulated) and norm(oₜ)̄.

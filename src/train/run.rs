@@ -261,7 +261,7 @@ pub fn plot_runs(paths: &[PathBuf], title: &str, out: &Path) -> Result<(), RunEr
 mod tests {
     use super::*;
     use crate::envs::snu_humanoid::SnuHumanoid;
-    use crate::sim::mass::BuiltinMass;
+    use crate::sim::mass_format::BuiltinMass;
 
     /// `eval` sums each environment's first episode only: on the muscle humanoid, whose untrained
     /// policy falls long before the time-out, its return equals the rewards up to that first

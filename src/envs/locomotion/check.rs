@@ -3,15 +3,14 @@
 
 use rand::RngExt;
 
-use super::Locomotion;
+use super::{Locomotion, StateDims};
 
 /// [q, q̇, a] ↦ [observation, reward] of one task.
 pub struct ObsReward(pub Locomotion);
 
 impl ObsReward {
     fn split<'a, T>(&self, x: &'a [T]) -> (&'a [T], &'a [T], &'a [T]) {
-        let (nq, nv, _) = self.0.dims();
-        (&x[..nq], &x[nq..nq + nv], &x[nq + nv..])
+        self.0.dims().split(x)
     }
 
     /// The adjoint: Jᵀȳ from the hand-written observation and reward adjoints.
@@ -27,8 +26,7 @@ impl ObsReward {
 
 impl shac_oracles::GenericFunction for ObsReward {
     fn input_dim(&self) -> usize {
-        let (nq, nv, na) = self.0.dims();
-        nq + nv + na
+        self.0.dims().state()
     }
     fn output_dim(&self) -> usize {
         self.0.obs_dim() + 1
@@ -45,7 +43,7 @@ impl shac_oracles::GenericFunction for ObsReward {
 /// actions ±1 (continuous draws, so no input sits on a kink of the height clips).
 fn run(task: Locomotion, rng: &mut rand_chacha::ChaCha8Rng, opts: &shac_oracles::check::DotOptions) -> Result<shac_oracles::check::DotProductReport, shac_oracles::check::CheckFailure> {
     let f = ObsReward(task);
-    let (nq, nv, na) = task.dims();
+    let StateDims { nq, nv, act: na } = task.dims();
     let mut x: Vec<f64> = (0..nq).map(|_| rng.random_range(-2.0..2.0)).collect();
     x.extend((0..nv).map(|_| rng.random_range(-5.0..5.0)));
     x.extend((0..na).map(|_| rng.random_range(-1.0..1.0)));

@@ -11,13 +11,14 @@
 //!
 //! A control step whose dynamics fail (non-finite state, a mass matrix that is not positive
 //! definite) yields a NaN state: the batch then flags the environment invalid, zeroes its reward
-//! and resets it, as the reference does for Humanoid (§2.0 "safety measures"); the reverse of
-//! such a step returns zero cotangents (the reference's NaN-to-zero gradient hooks).
+//! and resets it, as the reference does for Humanoid (DiffRL's `humanoid.py` resets
+//! environments whose state is NaN or exploded); its reverse reports the failure, and the
+//! sweep passes zero cotangents ([`StepCotangents::zeros`]).
 
 use rand_chacha::ChaCha8Rng;
 
 use super::terms::clip_unit;
-use super::{Locomotion, DT, EPISODE_LENGTH};
+use super::{Locomotion, StateDims, DT, EPISODE_LENGTH};
 use crate::envs::task::{StepCotangents, Task};
 use crate::scalar::{c, Real};
 use crate::sim::mjcf::MjcfError;
@@ -29,7 +30,7 @@ use crate::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepErro
 pub struct LocomotionEnv {
     task: Locomotion,
     sim: Simulator,
-    dims: (usize, usize, usize),
+    dims: StateDims,
 }
 
 /// Why a locomotion task could not be built.
@@ -44,7 +45,8 @@ pub enum LocomotionError {
 }
 
 impl LocomotionEnv {
-    /// The task exactly as the reference runs it (§2.0 table: substeps, caching, contact).
+    /// The task exactly as the reference runs it (substeps, mass-matrix caching, contact: see
+    /// [`Locomotion::physics`]).
     pub fn new(task: Locomotion) -> Result<Self, LocomotionError> {
         Self::with_substeps(task, task.physics().substeps)
     }
@@ -69,8 +71,7 @@ impl LocomotionEnv {
 
     /// Splits s into (q, q̇, a).
     fn split<'a, T>(&self, s: &'a [T]) -> (&'a [T], &'a [T], &'a [T]) {
-        let (nq, nv, _) = self.dims;
-        (&s[..nq], &s[nq..nq + nv], &s[nq + nv..])
+        self.dims.split(s)
     }
 
     /// The control step's start (q, q̇) from s, and its inputs: the clipped action a_c as the
@@ -93,13 +94,13 @@ impl Task for LocomotionEnv {
         self.task.name()
     }
     fn state_dim(&self) -> usize {
-        self.dims.0 + self.dims.1 + self.dims.2
+        self.dims.state()
     }
     fn obs_dim(&self) -> usize {
         self.task.obs_dim()
     }
     fn act_dim(&self) -> usize {
-        self.dims.2
+        self.dims.act
     }
     fn episode_length(&self) -> usize {
         EPISODE_LENGTH
@@ -107,7 +108,7 @@ impl Task for LocomotionEnv {
 
     fn initial_state(&self, rng: &mut ChaCha8Rng, stochastic: bool) -> Vec<f64> {
         let (q, qd) = self.task.start_state(rng, stochastic);
-        [q, qd, vec![0.0; self.dims.2]].concat()
+        [q, qd, vec![0.0; self.dims.act]].concat()
     }
 
     fn dynamics<T: Real>(&self, state: &[T], action: &[T]) -> Vec<T> {
@@ -153,12 +154,9 @@ impl Task for LocomotionEnv {
         next_state_bar: &[f64],
         obs_bar: &[f64],
         reward_bar: f64,
-    ) -> StepCotangents {
+    ) -> Option<StepCotangents> {
         let (_, dclip) = Self::clipped(action);
-        let zero = || StepCotangents { state: vec![0.0; state.len()], action: vec![0.0; action.len()] };
-        let Some((next, tape)) = tape else {
-            return zero();
-        };
+        let (next, tape) = tape.as_ref()?;
         let ac = &tape.inputs.ctrl;
         // s̄′ = s̄′(state output) + (∂o/∂s′)ᵀ ō + r̄ ∂r/∂s′, split into (q̄′, q̄̇′, ā_c).
         let (qb, qdb, ab) = self.split(next_state_bar);
@@ -168,12 +166,10 @@ impl Task for LocomotionEnv {
         let next_bar = State { q: sum3(qb, &o.q, &r.q), qd: sum3(qdb, &o.qd, &r.qd) };
         let ac_bar = sum3(ab, &o.action, &r.action);
         let mut adj = AdjointWorkspace::new(self.sim.model());
-        let Ok((state_bar, inputs_bar)) = self.sim.control_step_vjp(tape, &next_bar, &mut adj) else {
-            return zero();
-        };
+        let (state_bar, inputs_bar) = self.sim.control_step_vjp(tape, &next_bar, &mut adj).ok()?;
         // a_c is both the actuator input and the stored action; the stored previous action in
         // s does not influence the step.
         let action_bar = ac_bar.iter().zip(&inputs_bar.ctrl).zip(&dclip).map(|((x, y), d)| (x + y) * d).collect();
-        StepCotangents { state: [state_bar.q, state_bar.qd, vec![0.0; self.dims.2]].concat(), action: action_bar }
+        Some(StepCotangents { state: [state_bar.q, state_bar.qd, vec![0.0; self.dims.act]].concat(), action: action_bar })
     }
 }

@@ -1,6 +1,7 @@
-//! The locomotion tasks Hopper, Cheetah, Ant and Humanoid (shac-reference §2.0, §2.2–2.5) in our
-//! z-up convention: observation, reward, termination, start distribution and the physics
-//! configuration (substeps, mass-matrix caching, contact and joint parameters) of each.
+//! The locomotion tasks Hopper, Cheetah, Ant and Humanoid (DiffRL's `envs/hopper.py`, `cheetah.py`,
+//! `ant.py`, `humanoid.py`) in our z-up convention: observation, reward, termination, start
+//! distribution and the physics configuration (substeps, mass-matrix caching, contact and joint
+//! parameters) of each.
 //!
 //! - [`terms`]: reward terms shared by several tasks (clipped height, action cost, clip);
 //! - [`planar`]: Hopper and Cheetah (planar root), observation and reward with adjoints;
@@ -21,6 +22,7 @@ pub mod start;
 pub mod terms;
 pub mod torso;
 
+use crate::envs::registry::TaskKind;
 use crate::scalar::Real;
 use crate::sim::contact::contact_points;
 use crate::sim::joint::with_reference_limit_damping_all;
@@ -48,16 +50,41 @@ impl StateBar {
     }
 }
 
+/// The lengths of the parts of a locomotion state s = [q, q̇, a].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StateDims {
+    /// nq, the configuration's length.
+    pub nq: usize,
+    /// nv, the velocity's length.
+    pub nv: usize,
+    /// The action's length (one per actuator).
+    pub act: usize,
+}
+
+impl StateDims {
+    /// nq + nv + act, the state's length.
+    pub fn state(self) -> usize {
+        self.nq + self.nv + self.act
+    }
+
+    /// Splits s (or its cotangent) into (q, q̇, a).
+    pub fn split<T>(self, s: &[T]) -> (&[T], &[T], &[T]) {
+        let (q, rest) = s.split_at(self.nq);
+        let (qd, a) = rest.split_at(self.nv);
+        (q, qd, a)
+    }
+}
+
 /// One of the four locomotion tasks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Locomotion {
-    /// §2.3.
+    /// `envs/hopper.py`.
     Hopper,
-    /// §2.4.
+    /// `envs/cheetah.py`.
     Cheetah,
-    /// §2.2.
+    /// `envs/ant.py`.
     Ant,
-    /// §2.5.
+    /// `envs/humanoid.py`.
     Humanoid,
 }
 
@@ -70,7 +97,8 @@ pub enum Features {
     FreeTorso(FreeTorso),
 }
 
-/// The simulation parameters of a task (§2.0 table, §3.6).
+/// The simulation parameters of a task (each task file's `sim_substeps`, `MM_caching_frequency`
+/// and its model-building code).
 #[derive(Clone, Copy, Debug)]
 pub struct Physics {
     /// Substeps per control step of 1/60 s.
@@ -82,15 +110,16 @@ pub struct Physics {
     pub contact: ContactParams,
     /// Joint-limit stiffness (N·m/rad or N/m), on every hinge and slide.
     pub limit_ke: f64,
-    /// Joint-limit damping, applied at every instant as the reference does (§3.5 quirk).
+    /// Joint-limit damping, applied at every instant as the reference does (dflex's `jcalc_tau`;
+    /// docs/deviations.md).
     pub limit_kd: f64,
 }
 
-/// Control step (s), every task (§2.0).
+/// Control step (s), every task (`sim_dt` = 1/60).
 pub const DT: f64 = 1.0 / 60.0;
 /// Episode length (control steps) of every locomotion task: a time-out, i.e. truncation.
 pub const EPISODE_LENGTH: usize = 1000;
-/// limit_ke, limit_kd of every locomotion task (§2.0 table).
+/// limit_ke, limit_kd of every locomotion task (the task files pass them to every joint).
 const LIMIT_KE: f64 = 1e3;
 const LIMIT_KD: f64 = 1e1;
 
@@ -98,22 +127,12 @@ impl Locomotion {
     /// Every task.
     pub const ALL: [Locomotion; 4] = [Locomotion::Hopper, Locomotion::Cheetah, Locomotion::Ant, Locomotion::Humanoid];
 
-    /// The name on the command line.
+    /// The name on the command line ([`crate::envs::registry::TASKS`]).
     pub fn name(self) -> &'static str {
-        match self {
-            Locomotion::Hopper => "hopper",
-            Locomotion::Cheetah => "cheetah",
-            Locomotion::Ant => "ant",
-            Locomotion::Humanoid => "humanoid",
-        }
+        TaskKind::Locomotion(self).name()
     }
 
-    /// The task named `name`, if any.
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|t| t.name() == name)
-    }
-
-    /// Our model file (z-up; the motor gears are the task's action strengths, §2.2–2.5).
+    /// Our model file (z-up; the motor gears are the task's action strengths in the task files).
     pub fn builtin(self) -> BuiltinModel {
         match self {
             Locomotion::Hopper => BuiltinModel::Hopper,
@@ -123,7 +142,7 @@ impl Locomotion {
         }
     }
 
-    /// Substeps, caching, contact and limit parameters (§2.0 table).
+    /// Substeps, caching, contact and limit parameters, as the task files set them.
     pub fn physics(self) -> Physics {
         let (substeps, [ke, kd, kf, mu]) = match self {
             Locomotion::Hopper => (16, [2e4, 1e3, 1e3, 0.9]),
@@ -133,7 +152,7 @@ impl Locomotion {
         };
         Physics {
             substeps,
-            // One rebuild per control step in all four (§3.6 table).
+            // One rebuild per control step in all four (MM_caching_frequency = sim_substeps).
             mm_caching: substeps,
             contact: ContactParams { ke, kd, kf, mu },
             limit_ke: LIMIT_KE,
@@ -142,9 +161,9 @@ impl Locomotion {
     }
 
     /// The model as the task simulates it: our file, with the ground on (contact points from
-    /// the shapes, §3.8, and the task's contact parameters) and the limit parameters on every
-    /// hinge and slide, limit damping applied at every instant (§3.5). Stiffness, damping and
-    /// armature come from the file, which carries the task's values (§2.0 table).
+    /// the shapes, as dflex's `Model.collide` places them, and the task's contact parameters) and the limit parameters on every
+    /// hinge and slide, limit damping applied at every instant (`jcalc_tau`). Stiffness, damping and
+    /// armature come from the file, which carries the task's values.
     pub fn model(self) -> Result<Model, MjcfError> {
         let physics = self.physics();
         let mut model = self.builtin().load()?;
@@ -186,14 +205,15 @@ impl Locomotion {
         }
     }
 
-    /// (nq, nv, action dim).
-    pub fn dims(self) -> (usize, usize, usize) {
-        match self {
+    /// The lengths of q, q̇ and a.
+    pub fn dims(self) -> StateDims {
+        let (nq, nv, act) = match self {
             Locomotion::Hopper => (6, 6, 3),
             Locomotion::Cheetah => (9, 9, 6),
             Locomotion::Ant => (15, 14, 8),
             Locomotion::Humanoid => (28, 27, 21),
-        }
+        };
+        StateDims { nq, nv, act }
     }
 
     /// Observation length (Hopper 11, Cheetah 17, Ant 37, Humanoid 76).
@@ -241,7 +261,8 @@ impl Locomotion {
     }
 
     /// Early termination (a failure, not the time-out): Hopper root z < −0.45 m, Ant torso
-    /// height < 0.27 m, Humanoid < 0.74 m; Cheetah never (§2.2–2.5). Non-finite states are the
+    /// height < 0.27 m, Humanoid < 0.74 m; Cheetah never (each task's
+    /// `calculateReward` sets `reset_buf`). Non-finite states are the
     /// batch's explosion check.
     pub fn terminated(self, q: &[f64]) -> bool {
         match self {

@@ -1,5 +1,5 @@
-//! Observation and reward of the planar tasks, Hopper (§2.3) and Cheetah (§2.4), with their
-//! adjoints.
+//! Observation and reward of the planar tasks, Hopper (DiffRL's `envs/hopper.py`) and Cheetah
+//! (`envs/cheetah.py`), with their adjoints.
 //!
 //! Both have a planar root of two slides (x, z) and a pitch hinge about y, then n hinges, so
 //! q = [x, z, pitch, θ₁…θₙ] and q̇ likewise. The z-up model files use the reference's joint
@@ -12,7 +12,7 @@ use super::StateBar;
 use crate::scalar::{c, Real};
 
 /// Hopper's posture terms: the clipped height term of the root slide z and
-/// 1 − pitch²/angle_scale² (§2.3).
+/// 1 − pitch²/angle_scale² (`envs/hopper.py`, `calculateReward`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Posture {
     /// The height term of q[1] (m).

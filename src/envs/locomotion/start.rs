@@ -1,11 +1,11 @@
-//! Start states and their randomisation (shac-reference §2.2–2.5). U denotes a fresh U[0, 1)
-//! draw; "±b" means b·2(U − ½).
+//! Start states and their randomisation (the `reset` of DiffRL's `envs/ant.py`, `hopper.py`,
+//! `cheetah.py` and `humanoid.py`). U denotes a fresh U[0, 1) draw; "±b" means b·2(U − ½).
 
 use nalgebra::{Unit, UnitQuaternion, Vector3};
 use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
-use super::Locomotion;
+use super::{Locomotion, StateDims};
 
 /// Ant's nominal hinge angles (rad), in joint order hip_1, ankle_1, …, hip_4, ankle_4.
 pub const ANT_JOINTS: [f64; 8] = [0.0, 1.0, 0.0, -1.0, 0.0, -1.0, 0.0, 1.0];
@@ -24,7 +24,7 @@ fn sym(rng: &mut ChaCha8Rng, b: f64) -> f64 {
 impl Locomotion {
     /// The nominal start (q, q̇ = 0).
     pub fn nominal_state(self) -> (Vec<f64>, Vec<f64>) {
-        let (nq, nv, _) = self.dims();
+        let StateDims { nq, nv, .. } = self.dims();
         let mut q = vec![0.0; nq];
         match self {
             Locomotion::Hopper => {}

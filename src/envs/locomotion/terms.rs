@@ -1,10 +1,10 @@
-//! Reward terms that more than one locomotion task uses (shac-reference §2.2–2.5), each with its
-//! derivative: the clipped height bonus (Hopper, Humanoid), the action cost (all four) and the
-//! action clip (all four, §2.0 step 1).
+//! Reward terms that more than one locomotion task uses (DiffRL's `envs/hopper.py`, `cheetah.py`,
+//! `ant.py`, `humanoid.py`), each with its derivative: the clipped height bonus (Hopper, Humanoid),
+//! the action cost (all four) and the action clip (all four).
 
 use crate::scalar::{c, re, Real};
 
-/// The clipped height term of Hopper and Humanoid (§2.3, §2.5): with d = clip(h − offset, −1,
+/// The clipped height term of Hopper and Humanoid (`calculateReward`): with d = clip(h − offset, −1,
 /// cap), the term is −200·d² below the offset and slope·d above it (dimensionless reward units
 /// per control step; h in metres).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -18,7 +18,7 @@ pub struct ClippedHeight {
     pub slope: f64,
 }
 
-/// The penalty coefficient below the offset, per m² (§2.3, §2.5).
+/// The penalty coefficient below the offset, per m².
 const BELOW_PENALTY: f64 = 200.0;
 
 impl ClippedHeight {

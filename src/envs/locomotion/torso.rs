@@ -1,5 +1,5 @@
-//! Observation and reward of the free-torso tasks, Ant (§2.2) and Humanoid (§2.5), in our z-up
-//! convention, with their adjoints.
+//! Observation and reward of the free-torso tasks, Ant (DiffRL's `envs/ant.py`) and Humanoid
+//! (`envs/humanoid.py`), in our z-up convention, with their adjoints.
 //!
 //! # From the reference's y-up world to ours
 //!
@@ -59,7 +59,7 @@ pub struct FreeTorso {
     pub action_cost: f64,
 }
 
-/// Scale of the joint velocities in the observation (§2.2, §2.5).
+/// Scale of the joint velocities in the observation (`calculateObservations`).
 const JOINT_VELOCITY_SCALE: f64 = 0.1;
 /// Weight of up_vec in the reward.
 const UP_WEIGHT: f64 = 0.1;
@@ -167,7 +167,7 @@ impl FreeTorso {
         }
     }
 
-    /// r = ṗ_x + 0.1·up + heading + height term − k‖a‖² (§2.2, §2.5).
+    /// r = ṗ_x + 0.1·up + heading + height term − k‖a‖² (`calculateReward`).
     pub fn reward<T: Real>(&self, q: &[T], qd: &[T], action: &[T]) -> T {
         let height = match self.height {
             HeightReward::Linear { offset } => q[2] - c::<T>(offset),

@@ -1,5 +1,6 @@
 //! The MASS (SNU "Scalable Muscle-actuated human Simulation") model format → [`Model`]
-//! (spec/shac-reference §2.6 and §3.9; the reference's `load_utils.Skeleton`).
+//! (as DiffRL's `utils/load_utils.py` reads it, class `Skeleton`, for `envs/snu_humanoid.py`;
+//! the muscles as dflex's `ModelBuilder.add_muscle` takes them).
 //!
 //! Two files describe a character:
 //! - the **skeleton** (`human.xml`): `<Node name parent>` per body, with a `<Body type="Box"
@@ -27,7 +28,7 @@
 //! model: the pelvis faces +x with the identity orientation. Relative transforms and local
 //! coordinates are those of MASS up to the same axis permutation, so the physics is unchanged.
 //!
-//! **Gains** (spec §2.0 table, SNU row), per link with s = m/15 kg: see [`LinkGains`].
+//! **Gains** (as `load_utils.Skeleton` sets them), per link with s = m/15 kg: see [`LinkGains`].
 //! Contact points are the box corners (8 per body) with the reference's material
 //! ke 5e3, kd 2e3, kf 1e3, μ 0.5; gravity (0, 0, −9.81) m/s².
 //!
@@ -55,7 +56,7 @@ use crate::sim::model::{
     BodyInertia, ContactParams, Joint, JointType, Link, Model, Muscle, Shape, ShapeKind, ViaPoint,
 };
 
-/// The reference's lower-body filter (spec §2.6): 11 bodies, 37 kg.
+/// The reference's lower-body filter (`snu_humanoid.py`'s `filter`): 11 bodies, 37 kg.
 pub const LOWER_BODY: [&str; 11] = [
     "Pelvis", "FemurR", "FemurL", "TibiaR", "TibiaL", "TalusR", "TalusL", "FootThumbR",
     "FootThumbL", "FootPinkyR", "FootPinkyL",
@@ -83,7 +84,7 @@ impl BodyFilter {
 pub const GAIN_REFERENCE_MASS: f64 = 15.0;
 
 /// A link's joint gains from its body mass m (kg), s = m/[`GAIN_REFERENCE_MASS`]
-/// (spec §2.0, SNU row; `load_utils.Skeleton`).
+/// (`load_utils.Skeleton`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LinkGains {
     /// limit_ke = 1000·s (N·m/rad).
@@ -113,7 +114,8 @@ impl LinkGains {
     }
 }
 
-/// The reference's ground material for MASS characters (spec §2.0: 5e3 / 2e3 / 1e3 / 0.5).
+/// The reference's ground material for MASS characters (`snu_humanoid.py`: ke 5e3, kd 2e3,
+/// kf 1e3, μ 0.5).
 pub const CONTACT: ContactParams = ContactParams { ke: 5.0e3, kd: 2.0e3, kf: 1.0e3, mu: 0.5 };
 
 /// C: MASS skeleton space (y-up, facing +z) → our world (z-up, facing +x): (x, y, z) ↦ (z, x, y).

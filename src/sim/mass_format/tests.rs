@@ -1,11 +1,26 @@
-//! Loader tests: the reference files' counts (spec §2.6, §3.9), the conventions at rest, our own
-//! model, and error positions.
+//! Loader tests: our own MASS fixture (`fixtures/mass/`: counts, filter, conventions at rest),
+//! our own model, error positions, and, where the reference's files are present, the same
+//! counts and conventions on SNU's human (152 of 284 muscles below the waist).
+
+use std::path::PathBuf;
 
 use super::*;
 use crate::sim::model::JointType;
 
-fn snu_dir() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/assets/snu")
+/// `fixtures/mass/`: a 14-node skeleton and 11 muscles of our own.
+fn fixture_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/mass")
+}
+
+fn load_fixture(filter: BodyFilter) -> Model {
+    let dir = fixture_dir();
+    load_files(dir.join("skeleton.xml"), Some(&dir.join("muscles.xml")), filter).unwrap()
+}
+
+/// The reference's MASS folder (`human.xml`, `muscle284.xml`), if present (else the test is
+/// skipped, saying so).
+fn snu_dir(test: &str) -> Option<PathBuf> {
+    shac_oracles::external::reference_files(env!("CARGO_MANIFEST_DIR"), "snu", &["human.xml", "muscle284.xml"], test)
 }
 
 /// Each link's frame in the world at qpos0, composing x_pj (the free root's pose from qpos0).
@@ -40,15 +55,56 @@ fn segment_counts(model: &Model) -> (usize, usize) {
 }
 
 #[test]
+fn fixture_lower_body_counts() {
+    let model = load_fixture(BodyFilter::LowerBody);
+    assert_eq!(model.links.len(), 11);
+    // 10 + 2·(6 + 3 + 0.6 + 0.2 + 0.2) = 30 kg; 1e-12 is float summation.
+    assert!((model.total_mass() - 30.0).abs() < 1e-12, "{}", model.total_mass());
+    // The three upper-body units touch dropped nodes.
+    assert_eq!(model.muscles.len(), 8);
+    assert_eq!(segment_counts(&model), (10, 4));
+    assert_eq!(model.contacts.len(), 8 * 11);
+    // Free pelvis (7/6), 4 ball joints (4/3), 6 revolute (1/1).
+    assert_eq!((model.nq, model.nv), (29, 24));
+    let tibia = &model.links[model.link_by_name("TibiaR").unwrap()].joint;
+    assert_eq!((tibia.kind, tibia.range), (JointType::Revolute, Some((0.0, 2.3))));
+    // MASS +x (the character's left) becomes world +y.
+    assert_eq!(tibia.axis, Vector3::y());
+    // Ball bounds are ignored; a revolute joint with one bound or none is open on that side.
+    let joint = |name: &str| &model.links[model.link_by_name(name).unwrap()].joint;
+    assert_eq!(joint("FemurL").range, None);
+    assert_eq!(joint("FootThumbR").range, None);
+    assert_eq!(joint("FootPinkyL").range, Some((-0.5, f64::INFINITY)));
+    let talus = &model.links[model.link_by_name("TalusL").unwrap()];
+    let gains = LinkGains::for_mass(0.6);
+    assert_eq!(talus.joint.range, None);
+    assert_eq!((talus.joint.limit_ke, talus.joint.stiffness), (gains.limit_ke, gains.stiffness));
+    assert_eq!(gains.limit_ke, 1000.0 * 0.04);
+}
+
+#[test]
+fn fixture_full_body_loads() {
+    let model = load_fixture(BodyFilter::Full);
+    assert_eq!(model.links.len(), 14);
+    assert_eq!(model.muscles.len(), 11);
+    assert_eq!(segment_counts(&model), (13, 5));
+    // Three more ball joints: spine, neck, shoulder.
+    assert_eq!((model.nq, model.nv), (29 + 12, 24 + 9));
+    // Float summation only.
+    assert!((model.total_mass() - 44.0).abs() < 1e-12);
+}
+
+#[test]
 fn reference_lower_body_counts() {
-    let model = load_snu_dir(snu_dir(), BodyFilter::LowerBody).unwrap();
+    let Some(dir) = snu_dir("reference_lower_body_counts") else { return };
+    let model = load_snu_dir(dir, BodyFilter::LowerBody).unwrap();
     assert_eq!(model.links.len(), 11);
     // The XML masses sum to 15 + 2·(7 + 3 + 0.6 + 0.2 + 0.2) = 37 kg; 1e-12 is float summation.
     assert!((model.total_mass() - 37.0).abs() < 1e-12, "{}", model.total_mass());
     assert_eq!(model.muscles.len(), 152);
     assert_eq!(segment_counts(&model), (198, 286));
     assert_eq!(model.contacts.len(), 88);
-    // Free pelvis (7/6), 4 ball joints (4/3), 6 revolute (1/1): 29/24 as in spec §2.0.
+    // Free pelvis (7/6), 4 ball joints (4/3), 6 revolute (1/1): 29/24.
     assert_eq!((model.nq, model.nv), (29, 24));
     let tibia = &model.links[model.link_by_name("TibiaR").unwrap()].joint;
     assert_eq!((tibia.kind, tibia.range), (JointType::Revolute, Some((0.0, 2.3))));
@@ -63,7 +119,8 @@ fn reference_lower_body_counts() {
 
 #[test]
 fn reference_full_body_loads() {
-    let model = load_snu_dir(snu_dir(), BodyFilter::Full).unwrap();
+    let Some(dir) = snu_dir("reference_full_body_loads") else { return };
+    let model = load_snu_dir(dir, BodyFilter::Full).unwrap();
     assert_eq!(model.links.len(), 23);
     assert_eq!(model.muscles.len(), 284);
     let xml_mass = 37.0 + 5.0 + 10.0 + 2.0 + 2.0 + 2.0 * (1.0 + 1.0 + 0.5 + 0.2);
@@ -73,14 +130,13 @@ fn reference_full_body_loads() {
 
 /// At rest, link frames composed from x_pj reproduce the file's frames through C: every box
 /// centre sits at C·(body translation) and every via point at C·p. Tolerance: the files give
-/// 4 decimals and the femur rotations are projected to the nearest rotation, but positions are
-/// carried through exact rigid transforms, so only rounding (1e-12 m) remains.
-#[test]
-fn rest_pose_reproduces_file_positions() {
-    let model = load_snu_dir(snu_dir(), BodyFilter::Full).unwrap();
+/// 4 decimals and the tilted bodies' rotations are projected to the nearest rotation, but
+/// positions are carried through exact rigid transforms, so only rounding (1e-12 m) remains.
+fn assert_rest_pose_reproduces_files(skeleton: &Path, muscles: &Path) {
+    let model = load_files(skeleton, Some(muscles), BodyFilter::Full).unwrap();
     let frames = rest_frames(&model);
     let c = mass_to_world();
-    let text = std::fs::read_to_string(snu_dir().join("human.xml")).unwrap();
+    let text = std::fs::read_to_string(skeleton).unwrap();
     let doc = roxmltree::Document::parse(&text).unwrap();
     for node in doc.root_element().children().filter(|n| n.has_tag_name("Node")) {
         let link = model.link_by_name(node.attribute("name").unwrap()).unwrap();
@@ -93,7 +149,7 @@ fn rest_pose_reproduces_file_positions() {
         let got = frames[link].transform_point(&centre.into()).coords;
         assert!((got - want).norm() < 1e-12, "{}: {got} vs {want}", model.links[link].name);
     }
-    let muscles = std::fs::read_to_string(snu_dir().join("muscle284.xml")).unwrap();
+    let muscles = std::fs::read_to_string(muscles).unwrap();
     let doc = roxmltree::Document::parse(&muscles).unwrap();
     let units = doc.root_element().children().filter(|n| n.has_tag_name("Unit"));
     for (unit, muscle) in units.zip(&model.muscles) {
@@ -109,12 +165,35 @@ fn rest_pose_reproduces_file_positions() {
 }
 
 #[test]
-fn pelvis_rests_upright_facing_x() {
-    let model = load_snu_dir(snu_dir(), BodyFilter::LowerBody).unwrap();
+fn fixture_rest_pose_reproduces_file_positions() {
+    let dir = fixture_dir();
+    assert_rest_pose_reproduces_files(&dir.join("skeleton.xml"), &dir.join("muscles.xml"));
+}
+
+#[test]
+fn reference_rest_pose_reproduces_file_positions() {
+    let Some(dir) = snu_dir("reference_rest_pose_reproduces_file_positions") else { return };
+    assert_rest_pose_reproduces_files(&dir.join("human.xml"), &dir.join("muscle284.xml"));
+}
+
+#[test]
+fn fixture_pelvis_rests_upright_facing_x() {
+    let model = load_fixture(BodyFilter::LowerBody);
+    // Joint frame (0, 1, −0.02) in MASS ↦ (−0.02, 0, 1); orientation identity.
+    assert_eq!(&model.qpos0[..7], &[-0.02, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+    assert_eq!(model.links[0].x_pj, Isometry3::identity());
+    // Box half extents permuted by C: MASS (x, y, z) sizes ↦ (z, x, y).
+    let ShapeKind::Box { half_extents } = model.links[0].shapes[0].kind else { panic!() };
+    assert_eq!(half_extents, Vector3::new(0.15, 0.24, 0.12) / 2.0);
+}
+
+#[test]
+fn reference_pelvis_rests_upright_facing_x() {
+    let Some(dir) = snu_dir("reference_pelvis_rests_upright_facing_x") else { return };
+    let model = load_snu_dir(dir, BodyFilter::LowerBody).unwrap();
     // Joint frame (0, 0.9809, −0.0308) in MASS ↦ (−0.0308, 0, 0.9809); orientation identity.
     assert_eq!(&model.qpos0[..7], &[-0.0308, 0.0, 0.9809, 1.0, 0.0, 0.0, 0.0]);
     assert_eq!(model.links[0].x_pj, Isometry3::identity());
-    // Box half extents permuted by C: MASS (x, y, z) sizes ↦ (z, x, y).
     let ShapeKind::Box { half_extents } = model.links[0].shapes[0].kind else { panic!() };
     assert_eq!(half_extents, Vector3::new(0.1294, 0.2083, 0.1454) / 2.0);
 }

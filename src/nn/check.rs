@@ -1,12 +1,12 @@
 //! The networks as functions of one flat vector x = [parameters | inputs], for the gradient
 //! oracles of `shac-oracles`: `eval` runs the generic forward (so dual numbers run the very code
 //! `f64` runs), `vjp` runs the fast path and the hand-written adjoint and returns
-//! [θ̄ | input̄]. Used by `shac check` and by `proptests/nn.rs`.
+//! [θ̄ | input̄]. Used by `shac check` ([`selfchecks`]) and by `proptests/nn.rs`.
 
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
-use shac_oracles::check::standard_normal_vec;
-use shac_oracles::GenericFunction;
+use shac_oracles::check::{dot_product_test_random, standard_normal_vec};
+use shac_oracles::{GenericFunction, NamedCheck};
 
 use super::actor::{Actor, ActorTape, ActorWorkspace, LOGSTD_INIT};
 use super::critic::Critic;
@@ -245,4 +245,49 @@ impl GenericFunction for CriticFunction {
         let (params, obs) = x.split_at(self.critic.num_params());
         self.critic.forward_generic(params, obs)
     }
+}
+
+/// The nn layer's entries in `shac check`: the MLP, actor (through tanh and before it)
+/// and critic adjoints on small random networks, against both oracles.
+pub fn selfchecks() -> Vec<NamedCheck> {
+    vec![
+        NamedCheck {
+            name: "nn: MLP (Linear→ELU→LayerNorm ×2, Linear) VJP w.r.t. inputs and parameters",
+            run: |rng, opts| {
+                let f = MlpFunction::new(Mlp::new(5, &[7, 4], 3).expect("valid widths"), 3);
+                let x = f.random_point(rng);
+                dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
+            },
+        },
+        NamedCheck {
+            name: "nn: actor tanh(μ + σ⊙ε) VJP w.r.t. observations, weights and logstd",
+            run: |rng, opts| {
+                let f = ActorFunction::new(
+                    Mlp::new(4, &[6, 5], 3).expect("valid widths"),
+                    3,
+                    true,
+                    rng,
+                );
+                let x = f.random_point(rng);
+                dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
+            },
+        },
+        NamedCheck {
+            name: "nn: actor pre-tanh μ + σ⊙ε VJP (the estimators' policy VJP)",
+            run: |rng, opts| {
+                let f =
+                    ActorFunction::new(Mlp::new(4, &[6], 2).expect("valid widths"), 3, false, rng);
+                let x = f.random_point(rng);
+                dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
+            },
+        },
+        NamedCheck {
+            name: "nn: critic V(s) VJP w.r.t. observations and parameters",
+            run: |rng, opts| {
+                let f = CriticFunction::new(Mlp::new(5, &[6, 6], 1).expect("valid widths"), 4);
+                let x = f.random_point(rng);
+                dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, rng, opts)
+            },
+        },
+    ]
 }
