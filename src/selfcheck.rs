@@ -3,12 +3,14 @@
 //!
 //! Each check draws its inputs and probes from a seeded RNG, runs the dot-product test of
 //! `shac_oracles::check` against both oracles, and returns one line saying what it verified.
+//!
+//! The list is built here, at the top, from each layer's `check::selfchecks()` (the layer's
+//! oracle adaptors live in that `check` module, beside the code they test). Nothing below this
+//! module imports it: a layer only returns its `Vec<shac_oracles::NamedCheck>`.
 
 use shac_oracles::check::{CheckFailure, DotOptions, DotProductReport};
 use shac_oracles::montecarlo::seeded_rng;
-
-/// Kept so code written against the old path still builds; import `shac_oracles::NamedCheck`.
-pub use shac_oracles::NamedCheck;
+use shac_oracles::NamedCheck;
 
 /// The outcome of one registered check.
 pub struct CheckOutcome {

@@ -20,7 +20,8 @@ pub fn selfchecks() -> Vec<NamedCheck> {
 }
 
 /// K consecutive steps of `task` chained into one vector function for the oracles (not a
-/// training rollout): each step maps [sₜ, aₜ] ↦ [sₜ₊₁, oₜ₊₁, rₜ]; input [s₀, a₀, …, a_{K−1}], output [s₁, o₁, r₀, …, s_K, o_K, r_{K−1}].
+/// training window, which is `train::rollout`): each step maps [sₜ, aₜ] ↦ [sₜ₊₁, oₜ₊₁, rₜ];
+/// input [s₀, a₀, …, a_{K−1}], output [s₁, o₁, r₀, …, s_K, o_K, r_{K−1}].
 pub struct StepChain<'a, K: Task> {
     /// The task.
     pub task: &'a K,

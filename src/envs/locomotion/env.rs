@@ -149,7 +149,7 @@ impl Task for LocomotionEnv {
     fn step_vjp_taped(
         &self,
         tape: &Self::Tape,
-        state: &[f64],
+        _state: &[f64],
         action: &[f64],
         next_state_bar: &[f64],
         obs_bar: &[f64],
