@@ -27,7 +27,7 @@ pub fn registry() -> Vec<NamedCheck> {
         shac_oracles::check::selfchecks,
         crate::spatial::check::selfchecks,
         crate::linalg::check::selfchecks,
-        sim_selfchecks,
+        crate::sim::check::selfchecks,
         crate::nn::check::selfchecks,
         crate::envs::check::selfchecks,
         crate::loss::check::selfchecks,
@@ -35,19 +35,6 @@ pub fn registry() -> Vec<NamedCheck> {
         crate::train::check::selfchecks,
     ];
     layers.iter().flat_map(|layer| layer()).collect()
-}
-
-/// The simulator's checks, stage by stage.
-fn sim_selfchecks() -> Vec<NamedCheck> {
-    [
-        crate::sim::dynamics::selfchecks(),
-        crate::sim::joint::selfchecks(),
-        crate::sim::contact::selfchecks(),
-        crate::sim::integrate::selfchecks(),
-        crate::sim::muscle::selfchecks(),
-        crate::sim::step::selfchecks(),
-    ]
-    .concat()
 }
 
 /// Runs every registered check, `trials` times each on fresh random inputs from `seed`.
