@@ -14,7 +14,7 @@ use pyo3::types::PyDict;
 use rayon::prelude::*;
 use shac::envs::registry::{self, TaskVisitor, TASK_NAMES};
 use shac::envs::scene::Scene;
-use shac::envs::{BatchedEnv, StepOutput, Task};
+use shac::envs::{BatchedEnv, StepCotangents, StepOutput, Task};
 
 use crate::arrays::{matrix, to_matrix, to_vector, Shape};
 use crate::errors::value_error;
@@ -103,7 +103,8 @@ impl<K: Task + 'static> DynEnv for BatchedEnv<K> {
             .zip(next_bar.par_chunks(t.state_dim()))
             .zip(obs_bar.par_chunks(t.obs_dim()))
             .zip(reward_bar.par_iter())
-            .map(|((((s, a), sb), ob), &rb)| t.step_vjp(s, a, sb, ob, rb))
+            // A failed step passes zero cotangents, the rule of the reverse sweep (`StepCotangents::zeros`).
+            .map(|((((s, a), sb), ob), &rb)| t.step_vjp(s, a, sb, ob, rb).unwrap_or_else(|| StepCotangents::zeros(t.state_dim(), t.act_dim())))
             .collect();
         let mut state_bar = Vec::with_capacity(states.len());
         let mut action_bar = Vec::with_capacity(actions.len());
