@@ -137,9 +137,10 @@ def train(
 
 
 def __getattr__(name: str) -> Any:
-    # ``shac.torch`` is imported on first use, so that ``import shac`` needs no PyTorch.
-    if name == "torch":
+    # ``shac.torch`` and ``shac.gym`` are imported on first use, so that ``import shac`` needs
+    # neither PyTorch nor gymnasium.
+    if name in ("torch", "gym"):
         import importlib
 
-        return importlib.import_module(".torch", __name__)
+        return importlib.import_module("." + name, __name__)
     raise AttributeError(f"module 'shac' has no attribute {name!r}")
