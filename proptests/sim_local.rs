@@ -84,6 +84,8 @@ fn four_joint_model(gains: &[f64]) -> Model {
             actuator(10, -g(4)),
         ],
         muscles: vec![],
+        tendons: vec![],
+        medium: Default::default(),
         timestep: None,
         qpos0: vec![0.0; 13],
     }
@@ -240,7 +242,7 @@ proptest! {
             let mut bar = ForwardDynamicsBar::new(&model);
             bar.qfrc.copy_from_slice(yb);
             let d = ForwardDynamics::<f64>::new(&model);
-            shac::sim::passive::passive_forces_vjp(&model, &x[..13], &x[13..24], &d, &mut bar);
+            shac::sim::passive::passive_forces_vjp(&model, &x[..13], &d, &mut bar);
             let mut ctrl_bar = vec![0.0; model.actuators.len()];
             actuator_forces_vjp(&model, yb, &mut ctrl_bar);
             [bar.q, bar.qd, ctrl_bar].concat()

@@ -19,7 +19,7 @@ use super::muscle::{muscle_point_forces, muscle_point_forces_vjp, path_length_an
 use super::state::{check_len, State};
 use super::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
 use crate::scalar::{c, Real};
-use crate::selfcheck::NamedCheck;
+use shac_oracles::NamedCheck;
 
 /// q̈(q, q̇, τ) of a model as one flat function: input (q, q̇, τ), output q̈, with the mass
 /// matrix formed at q. [`ForwardDynamicsFn::vjp`] is its adjoint, [`forward_dynamics_vjp`].
