@@ -242,7 +242,7 @@ proptest! {
             let mut bar = ForwardDynamicsBar::new(&model);
             bar.qfrc.copy_from_slice(yb);
             let d = ForwardDynamics::<f64>::new(&model);
-            shac::sim::passive::passive_forces_vjp(&model, &x[..13], &x[13..24], &d, &mut bar);
+            shac::sim::passive::passive_forces_vjp(&model, &x[..13], &d, &mut bar);
             let mut ctrl_bar = vec![0.0; model.actuators.len()];
             actuator_forces_vjp(&model, yb, &mut ctrl_bar);
             [bar.q, bar.qd, ctrl_bar].concat()

@@ -17,6 +17,7 @@ use std::process::ExitCode;
 use serde::{Deserialize, Serialize};
 
 use super::dynamics::{acceleration_stage, position_stage, velocity_stage, DynamicsError, ForwardDynamics, MassMatrixMode};
+use super::passive::passive_forces;
 use super::mjcf::{load_file_for_dynamics, MjcfError};
 use super::model::{JointType, Model};
 use super::mujoco_coords::{dynamics_to_mujoco, velocity_from_mujoco};
@@ -111,7 +112,7 @@ pub fn dynamics_at(model: &Model, state: &MujocoState, file: &str) -> Result<Dyn
     let mut data = ForwardDynamics::new(model);
     position_stage(model, q, &mut data)?;
     velocity_stage(model, &qd, &mut data)?;
-    super::passive::passive_forces(model, q, &qd, &mut data);
+    passive_forces(model, q, &qd, &mut data);
     acceleration_stage(model, &qd, MassMatrixMode::Refresh, &mut data)?;
     let mj = dynamics_to_mujoco(model, q, &qd, &data.qm, &data.qfrc_bias, &data.qacc, &data.qfrc_passive).map_err(shape)?;
     let finite = |name, v: &[f64]| if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(DynamicsProbeError::NonFiniteOutput(name)) };
