@@ -16,9 +16,10 @@ use std::process::ExitCode;
 
 use serde::{Deserialize, Serialize};
 
-use super::dynamics::{forward_dynamics, DynamicsError, ForwardDynamics, MassMatrixMode};
-use super::joint::joint_forces;
-use super::mjcf::{load_file, MjcfError};
+use super::dynamics::{acceleration_stage, position_stage, velocity_stage, DynamicsError, ForwardDynamics, MassMatrixMode};
+use super::fluid::add_fluid_forces;
+use super::mjcf::{load_file_for_dynamics, MjcfError};
+use super::tendon::add_tendon_forces;
 use super::model::{JointType, Model};
 use super::mujoco_coords::{dynamics_to_mujoco, velocity_from_mujoco};
 use super::state::StateError;
@@ -85,6 +86,8 @@ pub struct DynamicsAnswer {
     pub bias_forces: Vec<f64>,
     /// qacc (nv).
     pub qacc: Vec<f64>,
+    /// `qfrc_passive` (nv): the passive forces in the solve.
+    pub passive_forces: Vec<f64>,
 }
 
 /// The dynamics of `model` at a MuJoCo state (module docs). `file` names the state's source in
@@ -107,24 +110,30 @@ pub fn dynamics_at(model: &Model, state: &MujocoState, file: &str) -> Result<Dyn
     }
     let q = &state.qpos;
     let qd = velocity_from_mujoco(model, q, &state.qvel).map_err(shape)?;
-    let tau = joint_forces(model, q, &qd, &vec![0.0; model.actuators.len()]);
     let mut data = ForwardDynamics::new(model);
-    forward_dynamics(model, q, &qd, &tau, &[], MassMatrixMode::Refresh, &mut data)?;
-    let mj = dynamics_to_mujoco(model, q, &qd, &data.mass_matrix, &data.bias.bias, &data.qdd).map_err(shape)?;
+    position_stage(model, q, &mut data)?;
+    velocity_stage(model, &qd, &mut data)?;
+    super::passive::passive_forces(model, q, &qd, &mut data);
+    add_tendon_forces(model, q, &qd, &mut data.qfrc_passive);
+    add_fluid_forces(model, &data.kinematics, &data.cvel, &mut data.qfrc_passive);
+    acceleration_stage(model, &qd, MassMatrixMode::Refresh, &mut data)?;
+    let mj = dynamics_to_mujoco(model, q, &qd, &data.qm, &data.qfrc_bias, &data.qacc, &data.qfrc_passive).map_err(shape)?;
     let finite = |name, v: &[f64]| if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(DynamicsProbeError::NonFiniteOutput(name)) };
     finite("mass_matrix", mj.mass_matrix.as_slice())?;
     finite("bias_forces", mj.bias_forces.as_slice())?;
     finite("qacc", mj.qacc.as_slice())?;
+    finite("passive_forces", mj.passive_forces.as_slice())?;
     Ok(DynamicsAnswer {
         mass_matrix: mj.mass_matrix.row_iter().map(|r| r.iter().copied().collect()).collect(),
         bias_forces: mj.bias_forces.as_slice().to_vec(),
         qacc: mj.qacc.as_slice().to_vec(),
+        passive_forces: mj.passive_forces.as_slice().to_vec(),
     })
 }
 
 /// Loads both files and returns the answer as JSON.
 pub fn run(model: &Path, state: &Path) -> Result<String, DynamicsProbeError> {
-    let m = load_file(model)?;
+    let m = load_file_for_dynamics(model)?;
     let file = state.display().to_string();
     let text = std::fs::read_to_string(state).map_err(|e| DynamicsProbeError::StateFile { file: file.clone(), reason: e.to_string() })?;
     let parsed: MujocoState = serde_json::from_str(&text).map_err(|e| DynamicsProbeError::StateFile { file: file.clone(), reason: e.to_string() })?;

@@ -10,6 +10,7 @@ pub mod atomic;
 pub mod checkpoint;
 pub mod lock;
 pub mod provenance;
+pub mod audit;
 pub mod presets;
 pub mod critic_fit;
 pub mod phase;

@@ -229,6 +229,8 @@ impl TaskVisitor for Drive<'_> {
                 (trainer, lock)
             }
         };
+        let mut trainer = trainer;
+        trainer.auditor.attach(self.dir, trainer.epoch()).map_err(io_err(self.dir))?;
         drive(trainer, self.dir, self.opts)
     }
 }
