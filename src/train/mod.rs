@@ -8,10 +8,10 @@ pub mod plot;
 
 pub use config::{Algo, ConfigError, TrainConfig};
 pub mod atomic;
-pub mod audit;
 pub mod checkpoint;
 pub mod lock;
 pub mod provenance;
+pub mod audit;
 pub mod presets;
 pub mod critic_fit;
 pub mod phase;
