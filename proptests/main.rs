@@ -11,6 +11,7 @@ mod sim_local;
 mod toys;
 mod nn;
 mod train;
+mod audit;
 mod locomotion;
 mod linalg;
 mod sim_dynamics;
