@@ -330,3 +330,33 @@ fn full_substep_steps_pass_dot_product_test() {
         assert!(hits >= 4, "{}: only {hits}/32 random inputs in contact", task.name());
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// One Hopper and one Ant step with some actions beyond the clip (|a| ∈ [1.1, 2], where the
+    /// environment clips them to ±1): the clipped entries get exactly zero cotangent, and the
+    /// step passes the dot-product test (the direction keeps every action on its side of ±1).
+    #[test]
+    fn clipped_actions_pass_nothing_back(s in seed()) {
+        use rand::RngExt;
+        for task in [Locomotion::Hopper, Locomotion::Ant] {
+            let env = LocomotionEnv::with_substeps(task, PROPERTY_SUBSTEPS).unwrap();
+            let mut rng = seeded_rng(s);
+            let mut x = random_step_input(&env, &mut rng);
+            let (sd, na) = (env.state_dim(), env.act_dim());
+            let clipped: Vec<usize> = (0..na).filter(|j| j % 2 == 0).collect();
+            for &j in &clipped {
+                let m = rng.random_range(1.1..2.0);
+                x[sd + j] = if rng.random::<bool>() { m } else { -m };
+            }
+            let f = Rollout { task: &env, steps: 1 };
+            let yb = standard_normal_vec(&mut rng, f.output_dim());
+            let xbar = f.vjp(&x, &yb);
+            for &j in &clipped {
+                prop_assert_eq!(xbar[sd + j], 0.0, "{:?}: action {} = {} is clipped", task, j, x[sd + j]);
+            }
+            check_step(&env, &x, &mut rng)?;
+        }
+    }
+}

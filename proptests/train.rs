@@ -403,3 +403,154 @@ mod zobg_window {
         }
     }
 }
+
+mod blind_spots {
+    //! Tests aimed at bugs a mutation run planted and the rest of the suite missed: the sign of
+    //! the critic's MSE gradient, the noise layout and the logstd score of the window ZoBG on a
+    //! task with several actions, and the reset cut of the reverse sweep (a metamorphic test,
+    //! beside the dot-product test of `window_gradient`). The actor loss's seed in the trainer
+    //! and the action clip are covered by `audit` (the in-run audit) and by
+    //! `locomotion::clipped_actions_pass_nothing_back`.
+
+    use proptest::prelude::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use shac::envs::locomotion::env::LocomotionEnv;
+    use shac::envs::locomotion::Locomotion;
+    use shac::envs::{BatchedEnv, CartPole, Task};
+    use shac::loss::{LossParams, LossWeights};
+    use shac::nn::{Actor, ActorTape, ActorWorkspace, Adam, AdamConfig, Critic, MlpTape, MlpWorkspace, RunningMeanStd};
+    use shac::train::audit::CriticMinibatch;
+    use shac::train::critic_fit::{fit_critic, minibatch_gradient};
+    use shac::train::estimate::{per_env_losses, zobg_theoretical_samples, WindowStart};
+    use shac::train::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord};
+    use shac_oracles::check::{standard_normal_vec, DotOptions};
+    use shac_oracles::strategies::seed;
+
+    /// A random critic and a dataset of `rows` rows with targets y = 3·sin(Σ o).
+    fn critic_data(s: u64, rows: usize) -> (Critic, Vec<f64>, Vec<f64>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(s);
+        let critic = Critic::new(4, &[8, 8], &mut rng).unwrap();
+        let inputs = standard_normal_vec(&mut rng, rows * 4);
+        let targets = inputs.chunks(4).map(|o| 3.0 * o.iter().sum::<f64>().sin()).collect();
+        (critic, inputs, targets)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// The critic fit's minibatch gradient against dual numbers and finite differences
+        /// (the check the in-run audit makes), on random critics and data.
+        #[test]
+        fn critic_minibatch_gradient_dot_product(s in seed()) {
+            let (critic, inputs, targets) = critic_data(s, 24);
+            let mut rng = ChaCha8Rng::seed_from_u64(s ^ 7);
+            let m = CriticMinibatch::first_of_fit(&critic, &inputs, &targets, 3, &mut rng);
+            prop_assert_eq!(m.targets.len(), 8);
+            let check = m.check(&DotOptions::default());
+            prop_assert!(check.is_ok(), "{:?}", check);
+        }
+    }
+
+    /// The critic fit descends: 20 passes of 4 minibatches at a small learning rate lower the
+    /// dataset's MSE on every seed tried (with the gradient's sign flipped it rises).
+    #[test]
+    fn critic_fit_lowers_the_loss() {
+        for s in 0..8 {
+            let (mut critic, inputs, targets) = critic_data(s, 64);
+            let mse = |c: &Critic| {
+                let mut g = vec![0.0; c.num_params()];
+                minibatch_gradient(c, &inputs, &targets, &mut g, &mut MlpTape::new(), &mut MlpWorkspace::new())
+            };
+            let before = mse(&critic);
+            let mut opt = Adam::new(critic.num_params(), AdamConfig { lr: 1e-3, ..AdamConfig::default() });
+            fit_critic(&mut critic, &mut opt, &inputs, &targets, 20, 4, 1.0).unwrap();
+            let after = mse(&critic);
+            assert!(after < 0.95 * before, "seed {s}: MSE {before} -> {after}");
+        }
+    }
+
+    /// Suh's window ZoBG on Hopper (3 actions, 3 environments, h = 3) is, sample by sample,
+    /// its definition: for environment i, with ΔFᵢ = Fᵢ(ε) − Fᵢ(0) and εₜ its own noise
+    /// (row i of each step's N × act_dim noise),
+    /// - mean-network coordinates: ΔFᵢ Σₜ D_θμ(sₜⁱ)ᵀ (εₜ/σ) (w/σ² with w = σ ⊙ ε);
+    /// - logstd_j: ΔFᵢ Σₜ (ε²ₜⱼ − 1), the score ∂/∂log σⱼ of log N(w; 0, σ²).
+    ///
+    /// Exact up to summation order (1e-12 relative to the sample's ℓ1 norm).
+    #[test]
+    fn zobg_samples_follow_their_definition_with_several_actions() {
+        let task = LocomotionEnv::new(Locomotion::Hopper).unwrap();
+        let (n, h, ad) = (3, 3, task.act_dim());
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut actor = Actor::new(task.obs_dim(), &[8], ad, &mut rng).unwrap();
+        let off = actor.logstd_offset();
+        // Distinct σ per action dimension, so a mixed-up layout cannot agree by symmetry.
+        actor.params_mut()[off..].copy_from_slice(&[-0.7, -1.0, -1.3]);
+        let critic = Critic::new(task.obs_dim(), &[8], &mut rng).unwrap();
+        let mut env = BatchedEnv::new(task, n, 2, true);
+        let start = env.snapshot();
+        let rms = RunningMeanStd::new(actor.obs_dim());
+        let params = LossParams::new(0.99, 0.95, LossWeights::blend(1.0)).unwrap();
+        let mut rec = WindowRecord::default();
+        rollout(&mut env, &actor, &critic, &mut rms.clone(), &mut rng, h, true, &mut rec, |_, _| {});
+        let mut from = WindowStart { env: &mut env, start: &start, obs_rms: &rms, target_critic: &critic, horizon: h, params: &params };
+        let samples = zobg_theoretical_samples(&mut from, &actor, &rec).unwrap();
+        env.restore(&start).unwrap();
+        let mut base = WindowRecord::default();
+        rollout(&mut env, &actor, &critic, &mut rms.clone(), &mut ChaCha8Rng::seed_from_u64(0), h, false, &mut base, |_, _| {});
+        let (noisy, baseline) = (per_env_losses(&rec, &params), per_env_losses(&base, &params));
+        let sigma: Vec<f64> = actor.logstd().iter().map(|l| l.exp()).collect();
+        let od = actor.obs_dim();
+        for i in 0..n {
+            let df = noisy[i] - baseline[i];
+            let eps = |t: usize, j: usize| rec.actor_tapes[t].noise().unwrap()[i * ad + j];
+            let mut expected = vec![0.0; actor.num_params()];
+            let (mut tape, mut ws) = (ActorTape::new(), ActorWorkspace::new());
+            for t in 0..h {
+                actor.forward(&rec.norm_obs[t][i * od..(i + 1) * od], None, &mut tape);
+                let c: Vec<f64> = (0..ad).map(|j| df * eps(t, j) / sigma[j]).collect();
+                actor.vjp_pre_tanh(&tape, &c, None, &mut expected, &mut ws);
+            }
+            for j in 0..ad {
+                expected[off + j] = df * (0..h).map(|t| eps(t, j).powi(2) - 1.0).sum::<f64>();
+            }
+            let l1: f64 = expected.iter().map(|g| g.abs()).sum();
+            assert!(df != 0.0 && l1 > 0.0);
+            for (k, (a, b)) in samples[i].iter().zip(&expected).enumerate() {
+                assert!((a - b).abs() <= 1e-12 * l1, "env {i}, coordinate {k}: {a} vs {b}");
+            }
+        }
+    }
+
+    /// The reset cut, metamorphically: environment 0 times out after step 2 of a 6-step
+    /// CartPole window, so its steps 3–5 start from a fresh state drawn from its own stream.
+    /// Two windows that differ only in the state before the reset share those steps; the
+    /// gradient of the loss terms of steps 3–5 alone must then be the same bit for bit (it
+    /// cannot reach back across the reset), and non-zero.
+    #[test]
+    fn nothing_flows_back_across_a_reset() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        let actor = Actor::new(5, &[8], 1, &mut rng).unwrap();
+        let critic = Critic::new(5, &[8], &mut rng).unwrap();
+        let (n, h, t0) = (1, 6, 2);
+        let grad_after_reset = |first_state: [f64; 4]| {
+            let mut env = BatchedEnv::new(CartPole, n, 3, true);
+            let mut snap = env.snapshot();
+            snap.progress = vec![CartPole.episode_length() - t0 - 1];
+            snap.states.copy_from_slice(&first_state);
+            env.restore(&snap).unwrap();
+            let mut rec = WindowRecord::taped();
+            rollout(&mut env, &actor, &critic, &mut RunningMeanStd::new(5), &mut ChaCha8Rng::seed_from_u64(1), h, true, &mut rec, |_, _| {});
+            assert!(rec.done[t0][0] && rec.truncated[t0] && !rec.done.iter().enumerate().any(|(t, d)| t != t0 && d[0]));
+            let d_rewards: Vec<f64> = (0..h).map(|t| if t > t0 { 1.0 + t as f64 } else { 0.0 }).collect();
+            let d_values: Vec<f64> = (0..h).map(|t| if t > t0 { 0.5 } else { 0.0 }).collect();
+            let mut grad = vec![0.0; actor.num_params()];
+            reverse_sweep(&CartPole, &actor, &critic, &rec, &d_rewards, &d_values, &mut grad, None, &mut SweepWorkspace::default());
+            (rec.rewards[t0 + 1..].to_vec(), grad)
+        };
+        let (a, b) = (grad_after_reset([0.1, -0.2, 0.05, 0.3]), grad_after_reset([-0.4, 0.6, -0.1, -0.8]));
+        assert_eq!(a.0, b.0, "the steps after the reset are the same");
+        assert!(a.1.iter().any(|g| *g != 0.0));
+        assert_eq!(a.1, b.1);
+    }
+}
