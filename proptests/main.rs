@@ -19,6 +19,7 @@
 //! | `loss` | L₀, L_λ, the blend, the TD(λ) targets |
 //! | `estimators`, `toys` | the gradient estimators and their toy problems |
 //! | `train` | configuration, metrics, plots, the SHAC window and the estimators in it |
+//! | `audit` | the in-run gradient audit: a planted wrong adjoint is caught and replayed, audits pass on every task, leave training unchanged |
 //! | `runs` | run folders: the lock, hashed and validated checkpoints, interrupts, configs completed from presets |
 //! | `probe` | `shac probe` end to end through the binary |
 //!
@@ -50,6 +51,7 @@ mod estimators;
 mod toys;
 
 mod train;
+mod audit;
 mod runs;
 
 mod probe;
