@@ -10,6 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::optim::check_entries;
 use super::NnError;
 use crate::scalar::{c, Real};
 
@@ -97,7 +98,21 @@ impl RunningMeanStd {
         self.count
     }
 
+    /// Checks loaded statistics against the observation width `dim`: mean and var of length
+    /// `dim`, the mean finite, the variance finite and ≥ 0 (the count is checked on load). A
+    /// typed error instead of the shape assertions of [`RunningMeanStd::normalize`].
+    pub fn check(&self, dim: usize) -> Result<(), NnError> {
+        for (what, x) in [("mean", &self.mean), ("var", &self.var)] {
+            if x.len() != dim {
+                return Err(NnError::StateLength { what, expected: dim, found: x.len() });
+            }
+        }
+        check_entries("mean", &self.mean, false)?;
+        check_entries("var", &self.var, true)
+    }
+
     /// Merges a batch (B×dim, row-major, B ≥ 1) with Chan's parallel update.
+    #[track_caller]
     pub fn update(&mut self, batch: &[f64]) {
         let dim = self.dim();
         assert!(
@@ -135,6 +150,7 @@ impl RunningMeanStd {
     }
 
     /// y = (x − μ)/√(σ² + 1e-5) for a batch (B×dim), generic over the scalar (oracles' path).
+    #[track_caller]
     pub fn normalize_generic<T: Real>(&self, x: &[T]) -> Vec<T> {
         let dim = self.dim();
         assert_eq!(
@@ -149,6 +165,7 @@ impl RunningMeanStd {
     }
 
     /// The same on `f64`, into `out` (B×dim) without allocating.
+    #[track_caller]
     pub fn normalize(&self, x: &[f64], out: &mut [f64]) {
         let dim = self.dim();
         assert!(
@@ -161,6 +178,7 @@ impl RunningMeanStd {
     }
 
     /// The adjoint of [`RunningMeanStd::normalize`] at frozen statistics: x̄ = ȳ/√(σ² + 1e-5).
+    #[track_caller]
     pub fn normalize_vjp(&self, y_bar: &[f64], x_bar: &mut [f64]) {
         let dim = self.dim();
         assert!(

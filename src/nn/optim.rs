@@ -109,7 +109,26 @@ impl Adam {
         self.m.is_empty()
     }
 
+    /// The moments (m, v).
+    pub fn moments(&self) -> (&[f64], &[f64]) {
+        (&self.m, &self.v)
+    }
+
+    /// Checks a loaded optimiser against the network it drives: m and v of length `n`, every
+    /// m finite, every v finite and ≥ 0 (v is an average of squares). A typed error instead of
+    /// the length assertion in [`Adam::step`].
+    pub fn check(&self, n: usize) -> Result<(), NnError> {
+        for (what, x) in [("m", &self.m), ("v", &self.v)] {
+            if x.len() != n {
+                return Err(NnError::StateLength { what, expected: n, found: x.len() });
+            }
+        }
+        check_entries("m", &self.m, false)?;
+        check_entries("v", &self.v, true)
+    }
+
     /// One update of `params` with gradient `grad` (both of length [`Adam::len`]).
+    #[track_caller]
     pub fn step(&mut self, params: &mut [f64], grad: &[f64]) {
         assert_eq!(
             params.len(),
@@ -139,6 +158,22 @@ impl Adam {
     }
 }
 
+/// The first entry of `x` that is not finite (or, with `non_negative`, is negative), as an
+/// error naming `what`.
+pub(crate) fn check_entries(what: &'static str, x: &[f64], non_negative: bool) -> Result<(), NnError> {
+    for (index, &value) in x.iter().enumerate() {
+        let reason = if !value.is_finite() {
+            "not finite"
+        } else if non_negative && value < 0.0 {
+            "negative"
+        } else {
+            continue;
+        };
+        return Err(NnError::BadEntry { what, index, value, reason });
+    }
+    Ok(())
+}
+
 /// Global-norm clipping as `clip_grad_norm_`: n = ‖g‖₂; if n > max_norm, g ← g·max_norm/(n + 1e-6).
 /// Returns the norm BEFORE clipping. A NaN or infinite norm (including overflow of Σg²) is
 /// returned as [`NnError::NonFiniteGradient`] and `grad` is left untouched.
@@ -158,7 +193,8 @@ pub fn clip_grad_norm(grad: &mut [f64], max_norm: f64) -> Result<f64, NnError> {
 
 /// Polyak averaging of a target network (SHAC's target critic, once per epoch):
 /// θ_targ ← α·θ_targ + (1 − α)·θ, with α = `target_critic_alpha` (0.2, or 0.995 for the
-/// humanoids; shac-reference.md §1.1 step 6).
+/// humanoids; DiffRL's `SHAC.train` and `examples/cfg/shac/*.yaml`).
+#[track_caller]
 pub fn polyak_update(target: &mut [f64], source: &[f64], alpha: f64) {
     assert_eq!(target.len(), source.len(), "polyak_update: length mismatch");
     for (t, s) in target.iter_mut().zip(source) {

@@ -1,13 +1,15 @@
 //! The passive stage of a substep (MuJoCo's `mj_passive`, engine_passive.c): every passive
 //! generalised force, summed into `ForwardDynamics::qfrc_passive`.
 //!
-//! Terms today:
+//! Terms, in MuJoCo's order:
 //! - joint springs toward a target, viscous damping and limit penalties
 //!   ([`add_joint_forces`], `sim::joint`);
-//! - fixed-tendon spring-dampers ([`add_tendon_forces`], `sim::tendon`);
-//! - fluid forces, MuJoCo's inertia-box model ([`add_fluid_forces`], `sim::fluid`).
+//! - fixed-tendon spring-dampers ([`add_tendon_forces`], `sim::tendon`; none unless the model
+//!   file has `<tendon>`);
+//! - fluid forces of the inertia-box model ([`add_fluid_forces`], `sim::fluid`; none unless the
+//!   model's medium is active).
 //!
-//! **Adding a term** (tendons, fluid forces, joint springs with a reference position): write
+//! **Adding a term**: write
 //! its forward as `add_…(model, …, &mut data.qfrc_passive)` reading any of the position and
 //! velocity stages' fields (`data.kinematics`, `data.cvel`), call it in [`passive_forces`], and
 //! its adjoint in [`passive_forces_vjp`], which reads τ̄ = `bar.qfrc` and **adds** into `bar.q`,
@@ -36,7 +38,7 @@ pub fn passive_forces<T: Real>(model: &Model, q: &[T], qd: &[T], data: &mut Forw
 /// Adjoint of [`passive_forces`]: with τ̄ = `bar.qfrc` (the cotangent of `qfrc_passive`, set by
 /// the acceleration stage's adjoint), adds every term's cotangents into `bar` (module docs).
 /// `data` is the forward's.
-pub fn passive_forces_vjp(model: &Model, q: &[f64], _qd: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
+pub fn passive_forces_vjp(model: &Model, q: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
     let ForwardDynamicsBar { qfrc, q: q_bar, qd: qd_bar, kinematics, cvel, .. } = bar;
     add_joint_forces_vjp(model, q, qfrc, q_bar, qd_bar);
     add_tendon_forces_vjp(model, q, qfrc, q_bar, qd_bar);

@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::linalg::cholesky::CholeskyError;
 use super::dynamics::{acceleration_stage, position_stage, velocity_stage, DynamicsError, ForwardDynamics, MassMatrixMode};
+use super::passive::passive_forces;
 use super::mjcf::{load_file_for_dynamics, MjcfError};
 use super::model::{JointType, Model};
 use super::mujoco_coords::{dynamics_to_mujoco, velocity_from_mujoco};
@@ -125,7 +126,7 @@ pub fn dynamics_at(model: &Model, state: &MujocoState, file: &str) -> Result<Dyn
     let mut data = ForwardDynamics::new(model);
     position_stage(model, q, &mut data)?;
     velocity_stage(model, &qd, &mut data)?;
-    super::passive::passive_forces(model, q, &qd, &mut data);
+    passive_forces(model, q, &qd, &mut data);
     acceleration_stage(model, &qd, MassMatrixMode::Refresh, &mut data).map_err(|e| match e {
         DynamicsError::MassMatrix(CholeskyError::NonPositivePivot { index, value }) => {
             let link = model.links.iter().find(|l| (l.joint.v_start..l.joint.v_start + l.joint.kind.nv()).contains(&index));
