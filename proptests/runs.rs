@@ -41,6 +41,13 @@ fn tiny(epochs: usize, extra: &[&str]) -> TrainConfig {
     TrainConfig::from_toml(preset("cartpole", Algo::Shac).unwrap(), Path::new("tiny"), &o).unwrap()
 }
 
+/// A finished tiny run of `epochs` epochs in a fresh temporary folder `name`.
+fn tiny_run(name: &str, epochs: usize) -> PathBuf {
+    let dir = temp(name);
+    run::train(tiny(epochs, &[]), &dir, &TrainOptions::default()).unwrap();
+    dir
+}
+
 /// The metrics rows without the wall-time column.
 fn rows(dir: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
@@ -63,8 +70,7 @@ mod integrity {
     fn real() -> &'static (Vec<u8>, Value) {
         static REAL: OnceLock<(Vec<u8>, Value)> = OnceLock::new();
         REAL.get_or_init(|| {
-            let dir = temp("integrity");
-            run::train(tiny(3, &[]), &dir, &TrainOptions::default()).unwrap();
+            let dir = tiny_run("integrity", 3);
             let bytes = std::fs::read(dir.join(checkpoint::FILE_NAME)).unwrap();
             let state = serde_json::to_value(checkpoint::load_verified(&dir.join(checkpoint::FILE_NAME)).unwrap().state).unwrap();
             std::fs::remove_dir_all(dir).unwrap();
@@ -213,8 +219,8 @@ mod saving {
     /// for byte, and the error names the field.
     #[test]
     fn a_non_finite_state_is_not_saved() {
-        let dir = temp("nonfinite");
-        let state = run::train(tiny(2, &[]), &dir, &TrainOptions::default()).unwrap();
+        let dir = tiny_run("nonfinite", 2);
+        let state = run::load_checkpoint(&dir).unwrap();
         let path = dir.join(checkpoint::FILE_NAME);
         let before = std::fs::read(&path).unwrap();
         let mut bad = state.clone();
@@ -381,8 +387,7 @@ mod tampering {
     /// render refuse with a message that names the file.
     #[test]
     fn resume_eval_render_refuse_a_tampered_run() {
-        let dir = temp("tamper");
-        run::train(tiny(2, &[]), &dir, &TrainOptions::default()).unwrap();
+        let dir = tiny_run("tamper", 2);
         let d = dir.to_str().unwrap();
         let ck = dir.join(checkpoint::FILE_NAME);
         let good = std::fs::read(&ck).unwrap();
@@ -475,8 +480,7 @@ mod messages {
     /// Each message names what is wrong and what to do, in a sentence, never Rust's Debug text.
     #[test]
     fn command_line_messages_are_sentences() {
-        let dir = temp("msgs");
-        run::train(tiny(1, &[]), &dir, &TrainOptions::default()).unwrap();
+        let dir = tiny_run("msgs", 1);
         let d = dir.to_str().unwrap();
         let cases: [(Vec<&str>, &str); 6] = [
             (vec!["plot", d, "--out", d], "is a folder; give a file name ending in .png"),
@@ -494,5 +498,18 @@ mod messages {
             assert!(!msg.contains("Os {") && !msg.contains("ImageError") && !msg.contains("config key"), "{args:?}: {msg}");
         }
         std::fs::remove_dir_all(dir).unwrap();
+    }
+}
+
+mod mjcf_messages {
+    /// An MJCF axis whose length overflows is reported as such (not as "zero length"), with
+    /// what to write instead; a zero axis still reads "zero length".
+    #[test]
+    fn an_overflowing_axis_is_named_as_such() {
+        let xml = |axis: &str| format!(r#"<mujoco><worldbody><body name="b"><joint name="j" type="hinge" axis="{axis}"/><geom type="sphere" size="0.1" mass="1"/></body></worldbody></mujoco>"#);
+        let err = shac::sim::mjcf::load_str(&xml("1e200 1e200 0"), "big.xml").unwrap_err().to_string();
+        assert!(err.contains("overflows") && !err.contains("zero length") && err.contains("big.xml"), "{err}");
+        let err = shac::sim::mjcf::load_str(&xml("0 0 0"), "zero.xml").unwrap_err().to_string();
+        assert!(err.contains("zero length") && err.contains("0 0 1"), "{err}");
     }
 }

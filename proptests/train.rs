@@ -229,6 +229,7 @@ mod runs {
         assert!(err.contains("learner.actor.params[0]"), "{err}");
         let ls = state.learner.actor.logstd_offset();
         state.learner.actor.params_mut()[..ls].fill(1e308);
+        state.learner.config.audit_every = 0; // this test is about the trainer's own check
         let mut t = Trainer::from_state(CartPole, state.clone()).unwrap();
         let err = t.run_epoch().unwrap_err();
         assert!(matches!(err, shac::train::TrainError::GradientExplosion { epoch: 0, .. }), "{err}");

@@ -51,7 +51,7 @@ fn run_error(e: RunError) -> PyErr {
         RunError::Config(c) => config_error(c),
         RunError::Io { ref source, .. } if source.kind() == ErrorKind::NotFound => file_not_found(e.to_string()),
         RunError::Io { .. } => PyOSError::new_err(e.to_string()),
-        RunError::Exists(_) => PyFileExistsError::new_err(e.to_string()),
+        RunError::Exists(_) | RunError::NotEmpty(_) => PyFileExistsError::new_err(e.to_string()),
         other => TrainingError::new_err(other.to_string()),
     }
 }
@@ -77,7 +77,7 @@ pub fn train(
     all.extend(seed.map(|s| format!("seed={s}")));
     all.extend(epochs.map(|e| format!("epochs={e}")));
     let cfg = resolve(env, algo, config.as_deref(), &all)?;
-    let opts = TrainOptions { stop_after, progress };
+    let opts = TrainOptions { stop_after, progress, ..TrainOptions::default() };
     let state = py.detach(|| run::train(cfg, &out, &opts)).map_err(run_error)?;
     Ok(state.metrics.last().map(|row| serde_json::to_string(row).expect("a metrics row serialises")))
 }

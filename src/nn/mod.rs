@@ -1,5 +1,6 @@
 //! The learning parts: layers, SHAC's actor and critic, Adam, clipping, the LR schedule and the
-//! observation normaliser (spec: `shac-reference.md` §1.2, §1.5).
+//! observation normaliser (Xu et al. 2022, SHAC, §3 and Appendix B; DiffRL's `models/actor.py`,
+//! `models/critic.py`, `utils/running_mean_std.py`).
 //!
 //! | module | what it holds |
 //! |---|---|

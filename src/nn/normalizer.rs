@@ -10,7 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::optim::check_entries;
+use super::optim::check_state_vectors;
 use super::NnError;
 use crate::scalar::{c, Real};
 
@@ -102,13 +102,7 @@ impl RunningMeanStd {
     /// `dim`, the mean finite, the variance finite and ≥ 0 (the count is checked on load). A
     /// typed error instead of the shape assertions of [`RunningMeanStd::normalize`].
     pub fn check(&self, dim: usize) -> Result<(), NnError> {
-        for (what, x) in [("mean", &self.mean), ("var", &self.var)] {
-            if x.len() != dim {
-                return Err(NnError::StateLength { what, expected: dim, found: x.len() });
-            }
-        }
-        check_entries("mean", &self.mean, false)?;
-        check_entries("var", &self.var, true)
+        check_state_vectors(dim, ("mean", &self.mean), ("var", &self.var))
     }
 
     /// Merges a batch (B×dim, row-major, B ≥ 1) with Chan's parallel update.

@@ -118,13 +118,7 @@ impl Adam {
     /// m finite, every v finite and ≥ 0 (v is an average of squares). A typed error instead of
     /// the length assertion in [`Adam::step`].
     pub fn check(&self, n: usize) -> Result<(), NnError> {
-        for (what, x) in [("m", &self.m), ("v", &self.v)] {
-            if x.len() != n {
-                return Err(NnError::StateLength { what, expected: n, found: x.len() });
-            }
-        }
-        check_entries("m", &self.m, false)?;
-        check_entries("v", &self.v, true)
+        check_state_vectors(n, ("m", &self.m), ("v", &self.v))
     }
 
     /// One update of `params` with gradient `grad` (both of length [`Adam::len`]).
@@ -157,18 +151,26 @@ impl Adam {
     }
 }
 
-/// The first entry of `x` that is not finite (or, with `non_negative`, is negative), as an
-/// error naming `what`.
-pub(crate) fn check_entries(what: &'static str, x: &[f64], non_negative: bool) -> Result<(), NnError> {
-    for (index, &value) in x.iter().enumerate() {
-        let reason = if !value.is_finite() {
-            "not finite"
-        } else if non_negative && value < 0.0 {
-            "negative"
-        } else {
-            continue;
-        };
-        return Err(NnError::BadEntry { what, index, value, reason });
+/// Checks a pair of loaded state vectors of one network: both of length `n`, every entry of
+/// `signed` finite, every entry of `squares` (an average of squares) finite and ≥ 0. The error
+/// names the vector and, for a bad entry, its index and value.
+pub(crate) fn check_state_vectors(n: usize, signed: (&'static str, &[f64]), squares: (&'static str, &[f64])) -> Result<(), NnError> {
+    for (what, x) in [signed, squares] {
+        if x.len() != n {
+            return Err(NnError::StateLength { what, expected: n, found: x.len() });
+        }
+    }
+    for ((what, x), non_negative) in [(signed, false), (squares, true)] {
+        for (index, &value) in x.iter().enumerate() {
+            let reason = if !value.is_finite() {
+                "not finite"
+            } else if non_negative && value < 0.0 {
+                "negative"
+            } else {
+                continue;
+            };
+            return Err(NnError::BadEntry { what, index, value, reason });
+        }
     }
     Ok(())
 }
@@ -192,7 +194,7 @@ pub fn clip_grad_norm(grad: &mut [f64], max_norm: f64) -> Result<f64, NnError> {
 
 /// Polyak averaging of a target network (SHAC's target critic, once per epoch):
 /// θ_targ ← α·θ_targ + (1 − α)·θ, with α = `target_critic_alpha` (0.2, or 0.995 for the
-/// humanoids; shac-reference.md §1.1 step 6).
+/// humanoids; DiffRL's `algorithms/shac.py`, the target-critic update after the critic fit).
 pub fn polyak_update(target: &mut [f64], source: &[f64], alpha: f64) {
     assert_eq!(target.len(), source.len(), "polyak_update: length mismatch");
     for (t, s) in target.iter_mut().zip(source) {

@@ -107,7 +107,11 @@ pub(super) fn parse_joint<'a>(
             MjcfErrorKind::BadOrientation {
                 attribute: "axis".into(),
                 value: raw.value.into(),
-                reason: "the joint axis has zero length".into(),
+                reason: if axis.norm().is_finite() {
+                    "the joint axis has zero length; give a nonzero direction, e.g. \"0 0 1\"".into()
+                } else {
+                    "the joint axis's length overflows a double; give the direction at a moderate scale, e.g. \"1 1 0\"".into()
+                },
             },
         ));
     }
