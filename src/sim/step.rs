@@ -6,7 +6,8 @@
 //! 1. position stage: link poses X_i(q), motion subspaces S, world inertias I_i
 //!    (`dynamics::position_stage`);
 //! 2. velocity stage: link twists v_i(q, q̇) → `cvel` (`dynamics::velocity_stage`);
-//! 3. passive stage: joint springs, damping, limits → `qfrc_passive` (`passive::passive_forces`);
+//! 3. passive stage: joint springs, damping, limits, tendons, fluid → `qfrc_passive`
+//!    (`passive::passive_forces`);
 //! 4. external wrenches → `cfrc_ext`: ground contact at every
 //!    [`ContactPoint`](super::model::ContactPoint) (`contact::contact_wrenches`) and muscle
 //!    forces at every via point (`muscle::muscle_wrenches`), world frame about the world origin;
@@ -327,7 +328,7 @@ impl<M: MuscleModel> Simulator<M> {
         integrate_joints_vjp(m, &state.q, &state.qd, &data.qacc, self.config.substep_dt(), (&state_bar.q, &state_bar.qd), bar);
         acceleration_stage_vjp(m, &state.qd, data, mode, bar).map_err(at)?;
         actuator_forces_vjp(m, &bar.qfrc, &mut inputs_bar.ctrl);
-        passive_forces_vjp(m, &state.q, &state.qd, data, bar);
+        passive_forces_vjp(m, &state.q, data, bar);
         contact_wrenches_vjp(m, data, bar);
         muscle_wrenches_vjp(m, &self.muscles, &inputs.activations, data, bar, &mut inputs_bar.activations);
         velocity_stage_vjp(m, &state.qd, data, bar).map_err(at)?;

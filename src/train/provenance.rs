@@ -22,8 +22,8 @@ use super::atomic::write_atomic;
 use super::checkpoint::{config_text, sha256_hex};
 use super::config::TrainConfig;
 use super::metrics::EpochMetrics;
-use crate::envs::locomotion::Locomotion;
-use crate::sim::mass::BuiltinMass;
+use crate::envs::registry::TaskKind;
+use crate::sim::mass_format::BuiltinMass;
 
 /// The file's name in a run folder.
 pub const FILE_NAME: &str = "provenance.json";
@@ -158,7 +158,7 @@ fn now() -> String {
 /// The model files the task of `config` loads, with their hashes.
 pub fn model_files(config: &TrainConfig) -> Result<Vec<ModelFile>, ProvenanceError> {
     let file = |name: String, bytes: &[u8]| ModelFile { name, sha256: sha256_hex(bytes) };
-    if let Some(task) = Locomotion::from_name(&config.env) {
+    if let Some(TaskKind::Locomotion(task)) = TaskKind::from_name(&config.env) {
         let m = task.builtin();
         return Ok(vec![file(format!("models/{}", m.file_name()), m.xml().as_bytes())]);
     }
