@@ -118,13 +118,7 @@ impl Adam {
     /// m finite, every v finite and ≥ 0 (v is an average of squares). A typed error instead of
     /// the length assertion in [`Adam::step`].
     pub fn check(&self, n: usize) -> Result<(), NnError> {
-        for (what, x) in [("m", &self.m), ("v", &self.v)] {
-            if x.len() != n {
-                return Err(NnError::StateLength { what, expected: n, found: x.len() });
-            }
-        }
-        check_entries("m", &self.m, false)?;
-        check_entries("v", &self.v, true)
+        check_state_vectors(n, ("m", &self.m), ("v", &self.v))
     }
 
     /// One update of `params` with gradient `grad` (both of length [`Adam::len`]).
@@ -158,18 +152,26 @@ impl Adam {
     }
 }
 
-/// The first entry of `x` that is not finite (or, with `non_negative`, is negative), as an
-/// error naming `what`.
-pub(crate) fn check_entries(what: &'static str, x: &[f64], non_negative: bool) -> Result<(), NnError> {
-    for (index, &value) in x.iter().enumerate() {
-        let reason = if !value.is_finite() {
-            "not finite"
-        } else if non_negative && value < 0.0 {
-            "negative"
-        } else {
-            continue;
-        };
-        return Err(NnError::BadEntry { what, index, value, reason });
+/// Checks a pair of loaded state vectors of one network: both of length `n`, every entry of
+/// `signed` finite, every entry of `squares` (an average of squares) finite and ≥ 0. The error
+/// names the vector and, for a bad entry, its index and value.
+pub(crate) fn check_state_vectors(n: usize, signed: (&'static str, &[f64]), squares: (&'static str, &[f64])) -> Result<(), NnError> {
+    for (what, x) in [signed, squares] {
+        if x.len() != n {
+            return Err(NnError::StateLength { what, expected: n, found: x.len() });
+        }
+    }
+    for ((what, x), non_negative) in [(signed, false), (squares, true)] {
+        for (index, &value) in x.iter().enumerate() {
+            let reason = if !value.is_finite() {
+                "not finite"
+            } else if non_negative && value < 0.0 {
+                "negative"
+            } else {
+                continue;
+            };
+            return Err(NnError::BadEntry { what, index, value, reason });
+        }
     }
     Ok(())
 }
