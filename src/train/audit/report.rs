@@ -157,7 +157,7 @@ pub fn audit_run(dir: &Path) -> RunAudit {
             None
         }
     };
-    checks.push(check("config", integrity::config(dir, state.as_ref().map(|s| &s.config))));
+    checks.push(check("config", integrity::config(dir, state.as_ref().map(|s| &s.learner.config))));
     checks.push(check("provenance", integrity::provenance(dir)));
     let rows = metrics_rows(dir);
     checks.push(check("metrics", rows.as_ref().map_err(Clone::clone).and_then(|r| check_metrics(r, state.as_ref().map(|s| &s.metrics[..])))));
@@ -166,7 +166,7 @@ pub fn audit_run(dir: &Path) -> RunAudit {
     let recs = records.clone().unwrap_or_default();
     let audits = match (&records, &state) {
         (Err(e), _) => Err(e.clone()),
-        (Ok(r), Some(s)) => check_records(r, s.config.audit_every, s.config.epochs, &rows),
+        (Ok(r), Some(s)) => check_records(r, s.learner.config.audit_every, s.learner.config.epochs, &rows),
         (Ok(_), None) => Err("cannot tell which epochs were due without the checkpoint".into()),
     };
     checks.push(check("audit records", audits));
@@ -183,8 +183,8 @@ pub fn audit_run(dir: &Path) -> RunAudit {
     let passed = checks.iter().all(|c| c.ok) && failures.is_empty();
     let audit = RunAudit {
         run: dir.to_path_buf(),
-        task: state.as_ref().map(|s| s.config.env.clone()),
-        algo: state.as_ref().map(|s| s.config.algo.name().to_string()),
+        task: state.as_ref().map(|s| s.learner.config.env.clone()),
+        algo: state.as_ref().map(|s| s.learner.config.algo.name().to_string()),
         epochs: rows.len(),
         audits: recs.len(),
         worst_rel_err_dual: worst(&recs, |r| r.rel_err_dual),
