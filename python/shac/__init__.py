@@ -97,8 +97,8 @@ def _check_count(name: str, value: Any, minimum: int = 1) -> None:
 
 
 def train(
-    env: str = "cartpole",
-    algo: str = "shac",
+    env: Optional[str] = None,
+    algo: Optional[str] = None,
     seed: Optional[int] = None,
     epochs: Optional[int] = None,
     out: "str | os.PathLike[str]" = "runs/run",
@@ -106,12 +106,15 @@ def train(
     config: "str | os.PathLike[str] | None" = None,
     progress: bool = True,
     stop_after: Optional[int] = None,
+    force: bool = False,
     **overrides: Any,
 ) -> Optional[Dict[str, Any]]:
     """Trains a policy as ``shac train --env ENV --algo ALGO --seed S --epochs E --out OUT
-    [--set key=value ...]`` does: the shipped config (or the file ``config``), a progress bar,
+    [--set key=value ...]`` does: the shipped preset of ``env`` × ``algo`` (default cartpole ×
+    shac; or the file ``config``, without ``env`` and ``algo``), a progress bar,
     the run folder ``out`` with ``config.toml``, ``metrics.csv``, ``log.jsonl``,
     ``checkpoint.json`` and ``learning_curve.png``. Resume it with ``shac train --resume OUT``.
+    ``force=True`` trains into a non-empty folder (never one holding a run), as ``--force``.
 
     Returns the last epoch's metrics row as a dict (the columns of ``metrics.csv``:
     ``epoch``, ``env_steps``, ``wall_seconds``, ``episode_reward``, ``actor_loss``, ...), or
@@ -132,6 +135,7 @@ def train(
         config=None if config is None else os.fspath(config),
         progress=progress,
         stop_after=stop_after,
+        force=force,
     )
     return None if row is None else json.loads(row)
 
