@@ -88,13 +88,17 @@ enum Command {
         #[arg(long, default_value = "episode reward")]
         title: String,
     },
-    /// Draw one episode of a run's deterministic policy as an animated GIF (side view).
+    /// Draw episodes of a run's deterministic policy: `--out walk.html`, a self-contained
+    /// interactive 3-D viewer (opens offline in any browser); `--out walk.gif`, the side view.
     Render {
         /// The run folder.
         run: PathBuf,
-        /// The GIF to write.
-        #[arg(long, default_value = "rollout.gif")]
+        /// The file to write; its extension (.html or .gif) chooses the format.
+        #[arg(long, default_value = "walk.html")]
         out: PathBuf,
+        /// Episodes drawn side by side (HTML only).
+        #[arg(long, default_value_t = 1)]
+        episodes: usize,
     },
     /// Read one JSON object on stdin, write one JSON object on stdout (schemas in
     /// docs/probes.md). Exit code 2 on invalid input.
@@ -124,7 +128,7 @@ fn main() -> ExitCode {
         }
         Command::Eval { run, episodes, json } => report(eval(run, episodes, json)),
         Command::Plot { runs, out, title } => report(run::plot_runs(&runs, &title, &out).map(|()| println!("wrote {}", out.display())).map_err(Into::into)),
-        Command::Render { run, out } => report(shac::render::render_run(&run, &out).map(|steps| println!("wrote {} ({steps} control steps)", out.display())).map_err(Into::into)),
+        Command::Render { run, out, episodes } => report(shac::render::render_run(&run, &out, episodes).map(|r| println!("wrote {} ({})", out.display(), r.summary())).map_err(Into::into)),
         Command::Probe { kind: shac::probe::ProbeKind::Dynamics, model, state } => {
             shac::sim::probe_dynamics::main(model.as_deref(), state.as_deref())
         }

@@ -1,5 +1,5 @@
-//! How a task's state is drawn: the model whose shapes `shac render` projects, and the model
-//! configuration q of a state.
+//! How a task's state is drawn: the model whose shapes `shac render` draws, the model
+//! configuration q of a state, the control step, and the muscles' activations.
 
 use super::locomotion::env::LocomotionEnv;
 use super::snu_humanoid::SnuHumanoid;
@@ -15,6 +15,14 @@ pub trait Scene: Task {
     fn scene_q(&self, state: &[f64]) -> Vec<f64>;
     /// Whether the camera follows the root (walkers) or stays fixed (CartPole).
     fn follow_root(&self) -> bool;
+    /// The duration of one control step (s).
+    fn control_step(&self) -> f64;
+    /// The activation α ∈ [0, 1] of each muscle of [`Scene::scene_model`] during the control
+    /// step that reached `next_state` under `action`; empty for a task without muscles.
+    fn muscle_activations(&self, next_state: &[f64], action: &[f64]) -> Vec<f64> {
+        let _ = (next_state, action);
+        Vec::new()
+    }
 }
 
 /// CartPole's state (x, θ, ẋ, θ̇) is q = (x, θ) of `models/cartpole.xml` (cart slide along x,
@@ -30,6 +38,9 @@ impl Scene for CartPole {
     fn follow_root(&self) -> bool {
         false
     }
+    fn control_step(&self) -> f64 {
+        super::cartpole::DT
+    }
 }
 
 /// A locomotion state [q, q̇, a] is drawn at its q on the task's model (with the ground).
@@ -43,9 +54,13 @@ impl Scene for LocomotionEnv {
     fn follow_root(&self) -> bool {
         true
     }
+    fn control_step(&self) -> f64 {
+        super::locomotion::DT
+    }
 }
 
-/// A muscle humanoid state [q, q̇] is drawn at its q on the task's MASS model (boxes).
+/// A muscle humanoid state [q, q̇] (and, with activation dynamics, the activations a) is drawn
+/// at its q on the task's MASS model (boxes), its muscles at their activations.
 impl<M: MuscleModel + Send + Sync> Scene for SnuHumanoid<M> {
     fn scene_model(&self) -> Model {
         self.simulator().model().clone()
@@ -55,5 +70,18 @@ impl<M: MuscleModel + Send + Sync> Scene for SnuHumanoid<M> {
     }
     fn follow_root(&self) -> bool {
         true
+    }
+    fn control_step(&self) -> f64 {
+        super::snu_humanoid::DT
+    }
+    /// With activation dynamics (Hill) the next state ends with the activations the step ran
+    /// with; without, α = 0.5·clip(u, −1, 1) + 0.5 of the action.
+    fn muscle_activations(&self, next_state: &[f64], action: &[f64]) -> Vec<f64> {
+        let model = self.simulator().model();
+        if M::ACTIVATION_STATE {
+            next_state[model.nq + model.nv..].to_vec()
+        } else {
+            super::snu_humanoid::muscle_activations(action)
+        }
     }
 }

@@ -2,10 +2,11 @@
 //! 0.5 m (so that motion shows when the camera follows the body), each shape's side-view
 //! silhouette filled in its link's colour, and a caption.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use plotters::prelude::*;
 
+use super::error::RenderError;
 use super::project::{silhouettes, Silhouette};
 use crate::sim::model::Model;
 
@@ -27,36 +28,6 @@ pub struct GifOptions {
     pub title: String,
 }
 
-/// What can go wrong while rendering.
-#[derive(Debug, thiserror::Error)]
-pub enum RenderError {
-    /// No frames to draw.
-    #[error("nothing to render: the rollout has no frames")]
-    Empty,
-    /// A frame does not fit the model.
-    #[error("frame {frame}: {source}")]
-    State {
-        /// The frame index.
-        frame: usize,
-        /// Why.
-        source: crate::sim::state::StateError,
-    },
-    /// A configuration is not finite, so it cannot be drawn.
-    #[error("frame {frame}: the configuration has non-finite entries")]
-    NonFinite {
-        /// The frame index.
-        frame: usize,
-    },
-    /// The GIF could not be written.
-    #[error("{path}: {reason}")]
-    Write {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        reason: String,
-    },
-}
-
 /// Fill colours, cycled by link index.
 const PALETTE: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
@@ -75,9 +46,9 @@ pub fn write_gif(model: &Model, frames: &[Vec<f64>], out: &Path, opts: &GifOptio
     let mut scenes = Vec::with_capacity(frames.len());
     for (frame, q) in frames.iter().enumerate() {
         if q.iter().any(|v| !v.is_finite()) {
-            return Err(RenderError::NonFinite { frame });
+            return Err(RenderError::NonFinite { episode: 0, frame });
         }
-        scenes.push(silhouettes(model, q).map_err(|source| RenderError::State { frame, source })?);
+        scenes.push(silhouettes(model, q).map_err(|source| RenderError::State { episode: 0, frame, source })?);
     }
     // Scene extent over all frames (with radii), for a camera that does not zoom.
     let (mut xmin, mut xmax, mut zmax) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
@@ -156,7 +127,7 @@ mod tests {
         let bytes = std::fs::read(&out).unwrap();
         assert_eq!(&bytes[..6], b"GIF89a");
         assert!(matches!(write_gif(&model, &[], &out, &opts), Err(RenderError::Empty)));
-        assert!(matches!(write_gif(&model, &[vec![f64::NAN, 0.0]], &out, &opts), Err(RenderError::NonFinite { frame: 0 })));
+        assert!(matches!(write_gif(&model, &[vec![f64::NAN, 0.0]], &out, &opts), Err(RenderError::NonFinite { frame: 0, .. })));
         assert!(matches!(write_gif(&model, &[vec![0.0]], &out, &opts), Err(RenderError::State { frame: 0, .. })));
         std::fs::remove_dir_all(&dir).unwrap();
     }
