@@ -6,24 +6,28 @@
 //!   `inertiagrouprange`, `coordinate="local"`. Attributes that would change the physics in ways
 //!   not supported here (`coordinate="global"`, `balanceinertia`, `boundmass`, `boundinertia`,
 //!   `discardvisual`, `alignfree`) are errors.
-//! - `<option>`: `gravity` (default (0, 0, −9.81) m/s²) and `timestep`; the rest is ignored
-//!   (our integrator is our own).
+//! - `<option>` and `<flag>`: every attribute has its effect or is refused (module `option`):
+//!   `gravity` (default (0, 0, −9.81) m/s²), `timestep`, `density`/`viscosity`/`wind` (fluid
+//!   forces, `sim::fluid`), `integrator` (refused for simulation unless Euler, see [`Purpose`]).
 //! - `<default>` classes, nested, selected by `class` and by a body's `childclass`, for joints,
 //!   geoms and actuators.
 //! - `<worldbody>` and nested `<body>` with `pos` and one orientation (`quat` w x y z,
 //!   `axisangle`, `euler`, `xyaxes`, `zaxis`). A body without joints on the world is static;
 //!   one without joints on a moving body is welded to it (a [`JointType::Fixed`] link).
 //! - `<joint>` (free, ball, hinge, slide: `pos`, `axis`, `range`, `limited`, `stiffness`,
-//!   `damping`, `armature`) and `<freejoint/>`. `ref` and `springref` are ignored: q = 0 is the
-//!   pose the file gives, and springs pull toward 0. A free joint's `pos` is ignored, as in
-//!   MuJoCo. Limited ball joints are not supported.
+//!   `damping`, `armature`, `ref`, `springref`) and `<freejoint/>`. As in MuJoCo, q = `ref` is
+//!   the pose the file gives (`qpos0`; the joint's motion q − ref is folded into `x_pj`), and
+//!   springs pull toward `springref`. A free joint's `pos` is ignored, as in MuJoCo. Limited
+//!   ball joints are not supported.
 //! - `<geom>`: sphere, capsule and cylinder (`size` with `fromto`, or with `pos`/orientation and
 //!   a half-length), box, ellipsoid; `density` (default 1000 kg/m³) or `mass`; `group`. Planes
 //!   only on static bodies. Mass and inertia follow MuJoCo's compiler exactly (module `inertia`).
 //!   Cylinders and ellipsoids have no [`crate::sim::model::ShapeKind`], so they add inertia
 //!   but no shape.
 //! - `<inertial>` (`pos`, orientation, `mass`, `diaginertia` or `fullinertia`), used unless
-//!   `inertiafromgeom="true"` (an inertial that is discarded is not read).
+//!   `inertiafromgeom="true"` (an inertial that is discarded is not read), checked as MuJoCo's
+//!   compiler does (positive eigenvalues, triangle inequality); every moving body, with the
+//!   bodies welded to it, must have mass and principal moments of at least mjMINVAL.
 //! - `<actuator>`: `<motor joint gear>`, and `<general>` with the motor's gain and bias
 //!   (the gain `gainprm[0]` is folded into the gear); only the first gear entry acts on a joint.
 //!   Control ranges are ignored (the tasks clip their actions).
@@ -46,18 +50,22 @@
 //!
 //! The ground is off in a loaded model: `contacts` is empty, and the contact and limit penalty
 //! parameters (not MJCF's) are 0. A task that wants the ground derives the points from the
-//! shapes with the contact module's rule (dflex's, spec §3.8: sphere centres, capsule end
+//! shapes with the contact module's rule (dflex's `Model.collide`: sphere centres, capsule end
 //! points, box corners) and sets the parameters.
 //!
-//! Errors name the source, the line and column, and the reason; no input panics.
+//! Errors name the source (the included file, for text from an `<include>`), the line and
+//! column, and the reason; no input panics.
 
 mod attrs;
 mod builtin;
 mod error;
 mod geom;
+mod include;
 pub(crate) mod inertia;
 mod joint;
+mod option;
 mod orientation;
+mod tendon;
 
 use std::path::Path;
 
@@ -66,36 +74,60 @@ use roxmltree::Node;
 
 pub use builtin::BuiltinModel;
 pub use error::{MjcfError, MjcfErrorKind};
+pub use option::Integrator;
 
 use self::attrs::{Defaults, Element, Reader, Source, ACTUATOR_TAGS, MAIN_CLASS};
 use self::geom::parse_geom;
 use self::inertia::{combine, MassPart};
 use self::joint::{parse_joint, JointSpec};
+use self::option::{read_option, Options};
 use self::orientation::{orientation, AngleConvention};
+use self::tendon::parse_tendons;
+use crate::sim::fluid::MJ_MINVAL;
+use crate::spatial::skew;
 use crate::sim::model::{
     Actuator, BodyInertia, ContactParams, Joint, JointType, Link, Model, Shape,
 };
 
-/// Loads a model from MJCF text. `source_name` is used in error messages only (a file name,
-/// or a description such as "built-in hopper").
+/// What a loaded model is for, which decides whether `<option integrator>` may name an
+/// integrator other than ours.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Purpose {
+    /// Stepping it with the simulator (semi-implicit Euler): any other integrator is refused.
+    Simulation,
+    /// Evaluating its continuous-time dynamics only (mass matrix, bias and passive forces, q̈,
+    /// as `shac probe dynamics` does), which no integrator changes: every integrator is
+    /// accepted.
+    Dynamics,
+}
+
+/// Loads a model from MJCF text for simulation. `source_name` is used in error messages only
+/// (a file name, or a description such as "built-in hopper").
 pub fn load_str(xml: &str, source_name: &str) -> Result<Model, MjcfError> {
-    let options = roxmltree::ParsingOptions {
-        allow_dtd: false,
-        ..Default::default()
-    };
-    let doc = roxmltree::Document::parse_with_options(xml, options).map_err(|e| {
-        let p = e.pos();
-        MjcfError {
-            source_name: source_name.to_string(),
-            line: p.row,
-            column: p.col,
-            kind: MjcfErrorKind::Xml(e.to_string()),
-        }
-    })?;
+    load_str_for(xml, source_name, Purpose::Simulation)
+}
+
+/// Loads a model from MJCF text for `purpose`. `<include>` needs a file to be relative to, so
+/// it is an error here ([`load_file`] expands it).
+pub fn load_str_for(xml: &str, source_name: &str, purpose: Purpose) -> Result<Model, MjcfError> {
+    load_expanded(xml, source_name, None, purpose)
+}
+
+/// Loads MJCF text whose includes, if it came from a file, are expanded (`map`: where each
+/// byte came from).
+fn load_expanded(xml: &str, source_name: &str, map: Option<&include::SourceMap>, purpose: Purpose) -> Result<Model, MjcfError> {
+    let doc = include::parse(xml, source_name)?;
     let src = Source {
         name: source_name,
         doc: &doc,
+        map,
     };
+    if let Some(node) = doc.descendants().find(|n| n.has_tag_name("include")) {
+        return Err(src.error_node(
+            node,
+            MjcfErrorKind::Unsupported("<include> in a model given as text (load it from its file: paths are relative to the including file)".into()),
+        ));
+    }
     let root = doc.root_element();
     if !root.has_tag_name("mujoco") {
         return Err(src.error_node(
@@ -108,11 +140,22 @@ pub fn load_str(xml: &str, source_name: &str) -> Result<Model, MjcfError> {
         defaults: Defaults::collect(&src, root)?,
     };
     let mut builder = Builder::new(reader, root)?;
+    if let (Purpose::Simulation, Some(pos)) = (purpose, builder.options.foreign_integrator) {
+        return Err(builder.reader.src.error_at(
+            pos,
+            MjcfErrorKind::Unsupported(format!(
+                "integrator {:?}: the simulator steps with semi-implicit Euler (\"Euler\"); \
+                 `shac probe dynamics` accepts the model, as no integrator changes the dynamics",
+                builder.options.integrator
+            )),
+        ));
+    }
     for section in root.children().filter(Node::is_element) {
         match section.tag_name().name() {
             "worldbody" => builder.world(section)?,
             "actuator" | "compiler" | "option" | "default" | "size" | "visual" | "asset"
-            | "statistic" | "custom" | "contact" | "sensor" | "keyframe" | "extension" => {}
+            | "statistic" | "custom" | "contact" | "sensor" | "keyframe" | "extension"
+            | "tendon" => {}
             other => {
                 return Err(unsupported_element(
                     &builder.reader.src,
@@ -123,23 +166,52 @@ pub fn load_str(xml: &str, source_name: &str) -> Result<Model, MjcfError> {
             }
         }
     }
+    for section in root.children().filter(|n| n.has_tag_name("tendon")) {
+        let tendons = parse_tendons(&builder.reader, section, &builder.links, builder.compiler.autolimits)?;
+        builder.tendons.extend(tendons);
+    }
     for section in root.children().filter(|n| n.has_tag_name("actuator")) {
         builder.actuators(section)?;
     }
-    builder.finish(root)
+    let model = builder.finish(root)?;
+    if purpose == Purpose::Simulation {
+        refuse_unstepped_passive_forces(&model, &src, root)?;
+    }
+    Ok(model)
 }
 
-/// Loads a model from an MJCF file; errors name the path.
+/// The simulator's substep does not yet apply fluid or tendon forces (only the dynamics probe
+/// does): refuses, for simulation, a model that has them rather than step it without.
+fn refuse_unstepped_passive_forces(model: &Model, src: &Source, root: Node) -> Result<(), MjcfError> {
+    let find = |tag: &str| root.descendants().find(|n| n.has_tag_name(tag)).unwrap_or(root);
+    if model.medium.is_active() {
+        return Err(src.error_node(find("option"), MjcfErrorKind::Unsupported(
+            "fluid forces (density or viscosity) in simulation: only `shac probe dynamics` evaluates them".into(),
+        )));
+    }
+    if model.tendons.iter().any(|t| t.stiffness != 0.0 || t.damping != 0.0) {
+        return Err(src.error_node(find("tendon"), MjcfErrorKind::Unsupported(
+            "tendon stiffness or damping in simulation: only `shac probe dynamics` evaluates them".into(),
+        )));
+    }
+    Ok(())
+}
+
+/// Loads a model from an MJCF file for simulation; errors name the path.
 pub fn load_file(path: impl AsRef<Path>) -> Result<Model, MjcfError> {
+    load_file_for(path, Purpose::Simulation)
+}
+
+/// Loads a model from an MJCF file to evaluate its dynamics ([`Purpose::Dynamics`]).
+pub fn load_file_for_dynamics(path: impl AsRef<Path>) -> Result<Model, MjcfError> {
+    load_file_for(path, Purpose::Dynamics)
+}
+
+/// Loads a model from an MJCF file for `purpose`; errors name the path.
+pub fn load_file_for(path: impl AsRef<Path>, purpose: Purpose) -> Result<Model, MjcfError> {
     let path = path.as_ref();
-    let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| MjcfError {
-        source_name: name.clone(),
-        line: 0,
-        column: 0,
-        kind: MjcfErrorKind::Io(e.to_string()),
-    })?;
-    load_str(&text, &name)
+    let (text, map) = include::expand_file(path)?;
+    load_expanded(&text, &path.display().to_string(), Some(&map), purpose)
 }
 
 fn unsupported_element(src: &Source, node: Node, element: &str, parent: &str) -> MjcfError {
@@ -176,11 +248,13 @@ struct Compiler {
 struct Builder<'a, 'input> {
     reader: Reader<'a, 'input>,
     compiler: Compiler,
-    gravity: Vector3<f64>,
-    timestep: Option<f64>,
+    options: Options,
     links: Vec<Link>,
+    tendons: Vec<crate::sim::tendon::Tendon>,
     /// The MJCF body element of each link (for error positions).
     link_nodes: Vec<Node<'a, 'input>>,
+    /// Whether each link is the last of a body with joints (the one holding its mass).
+    jointed_body_last: Vec<bool>,
     qpos0: Vec<f64>,
     nv: usize,
     actuators: Vec<Actuator>,
@@ -223,41 +297,25 @@ impl<'a, 'input> Builder<'a, 'input> {
             settotalmass: None,
             inertia_groups: (0.0, 5.0),
         };
-        let mut gravity = Vector3::new(0.0, 0.0, -9.81);
-        let mut timestep = None;
+        let mut options = Options::default();
         for node in root.children().filter(Node::is_element) {
-            let el = reader.element(node, &[], MAIN_CLASS)?;
             match node.tag_name().name() {
-                "compiler" => read_compiler(&reader, &el, &mut compiler)?,
-                "option" => {
-                    if let Some(g) = reader.array::<3>(&el, "gravity")? {
-                        gravity = Vector3::from(g);
-                    }
-                    if let Some(raw) = reader.raw(&el, "timestep") {
-                        let t = reader.numbers(&raw, 1, 1)?[0];
-                        if t <= 0.0 {
-                            return Err(reader.error(
-                                &raw,
-                                MjcfErrorKind::BadNumber {
-                                    attribute: "timestep".into(),
-                                    value: raw.value.into(),
-                                    expected: "must be positive".into(),
-                                },
-                            ));
-                        }
-                        timestep = Some(t);
-                    }
+                "compiler" => {
+                    let el = reader.element(node, &[], MAIN_CLASS)?;
+                    read_compiler(&reader, &el, &mut compiler)?
                 }
+                "option" => read_option(&reader, node, &mut options)?,
                 _ => {}
             }
         }
         Ok(Builder {
             reader,
             compiler,
-            gravity,
-            timestep,
+            options,
             links: Vec::new(),
+            tendons: Vec::new(),
             link_nodes: Vec::new(),
+            jointed_body_last: Vec::new(),
             qpos0: Vec::new(),
             nv: 0,
             actuators: Vec::new(),
@@ -478,7 +536,8 @@ impl<'a, 'input> Builder<'a, 'input> {
         inertia: BodyInertia,
         shapes: Vec<Shape>,
     ) -> (usize, Isometry3<f64>) {
-        if joints.is_empty() {
+        let jointed = !joints.is_empty();
+        if !jointed {
             joints.push(JointSpec::fixed());
         }
         let last_anchor = joints.last().map_or(Vector3::zeros(), |j| j.anchor);
@@ -505,10 +564,18 @@ impl<'a, 'input> Builder<'a, 'input> {
                             UnitQuaternion::identity(),
                         ),
                     };
-                    let q0 = match kind {
-                        JointType::Ball => vec![1.0, 0.0, 0.0, 0.0],
-                        JointType::Fixed => vec![],
-                        _ => vec![0.0],
+                    // q = ref is the file's pose: the joint moves by q − ref, so X_J(−ref) is
+                    // folded into x_pj (a rotation about, or a translation along, the axis
+                    // commutes with the joint's own motion).
+                    let (x_pj, q0) = match kind {
+                        JointType::Ball => (x_pj, vec![1.0, 0.0, 0.0, 0.0]),
+                        JointType::Fixed => (x_pj, vec![]),
+                        JointType::Revolute => {
+                            let axis = nalgebra::Unit::new_normalize(spec.axis);
+                            let undo = UnitQuaternion::from_axis_angle(&axis, -spec.reference);
+                            (x_pj * undo, vec![spec.reference])
+                        }
+                        _ => (x_pj * Translation3::from(-spec.reference * spec.axis), vec![spec.reference]),
                     };
                     (x_pj, q0)
                 }
@@ -547,7 +614,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                 stiffness: spec.stiffness,
                 damping: spec.damping,
                 armature: spec.armature,
-                target: 0.0,
+                target: spec.springref,
                 range: spec.range,
                 limit_ke: 0.0,
                 limit_kd: 0.0,
@@ -563,6 +630,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                 shapes: link_shapes,
             });
             self.link_nodes.push(node);
+            self.jointed_body_last.push(jointed && k + 1 == n);
             link_parent = Some(self.links.len() - 1);
         }
         (self.links.len() - 1, to_last)
@@ -664,6 +732,66 @@ impl<'a, 'input> Builder<'a, 'input> {
         Ok(())
     }
 
+    /// MuJoCo's compiler check "mass and inertia of moving bodies must be larger than
+    /// mjMINVAL": every body with joints, together with the bodies welded to it (no joints of
+    /// their own, recursively), must have a mass and principal moments about its centre of mass
+    /// of at least `mjMINVAL` = 1e-15 (else the mass matrix is singular).
+    fn check_moving_bodies(&self) -> Result<(), MjcfError> {
+        let n = self.links.len();
+        // Composite of each link with its welded descendants: mass, first moment, and the
+        // second moment about the link origin, all in the link frame.
+        let mut composite: Vec<(f64, Vector3<f64>, Matrix3<f64>)> = self
+            .links
+            .iter()
+            .map(|l| {
+                let i = &l.inertia;
+                let c = i.com;
+                let origin = i.inertia + i.mass * (c.norm_squared() * Matrix3::identity() - c * c.transpose());
+                (i.mass, i.mass * c, origin)
+            })
+            .collect();
+        for k in (0..n).rev() {
+            let link = &self.links[k];
+            if let (JointType::Fixed, Some(p)) = (link.joint.kind, link.parent) {
+                let (m, h, i) = composite[k];
+                let (r, t) = (link.x_pj.rotation.to_rotation_matrix().into_inner(), link.x_pj.translation.vector);
+                // Carry (m, h, I_origin) from link k's frame to its parent's: rotate, then shift.
+                let (h_r, i_r) = (r * h, r * i * r.transpose());
+                let shifted = i_r + m * (t.norm_squared() * Matrix3::identity() - t * t.transpose())
+                    - (skew(&t) * skew(&h_r) + skew(&h_r) * skew(&t));
+                let entry = &mut composite[p];
+                entry.0 += m;
+                entry.1 += h_r + m * t;
+                entry.2 += shifted;
+            }
+        }
+        for (k, link) in self.links.iter().enumerate() {
+            if !self.jointed_body_last[k] {
+                continue;
+            }
+            let (m, h, i) = composite[k];
+            let small = if m < MJ_MINVAL {
+                true
+            } else {
+                let c = h / m;
+                let about_com = i - m * (c.norm_squared() * Matrix3::identity() - c * c.transpose());
+                nalgebra::SymmetricEigen::new(about_com).eigenvalues.iter().any(|&x| x < MJ_MINVAL)
+            };
+            if small {
+                return Err(self.reader.src.error_node(
+                    self.link_nodes[k],
+                    MjcfErrorKind::Invalid(format!(
+                        "body \"{}\" moves but its mass ({m:e} kg) or a principal moment of inertia, with the \
+                         bodies welded to it, is below mjMINVAL = 1e-15 (MuJoCo refuses it too; the mass \
+                         matrix would be singular)",
+                        link.name
+                    )),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn finish(mut self, root: Node) -> Result<Model, MjcfError> {
         let src = self.reader.src;
         for (i, link) in self.links.iter().enumerate() {
@@ -678,6 +806,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                 ));
             }
         }
+        self.check_moving_bodies()?;
         if let Some(target) = self.compiler.settotalmass.filter(|&m| m > 0.0) {
             let total: f64 =
                 self.links.iter().map(|l| l.inertia.mass).sum::<f64>() + self.static_mass;
@@ -693,11 +822,23 @@ impl<'a, 'input> Builder<'a, 'input> {
                 link.inertia.inertia *= scale;
             }
         }
+        let o = &self.options;
+        for link in &mut self.links {
+            let j = &mut link.joint;
+            j.stiffness *= if o.no_springs { 0.0 } else { 1.0 };
+            j.damping *= if o.no_dampers { 0.0 } else { 1.0 };
+            j.range = j.range.filter(|_| !o.no_limits);
+        }
+        for t in &mut self.tendons {
+            t.stiffness *= if o.no_springs { 0.0 } else { 1.0 };
+            t.damping *= if o.no_dampers { 0.0 } else { 1.0 };
+            t.range = t.range.filter(|_| !o.no_limits);
+        }
         Ok(Model {
             nq: self.qpos0.len(),
             nv: self.nv,
             links: self.links,
-            gravity: self.gravity,
+            gravity: o.gravity,
             contacts: Vec::new(),
             contact: ContactParams {
                 ke: 0.0,
@@ -707,7 +848,13 @@ impl<'a, 'input> Builder<'a, 'input> {
             },
             actuators: self.actuators,
             muscles: Vec::new(),
-            timestep: self.timestep,
+            tendons: self.tendons,
+            medium: crate::sim::fluid::Medium {
+                density: o.density,
+                viscosity: o.viscosity,
+                wind: o.wind,
+            },
+            timestep: o.timestep,
             qpos0: self.qpos0,
         })
     }
@@ -776,6 +923,36 @@ fn read_compiler<'a>(
     Ok(())
 }
 
+/// MuJoCo's compiler checks on an `<inertial>` tensor (user_objects.cc, `mjCBody`/`mjCInertial`):
+/// positive eigenvalues (for `fullinertia`), and the triangle inequality A + B ≥ C on the
+/// principal moments, without which no rigid mass distribution has them.
+fn check_principal_moments(reader: &Reader, node: Node, inertia: &Matrix3<f64>) -> Result<(), MjcfError> {
+    let body = node.parent_element().and_then(|b| b.attribute("name")).unwrap_or("");
+    let e = nalgebra::SymmetricEigen::new(*inertia).eigenvalues;
+    if e.iter().any(|&x| x <= 0.0) && e.iter().any(|&x| x != 0.0) && node.has_attribute("fullinertia") {
+        return Err(reader.src.error_node(
+            node,
+            MjcfErrorKind::Invalid(format!(
+                "body \"{body}\": fullinertia must have positive eigenvalues (they are {:.6e}, {:.6e}, {:.6e})",
+                e[0], e[1], e[2]
+            )),
+        ));
+    }
+    for (a, b, c) in [(0, 1, 2), (0, 2, 1), (1, 2, 0)] {
+        if e[a] + e[b] < e[c] {
+            return Err(reader.src.error_node(
+                node,
+                MjcfErrorKind::Invalid(format!(
+                    "body \"{body}\": the principal moments {:.6e}, {:.6e}, {:.6e} violate the triangle \
+                     inequality A + B >= C (no mass distribution has them)",
+                    e[0], e[1], e[2]
+                )),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// `<inertial>`: mass, centre and tensor in the body frame. `fullinertia` is (Ixx Iyy Izz Ixy
 /// Ixz Iyz) in the body axes and excludes an orientation; `diaginertia` gives principal moments
 /// along the inertial frame's axes.
@@ -835,6 +1012,7 @@ fn read_inertial<'a>(
         }
         (None, None) => return Err(reader.missing(&el, "diaginertia")),
     };
+    check_principal_moments(reader, node, &inertia)?;
     Ok(BodyInertia { mass, com, inertia })
 }
 
