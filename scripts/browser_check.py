@@ -14,7 +14,7 @@ Standard library only. The DevTools protocol runs over a pipe (--remote-debuggin
 browser reads NUL-terminated JSON from fd 3 and writes to fd 4), so no port and no websocket
 client are needed. The PNG screenshots are decoded here (8-bit RGB/RGBA, as Chromium writes them).
 
-usage: browser_check.py [--chromium PATH] [--save DIR] [--size WxH] PAGE.html [PAGE.html ...]
+usage: browser_check.py [--chromium PATH] [--save DIR] [--size WxH] [--times T1,T2] PAGE.html [...]
 """
 
 import argparse
@@ -180,7 +180,7 @@ def errors_in(events):
     return out
 
 
-def check_page(browser, page, width, height, save):
+def check_page(browser, page, width, height, save, times=None):
     name = os.path.splitext(os.path.basename(page))[0]
     target = browser.send("Target.createTarget", {"url": "about:blank"})["targetId"]
     session = browser.send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
@@ -204,7 +204,7 @@ def check_page(browser, page, width, height, save):
     failures = []
     frames, dt = evaluate("[shacViewer.frames, shacViewer.dt]")
     duration = (frames - 1) * dt
-    times = [0.0, round(min(2.0, 0.8 * duration), 3)]
+    times = times or [0.0, round(min(2.0, 0.8 * duration), 3)]
     shots = []
     for t in times:
         evaluate(f"shacViewer.seek({t})")
@@ -247,6 +247,7 @@ def main():
     parser.add_argument("--chromium", default="/usr/bin/chromium")
     parser.add_argument("--save", help="also save each screenshot (with the overlays) into this folder")
     parser.add_argument("--size", default="960x540", help="viewport WxH in pixels")
+    parser.add_argument("--times", help="the two times to show, T1,T2 in seconds (default: 0 and min(2, 0.8 x duration))")
     args = parser.parse_args()
     width, height = (int(v) for v in args.size.split("x"))
     if args.save:
@@ -257,7 +258,8 @@ def main():
         try:
             browser.send("Target.setDiscoverTargets", {"discover": False})
             for page in args.pages:
-                failures, summary = check_page(browser, page, width, height, args.save)
+                times = [float(t) for t in args.times.split(",")] if args.times else None
+                failures, summary = check_page(browser, page, width, height, args.save, times)
                 print(("FAIL " if failures else "ok   ") + summary)
                 for f in failures:
                     print("     " + f)
