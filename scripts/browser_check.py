@@ -3,12 +3,14 @@
 
 For each page: opens it from a file:// URL with no network, lets the viewer start, shows two
 times, takes a screenshot at each through Chromium's DevTools protocol, and asserts that
-- the page logged no JavaScript error (exceptions, console errors, the viewer's own error box);
+- the page logged no JavaScript error (exceptions, console errors, the viewer's own error box)
+  and, with the network switched off, asked for nothing but file: and data: URLs;
 - the viewer is ready and its clock shows the step and time it was asked for;
 - each screenshot is not blank: with the overlays hidden, enough pixels are body-coloured
   (saturated: max - min channel >= 50), unlike the sky, the ground and the grid, which are
   drawn in near-greys;
-- the two screenshots differ (the body moved).
+- the two screenshots differ (the body moved);
+- playing advances the frame.
 
 Standard library only. The DevTools protocol runs over a pipe (--remote-debugging-pipe: the
 browser reads NUL-terminated JSON from fd 3 and writes to fd 4), so no port and no websocket
@@ -175,6 +177,8 @@ def errors_in(events):
             out.append("exception: " + d.get("exception", {}).get("description", d.get("text", "")))
         elif method == "Runtime.consoleAPICalled" and params.get("type") in ("error", "assert"):
             out.append("console.error: " + " ".join(str(a.get("value", a.get("description", ""))) for a in params["args"]))
+        elif method == "Network.requestWillBeSent" and not params["request"]["url"].startswith(("file:", "data:", "blob:")):
+            out.append("network request: " + params["request"]["url"][:200])
         elif method == "Log.entryAdded" and params["entry"]["level"] == "error":
             out.append(f"log ({params['entry']['source']}): {params['entry']['text']}")
     return out
@@ -184,8 +188,11 @@ def check_page(browser, page, width, height, save, times=None):
     name = os.path.splitext(os.path.basename(page))[0]
     target = browser.send("Target.createTarget", {"url": "about:blank"})["targetId"]
     session = browser.send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
-    for domain in ("Runtime", "Log", "Page"):
+    for domain in ("Runtime", "Log", "Page", "Network"):
         browser.send(f"{domain}.enable", session=session)
+    # Offline: the page must need nothing but itself.
+    browser.send("Network.emulateNetworkConditions", {"offline": True, "latency": 0, "downloadThroughput": -1, "uploadThroughput": -1}, session=session)
+    browser.send("Page.bringToFront", session=session)  # a background tab gets no animation frames
     browser.send("Emulation.setDeviceMetricsOverride", {"width": width, "height": height, "deviceScaleFactor": 1, "mobile": False}, session=session)
     seen = len(browser.events)
     browser.send("Page.navigate", {"url": "file://" + os.path.abspath(page) + "#t=0"}, session=session)
@@ -201,6 +208,10 @@ def check_page(browser, page, width, height, save, times=None):
         if time.time() > deadline:
             raise AssertionError(f"{page}: the viewer did not start within 60 s")
         time.sleep(0.2)
+    if evaluate("document.documentElement.dataset.ready") != "1":
+        errors = [f"viewer error: {e}" for e in evaluate("window.shacErrors")] + errors_in(browser.events[seen:])
+        browser.send("Target.closeTarget", {"targetId": target})
+        return errors, f"{page}: the viewer did not start"
     failures = []
     frames, dt = evaluate("[shacViewer.frames, shacViewer.dt]")
     duration = (frames - 1) * dt
@@ -230,6 +241,17 @@ def check_page(browser, page, width, height, save, times=None):
         if share < MIN_BODY_FRACTION:
             failures.append(f"t = {t}: blank screenshot: {share:.4%} body-coloured pixels (< {MIN_BODY_FRACTION:.2%})")
         shots.append((t, share, rows))
+    # It plays: the frame advances by itself (watched for up to 5 s: a loaded machine renders
+    # slowly, and a short episode loops).
+    evaluate("shacViewer.seek(0); shacViewer.play()")
+    played, waited = 0, 0.0
+    while played == 0 and waited < 5:
+        time.sleep(0.25)
+        waited += 0.25
+        played = evaluate("shacViewer.frame()")
+    evaluate("shacViewer.pause()")
+    if played == 0:
+        failures.append("playing did not advance the frame in 5 s")
     changed = changed_fraction(shots[0][2], shots[1][2])
     if changed < MIN_CHANGED_FRACTION:
         failures.append(f"the screenshots at t = {times[0]} and {times[1]} s are the same ({changed:.4%} pixels changed)")
@@ -238,7 +260,7 @@ def check_page(browser, page, width, height, save, times=None):
     failures += errors_in(browser.events[seen:])
     browser.send("Target.closeTarget", {"targetId": target})
     summary = ", ".join(f"t = {t} s: {share:.2%} body pixels" for t, share, _ in shots)
-    return failures, f"{page}: {frames} frames; {summary}; {changed:.2%} pixels changed"
+    return failures, f"{page}: {frames} frames; {summary}; {changed:.2%} pixels changed; played to frame {played} in {waited:g} s"
 
 
 def main():

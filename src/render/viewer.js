@@ -240,10 +240,9 @@ function hud(f) {
   const lines = [];
   for (let e = 0; e < E; e++) {
     const ended = f >= data.steps[e] ? (data.terminated[e] ? ' (fell)' : ' (time-out)') : '';
-    lines.push(`${E > 1 ? `episode ${e + 1}: ` : ''}return ${returns[e * F + f].toFixed(1)}${f >= data.steps[e] ? ended : ''}`);
+    lines.push(`${E > 1 ? `episode ${e + 1}: ` : ''}return ${returns[e * F + f].toFixed(1)}${ended}`);
   }
   returnsBox.textContent = lines.join('\n');
-  returnsBox.style.whiteSpace = 'pre';
   slider.value = String(f);
 }
 function draw() {
@@ -266,9 +265,9 @@ function setPlaying(on) {
 function tick(wall) {
   if (playing) {
     if (lastWall !== null) {
-      let t = time + (wall - lastWall) / 1000 * Number(speedSelect.value);
-      if (t > (F - 1) * data.dt) t = 0; // loop
-      seek(t);
+      const duration = (F - 1) * data.dt;
+      const t = time + (wall - lastWall) / 1000 * Number(speedSelect.value);
+      seek(duration > 0 ? t % duration : 0); // loops
     }
     lastWall = wall;
   }
@@ -280,7 +279,7 @@ document.getElementById('back').addEventListener('click', () => step(-1));
 document.getElementById('forward').addEventListener('click', () => step(1));
 slider.addEventListener('input', () => { setPlaying(false); seek(Number(slider.value) * data.dt); });
 window.addEventListener('keydown', (ev) => {
-  if (ev.target.tagName === 'SELECT') return;
+  if (['SELECT', 'INPUT', 'BUTTON'].includes(ev.target.tagName)) return; // they handle their own keys
   if (ev.code === 'Space') { setPlaying(!playing); ev.preventDefault(); }
   if (ev.code === 'ArrowLeft') step(-1);
   if (ev.code === 'ArrowRight') step(1);
