@@ -10,7 +10,7 @@ use super::html::{write_html, PageInfo};
 use super::trajectory::{record_episodes, RecordedTrajectory};
 use crate::envs::registry::{build, TaskError, TaskVisitor};
 use crate::envs::scene::Scene;
-use crate::train::run::{load_checkpoint, RunError};
+use crate::train::run::{check_output_file, load_checkpoint, RunError};
 use crate::train::trainer::TrainerState;
 
 /// Why a run could not be rendered.
@@ -38,7 +38,7 @@ pub enum RenderRunError {
 /// The output format, from the file's extension.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Format {
-    /// `.html`/`.htm`: the self-contained 3-D viewer.
+    /// `.html`: the self-contained 3-D viewer.
     Html,
     /// `.gif`: the animated side view.
     Gif,
@@ -47,10 +47,13 @@ pub enum Format {
 impl Format {
     /// The format `out`'s extension names (case-insensitive).
     pub fn of(out: &Path) -> Option<Format> {
-        match out.extension()?.to_str()?.to_ascii_lowercase().as_str() {
-            "html" | "htm" => Some(Format::Html),
-            "gif" => Some(Format::Gif),
-            _ => None,
+        [Format::Html, Format::Gif].into_iter().find(|f| out.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case(f.extension())))
+    }
+    /// The file extension, without the dot.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Format::Html => "html",
+            Format::Gif => "gif",
         }
     }
 }
@@ -86,10 +89,12 @@ pub fn render_run(dir: &Path, out: &Path, episodes: usize) -> Result<Rendered, R
     if format == Format::Gif && episodes > 1 {
         return Err(request("a GIF shows one episode; write .html for --episodes above 1"));
     }
+    check_output_file(out, format.extension())?;
     let state = load_checkpoint(dir)?;
     let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let snu = state.config.snu_options();
-    build(&state.config.env, &snu, Render { state: &state, name: &name, out, format, episodes })?
+    let config = &state.learner.config;
+    let render = Render { state: &state, name: &name, out, format, episodes, checkpoint: dir.join(crate::train::checkpoint::FILE_NAME) };
+    build(&config.env, &config.snu_options(), render)?
 }
 
 /// Renders the run's deterministic policy on its task.
@@ -99,11 +104,15 @@ struct Render<'a> {
     out: &'a Path,
     format: Format,
     episodes: usize,
+    /// The checkpoint file, for errors.
+    checkpoint: std::path::PathBuf,
 }
 
 impl TaskVisitor for Render<'_> {
     type Output = Result<Rendered, RenderRunError>;
     fn visit<K: Scene + 'static>(self, task: K) -> Self::Output {
+        let path = self.checkpoint;
+        crate::train::checkpoint::check_task(self.state, &task).map_err(|source| RunError::Task { path, source })?;
         let model = task.scene_model();
         let (task_name, follow_root) = (task.name(), task.follow_root());
         let trajectory = record_episodes(task, self.state, self.episodes);
@@ -147,7 +156,7 @@ mod tests {
     #[test]
     fn format_follows_the_extension() {
         assert_eq!(Format::of(Path::new("walk.html")), Some(Format::Html));
-        assert_eq!(Format::of(Path::new("a/WALK.HTM")), Some(Format::Html));
+        assert_eq!(Format::of(Path::new("a/WALK.HTML")), Some(Format::Html));
         assert_eq!(Format::of(Path::new("walk.gif")), Some(Format::Gif));
         assert_eq!(Format::of(Path::new("walk.png")), None);
         assert_eq!(Format::of(Path::new("walk")), None);

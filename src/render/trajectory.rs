@@ -51,7 +51,8 @@ impl RecordedTrajectory {
 pub fn record_episodes<K: Scene>(task: K, state: &TrainerState, episodes: usize) -> RecordedTrajectory {
     let (sd, od, ad) = (task.state_dim(), task.obs_dim(), task.act_dim());
     let (length, control_step) = (task.episode_length(), task.control_step());
-    let mut env = BatchedEnv::new(task, episodes, state.config.seed ^ RENDER_SEED_SALT, state.config.stochastic_init);
+    let config = &state.learner.config;
+    let mut env = BatchedEnv::new(task, episodes, config.seed ^ RENDER_SEED_SALT, config.stochastic_init);
     let mut recorded: Vec<RecordedEpisode> = env
         .states()
         .chunks(sd)
@@ -67,8 +68,8 @@ pub fn record_episodes<K: Scene>(task: K, state: &TrainerState, episodes: usize)
     let mut tape = ActorTape::new();
     let mut nobs = vec![0.0; episodes * od];
     for _ in 0..length {
-        state.obs_rms.normalize(&env.observations(), &mut nobs);
-        let actions = state.actor.forward(&nobs, None, &mut tape).to_vec();
+        state.learner.obs_rms.normalize(&env.observations(), &mut nobs);
+        let actions = state.learner.actor.forward(&nobs, None, &mut tape).to_vec();
         let before = env.states().to_vec();
         let out = env.step(&actions);
         for (i, episode) in recorded.iter_mut().enumerate() {
@@ -114,7 +115,7 @@ mod tests {
     use super::*;
     use crate::envs::snu_humanoid::{SnuHumanoid, TERMINATION_HEIGHT};
     use crate::envs::Task;
-    use crate::sim::mass::BuiltinMass;
+    use crate::sim::mass_format::BuiltinMass;
     use crate::train::config::TrainConfig;
     use crate::train::trainer::Trainer;
 

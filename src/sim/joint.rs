@@ -67,7 +67,7 @@ pub fn scalar_joint_force_vjp(joint: &Joint, q: f64, tau_bar: f64) -> (f64, f64)
 /// velocity coordinates): τ = −kd·ω − ke·r, with r = (x, y, z) the imaginary part of the joint
 /// quaternion. Source: dflex `jcalc_tau` (ball).
 ///
-/// The law holds whichever frame ω is expressed in (sim::integrate's `AngularFrame`): r's
+/// The law holds whichever frame ω is expressed in (parent or child frame): r's
 /// imaginary part is sin(θ/2)·axis, and a rotation's axis has the same coordinates in the parent
 /// and the child frame. It is the reference's spring, quirk included: r is not sign-normalised,
 /// so for w < 0 (a rotation by φ ∈ (π, 2π)) it unwinds φ back through π to 0, the long way round,

@@ -4,14 +4,15 @@
 use std::path::Path;
 
 use crate::train::config::TrainConfig;
-use crate::train::run;
+use crate::train::checkpoint;
 use crate::train::trainer::TrainerState;
 
 /// The run's checkpoint, read and verified; with what was verified.
 pub fn checkpoint(dir: &Path) -> Result<(TrainerState, String), String> {
-    let state = run::load_checkpoint(dir).map_err(|e| e.to_string())?;
-    let detail = format!("{} read, epoch {}", dir.join(run::CHECKPOINT).display(), state.epoch);
-    Ok((state, detail))
+    let path = dir.join(checkpoint::FILE_NAME);
+    let v = checkpoint::load_verified(&path).map_err(|e| e.to_string())?;
+    let detail = format!("{} read, sha256 {} verified, epoch {}", path.display(), v.sha256, v.state.learner.epoch);
+    Ok((v.state, detail))
 }
 
 /// `config.toml` parses and equals the checkpoint's configuration.
