@@ -109,13 +109,17 @@ enum Command {
         #[arg(long, default_value = "episode reward")]
         title: String,
     },
-    /// Draw one episode of a run's deterministic policy as an animated GIF (side view).
+    /// Draw episodes of a run's deterministic policy: `--out walk.html`, a self-contained
+    /// interactive 3-D viewer (opens offline in any browser); `--out walk.gif`, the side view.
     Render {
         /// The run folder.
         run: PathBuf,
-        /// The GIF to write.
-        #[arg(long, default_value = "rollout.gif")]
+        /// The file to write; its extension (.html or .gif) chooses the format.
+        #[arg(long, default_value = "walk.html")]
         out: PathBuf,
+        /// Episodes drawn side by side (HTML only).
+        #[arg(long, default_value_t = 1)]
+        episodes: usize,
     },
     /// Read one JSON object on stdin, write one JSON object on stdout (schemas in
     /// docs/probes.md). Exit code 2 on invalid input.
@@ -148,7 +152,7 @@ fn main() -> ExitCode {
         }
         Command::Eval { run, episodes, json } => report(eval(run, episodes, json)),
         Command::Plot { runs, out, title } => report(run::plot_runs(&runs, &title, &out).map(|()| println!("wrote {}", out.display())).map_err(Into::into)),
-        Command::Render { run, out } => report(render(&run, &out)),
+        Command::Render { run, out, episodes } => report(render(&run, &out, episodes)),
         Command::Probe { kind: shac::probe::ProbeKind::Dynamics, model, state } => {
             shac::sim::probe_dynamics::main(model.as_deref(), state.as_deref())
         }
@@ -280,10 +284,9 @@ fn eval(dir: PathBuf, episodes: Option<usize>, json: bool) -> Result<(), Box<dyn
     Ok(())
 }
 
-fn render(dir: &Path, out: &Path) -> Result<(), Box<dyn std::error::Error>> {
-    run::check_output_file(out, "gif")?;
-    let steps = shac::render::render_run(dir, out)?;
-    println!("wrote {} ({steps} control steps)", out.display());
+fn render(dir: &Path, out: &Path, episodes: usize) -> Result<(), Box<dyn std::error::Error>> {
+    let rendered = shac::render::render_run(dir, out, episodes)?;
+    println!("wrote {} ({})", out.display(), rendered.summary());
     Ok(())
 }
 
