@@ -452,7 +452,7 @@ fn check_unbiased<P: Objective>(
     name: &str,
     rng: &mut rand_chacha::ChaCha8Rng,
 ) {
-    let c = cgsg(theta, sigma, 20_000, |x| p.value(x), rng).unwrap();
+    let c = cgsg(theta, sigma, 20_000, |_, x| p.value(x), rng).unwrap();
     assert_batch_near(&c, grad, err, 1e-6, &format!("{name} cGSG"));
     let z = BatchedGradient::from_samples("ZoBG", &zeroth_order_samples(p, theta, sigma, 20_000, rng).unwrap()).unwrap();
     assert_batch_near(&z, grad, err, 1e-6, &format!("{name} ZoBG"));
@@ -518,4 +518,92 @@ fn pushing_stiffness_decides_the_estimator() {
             assert!(a < 0.1, "k = 1000: α∞ = {a}");
         }
     }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// With a covariance c = ρ√(v₀v₁) between the two means, the closed form equals brute-force
+    /// minimisation over α ∈ {0, 10⁻⁴, …, 1} of q(α) = α²v₁ + (1−α)²v₀ + 2α(1−α)c subject to
+    /// ε + αB ≤ γ (the rule the α of two correlated estimates must solve).
+    #[test]
+    fn correlated_alpha_rule_equals_brute_force(
+        v0 in float_in(0.0, 4.0), v1 in float_in(0.0, 4.0), rho in float_in(-1.0, 1.0), b in float_in(0.0, 4.0),
+        eps in float_in(0.0, 2.0), gamma in float_in(0.0, 3.0),
+    ) {
+        let c = rho * (v0 * v1).sqrt();
+        let q = |a: f64| a * a * v1 + (1.0 - a) * (1.0 - a) * v0 + 2.0 * a * (1.0 - a) * c;
+        let choice = shac::estimators::alpha_gamma_correlated(v0, v1, c, b, eps, gamma).unwrap();
+        let a = choice.alpha;
+        prop_assert!((0.0..=1.0).contains(&a));
+        if eps > gamma {
+            prop_assert_eq!(a, 0.0);
+            return Ok(());
+        }
+        prop_assert!(eps + a * b <= gamma + 4.0 * f64::EPSILON * gamma.max(1.0));
+        let grid = 10_000;
+        let best = (0..=grid).map(|k| k as f64 / grid as f64).filter(|al| eps + al * b <= gamma).map(q).fold(f64::INFINITY, f64::min);
+        // |q′| ≤ 2(v₀ + v₁ + 2|c|) ≤ 4(v₀ + v₁) bounds the grid's gap to the optimum.
+        prop_assert!(q(a) <= best + 1e-12, "closed form {} > grid {best}", q(a));
+        prop_assert!(best - q(a) <= 4.0 * (v0 + v1) / grid as f64 + 1e-12);
+    }
+}
+
+/// The α rule weighs the variances of the two **means**, σ̂²/N, each with its own N: a FoBG of
+/// 64 samples against a cGSG of 5 (the training loop's counts) with the same per-sample
+/// variance must lean on the FoBG, α∞ = (σ̂₀²/5)/(σ̂₀²/5 + σ̂₁²/64) = 64/69, not ½ as the
+/// per-sample variances alone would give.
+#[test]
+fn alpha_rule_weighs_the_variances_of_the_means() {
+    let mut rng = seeded_rng(21);
+    let first: Vec<Vec<f64>> = (0..64).map(|_| standard_normal_vec(&mut rng, 3)).collect();
+    let zeroth: Vec<Vec<f64>> = (0..5).map(|_| standard_normal_vec(&mut rng, 3)).collect();
+    let (g1, g0) = (fobg(&first).unwrap(), BatchedGradient::from_samples("cGSG", &zeroth).unwrap());
+    let est = aobg(&g1, &g0, &AobgParams { gamma: f64::INFINITY, confidence: Confidence::Fixed(0.0) }).unwrap();
+    let (v0, v1) = (g0.variance / 5.0, g1.variance / 64.0);
+    assert!((est.stats.alpha_inf - v0 / (v0 + v1)).abs() < 1e-15, "α∞ = {}", est.stats.alpha_inf);
+    // With equal per-sample variances it is 64/69.
+    let scaled: Vec<Vec<f64>> = zeroth.iter().map(|g| g.iter().map(|x| x * (g1.variance / g0.variance).sqrt()).collect()).collect();
+    let g0_equal = BatchedGradient::from_samples("cGSG", &scaled).unwrap();
+    let equal = aobg(&g1, &g0_equal, &AobgParams { gamma: f64::INFINITY, confidence: Confidence::Fixed(0.0) }).unwrap();
+    assert!((equal.stats.alpha_inf - 64.0 / 69.0).abs() < 1e-12, "α∞ = {}", equal.stats.alpha_inf);
+}
+
+/// Paired samples (the FoBG and ZoBG of one trajectory share it): with the covariance of the
+/// means, α∞ minimises the variance of the blended mean exactly. The blend's samples
+/// α·g₁ᵢ + (1−α)·g₀ᵢ have variance-of-mean q(α) = α²v₁ + (1−α)²v₀ + 2α(1−α)c identically in α,
+/// so α∞ must beat every α on a fine grid, while the rule that ignores c (independent sets) does
+/// not: here g₀ᵢ = g₁ᵢ + noise, strongly correlated.
+#[test]
+fn paired_alpha_minimises_the_blends_variance() {
+    let mut rng = seeded_rng(22);
+    let g1s: Vec<Vec<f64>> = (0..64).map(|_| standard_normal_vec(&mut rng, 4)).collect();
+    let g0s: Vec<Vec<f64>> =
+        g1s.iter().map(|g| g.iter().zip(standard_normal_vec(&mut rng, 4)).map(|(x, w)| x + w).collect()).collect();
+    let (g1, g0) = (fobg(&g1s).unwrap(), BatchedGradient::from_samples("ZoBG", &g0s).unwrap());
+    let c = shac::estimators::mean_covariance(&g1s, &g0s).unwrap();
+    let params = AobgParams { gamma: f64::INFINITY, confidence: Confidence::Fixed(0.0) };
+    let paired = shac::estimators::aobg_correlated(&g1, &g0, c, &params).unwrap().stats.alpha_inf;
+    let independent = aobg(&g1, &g0, &params).unwrap().stats.alpha_inf;
+    let blend_variance = |a: f64| {
+        let s: Vec<Vec<f64>> = g1s.iter().zip(&g0s).map(|(x, y)| x.iter().zip(y).map(|(p, q)| a * p + (1.0 - a) * q).collect()).collect();
+        BatchedGradient::from_samples("blend", &s).unwrap().variance_of_mean()
+    };
+    let at = blend_variance(paired);
+    let grid_best = (0..=1000).map(|k| blend_variance(k as f64 / 1000.0)).fold(f64::INFINITY, f64::min);
+    assert!(at <= grid_best * (1.0 + 1e-12), "paired α∞ = {paired}: {at} > grid {grid_best}");
+    assert!(blend_variance(independent) > at * 1.05, "ignoring c should cost variance: α = {independent} vs {paired}");
+    assert!(paired > 0.99, "g₀ = g₁ + noise: the FoBG alone is best, α∞ = {paired}");
+}
+
+/// `BernsteinSampleMax` is the Bernstein radius with L = the largest per-sample norm of the
+/// zeroth-order samples.
+#[test]
+fn bernstein_sample_max_uses_the_largest_sample_norm() {
+    let zeroth = vec![vec![3.0, 4.0], vec![0.0, 1.0], vec![-1.0, 0.0]];
+    let g0 = BatchedGradient::from_samples("ZoBG", &zeroth).unwrap();
+    assert_eq!(g0.max_norm, 5.0);
+    let g1 = fobg(&[vec![1.0, 0.0], vec![0.0, 1.0]]).unwrap();
+    let est = aobg(&g1, &g0, &AobgParams { gamma: 10.0, confidence: Confidence::BernsteinSampleMax { delta: 0.05 } }).unwrap();
+    assert_eq!(est.stats.epsilon, bernstein_epsilon(g0.variance, 3, 2, 5.0, 0.05).unwrap());
 }

@@ -5,7 +5,7 @@ use std::path::Path;
 use proptest::prelude::*;
 use shac::train::config::{Algo, ConfigError, TrainConfig};
 use shac::train::metrics::{self, EpisodeTracker, EpochMetrics};
-use shac::train::plot::{load_group, mean_std, plot_learning_curves};
+use shac::train::plot::{load_group, mean_std, plot_learning_curves, XAxis};
 use shac::train::presets::{preset, PRESETS};
 
 fn cartpole(overrides: &[&str]) -> Result<TrainConfig, ConfigError> {
@@ -92,7 +92,7 @@ fn metrics_files_and_plot() {
         metrics::rewrite(&run, &rows).unwrap();
     }
     let text = std::fs::read_to_string(dir.join("group/seed1/metrics.csv")).unwrap();
-    assert!(text.lines().nth(1).unwrap().starts_with("0,2048,0.000,,"));
+    assert!(text.lines().nth(1).unwrap().starts_with("0,2048,0,0.000,,"));
     let back = metrics::read_rewards(&dir.join("group/seed1/metrics.csv")).unwrap();
     assert_eq!(back.len(), 4);
     assert_eq!(back[0].2, rows[1].episode_reward.unwrap());
@@ -102,7 +102,7 @@ fn metrics_files_and_plot() {
     assert_eq!(ms.len(), 4);
     assert!(ms[0].2 > 0.0);
     let png = dir.join("curve.png");
-    plot_learning_curves(&[group], "test", &png).unwrap();
+    plot_learning_curves(&[group], "test", XAxis::EnvSteps, &png).unwrap();
     let bytes = std::fs::read(&png).unwrap();
     assert_eq!(&bytes[1..4], b"PNG");
     std::fs::remove_dir_all(&dir).unwrap();
@@ -190,7 +190,7 @@ mod runs {
     /// 2 rayon threads, for every variant; the estimator variants log α, σ̂₀², σ̂₁², B.
     #[test]
     fn deterministic_across_thread_counts() {
-        for algo in [Algo::Shac, Algo::ShacTd, Algo::AobgTheo, Algo::AobgEmp, Algo::ZobgTheo, Algo::ZobgEmp] {
+        for algo in Algo::ALL {
             let run = |threads| {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
                 pool.install(|| {
@@ -203,7 +203,7 @@ mod runs {
             };
             let (a, b) = (run(1), run(2));
             assert!(a.metrics.iter().all(|m| m.actor_loss.is_finite() && m.grad_norm > 0.0));
-            let estimated = !matches!(algo, Algo::Shac | Algo::ShacTd);
+            let estimated = !matches!(algo, Algo::Shac | Algo::ShacTd | Algo::ShacTdSeed);
             for m in &a.metrics {
                 assert_eq!(m.alpha.is_some() && m.sigma0_sq.is_some() && m.sigma1_sq.is_some() && m.bias_norm.is_some(), estimated);
                 if let Some(al) = m.alpha {
@@ -350,7 +350,7 @@ mod zobg_window {
     use shac::envs::{BatchedEnv, CartPole};
     use shac::loss::{actor_loss_vjp, LossParams, LossWeights, Window};
     use shac::nn::{Actor, Critic, RunningMeanStd};
-    use shac::train::estimate::{first_order_samples, zobg_theoretical_samples, WindowStart};
+    use shac::train::variants::{first_order_samples, zobg_theoretical_samples, WindowStart};
     use shac::train::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord};
     use shac_oracles::check::standard_normal_vec;
     use shac_oracles::montecarlo::one_sample_mean_test;
@@ -381,7 +381,7 @@ mod zobg_window {
         let mut per_env = vec![vec![0.0; actor.num_params()]; n];
         reverse_sweep(&CartPole, &actor, &critic, &rec, &d.d_rewards, &d.d_next_values, &mut grad, Some(&mut per_env), &mut SweepWorkspace::default());
         let g1 = first_order_samples(&per_env);
-        let mut start = WindowStart { env: &mut env, start: &snap, obs_rms: &rms, target_critic: &critic, horizon: 3, params: &params };
+        let mut start = WindowStart { env: &mut env, start: &snap, obs_rms: &rms, target_critic: &critic, horizon: 3, params: &params, sim_steps: 0 };
         let g0 = zobg_theoretical_samples(&mut start, &actor, &rec).unwrap();
         let dim = actor.num_params();
         let unit = |k: usize| {
@@ -401,5 +401,127 @@ mod zobg_window {
             assert!(t.passed, "{name}: z = {} (threshold {}), FoBG mean {mean1}", t.z, t.threshold);
             assert!(mean1.abs() > 0.0);
         }
+    }
+}
+
+mod variant_costs {
+    //! What the estimator variants simulate and which objective their zeroth-order estimates
+    //! see: `sim_steps` counts every simulated control step, and the empirical cGSG evaluates
+    //! the stochastic objective with common random numbers.
+
+    use std::path::Path;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::Arc;
+
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use shac::envs::{BatchedEnv, CartPole, StepCotangents, Task};
+    use shac::loss::{LossParams, LossWeights};
+    use shac::nn::{Actor, Critic, RunningMeanStd};
+    use shac::scalar::Real;
+    use shac::train::config::TrainConfig;
+    use shac::train::presets::preset;
+    use shac::train::variants::WindowStart;
+    use shac::train::{Algo, Trainer};
+
+    /// CartPole, counting every control step simulated (each call of its dynamics).
+    #[derive(Clone, Default)]
+    struct Counted(Arc<AtomicU64>);
+
+    impl Task for Counted {
+        fn name(&self) -> &'static str {
+            "cartpole"
+        }
+        fn state_dim(&self) -> usize {
+            CartPole.state_dim()
+        }
+        fn obs_dim(&self) -> usize {
+            CartPole.obs_dim()
+        }
+        fn act_dim(&self) -> usize {
+            CartPole.act_dim()
+        }
+        fn episode_length(&self) -> usize {
+            CartPole.episode_length()
+        }
+        fn initial_state(&self, rng: &mut ChaCha8Rng, stochastic: bool) -> Vec<f64> {
+            CartPole.initial_state(rng, stochastic)
+        }
+        fn dynamics<T: Real>(&self, state: &[T], action: &[T]) -> Vec<T> {
+            self.0.fetch_add(1, Ordering::Relaxed);
+            CartPole.dynamics(state, action)
+        }
+        fn observation<T: Real>(&self, state: &[T]) -> Vec<T> {
+            CartPole.observation(state)
+        }
+        fn reward<T: Real>(&self, next_state: &[T], action: &[T]) -> T {
+            CartPole.reward(next_state, action)
+        }
+        fn terminated(&self, next_state: &[f64]) -> bool {
+            CartPole.terminated(next_state)
+        }
+        type Tape = ();
+        fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, ()) {
+            self.0.fetch_add(1, Ordering::Relaxed);
+            CartPole.dynamics_taped(state, action)
+        }
+        fn step_vjp_taped(&self, tape: &(), s: &[f64], a: &[f64], sb: &[f64], ob: &[f64], rb: f64) -> StepCotangents {
+            CartPole.step_vjp_taped(tape, s, a, sb, ob, rb)
+        }
+    }
+
+    fn small(algo: Algo) -> TrainConfig {
+        let o = ["num_envs=4", "horizon=8", "epochs=3", "actor_hidden=[8]", "critic_hidden=[8]", "critic_iterations=1", "num_batch=1"];
+        TrainConfig::from_toml(preset("cartpole", algo).unwrap(), Path::new("small"), &o.map(String::from)).unwrap()
+    }
+
+    /// `sim_steps` equals the number of control steps the task actually simulated, for every
+    /// variant: N·h per epoch for SHAC and the blends, 2·N·h for the theoretical variants (the
+    /// noise-free baseline window), (1 + 2·queries)·N·h for the empirical ones; `env_steps` stays
+    /// the training rollout's N·h.
+    #[test]
+    fn sim_steps_count_every_simulated_step() {
+        for algo in Algo::ALL {
+            let task = Counted::default();
+            let count = task.0.clone();
+            let cfg = small(algo);
+            let (nh, q) = ((cfg.num_envs * cfg.horizon) as u64, cfg.cgsg_queries as u64);
+            let mut t = Trainer::new(task, cfg).unwrap();
+            for _ in 0..3 {
+                t.run_epoch().unwrap();
+            }
+            let last = t.metrics().last().unwrap();
+            assert_eq!(last.sim_steps, count.load(Ordering::Relaxed), "{algo:?}");
+            let per_epoch = match algo {
+                Algo::AobgTheo | Algo::ZobgTheo => 2,
+                Algo::AobgEmp | Algo::ZobgEmp => 1 + 2 * q,
+                _ => 1,
+            };
+            assert_eq!((last.env_steps, last.sim_steps), (3 * nh, 3 * per_epoch * nh), "{algo:?}");
+        }
+    }
+
+    /// The empirical objective is the stochastic window loss: it depends on the policy's σ
+    /// (so the cGSG can learn it: perturbing logstd changes the value), it is a deterministic
+    /// function of (θ, key, query) (common random numbers on both sides of a query), and
+    /// another query draws other noise.
+    #[test]
+    fn empirical_objective_is_the_stochastic_loss() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let actor = Actor::new(5, &[8], 1, &mut rng).unwrap();
+        let critic = Critic::new(5, &[8], &mut rng).unwrap();
+        let mut env = BatchedEnv::new(CartPole, 8, 2, true);
+        let snap = env.snapshot();
+        let rms = RunningMeanStd::new(5);
+        let params = LossParams::new(0.99, 0.95, LossWeights::blend(1.0)).unwrap();
+        let mut start = WindowStart { env: &mut env, start: &snap, obs_rms: &rms, target_critic: &critic, horizon: 16, params: &params, sim_steps: 0 };
+        let theta = actor.params().to_vec();
+        let mut wider = theta.clone();
+        wider[actor.logstd_offset()] += 0.5;
+        let base = start.stochastic_loss(&actor, &theta, 7, 0);
+        assert_eq!(base, start.stochastic_loss(&actor, &theta, 7, 0), "same θ, key and query: same noise");
+        assert_ne!(base, start.stochastic_loss(&actor, &wider, 7, 0), "σ must change the objective");
+        assert_ne!(base, start.stochastic_loss(&actor, &theta, 7, 1), "another query, other noise");
+        assert_eq!(start.sim_steps, 4 * 8 * 16);
     }
 }

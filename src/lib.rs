@@ -23,6 +23,8 @@ pub mod probe;
 pub mod nn;
 pub mod render;
 pub mod spatial;
+pub mod summary;
+pub mod sweep;
 pub mod selfcheck;
 pub mod sim;
 pub mod toys;

@@ -33,7 +33,7 @@ enum Command {
         /// Task (with --algo, selects the shipped config `configs/<env>_<algo>.toml`).
         #[arg(long, default_value = "cartpole")]
         env: String,
-        /// Variant: shac, shac-td, aobg-theo, aobg-emp, zobg-theo, zobg-emp.
+        /// Variant: shac, shac-td, shac-td-seed, aobg-theo, aobg-emp, zobg-theo, zobg-emp.
         #[arg(long, default_value = "shac")]
         algo: String,
         /// A TOML config file instead of the shipped one.
@@ -96,6 +96,14 @@ enum Command {
         #[arg(long, default_value = "rollout.gif")]
         out: PathBuf,
     },
+    /// Run a sweep (tasks × algos × seeds from SPEC.toml) as run folders DIR/<task>_<algo>_s<seed>:
+    /// locally, --jobs at a time, skipping finished runs and resuming unfinished ones; or, with
+    /// --emit slurm, write DIR/sweep.sbatch (a Slurm job array, one task per run).
+    Sweep(shac::sweep::cli::SweepArgs),
+    /// Summarise a folder of runs: per task × algo n, final reward mean ± std and 95% CI,
+    /// deterministic eval, env/sim steps, wall per run, Welch and Brown–Forsythe p-values against
+    /// a baseline algo; writes DIR/summary.md and learning curves per task.
+    Summarise(shac::summary::cli::SummariseArgs),
     /// Read one JSON object on stdin, write one JSON object on stdout (schemas in
     /// docs/probes.md). Exit code 2 on invalid input.
     Probe {
@@ -125,6 +133,8 @@ fn main() -> ExitCode {
         Command::Eval { run, episodes, json } => report(eval(run, episodes, json)),
         Command::Plot { runs, out, title } => report(run::plot_runs(&runs, &title, &out).map(|()| println!("wrote {}", out.display())).map_err(Into::into)),
         Command::Render { run, out } => report(shac::render::render_run(&run, &out).map(|steps| println!("wrote {} ({steps} control steps)", out.display())).map_err(Into::into)),
+        Command::Sweep(args) => report(shac::sweep::cli::main(args)),
+        Command::Summarise(args) => report(shac::summary::cli::main(args)),
         Command::Probe { kind: shac::probe::ProbeKind::Dynamics, model, state } => {
             shac::sim::probe_dynamics::main(model.as_deref(), state.as_deref())
         }
@@ -162,9 +172,8 @@ fn train(
         let cfg = match config {
             Some(path) => TrainConfig::load(&path, &overrides)?,
             None => {
-                let a: Algo = toml::Value::String(algo.clone())
-                    .try_into()
-                    .map_err(|_| format!("unknown --algo {algo:?} (shac, shac-td, aobg-theo, aobg-emp, zobg-theo, zobg-emp)"))?;
+                let names: Vec<&str> = Algo::ALL.iter().map(|a| a.name()).collect();
+                let a = Algo::from_name(&algo).ok_or_else(|| format!("unknown --algo {algo:?} ({})", names.join(", ")))?;
                 let text = preset(&env, a).ok_or_else(|| format!("no shipped config for --env {env} --algo {algo}; pass --config"))?;
                 TrainConfig::from_toml(text, std::path::Path::new(&format!("configs/{env}_{}.toml", algo.replace('-', "_"))), &overrides)?
             }

@@ -19,37 +19,57 @@ pub enum AlphaBranch {
 pub struct AlphaChoice {
     /// α ∈ [0, 1], the weight of the FoBG.
     pub alpha: f64,
-    /// α∞ = σ̂₀²/(σ̂₀² + σ̂₁²), the variance-minimising weight without the bias constraint.
+    /// α∞ = (v₀ − c)/(v₀ + v₁ − 2c) clipped to [0, 1], the variance-minimising weight without
+    /// the bias constraint (v₀/(v₀ + v₁) for independent estimates, c = 0).
     pub alpha_inf: f64,
     /// The branch taken.
     pub branch: AlphaBranch,
 }
 
-/// The α rule of Suh et al. (2022): the solution of
+/// The α rule of Suh et al. (2022, §4, eq. 6) for two independent estimates: the solution of
 ///
-///   min_{α∈\[0,1\]} α²σ̂₁² + (1−α)²σ̂₀²   subject to   ε + α·B ≤ γ,
+///   min_{α∈\[0,1\]} α²v₁ + (1−α)²v₀   subject to   ε + α·B ≤ γ,
 ///
 /// in closed form: α = 0 if ε > γ (the constraint cannot be met; Suh's choice); otherwise
-/// α∞ = σ̂₀²/(σ̂₀² + σ̂₁²), and α = α∞ if α∞·B ≤ γ − ε, else α = (γ − ε)/B. The clip *is*
-/// applied (the seed code drops it, defect (c)).
+/// α∞ = v₀/(v₀ + v₁), and α = α∞ if α∞·B ≤ γ − ε, else α = (γ − ε)/B. The clip *is*
+/// applied (the seed code drops it).
 ///
-/// σ̂₀² is the ZoBG's variance, σ̂₁² the FoBG's, B = ‖ḡ₁ − ḡ₀‖ the estimated FoBG bias, ε the
-/// ZoBG's confidence radius and γ the error budget (units of the gradient; γ = ∞ allowed, giving
-/// pure inverse-variance weighting). When σ̂₀² = σ̂₁² = 0 every α has zero variance and α∞ = 1
-/// is taken (the limit σ̂₁² → 0), still subject to the clip. Suh's code adds 10⁻⁵ to the
+/// v₀ and v₁ are the variances of the two **estimates being blended**, the ZoBG mean and the
+/// FoBG mean: σ̂₀²/N₀ and σ̂₁²/N₁, each with its own sample count
+/// ([`crate::estimators::BatchedGradient::variance_of_mean`]); with equal counts this is
+/// Suh's σ̂₀²/(σ̂₀² + σ̂₁²). B = ‖ḡ₁ − ḡ₀‖ is the estimated FoBG bias, ε the ZoBG's confidence
+/// radius and γ the error budget (units of the gradient; γ = ∞ allowed, giving pure
+/// inverse-variance weighting). When v₀ = v₁ = 0 every α has zero variance and α∞ = 1 is
+/// taken (the limit v₁ → 0), still subject to the clip. Suh's code adds 10⁻⁵ to the
 /// denominator of α∞; we do not, so α∞ is exact.
 ///
-/// Errors: a negative or NaN σ̂², B or ε, or a NaN γ.
-pub fn alpha_gamma(
-    sigma0_sq: f64,
-    sigma1_sq: f64,
+/// Errors: a negative or NaN variance, B or ε, or a NaN γ.
+pub fn alpha_gamma(v0: f64, v1: f64, bias_norm: f64, epsilon: f64, gamma: f64) -> Result<AlphaChoice, EstimatorError> {
+    alpha_gamma_correlated(v0, v1, 0.0, bias_norm, epsilon, gamma)
+}
+
+/// [`alpha_gamma`] for two estimates that are **not** independent, with c = tr Cov(ḡ₀, ḡ₁) the
+/// covariance of the two means ([`crate::estimators::mean_covariance`] for paired samples). The
+/// variance of the blend α·ḡ₁ + (1−α)·ḡ₀ is then
+///
+///   q(α) = α²v₁ + (1−α)²v₀ + 2α(1−α)c,
+///
+/// convex in α (q″ = 2(v₀ + v₁ − 2c) = 2 tr Var(ḡ₁ − ḡ₀) ≥ 0), minimised at
+/// α∞ = (v₀ − c)/(v₀ + v₁ − 2c), clipped to [0, 1] (α∞ = 1 when the denominator is 0: then
+/// ḡ₀ − ḡ₁ is constant and every α has the same variance). The bias constraint is applied as in
+/// [`alpha_gamma`]; since q is convex, min(α∞, (γ − ε)/B) is the constrained optimum.
+///
+/// Errors: as [`alpha_gamma`]; c not finite, or |c| > √(v₀v₁) beyond rounding (no covariance
+/// of two estimates with these variances; Cauchy–Schwarz).
+pub fn alpha_gamma_correlated(
+    v0: f64,
+    v1: f64,
+    covariance: f64,
     bias_norm: f64,
     epsilon: f64,
     gamma: f64,
 ) -> Result<AlphaChoice, EstimatorError> {
-    for (name, value) in
-        [("sigma0_sq", sigma0_sq), ("sigma1_sq", sigma1_sq), ("bias_norm", bias_norm), ("epsilon", epsilon)]
-    {
+    for (name, value) in [("v0", v0), ("v1", v1), ("bias_norm", bias_norm), ("epsilon", epsilon)] {
         if value.is_nan() || value < 0.0 || value == f64::INFINITY {
             return Err(EstimatorError::OutOfRange { name, value, range: "[0, ∞)" });
         }
@@ -57,8 +77,12 @@ pub fn alpha_gamma(
     if gamma.is_nan() {
         return Err(EstimatorError::OutOfRange { name: "gamma", value: gamma, range: "the reals or +∞" });
     }
-    let total = sigma0_sq + sigma1_sq;
-    let alpha_inf = if total > 0.0 { sigma0_sq / total } else { 1.0 };
+    let cs_bound = (v0 * v1).sqrt();
+    if !covariance.is_finite() || covariance.abs() > cs_bound * (1.0 + 1e-9) + f64::MIN_POSITIVE {
+        return Err(EstimatorError::OutOfRange { name: "covariance", value: covariance, range: "[−√(v₀v₁), √(v₀v₁)]" });
+    }
+    let curvature = v0 + v1 - 2.0 * covariance;
+    let alpha_inf = if curvature > 0.0 { ((v0 - covariance) / curvature).clamp(0.0, 1.0) } else { 1.0 };
     let (alpha, branch) = if epsilon > gamma {
         (0.0, AlphaBranch::TooUncertain)
     } else if alpha_inf * bias_norm <= gamma - epsilon {
@@ -71,7 +95,7 @@ pub fn alpha_gamma(
 }
 
 /// The confidence radius of a ZoBG mean from the vector Bernstein inequality (Suh et al. 2022,
-/// `compute_confidence_interval`; estimators-reference §2.1):
+/// `compute_confidence_interval` in their `alpha_gradient` code):
 ///
 ///   ε = √(2σ̂₀² ln((d+1)/δ) / N) + (2L / (3N)) ln((d+1)/δ),
 ///

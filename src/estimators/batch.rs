@@ -13,6 +13,9 @@ pub struct BatchedGradient {
     pub variance: f64,
     /// N, the number of samples.
     pub n_samples: usize,
+    /// maxᵢ ‖gᵢ‖, the largest per-sample norm (an empirical stand-in for the bound L of the
+    /// Bernstein radius, [`crate::estimators::bernstein_epsilon`]).
+    pub max_norm: f64,
 }
 
 impl BatchedGradient {
@@ -39,13 +42,46 @@ impl BatchedGradient {
         }
         mean.iter_mut().for_each(|m| *m /= n);
         let sum_sq: f64 = samples.iter().map(|g| squared_distance(g, &mean)).sum();
-        Ok(BatchedGradient { mean, variance: sum_sq / (n - 1.0), n_samples: samples.len() })
+        let max_norm = samples.iter().map(|g| global_norm(g)).fold(0.0, f64::max);
+        Ok(BatchedGradient { mean, variance: sum_sq / (n - 1.0), n_samples: samples.len(), max_norm })
     }
 
     /// d, the parameter dimension.
     pub fn dim(&self) -> usize {
         self.mean.len()
     }
+
+    /// σ̂²/N, the variance (trace of the covariance) of the mean ḡ: what the α rule weighs,
+    /// since the blend is of the two means (Suh et al. 2022, §4: each estimate with its own N).
+    pub fn variance_of_mean(&self) -> f64 {
+        self.variance / self.n_samples as f64
+    }
+}
+
+/// The trace of the covariance of the means ā and b̄ of *paired* samples (aᵢ, bᵢ) drawn
+/// together, e.g. the FoBG and the ZoBG of one environment's trajectory:
+///
+///   ĉ = Σᵢ (aᵢ − ā)·(bᵢ − b̄) / ((N − 1)·N),
+///
+/// the sample cross-covariance over N, as σ̂²/N is the variance of a mean. Zero in expectation
+/// for independent sample sets; the α rule needs it when the sets share their samples.
+///
+/// Errors: the two sets differ in length or in dimension, or fail [`BatchedGradient::from_samples`].
+pub fn mean_covariance(a: &[Vec<f64>], b: &[Vec<f64>]) -> Result<f64, EstimatorError> {
+    if a.len() != b.len() {
+        return Err(EstimatorError::DimensionMismatch { estimator: "paired samples (count)", sample: 0, expected: a.len(), found: b.len() });
+    }
+    let (ga, gb) = (BatchedGradient::from_samples("paired samples", a)?, BatchedGradient::from_samples("paired samples", b)?);
+    if ga.dim() != gb.dim() {
+        return Err(EstimatorError::DimensionMismatch { estimator: "paired samples", sample: 0, expected: ga.dim(), found: gb.dim() });
+    }
+    let n = a.len() as f64;
+    let cross: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| x.iter().zip(&ga.mean).zip(y.iter().zip(&gb.mean)).map(|((xi, ma), (yi, mb))| (xi - ma) * (yi - mb)).sum::<f64>())
+        .sum();
+    Ok(cross / ((n - 1.0) * n))
 }
 
 /// The first-order batched gradient (FoBG) ∇̄^\[1\]F = (1/N) Σᵢ ∇_θ V(s₁ⁱ, wⁱ, θ) (Suh et al.

@@ -14,9 +14,11 @@ pub fn cgsg_sample(l_plus: f64, l_minus: f64, sigma: f64, direction: &[f64]) -> 
 }
 
 /// The cGSG estimate Σᵢ (L(θ+σuᵢ) − L(θ−σuᵢ))/(2Nσ)·uᵢ over `nr_query` directions drawn from
-/// `rng`, with the per-direction samples' variance. `objective(θ′)` evaluates L at perturbed
-/// weights θ′ (e.g. one deterministic rollout of the perturbed policy from the window's start
-/// states). σ has the units of θ. Costs 2·`nr_query` evaluations; the seed paper uses σ = 0.1,
+/// `rng`, with the per-direction samples' variance. `objective(k, θ′)` evaluates L at perturbed
+/// weights θ′ for query k; it is called for θ + σuₖ and then θ − σuₖ with the same k, so that
+/// a stochastic objective can use common random numbers on both sides (e.g. the stochastic
+/// policy's noise drawn from a stream named by k: the difference then carries no noise of its
+/// own beyond what the perturbation changes). σ has the units of θ. Costs 2·`nr_query` evaluations; the seed paper uses σ = 0.1,
 /// `nr_query` = 5.
 ///
 /// Errors: σ not positive and finite, `nr_query` < 2, θ empty, a non-finite evaluation.
@@ -28,7 +30,7 @@ pub fn cgsg<F, R>(
     rng: &mut R,
 ) -> Result<BatchedGradient, EstimatorError>
 where
-    F: FnMut(&[f64]) -> f64,
+    F: FnMut(usize, &[f64]) -> f64,
     R: Rng + ?Sized,
 {
     if !(sigma > 0.0 && sigma.is_finite()) {
@@ -36,11 +38,11 @@ where
     }
     let mut samples = Vec::with_capacity(nr_query);
     let mut probe = vec![0.0; theta.len()];
-    for _ in 0..nr_query {
+    for k in 0..nr_query {
         let u: Vec<f64> = (0..theta.len()).map(|_| StandardNormal.sample(rng)).collect();
         let mut at = |sign: f64| {
             probe.iter_mut().zip(theta.iter().zip(&u)).for_each(|(p, (t, ui))| *p = t + sign * sigma * ui);
-            objective(&probe)
+            objective(k, &probe)
         };
         let (l_plus, l_minus) = (at(1.0), at(-1.0));
         samples.push(cgsg_sample(l_plus, l_minus, sigma, &u));

@@ -16,8 +16,13 @@ use crate::envs::registry::{MuscleKind, SnuOptions, TASK_NAMES};
 pub enum Algo {
     /// SHAC's short-horizon loss L₀ through the simulator (FoBG).
     Shac,
-    /// The blend α·L₀ + (1−α)·L_λ with α = `td_blend_alpha`.
+    /// The blend α·L₀ + (1−α)·L_λ with α = `td_blend_alpha` (Strozzi & Kick 2024, §3.2).
     ShacTd,
+    /// The seed code's blend α·L₀ − (1−α)·L_λ ([`crate::loss::LossWeights::seed_code`]): the
+    /// seed repository's TD(λ) term is a positive λ-return, so it enters its loss with the sign
+    /// flipped. Reproduced on purpose, to tell whether the seed's published gains belong to the
+    /// paper's objective (`shac-td`) or to this one.
+    ShacTdSeed,
     /// AoBG: FoBG blended with Suh's action-space ZoBG by the α rule.
     AobgTheo,
     /// AoBG with the weight-space cGSG as the zeroth-order estimate.
@@ -29,17 +34,39 @@ pub enum Algo {
 }
 
 impl Algo {
+    /// Every variant, in the order of the seed paper's comparisons.
+    pub const ALL: [Algo; 7] =
+        [Algo::Shac, Algo::ShacTd, Algo::ShacTdSeed, Algo::AobgTheo, Algo::AobgEmp, Algo::ZobgTheo, Algo::ZobgEmp];
+
+    /// The variant named `name` on the command line (`shac`, `shac-td`, …).
+    pub fn from_name(name: &str) -> Option<Algo> {
+        Algo::ALL.into_iter().find(|a| a.name() == name)
+    }
+
     /// The name used on the command line and in file names.
     pub fn name(self) -> &'static str {
         match self {
             Algo::Shac => "shac",
             Algo::ShacTd => "shac-td",
+            Algo::ShacTdSeed => "shac-td-seed",
             Algo::AobgTheo => "aobg-theo",
             Algo::AobgEmp => "aobg-emp",
             Algo::ZobgTheo => "zobg-theo",
             Algo::ZobgEmp => "zobg-emp",
         }
     }
+}
+
+/// How the α rule's confidence radius ε is chosen (`alpha_epsilon`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AlphaEpsilon {
+    /// ε = 0 and γ = `alpha_bound`: the seed paper's single hyperparameter γ − ε.
+    #[default]
+    Zero,
+    /// ε from the vector Bernstein bound (Suh et al. 2022) with L the largest per-sample
+    /// zeroth-order norm and δ = `alpha_delta`; γ = `alpha_bound` is then the whole budget.
+    Bernstein,
 }
 
 /// Every setting of a training run.
@@ -94,8 +121,13 @@ pub struct TrainConfig {
     pub cgsg_sigma: f64,
     /// cGSG queries per window.
     pub cgsg_queries: usize,
-    /// γ − ε of the α rule (the bound on α·B).
+    /// γ − ε of the α rule (the bound on α·B); with `alpha_epsilon = "bernstein"`, γ itself.
     pub alpha_bound: f64,
+    /// The α rule's ε: `zero` (default) or `bernstein`.
+    pub alpha_epsilon: AlphaEpsilon,
+    /// δ ∈ (0, 1) of the Bernstein ε, the probability that the zeroth-order mean misses ∇F by
+    /// more than ε.
+    pub alpha_delta: f64,
     /// Episodes `eval` rolls out by default.
     pub eval_episodes: usize,
     /// `snu_humanoid`: a folder with the reference's MASS files (`human.xml`,
@@ -135,6 +167,8 @@ impl Default for TrainConfig {
             cgsg_sigma: 0.1,
             cgsg_queries: 5,
             alpha_bound: 0.2,
+            alpha_epsilon: AlphaEpsilon::Zero,
+            alpha_delta: 0.05,
             eval_episodes: 4,
             assets: None,
             full_body: false,
@@ -253,6 +287,9 @@ impl TrainConfig {
             if !(0.0..=1.0).contains(&v) {
                 return bad(key, &format!("must lie in [0, 1], got {v}"));
             }
+        }
+        if !(self.alpha_delta > 0.0 && self.alpha_delta < 1.0) {
+            return bad("alpha_delta", &format!("must lie in (0, 1), got {}", self.alpha_delta));
         }
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
             return bad("gamma", &format!("must lie in (0, 1], got {}", self.gamma));

@@ -12,8 +12,14 @@ use serde::{Deserialize, Serialize};
 pub struct EpochMetrics {
     /// Epoch index, from 0.
     pub epoch: usize,
-    /// Control steps simulated so far, all environments (h·N per epoch).
+    /// Control steps of the training rollouts so far, all environments (h·N per epoch).
     pub env_steps: u64,
+    /// Every control step simulated so far, all environments: the training rollouts plus the
+    /// estimators' extra windows (a noise-free baseline window per epoch for the theoretical
+    /// variants, 2 × `cgsg_queries` perturbed windows for the empirical ones). The cost axis on
+    /// which variants compare fairly.
+    #[serde(default)]
+    pub sim_steps: u64,
     /// Seconds of training so far (carried over a resume).
     pub wall_seconds: f64,
     /// Mean undiscounted return of the last 100 finished episodes (`None` before the first).
@@ -39,9 +45,10 @@ pub struct EpochMetrics {
 }
 
 /// The CSV columns, in order.
-pub const CSV_COLUMNS: [&str; 13] = [
+pub const CSV_COLUMNS: [&str; 14] = [
     "epoch",
     "env_steps",
+    "sim_steps",
     "wall_seconds",
     "episode_reward",
     "actor_loss",
@@ -65,6 +72,7 @@ impl EpochMetrics {
         [
             self.epoch.to_string(),
             self.env_steps.to_string(),
+            self.sim_steps.to_string(),
             format!("{:.3}", self.wall_seconds),
             cell(self.episode_reward),
             cell(Some(self.actor_loss)),

@@ -5,7 +5,7 @@ pub mod config;
 pub mod metrics;
 pub mod plot;
 
-pub use config::{Algo, ConfigError, TrainConfig};
+pub use config::{Algo, AlphaEpsilon, ConfigError, TrainConfig};
 pub mod atomic;
 pub mod presets;
 pub mod critic_fit;
@@ -15,5 +15,5 @@ pub mod trainer;
 
 pub use trainer::{Trainer, TrainerState, TrainError};
 pub mod run;
-pub mod estimate;
+pub mod variants;
 pub mod window_check;

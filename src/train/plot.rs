@@ -1,5 +1,5 @@
-//! Learning curves: episode reward against environment steps, one line per group of runs with
-//! a mean ± std band across its seeds. Text uses DejaVu Sans embedded in the binary
+//! Learning curves: episode reward against environment steps (or all simulated steps, or wall
+//! time: [`XAxis`]), one line per group of runs with a mean ± std band across its seeds. Text uses DejaVu Sans embedded in the binary
 //! (`assets/fonts/DejaVuSans.ttf`, Bitstream Vera licence, see `LICENSE-DejaVu.txt`), so plots
 //! need no system fonts.
 
@@ -23,12 +23,41 @@ pub(crate) fn register_font() {
     });
 }
 
-/// One curve: a label and, per seed, its (epoch, env_steps, reward) rows.
+/// One curve: a label and, per seed, its (epoch, x, reward) rows.
 pub struct CurveGroup {
     /// Legend label.
     pub label: String,
-    /// One entry per seed.
-    pub runs: Vec<Vec<(usize, u64, f64)>>,
+    /// One entry per seed: (epoch, x, reward) with x on the plot's [`XAxis`].
+    pub runs: Vec<Vec<(usize, f64, f64)>>,
+}
+
+/// The quantity on a learning curve's x axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum XAxis {
+    /// Control steps of the training rollouts (`env_steps`).
+    EnvSteps,
+    /// Every simulated control step (`sim_steps`), the estimators' extra windows included.
+    SimSteps,
+    /// Training wall time in seconds.
+    WallSeconds,
+}
+
+impl XAxis {
+    /// The axis label.
+    pub fn description(self) -> &'static str {
+        match self {
+            XAxis::EnvSteps => "environment steps (training rollouts)",
+            XAxis::SimSteps => "simulated steps (all rollouts)",
+            XAxis::WallSeconds => "wall time (minutes)",
+        }
+    }
+
+    fn tick(self, x: f64) -> String {
+        match self {
+            XAxis::EnvSteps | XAxis::SimSteps => format!("{:.2}M", x / 1e6),
+            XAxis::WallSeconds => format!("{:.0}", x / 60.0),
+        }
+    }
 }
 
 /// The run folders a path names: the path itself if it holds `metrics.csv`, else its
@@ -49,32 +78,36 @@ pub fn run_folders(path: &Path) -> Result<Vec<PathBuf>, String> {
 
 /// Reads a group from a run folder or a folder of seed folders.
 pub fn load_group(path: &Path) -> Result<CurveGroup, String> {
-    let runs = run_folders(path)?.iter().map(|d| read_rewards(&d.join("metrics.csv"))).collect::<Result<_, _>>()?;
+    let runs = run_folders(path)?
+        .iter()
+        .map(|d| read_rewards(&d.join("metrics.csv")).map(|rows| rows.into_iter().map(|(e, s, r)| (e, s as f64, r)).collect()))
+        .collect::<Result<_, _>>()?;
     let label = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string());
     Ok(CurveGroup { label, runs })
 }
 
-/// Per epoch present in every seed: (env_steps, mean, std) with std the sample standard
-/// deviation over seeds (0 for one seed).
+/// Per epoch present in every seed: (x, mean, std) with x the seeds' mean x (the same for
+/// steps; wall times differ) and std the sample standard deviation over seeds (0 for one seed).
 pub fn mean_std(group: &CurveGroup) -> Vec<(f64, f64, f64)> {
     let Some(first) = group.runs.first() else { return vec![] };
     let mut out = Vec::new();
-    for &(epoch, steps, _) in first {
-        let vals: Vec<f64> =
-            group.runs.iter().filter_map(|r| r.iter().find(|row| row.0 == epoch).map(|row| row.2)).collect();
-        if vals.len() != group.runs.len() {
+    for &(epoch, _, _) in first {
+        let rows: Vec<(f64, f64)> =
+            group.runs.iter().filter_map(|r| r.iter().find(|row| row.0 == epoch).map(|row| (row.1, row.2))).collect();
+        if rows.len() != group.runs.len() {
             continue;
         }
-        let n = vals.len() as f64;
-        let mean = vals.iter().sum::<f64>() / n;
-        let var = if vals.len() > 1 { vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
-        out.push((steps as f64, mean, var.sqrt()));
+        let n = rows.len() as f64;
+        let x = rows.iter().map(|r| r.0).sum::<f64>() / n;
+        let mean = rows.iter().map(|r| r.1).sum::<f64>() / n;
+        let var = if rows.len() > 1 { rows.iter().map(|r| (r.1 - mean).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+        out.push((x, mean, var.sqrt()));
     }
     out
 }
 
-/// Draws the groups into a 1024×640 PNG at `out`.
-pub fn plot_learning_curves(groups: &[CurveGroup], title: &str, out: &Path) -> Result<(), String> {
+/// Draws the groups into a 1024×640 PNG at `out`, x on `axis`.
+pub fn plot_learning_curves(groups: &[CurveGroup], title: &str, axis: XAxis, out: &Path) -> Result<(), String> {
     register_font();
     let curves: Vec<_> = groups.iter().map(mean_std).collect();
     let pts = curves.iter().flatten();
@@ -100,8 +133,8 @@ pub fn plot_learning_curves(groups: &[CurveGroup], title: &str, out: &Path) -> R
         .map_err(|e| err(&e))?;
     chart
         .configure_mesh()
-        .x_desc("environment steps")
-        .x_label_formatter(&|x| format!("{:.2}M", x / 1e6))
+        .x_desc(axis.description())
+        .x_label_formatter(&|x| axis.tick(*x))
         .y_desc("episode reward (mean of last 100)")
         .label_style(("sans-serif", 16))
         .draw()

@@ -14,7 +14,7 @@ use serde::Serialize;
 use super::atomic::write_atomic;
 use super::config::{ConfigError, TrainConfig};
 use super::metrics;
-use super::plot::{load_group, plot_learning_curves};
+use super::plot::{load_group, plot_learning_curves, XAxis};
 use super::trainer::{TrainError, Trainer, TrainerState};
 use crate::envs::registry::{self, SnuOptions, TaskVisitor};
 use crate::envs::scene::Scene;
@@ -254,7 +254,7 @@ fn eval_task<K: Task>(task: K, state: &TrainerState, episodes: usize) -> EvalRes
 /// under `title`.
 pub fn plot_runs(paths: &[PathBuf], title: &str, out: &Path) -> Result<(), RunError> {
     let groups = paths.iter().map(|p| load_group(p)).collect::<Result<Vec<_>, _>>().map_err(RunError::Plot)?;
-    plot_learning_curves(&groups, title, out).map_err(RunError::Plot)
+    plot_learning_curves(&groups, title, XAxis::EnvSteps, out).map_err(RunError::Plot)
 }
 
 #[cfg(test)]

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::config::{Algo, TrainConfig};
 use super::critic_fit::fit_critic;
 use super::phase::PhaseTimes;
-use super::estimate::{blend, cgsg_empirical, first_order, zobg_theoretical, WindowStart};
+use super::variants::{estimator_gradient, WindowStart};
 use super::metrics::{EpisodeTracker, EpochMetrics};
 use super::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord, VALUE_LIMIT};
 use crate::envs::rng::RngSnapshot;
@@ -243,10 +243,12 @@ impl<K: Task> Trainer<K> {
         &self.obs_rms
     }
 
-    /// The actor loss: the TD(λ) blend for `shac-td`, L₀ for every other variant.
+    /// The actor loss: the TD(λ) blend for `shac-td`, the seed code's sign for `shac-td-seed`,
+    /// L₀ for every other variant.
     fn loss_weights(&self) -> LossWeights {
         match self.config.algo {
             Algo::ShacTd => LossWeights::blend(self.config.td_blend_alpha),
+            Algo::ShacTdSeed => LossWeights::seed_code(self.config.td_blend_alpha),
             _ => LossWeights::blend(1.0),
         }
     }
@@ -258,7 +260,7 @@ impl<K: Task> Trainer<K> {
         let cfg = self.config.clone();
         let nn_err = |source| TrainError::Nn { epoch, source };
         let weights = self.loss_weights();
-        let estimated = !matches!(cfg.algo, Algo::Shac | Algo::ShacTd);
+        let estimated = !matches!(cfg.algo, Algo::Shac | Algo::ShacTd | Algo::ShacTdSeed);
         let window_start = estimated.then(|| (self.env.snapshot(), self.obs_rms.clone()));
         // 1. Learning rates.
         let decay = |lr0| LinearLrDecay::new(lr0, cfg.lr_end, cfg.epochs).map(|d| d.at(epoch)).map_err(nn_err);
@@ -301,9 +303,9 @@ impl<K: Task> Trainer<K> {
             &mut self.sweep,
         );
         let est_err = |source| TrainError::Estimator { epoch, source };
+        let mut sim_steps = (cfg.num_envs * cfg.horizon) as u64;
         let stats = match (per_env, window_start) {
             (Some(per_env), Some((start, rms))) => {
-                let first = first_order(&per_env).map_err(est_err)?;
                 let after = self.env.snapshot();
                 let mut from = WindowStart {
                     env: &mut self.env,
@@ -312,15 +314,11 @@ impl<K: Task> Trainer<K> {
                     target_critic: &self.target_critic,
                     horizon: cfg.horizon,
                     params: &params,
+                    sim_steps: 0,
                 };
-                let zeroth = match cfg.algo {
-                    Algo::AobgTheo | Algo::ZobgTheo => zobg_theoretical(&mut from, &self.actor, rec),
-                    _ => cgsg_empirical(&mut from, &self.actor, cfg.cgsg_sigma, cfg.cgsg_queries, &mut self.rng),
-                }
-                .map_err(est_err)?;
+                let (g, stats) = estimator_gradient(&cfg, &mut from, &self.actor, rec, &per_env, &mut self.rng).map_err(est_err)?;
+                sim_steps += from.sim_steps;
                 self.env.restore(&after).map_err(TrainError::Checkpoint)?;
-                let fixed = matches!(cfg.algo, Algo::ZobgTheo | Algo::ZobgEmp).then_some(0.0);
-                let (g, stats) = blend(&first, &zeroth, cfg.alpha_bound, fixed).map_err(est_err)?;
                 grad = g;
                 Some(stats)
             }
@@ -347,6 +345,7 @@ impl<K: Task> Trainer<K> {
         polyak_update(self.target_critic.params_mut(), self.critic.params(), cfg.target_alpha);
         // 5. Record.
         self.env_steps += (n * h) as u64;
+        let sim_steps = self.metrics.last().map_or(0, |m| m.sim_steps) + sim_steps;
         let elapsed = start.elapsed().as_secs_f64();
         self.wall_seconds += elapsed;
 
@@ -354,6 +353,7 @@ impl<K: Task> Trainer<K> {
         self.metrics.push(EpochMetrics {
             epoch,
             env_steps: self.env_steps,
+            sim_steps,
             wall_seconds: self.wall_seconds,
             episode_reward: self.tracker.mean(),
             actor_loss: loss.loss,

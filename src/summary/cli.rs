@@ -1,0 +1,46 @@
+//! The `shac summarise` command line.
+
+use std::path::PathBuf;
+
+use super::{find_runs, plot_tasks, summarise};
+
+/// `shac summarise DIR [--json] [--baseline ALGO] [--out FOLDER]`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct SummariseArgs {
+    /// A folder of run folders (any depth).
+    pub dir: PathBuf,
+    /// Print the summary as JSON instead of the Markdown table.
+    #[arg(long)]
+    pub json: bool,
+    /// The algo the others are tested against.
+    #[arg(long, default_value = "shac")]
+    pub baseline: String,
+    /// Where summary.md and the plots go (default DIR/summary).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// No plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// Runs `shac summarise`.
+pub fn main(args: SummariseArgs) -> Result<(), Box<dyn std::error::Error>> {
+    let runs = find_runs(&args.dir)?;
+    let summary = summarise(&runs, &args.baseline);
+    let out = args.out.unwrap_or_else(|| args.dir.join("summary"));
+    std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let table = summary.markdown();
+    let md = out.join("summary.md");
+    std::fs::write(&md, &table).map_err(|e| format!("{}: {e}", md.display()))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print!("{table}");
+    }
+    if !args.no_plots {
+        for p in plot_tasks(&runs, &out)? {
+            eprintln!("wrote {}", p.display());
+        }
+    }
+    Ok(())
+}
