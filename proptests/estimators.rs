@@ -593,7 +593,10 @@ fn paired_alpha_minimises_the_blends_variance() {
     let grid_best = (0..=1000).map(|k| blend_variance(k as f64 / 1000.0)).fold(f64::INFINITY, f64::min);
     assert!(at <= grid_best * (1.0 + 1e-12), "paired α∞ = {paired}: {at} > grid {grid_best}");
     assert!(blend_variance(independent) > at * 1.05, "ignoring c should cost variance: α = {independent} vs {paired}");
-    assert!(paired > 0.99, "g₀ = g₁ + noise: the FoBG alone is best, α∞ = {paired}");
+    // g₀ = g₁ + w: in the population α∞ = 1 (the FoBG alone); the sample's is
+    // 1 + tr ĉov(g₁, w)/tr v̂ar(w), whose second term has standard deviation ≈ √(d/N)/d = 1/16
+    // here (d = 4, N = 64), so α∞ > 0.8 fails with probability ≈ 10⁻³ (seeded: it does not).
+    assert!(paired > 0.8, "g₀ = g₁ + noise: the FoBG alone is best, α∞ = {paired}");
 }
 
 /// `BernsteinSampleMax` is the Bernstein radius with L = the largest per-sample norm of the

@@ -324,7 +324,8 @@ mod runs {
         assert_eq!(comparable(resumed), comparable(full));
         let csv = |d: &Path| {
             let text = std::fs::read_to_string(d.join("metrics.csv")).unwrap();
-            text.lines().map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 2).map(|(_, c)| c.to_string()).collect::<Vec<_>>()).collect::<Vec<_>>()
+            let wall = text.lines().next().unwrap().split(',').position(|c| c == "wall_seconds").unwrap();
+            text.lines().map(|l| l.split(',').enumerate().filter(|(i, _)| *i != wall).map(|(_, c)| c.to_string()).collect::<Vec<_>>()).collect::<Vec<_>>()
         };
         assert_eq!(csv(&a).len(), 9);
         assert_eq!(csv(&a), csv(&b));

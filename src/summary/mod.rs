@@ -8,7 +8,7 @@
 //! 100 finished training episodes, as the SHAC reference reports it (Xu et al. 2022, §5). The
 //! deterministic evaluation is the run's `eval.json` (`shac eval RUN --json`), when present.
 //! Wall time per run is the sum of the epochs' wall times with any epoch longer than 5× the
-//! run's median epoch counted as the median: a run paused (SIGSTOP) while another process
+//! run's median epoch counted as 5× the median: a run paused (SIGSTOP) while another process
 //! measured the machine holds the pause in one epoch, which is not the run's cost.
 
 pub mod cli;
@@ -338,4 +338,71 @@ pub fn plot_tasks(runs: &[RunRecord], out: &Path) -> Result<Vec<PathBuf>, String
         }
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::train::metrics::{rewrite, EpochMetrics};
+    use crate::train::{Algo, TrainConfig};
+
+    /// Writes a run folder as `shac train` does: config.toml, metrics.csv, and eval.json.
+    fn write_run(root: &Path, algo: Algo, seed: u64, final_reward: f64, eval: Option<f64>, sim_per_epoch: u64) {
+        let dir = root.join(format!("ant_{}_s{seed}", algo.name()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cfg = TrainConfig { env: "ant".into(), algo, seed, ..TrainConfig::default() };
+        std::fs::write(dir.join("config.toml"), toml::to_string(&cfg).unwrap()).unwrap();
+        // Three epochs of 2048 steps and 10 s each, the second paused for 100 s.
+        let rows: Vec<EpochMetrics> = (0..3)
+            .map(|e| EpochMetrics {
+                epoch: e,
+                env_steps: 2048 * (e as u64 + 1),
+                sim_steps: sim_per_epoch * (e as u64 + 1),
+                wall_seconds: [10.0, 120.0, 130.0][e],
+                episode_reward: Some(if e == 2 { final_reward } else { 0.0 }),
+                ..Default::default()
+            })
+            .collect();
+        rewrite(&dir, &rows).unwrap();
+        if let Some(v) = eval {
+            std::fs::write(dir.join(crate::sweep::EVAL_FILE), format!("{{\"mean_return\":{v},\"std_return\":0.0,\"episodes\":8}}")).unwrap();
+        }
+    }
+
+    /// A synthetic folder of runs with the README's Ant final rewards (SHAC and shac-td, five
+    /// seeds each): the table's statistics equal the hand-computed ones (mean, std, CI and the
+    /// p-values as SciPy gives them), steps and pause-free wall come from the metrics.
+    #[test]
+    fn summarises_synthetic_runs() {
+        let root = std::env::temp_dir().join(format!("shac-summary-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let shac = [5936.0, 5315.0, 5824.0, 6028.0, 5889.0];
+        let td = [5567.0, 5435.0, 5627.0, 5163.0, 5545.0];
+        for (s, (a, b)) in shac.iter().zip(&td).enumerate() {
+            write_run(&root.join("nested"), Algo::Shac, s as u64, *a, Some(a + 100.0), 2048);
+            write_run(&root, Algo::ShacTd, s as u64, *b, (s < 3).then_some(*b), 2048 * 2);
+        }
+        let runs = find_runs(&root).unwrap();
+        assert_eq!(runs.len(), 10);
+        let summary = summarise(&runs, "shac");
+        let [base, other] = &summary.groups[..] else { panic!("two groups: {:?}", summary.groups) };
+        assert_eq!((base.algo.as_str(), base.n, other.algo.as_str(), other.n), ("shac", 5, "shac-td", 5));
+        assert_eq!(base.final_rewards, shac);
+        assert!((base.final_reward.mean - 5798.4).abs() < 1e-9 && (base.final_reward.std - 280.2629122805941).abs() < 1e-9);
+        assert!((other.final_reward.ci95.unwrap() - 228.21230327879812).abs() < 1e-6);
+        assert_eq!((base.welch_p, base.brown_forsythe_p), (None, None));
+        assert!((other.welch_p.unwrap() - 0.06348012516019802).abs() < 1e-9);
+        assert!((other.brown_forsythe_p.unwrap() - 0.7239011895693632).abs() < 1e-9);
+        assert!((base.eval.unwrap().mean - 5898.4).abs() < 1e-9);
+        assert_eq!(other.eval_n, 3);
+        assert_eq!((base.env_steps, base.sim_steps, other.sim_steps), (6144.0, Some(6144.0), Some(12288.0)));
+        // Epochs of 10, 110 and 10 s: the paused one counts as 5 × the median, 50 s.
+        assert!((base.wall_seconds - 70.0).abs() < 1e-9, "{}", base.wall_seconds);
+        let md = summary.markdown();
+        assert!(md.contains("| ant | shac-td | 5 | 5467 ± 184 | [5239, 5696] | 5567, 5435, 5627, 5163, 5545 | 5543 ± 98 (n=3) | 0.01M | 0.01M | 1.2 min | 0.063 | 0.724 |"), "{md}");
+        let pngs = plot_tasks(&runs, &root.join("summary")).unwrap();
+        assert_eq!(pngs.len(), 3);
+        assert!(pngs.iter().all(|p| std::fs::read(p).unwrap()[1..4] == *b"PNG"));
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }

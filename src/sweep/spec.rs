@@ -204,11 +204,27 @@ ant = ["horizon=16"]
             (SPEC.replace("\"shac-td-seed\"", "\"shac-tdd\""), "unknown algo \"shac-tdd\""),
             (SPEC.replace("seeds = [0, 3]", "seeds = []"), "`seeds` must list"),
             (SPEC.replace("num_envs=8", "num_envs=0"), "run cartpole_shac_s0: config key `num_envs`"),
-            (SPEC.replace("epochs = 4", "epochs = 4\nepoch = 3"), "line 7"),
+            (SPEC.replace("epochs = 4", "epochs = 4\nepoch = 3"), "line 6"),
         ];
         for (text, expected) in cases {
             let err = SweepSpec::parse(&text, Path::new("s.toml")).unwrap_err().to_string();
             assert!(err.starts_with("sweep spec s.toml: ") && err.contains(expected), "{err}");
+        }
+    }
+
+    /// The shipped sweep specs (`configs/sweeps/`) parse, and every run they list has a valid
+    /// configuration.
+    #[test]
+    fn shipped_specs_parse() {
+        let specs = [
+            ("seed_claims_ant_hopper", include_str!("../../configs/sweeps/seed_claims_ant_hopper.toml"), 50),
+            ("seed_claims_humanoid", include_str!("../../configs/sweeps/seed_claims_humanoid.toml"), 15),
+            ("seed_claims_snu", include_str!("../../configs/sweeps/seed_claims_snu.toml"), 6),
+            ("cartpole_smoke", include_str!("../../configs/sweeps/cartpole_smoke.toml"), 14),
+        ];
+        for (name, text, runs) in specs {
+            let spec = SweepSpec::parse(text, Path::new(name)).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(spec.runs().len(), runs, "{name}");
         }
     }
 }
