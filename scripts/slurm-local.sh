@@ -97,7 +97,7 @@ cat > "$work/spec.toml" <<SPEC
 tasks = ["cartpole"]
 algos = ["shac", "shac-td"]
 seeds = [0, 1]
-epochs = 4
+epochs = 8
 set = ["num_envs=8", "save_interval=2", "actor_hidden=[16]", "critic_hidden=[16]"]
 eval_episodes = 2
 SPEC
@@ -113,8 +113,8 @@ for r in "${runs[@]}"; do
     [ -s "$d/$f" ] || { echo "$d/$f missing" >&2; cat "$work"/sweep/slurm-*.out >&2 || true; exit 1; }
   done
   rows=$(($(wc -l < "$d/metrics.csv") - 1))
-  [ "$rows" = 4 ] || { echo "$d: $rows epochs, expected 4" >&2; exit 1; }
-  echo "ok  $r: 4 epochs, $(cat "$d/eval.json")"
+  [ "$rows" = 8 ] || { echo "$d: $rows epochs, expected 8" >&2; exit 1; }
+  echo "ok  $r: 8 epochs, $(cat "$d/eval.json")"
 done
 "$SHAC" summarise "$work/sweep" --no-plots
 sha_before="$(cat "$work"/sweep/*/metrics.csv | sha256sum)"

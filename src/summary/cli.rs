@@ -37,6 +37,9 @@ pub fn main(args: SummariseArgs) -> Result<(), Box<dyn std::error::Error>> {
     } else {
         print!("{table}");
     }
+    for dir in &summary.without_reward {
+        eprintln!("left out {}: no episode finished by its last epoch", dir.display());
+    }
     if !args.no_plots {
         for p in plot_tasks(&runs, &out)? {
             eprintln!("wrote {}", p.display());

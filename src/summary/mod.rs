@@ -208,6 +208,8 @@ pub struct Summary {
     /// One cell per task × algo, sorted by task, then algo in [`crate::train::Algo::ALL`]
     /// order.
     pub groups: Vec<GroupSummary>,
+    /// The run folders left out: no episode had finished by their last epoch.
+    pub without_reward: Vec<PathBuf>,
 }
 
 fn algo_rank(name: &str) -> usize {
@@ -247,11 +249,23 @@ pub fn summarise(runs: &[RunRecord], baseline: &str) -> Summary {
             algo,
         });
     }
-    Summary { baseline: baseline.to_string(), groups }
+    let without_reward =
+        runs.iter().filter(|r| !r.rows.last().is_some_and(|l| l.episode_reward.is_some())).map(|r| r.dir.clone()).collect();
+    Summary { baseline: baseline.to_string(), groups, without_reward }
 }
 
 fn steps(x: f64) -> String {
-    format!("{:.2}M", x / 1e6)
+    if x >= 1e6 {
+        format!("{:.2}M", x / 1e6)
+    } else if x >= 1e4 {
+        format!("{:.1}k", x / 1e3)
+    } else {
+        format!("{x:.0}")
+    }
+}
+
+fn wall(seconds: f64) -> String {
+    if seconds >= 60.0 { format!("{:.1} min", seconds / 60.0) } else { format!("{seconds:.1} s") }
 }
 
 fn p_cell(p: Option<f64>) -> String {
@@ -272,7 +286,7 @@ impl Summary {
             let per_seed: Vec<String> = g.final_rewards.iter().map(|x| format!("{x:.0}")).collect();
             let eval = g.eval.map_or("–".into(), |e| format!("{:.0} ± {:.0} (n={})", e.mean, e.std, g.eval_n));
             s += &format!(
-                "| {} | {} | {} | {:.0} ± {:.0} | {ci} | {} | {eval} | {} | {} | {:.1} min | {} | {} |\n",
+                "| {} | {} | {} | {:.0} ± {:.0} | {ci} | {} | {eval} | {} | {} | {} | {} | {} |\n",
                 g.task,
                 g.algo,
                 g.n,
@@ -281,7 +295,7 @@ impl Summary {
                 per_seed.join(", "),
                 steps(g.env_steps),
                 g.sim_steps.map_or("–".into(), steps),
-                g.wall_seconds / 60.0,
+                wall(g.wall_seconds),
                 p_cell(g.welch_p),
                 p_cell(g.brown_forsythe_p),
             );
@@ -399,7 +413,7 @@ mod tests {
         // Epochs of 10, 110 and 10 s: the paused one counts as 5 × the median, 50 s.
         assert!((base.wall_seconds - 70.0).abs() < 1e-9, "{}", base.wall_seconds);
         let md = summary.markdown();
-        assert!(md.contains("| ant | shac-td | 5 | 5467 ± 184 | [5239, 5696] | 5567, 5435, 5627, 5163, 5545 | 5543 ± 98 (n=3) | 0.01M | 0.01M | 1.2 min | 0.063 | 0.724 |"), "{md}");
+        assert!(md.contains("| ant | shac-td | 5 | 5467 ± 184 | [5239, 5696] | 5567, 5435, 5627, 5163, 5545 | 5543 ± 98 (n=3) | 6144 | 12.3k | 1.2 min | 0.063 | 0.724 |"), "{md}");
         let pngs = plot_tasks(&runs, &root.join("summary")).unwrap();
         assert_eq!(pngs.len(), 3);
         assert!(pngs.iter().all(|p| std::fs::read(p).unwrap()[1..4] == *b"PNG"));

@@ -69,7 +69,9 @@ pub fn brown_forsythe_p(x: &[f64], y: &[f64]) -> Option<f64> {
     let means: Vec<f64> = z.iter().map(|g| g.iter().sum::<f64>() / g.len() as f64).collect();
     let between: f64 = z.iter().zip(&means).map(|(g, m)| g.len() as f64 * (m - grand).powi(2)).sum();
     let within: f64 = z.iter().zip(&means).map(|(g, m)| g.iter().map(|v| (v - m).powi(2)).sum::<f64>()).sum();
-    if within == 0.0 {
+    // With two values per group zᵢ₁ = zᵢ₂ exactly, and `within` is rounding: no spread to test.
+    let scale: f64 = z.iter().flatten().map(|v| v * v).sum();
+    if within <= 1e-12 * scale {
         return None;
     }
     let f = (total - 2.0) * between / within;
@@ -117,6 +119,8 @@ mod tests {
         assert_eq!(welch_p(&[1.0], &[1.0, 2.0]), None);
         assert_eq!(welch_p(&[1.0, 1.0], &[2.0, 2.0]), None);
         assert_eq!(brown_forsythe_p(&[1.0, 1.0], &[2.0, 2.0]), None);
+        // Two seeds per group: |x − median| is half the range for both, no within-group spread.
+        assert_eq!(brown_forsythe_p(&[-2694.3, -2482.1], &[-2675.7, -2483.2]), None);
         assert_eq!(ci95_half_width(&[3.0]), None);
         assert_eq!(mean_std(&[3.0]), (3.0, 0.0));
     }
