@@ -42,10 +42,16 @@ pub struct EpochMetrics {
     pub policy_sigma: f64,
     /// Steps of this epoch flagged invalid (NaN/Inf or |x| > 1e6) and reset.
     pub invalid_steps: usize,
+    /// The in-run audit's worst |adjoint − dual| / magnitude (`None` on epochs without audit).
+    #[serde(default)]
+    pub audit_rel_err_dual: Option<f64>,
+    /// The in-run audit's worst |adjoint − finite difference| / magnitude.
+    #[serde(default)]
+    pub audit_rel_err_fd: Option<f64>,
 }
 
 /// The CSV columns, in order.
-pub const CSV_COLUMNS: [&str; 14] = [
+pub const CSV_COLUMNS: [&str; 16] = [
     "epoch",
     "env_steps",
     "sim_steps",
@@ -60,6 +66,8 @@ pub const CSV_COLUMNS: [&str; 14] = [
     "bias_norm",
     "policy_sigma",
     "invalid_steps",
+    "audit_rel_err_dual",
+    "audit_rel_err_fd",
 ];
 
 fn cell(v: Option<f64>) -> String {
@@ -84,6 +92,8 @@ impl EpochMetrics {
             cell(self.bias_norm),
             cell(Some(self.policy_sigma)),
             self.invalid_steps.to_string(),
+            cell(self.audit_rel_err_dual),
+            cell(self.audit_rel_err_fd),
         ]
         .join(",")
     }
