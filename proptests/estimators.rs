@@ -1,5 +1,6 @@
 //! The estimators: the α rule against brute force, unbiasedness and variance on smooth and
-//! discontinuous toys, and one test per seed-code defect (a)–(f) that this layer owns.
+//! discontinuous toys, and one test per mistake of the seed code (Strozzi & Kick 2024's repository)
+//! that this layer could make.
 //!
 //! Statistical tests are z-tests from `shac_oracles::montecarlo` on seeded RNGs; each states its
 //! false-failure probability p (per assertion, and the Bonferroni total where there are several).
@@ -28,7 +29,7 @@ proptest! {
 
     /// The closed form equals brute-force minimisation over α ∈ {0, 10⁻⁴, …, 1} of the
     /// constrained problem min α²σ̂₁² + (1−α)²σ̂₀² s.t. ε + αB ≤ γ; infeasible (ε > γ) gives 0.
-    /// The clip is applied (defect (c)): the answer always meets the constraint.
+    /// The clip is applied (the seed code drops it): the answer always meets the constraint.
     #[test]
     fn alpha_rule_equals_brute_force(
         s0 in float_in(0.0, 4.0), s1 in float_in(0.0, 4.0), b in float_in(0.0, 4.0),
@@ -59,7 +60,7 @@ proptest! {
     }
 }
 
-/// Defect (c), the branch itself: α∞ = 1 (σ̂₁² = 0), B = 1, ε = 0.1, γ = 0.5 must clip to 0.4.
+/// The bias clip the seed code drops, the branch itself: α∞ = 1 (σ̂₁² = 0), B = 1, ε = 0.1, γ = 0.5 must clip to 0.4.
 #[test]
 fn alpha_clip_is_applied() {
     let c = alpha_gamma(1.0, 0.0, 1.0, 0.1, 0.5).unwrap();
@@ -133,7 +134,7 @@ fn batch_statistics_and_errors() {
     assert!(aobg(&b, &other, &params).is_err());
 }
 
-/// Defect (f): the ZoBG's σ̂₀² estimates the variance of ONE per-sample estimate. For the
+/// The seed code's variance scaling avoided: the ZoBG's σ̂₀² estimates the variance of ONE per-sample estimate. For the
 /// linear f(x) = bᵀx the trajectory-form sample g = (bᵀw)w/σ² has E g = b and
 /// tr Cov g = (d+1)‖b‖² exactly (Isserlis: E[(bᵀw)² wwᵀ] = σ⁴(‖b‖²I + 2bbᵀ)). The mean of σ̂₀²
 /// over 300 batches of N = 50 must match it (z-test, p = 10⁻⁴); the seed's scaling, which makes
@@ -249,7 +250,7 @@ fn check_smooth<P: Objective>(p: &P, theta: &[f64], sigma: f64, grad: &[f64], na
 /// The policy form on a smooth rollout: LQR with a linear policy u = Kx + w, start states
 /// x₀ ~ N((1, −0.5), 0.1²I), σ = 0.1. E[ZoBG] = E[FoBG] (Welch z-test per coordinate,
 /// p = 10⁻⁶ total), σ̂₁² < σ̂₀², and B is small against ‖∇F‖ — a ZoBG of the negated objective
-/// (defect (b)) would give B ≈ 2‖∇F‖.
+/// (as in the seed code) would give B ≈ 2‖∇F‖.
 #[test]
 fn lqr_policy_form_zobg_matches_fobg() {
     let lqr = LinearQuadratic::example();

@@ -73,7 +73,8 @@ fn aobg_probe_answers() {
     // ḡ₁ = (1.25, 2), σ̂₁² = 2·0.25²/1 = 0.125; ḡ₀ = (4/3, 7/3), σ̂₀² = (14/3 + ...) computed:
     // Σ‖gᵢ − ḡ₀‖² = (16/9 + 1/9) + (25/9 + 25/9) + (1/9 + 16/9) = 84/9, /2 = 14/3.
     let (s0, s1) = (14.0 / 3.0, 0.125);
-    let alpha_inf = s0 / (s0 + s1);
+    // The rule weighs the variances of the means, σ̂₀²/M and σ̂₁²/N (M = 3, N = 2).
+    let alpha_inf = (s0 / 3.0) / (s0 / 3.0 + s1 / 2.0);
     let b = ((1.25f64 - 4.0 / 3.0).powi(2) + (2.0f64 - 7.0 / 3.0).powi(2)).sqrt();
     // α∞·B ≈ 0.335 ≤ γ − ε = 0.9: α = α∞.
     let close = |v: &Value, x: f64| (v.as_f64().unwrap() - x).abs() <= 1e-14 * (1.0 + x.abs());

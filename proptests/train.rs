@@ -15,7 +15,7 @@ fn cartpole(overrides: &[&str]) -> Result<TrainConfig, ConfigError> {
 }
 
 /// Every shipped config parses and validates; CartPole's carries the reference's values
-/// (shac-reference §1.6).
+/// (DiffRL's `examples/cfg/shac/cartpole_swing_up.yaml`).
 #[test]
 fn presets_parse_with_reference_values() {
     for (env, algo, text) in PRESETS {

@@ -1,7 +1,8 @@
 //! Training configuration: one TOML file per task × variant under `configs/`, every key
 //! overridable with `--set key=value`, validated before anything runs.
 //!
-//! Defaults are the reference's common SHAC settings (shac-reference §1.6) with CartPole's
+//! Defaults are the reference's common SHAC settings (DiffRL's `examples/cfg/shac/*.yaml`, Xu
+//! et al. 2022, appendix) with CartPole's
 //! per-task values; each file under `configs/` states every key explicitly.
 
 use std::path::{Path, PathBuf};
