@@ -472,7 +472,8 @@ mod variant_costs {
     }
 
     fn small(algo: Algo) -> TrainConfig {
-        let o = ["num_envs=4", "horizon=8", "epochs=3", "actor_hidden=[8]", "critic_hidden=[8]", "critic_iterations=1", "num_batch=1"];
+        // No in-run audit: its replays verify the gradient and are not the variant's cost.
+        let o = ["num_envs=4", "horizon=8", "epochs=3", "actor_hidden=[8]", "critic_hidden=[8]", "critic_iterations=1", "num_batch=1", "audit_every=0"];
         TrainConfig::from_toml(preset("cartpole", algo).unwrap(), Path::new("small"), &o.map(String::from)).unwrap()
     }
 

@@ -17,7 +17,8 @@ pub struct EpochMetrics {
     /// Every control step simulated so far, all environments: the training rollouts plus the
     /// estimators' extra windows (a noise-free baseline window per epoch for the theoretical
     /// variants, 2 × `cgsg_queries` perturbed windows for the empirical ones). The cost axis on
-    /// which variants compare fairly.
+    /// which variants compare fairly. The in-run audit's replays are not counted: they verify
+    /// the gradient, at the same cost for every variant.
     #[serde(default)]
     pub sim_steps: u64,
     /// Seconds of training so far (carried over a resume).
