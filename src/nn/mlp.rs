@@ -112,6 +112,14 @@ impl Mlp {
         if let Some(index) = widths.iter().position(|&w| w == 0) {
             return Err(NnError::ZeroWidth { index });
         }
+        // Every offset below is at most the total count, so one checked total covers them.
+        let total = widths.windows(2).enumerate().try_fold(0usize, |acc, (k, w)| {
+            let norm = if k + 2 < widths.len() { 2 } else { 0 };
+            w[0].checked_add(1 + norm)?.checked_mul(w[1])?.checked_add(acc)
+        });
+        if total.is_none() {
+            return Err(NnError::TooManyParams { widths });
+        }
         let mut blocks = Vec::with_capacity(widths.len() - 1);
         let mut offset = 0;
         for k in 0..widths.len() - 1 {
@@ -157,6 +165,7 @@ impl Mlp {
     fn max_width(&self) -> usize {
         *self.widths.iter().max().expect("nonempty")
     }
+    #[track_caller]
     fn check(&self, params: usize, x: usize) -> usize {
         assert_eq!(
             params, self.num_params,
@@ -173,6 +182,7 @@ impl Mlp {
     /// The forward pass, generic over the scalar: y = MLP_θ(x) for a batch x (B×input) with
     /// parameters θ in the layout above. Allocates; it is the oracles' path and the reference
     /// for the fast path [`Mlp::forward`].
+    #[track_caller]
     pub fn forward_generic<T: Real>(&self, params: &[T], x: &[T]) -> Vec<T> {
         let batch = self.check(params.len(), x.len());
         let mut a = x.to_vec();
@@ -197,6 +207,7 @@ impl Mlp {
 
     /// The fast forward pass on `f64` (faer GEMM, chunked and parallel): y = MLP_θ(x), recorded
     /// in `tape` for [`Mlp::vjp`]. Returns y (B×output), which lives in the tape.
+    #[track_caller]
     pub fn forward<'t>(&self, params: &[f64], x: &[f64], tape: &'t mut MlpTape) -> &'t [f64] {
         let batch = self.check(params.len(), x.len());
         tape.prepare(self, batch);
@@ -244,6 +255,7 @@ impl Mlp {
     /// (B×output): writes x̄ = (∂y/∂x)ᵀȳ into `x_bar` when given (B×input), and ADDS
     /// θ̄ = (∂y/∂θ)ᵀȳ to `params_bar` (layout above). The Jacobian is never formed.
     /// `params` must be the parameters the tape was recorded with.
+    #[track_caller]
     pub fn vjp(
         &self,
         params: &[f64],

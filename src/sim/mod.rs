@@ -8,7 +8,7 @@ pub mod contact;
 pub mod dynamics;
 pub mod fluid;
 pub mod integrate;
-pub mod mass;
+pub mod mass_format;
 pub mod joint;
 pub mod kinematics;
 pub mod mjcf;

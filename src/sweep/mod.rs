@@ -14,11 +14,9 @@ pub mod spec;
 
 use std::path::Path;
 
-use serde::Deserialize;
-
 pub use spec::{resume_args, RunSpec, SpecError, SweepSpec};
 
-use crate::train::run::CHECKPOINT;
+use crate::train::checkpoint::{self, FILE_NAME as CHECKPOINT};
 
 /// The file a finished run's deterministic evaluation is written to (`shac eval --json`).
 pub const EVAL_FILE: &str = "eval.json";
@@ -37,29 +35,18 @@ pub enum RunStatus {
     Finished,
 }
 
-/// The two fields of a checkpoint that say how far the run got.
-#[derive(Deserialize)]
-struct Progress {
-    epoch: usize,
-    config: ProgressConfig,
-}
-
-#[derive(Deserialize)]
-struct ProgressConfig {
-    epochs: usize,
-}
-
-/// The status of the run folder `dir` from its checkpoint (if any).
+/// The status of the run folder `dir` from its checkpoint (if any), read and verified as a
+/// resume would read it.
 ///
-/// Errors: a checkpoint that cannot be read or parsed, named with the reason.
+/// Errors: a checkpoint that cannot be read or does not verify, named with the reason.
 pub fn run_status(dir: &Path) -> Result<RunStatus, String> {
     let path = dir.join(CHECKPOINT);
     if !path.is_file() {
         return Ok(RunStatus::Fresh);
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let p: Progress = serde_json::from_str(&text).map_err(|e| format!("{}: not a checkpoint: {e}", path.display()))?;
-    Ok(if p.epoch >= p.config.epochs { RunStatus::Finished } else { RunStatus::Unfinished { epoch: p.epoch } })
+    let state = checkpoint::load_verified(&path).map_err(|e| e.to_string())?.state;
+    let (epoch, epochs) = (state.learner.epoch, state.learner.config.epochs);
+    Ok(if epoch >= epochs { RunStatus::Finished } else { RunStatus::Unfinished { epoch } })
 }
 
 /// The `shac` arguments that bring the run `run` in `dir` forward from `status`: a fresh

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use super::spec::{resume_args, SweepSpec};
 use super::EVAL_FILE;
-use crate::train::run::CHECKPOINT;
+use crate::train::checkpoint::FILE_NAME as CHECKPOINT;
 
 /// The scheduler settings of the array.
 #[derive(Clone, Debug, PartialEq)]
