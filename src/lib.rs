@@ -34,6 +34,8 @@ pub mod probe_rollout;
 pub mod nn;
 pub mod render;
 pub mod spatial;
+pub mod summary;
+pub mod sweep;
 pub mod selfcheck;
 pub mod sim;
 pub mod toys;

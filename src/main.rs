@@ -50,7 +50,8 @@ enum Command {
         /// Default: cartpole.
         #[arg(long)]
         env: Option<String>,
-        /// Variant: shac, shac-td, aobg-theo, aobg-emp, zobg-theo, zobg-emp. Default: shac.
+        /// Variant: shac, shac-td, shac-td-seed, aobg-theo, aobg-emp, zobg-theo, zobg-emp. Default:
+        /// shac.
         #[arg(long)]
         algo: Option<String>,
         /// A TOML config file instead of the shipped preset; it must name `env`, and every key
@@ -121,6 +122,14 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         episodes: usize,
     },
+    /// Run a sweep (tasks × algos × seeds from SPEC.toml) as run folders DIR/<task>_<algo>_s<seed>:
+    /// locally, --jobs at a time, skipping finished runs and resuming unfinished ones; or, with
+    /// --emit slurm, write DIR/sweep.sbatch (a Slurm job array, one task per run).
+    Sweep(shac::sweep::cli::SweepArgs),
+    /// Summarise a folder of runs: per task × algo n, final reward mean ± std and 95% CI,
+    /// deterministic eval, env/sim steps, wall per run, Welch and Brown–Forsythe p-values against
+    /// a baseline algo; writes DIR/summary.md and learning curves per task.
+    Summarise(shac::summary::cli::SummariseArgs),
     /// Read one JSON object on stdin, write one JSON object on stdout (schemas in
     /// docs/probes.md). Exit code 2 on invalid input.
     Probe {
@@ -153,6 +162,8 @@ fn main() -> ExitCode {
         Command::Eval { run, episodes, json } => report(eval(run, episodes, json)),
         Command::Plot { runs, out, title } => report(run::plot_runs(&runs, &title, &out).map(|()| println!("wrote {}", out.display())).map_err(Into::into)),
         Command::Render { run, out, episodes } => report(render(&run, &out, episodes)),
+        Command::Sweep(args) => report(shac::sweep::cli::main(args)),
+        Command::Summarise(args) => report(shac::summary::cli::main(args)),
         Command::Probe { kind: shac::probe::ProbeKind::Dynamics, model, state } => {
             shac::sim::probe_dynamics::main(model.as_deref(), state.as_deref())
         }
@@ -213,9 +224,10 @@ impl FreshRun {
             }
             None => {
                 let (env, algo) = (self.env.unwrap_or_else(|| "cartpole".into()), self.algo.unwrap_or_else(|| "shac".into()));
-                let _: Algo = toml::Value::String(algo.clone()).try_into().map_err(|_| {
-                    format!("unknown --algo {algo:?}; choose one of shac, shac-td, aobg-theo, aobg-emp, zobg-theo, zobg-emp")
-                })?;
+                if Algo::from_name(&algo).is_none() {
+                    let names: Vec<&str> = Algo::ALL.iter().map(|a| a.name()).collect();
+                    return Err(format!("unknown --algo {algo:?}; choose one of {}", names.join(", ")).into());
+                }
                 let text = format!("env = {}\nalgo = {}\n", toml::Value::String(env), toml::Value::String(algo));
                 TrainConfig::from_toml(&text, Path::new("--env/--algo"), &self.overrides)?
             }

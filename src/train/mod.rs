@@ -6,7 +6,7 @@ pub mod config;
 pub mod metrics;
 pub mod plot;
 
-pub use config::{Algo, ConfigError, TrainConfig};
+pub use config::{Algo, AlphaEpsilon, ConfigError, TrainConfig};
 pub mod atomic;
 pub mod checkpoint;
 pub mod lock;
@@ -20,5 +20,5 @@ pub mod trainer;
 
 pub use trainer::{Learner, Trainer, TrainerState, TrainError};
 pub mod run;
-pub mod estimate;
+pub mod variants;
 pub mod window_check;

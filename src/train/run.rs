@@ -21,7 +21,7 @@ use super::checkpoint::{self, check_task, config_text, CheckpointError, StateErr
 use super::config::{ConfigError, TrainConfig};
 use super::lock::{LockError, RunLock, LOCK_FILE};
 use super::metrics;
-use super::plot::{load_group, plot_learning_curves};
+use super::plot::{load_group, plot_learning_curves, XAxis};
 use super::provenance::{self, ProvenanceError};
 use super::trainer::{TrainError, Trainer, TrainerState};
 use crate::envs::registry::{self, SnuOptions, TaskVisitor};
@@ -396,7 +396,7 @@ pub fn check_output_file(out: &Path, ext: &str) -> Result<(), RunError> {
 pub fn plot_runs(paths: &[PathBuf], title: &str, out: &Path) -> Result<(), RunError> {
     check_output_file(out, "png")?;
     let groups = paths.iter().map(|p| load_group(p)).collect::<Result<Vec<_>, _>>().map_err(RunError::Plot)?;
-    plot_learning_curves(&groups, title, out).map_err(RunError::Plot)
+    plot_learning_curves(&groups, title, XAxis::EnvSteps, out).map_err(RunError::Plot)
 }
 
 #[cfg(test)]

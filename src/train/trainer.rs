@@ -13,7 +13,7 @@ use super::checkpoint::{check_finite, check_state, check_task, StateError};
 use super::config::{Algo, TrainConfig};
 use super::critic_fit::{dataset, fit_critic};
 use super::phase::PhaseTimes;
-use super::estimate::{blend, cgsg_empirical, first_order, zobg_theoretical, WindowStart};
+use super::variants::{estimator_gradient, WindowStart};
 use super::metrics::{EpisodeTracker, EpochMetrics};
 use super::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord, VALUE_LIMIT};
 use crate::envs::rng::RngSnapshot;
@@ -250,10 +250,12 @@ impl<K: Task> Trainer<K> {
         &self.learner.obs_rms
     }
 
-    /// The actor loss: the TD(λ) blend for `shac-td`, L₀ for every other variant.
+    /// The actor loss: the TD(λ) blend for `shac-td`, the seed code's sign for `shac-td-seed`,
+    /// L₀ for every other variant.
     fn loss_weights(&self) -> LossWeights {
         match self.learner.config.algo {
             Algo::ShacTd => LossWeights::blend(self.learner.config.td_blend_alpha),
+            Algo::ShacTdSeed => LossWeights::seed_code(self.learner.config.td_blend_alpha),
             _ => LossWeights::blend(1.0),
         }
     }
@@ -280,7 +282,7 @@ impl<K: Task> Trainer<K> {
         let cfg = self.learner.config.clone();
         let nn_err = |source| TrainError::Nn { epoch, source };
         let weights = self.loss_weights();
-        let estimated = !matches!(cfg.algo, Algo::Shac | Algo::ShacTd);
+        let estimated = !matches!(cfg.algo, Algo::Shac | Algo::ShacTd | Algo::ShacTdSeed);
         let window_start = estimated.then(|| (self.env.snapshot(), self.learner.obs_rms.clone()));
         // 1. Learning rates.
         let decay = |lr0| LinearLrDecay::new(lr0, cfg.lr_end, cfg.epochs).map(|d| d.at(epoch)).map_err(nn_err);
@@ -341,9 +343,9 @@ impl<K: Task> Trainer<K> {
             _ => None,
         };
         let est_err = |source| TrainError::Estimator { epoch, source };
+        let mut sim_steps = (cfg.num_envs * cfg.horizon) as u64;
         let stats = match (per_env, window_start) {
             (Some(per_env), Some((start, rms))) => {
-                let first = first_order(&per_env).map_err(est_err)?;
                 let after = self.env.snapshot();
                 let mut from = WindowStart {
                     env: &mut self.env,
@@ -352,15 +354,12 @@ impl<K: Task> Trainer<K> {
                     target_critic: &self.learner.target_critic,
                     horizon: cfg.horizon,
                     params: &params,
+                    sim_steps: 0,
                 };
-                let zeroth = match cfg.algo {
-                    Algo::AobgTheo | Algo::ZobgTheo => zobg_theoretical(&mut from, &self.learner.actor, rec),
-                    _ => cgsg_empirical(&mut from, &self.learner.actor, cfg.cgsg_sigma, cfg.cgsg_queries, &mut self.rng),
-                }
-                .map_err(est_err)?;
+                let (g, stats) =
+                    estimator_gradient(&cfg, &mut from, &self.learner.actor, rec, &per_env, &mut self.rng).map_err(est_err)?;
+                sim_steps += from.sim_steps;
                 self.env.restore(&after).map_err(|reason| TrainError::Env { epoch, reason })?;
-                let fixed = matches!(cfg.algo, Algo::ZobgTheo | Algo::ZobgEmp).then_some(0.0);
-                let (g, stats) = blend(&first, &zeroth, cfg.alpha_bound, fixed).map_err(est_err)?;
                 grad = g;
                 Some(stats)
             }
@@ -385,6 +384,7 @@ impl<K: Task> Trainer<K> {
         polyak_update(self.learner.target_critic.params_mut(), self.learner.critic.params(), cfg.target_alpha);
         // 5. Record.
         self.learner.env_steps += (n * h) as u64;
+        let sim_steps = self.metrics.last().map_or(0, |m| m.sim_steps) + sim_steps;
         let elapsed = start.elapsed().as_secs_f64();
         self.learner.wall_seconds += elapsed;
 
@@ -392,6 +392,7 @@ impl<K: Task> Trainer<K> {
         let row = EpochMetrics {
             epoch,
             env_steps: self.learner.env_steps,
+            sim_steps,
             wall_seconds: self.learner.wall_seconds,
             episode_reward: self.learner.tracker.mean(),
             actor_loss: loss.loss,
