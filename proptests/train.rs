@@ -217,6 +217,32 @@ mod runs {
         }
     }
 
+    /// Ant with its reference configuration (networks, horizon 32, critic passes), 16
+    /// environments, 20 epochs: bitwise-identical metrics on 1 and 2 rayon threads (the
+    /// simulator's pooled workspaces and taped intermediates carry no state between calls).
+    #[test]
+    fn ant_deterministic_across_thread_counts() {
+        use shac::envs::locomotion::{env::LocomotionEnv, Locomotion};
+        let cfg = || {
+            let o = ["num_envs=16", "epochs=20"].map(String::from);
+            TrainConfig::from_toml(preset("ant", Algo::Shac).unwrap(), Path::new("ant"), &o).unwrap()
+        };
+        let run = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut t = Trainer::new(LocomotionEnv::new(Locomotion::Ant).unwrap(), cfg()).unwrap();
+                for _ in 0..20 {
+                    t.run_epoch().unwrap();
+                }
+                without_wall(t.metrics())
+            })
+        };
+        let (a, b) = (run(1), run(2));
+        assert_eq!(a.len(), 20);
+        assert!(a.iter().all(|m| m.actor_loss.is_finite()));
+        assert_eq!(a, b);
+    }
+
     /// A policy producing NaN actions (weights of 1e308: the first layer meets ∞ − ∞) makes
     /// every step invalid (flagged, reset, never trained on) and the NaN gradient stops training
     /// with a clear error instead of an update; the trainer is rewound to the epoch's start, the

@@ -39,7 +39,7 @@ use crate::sim::kinematics::{forward_kinematics, unit_quat_to_rotation, unit_qua
 use crate::sim::model::Model;
 use crate::sim::muscle::{path_length_and_speed, HillMuscle, LinearMuscle, MuscleModel, MuscleParamError};
 use crate::sim::state::State;
-use crate::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace, Tape as StepTape};
+use crate::sim::step::{Inputs, Simulator, StepConfig, StepError, StepWorkspace, Tape as StepTape};
 
 /// The reference's strength scale `str_scale` = 0.6.
 pub const STRENGTH_SCALE: f64 = 0.6;
@@ -387,8 +387,7 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
 
     fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, Self::Tape) {
         let (start, inputs) = self.step_inputs(state, action);
-        let mut work = StepWorkspace::new(self.sim.model());
-        match self.sim.control_step_taped(&start, &inputs, &mut work) {
+        match self.sim.control_step_taped_pooled(&start, &inputs) {
             Ok((next, tape)) => (self.next_state(&next, &inputs), Some((next, tape))),
             Err(_) => (vec![f64::NAN; state.len()], None),
         }
@@ -406,7 +405,6 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
         obs_bar: &[f64],
         reward_bar: f64,
     ) -> Option<StepCotangents> {
-        let model = self.sim.model();
         let (next, tape) = tape.as_ref()?;
         let excitations = muscle_activations(action);
         let obs = observation(&next.q, &next.qd, &self.start);
@@ -416,8 +414,7 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
         let (nq_bar, nqd_bar, na_bar) = self.split(next_state_bar);
         q_bar.iter_mut().zip(nq_bar).for_each(|(a, b)| *a += b);
         qd_bar.iter_mut().zip(nqd_bar).for_each(|(a, b)| *a += b);
-        let mut adjoint = AdjointWorkspace::new(model);
-        let (state_bar, mut inputs_bar) = self.sim.control_step_vjp(tape, &State { q: q_bar, qd: qd_bar }, &mut adjoint).ok()?;
+        let (state_bar, mut inputs_bar) = self.sim.control_step_vjp_pooled(tape, &State { q: q_bar, qd: qd_bar }).ok()?;
         // ā' of the activations the step ran with: from the step, and from the next state.
         inputs_bar.activations.iter_mut().zip(na_bar).for_each(|(a, b)| *a += b);
         let (_, _, activations) = self.split(state);

@@ -19,18 +19,19 @@
 //! 7. semi-implicit Euler: q̇' = q̇ + h q̈, q' = q ⊕ h q̇' (`integrate::integrate_joints`).
 //!
 //! # Tape and reverse sweep
-//! [`Simulator::control_step_taped`] keeps only the state at the start of every substep
-//! ([`Tape`]): (nq + nv)·substeps numbers per environment and control step.
-//! [`Simulator::control_step_vjp`] walks the substeps backwards. For each group of substeps that
-//! share one mass-matrix factor it recomputes the forward of the group's first substep (which
-//! forms H), then, last substep first, recomputes each substep's intermediates from its stored
-//! start state and applies the stages' adjoints in reverse into one [`ForwardDynamicsBar`]:
+//! [`Simulator::control_step_taped`] keeps the state at the start of every substep and the
+//! stages' intermediates the adjoints read ([`Tape`]; its `StageTape` gives the size).
+//! [`Simulator::control_step_vjp`] walks the substeps backwards, last substep first: it restores
+//! each substep's intermediates from the tape (no forward is recomputed) and applies the stages'
+//! adjoints in reverse into one [`ForwardDynamicsBar`]:
 //! integrator, acceleration stage (H̄ accumulates over the group and is flushed into q̄ at the
 //! substep that formed H), actuation, passive forces, contact and muscle wrenches, velocity
 //! stage, position stage.
 //!
 //! Inputs are held constant over the control step: joint actuation `ctrl` (one per actuator,
 //! generalised force gear·u) and muscle activations (one per muscle, the muscle model's input).
+
+use std::sync::Mutex;
 
 use super::contact::{contact_points, contact_wrenches, contact_wrenches_vjp};
 use super::dynamics::{
@@ -44,7 +45,7 @@ use super::muscle::{muscle_wrenches, muscle_wrenches_vjp, LinearMuscle, MuscleMo
 use super::passive::{passive_forces, passive_forces_vjp};
 use super::state::{check_len, State, StateError};
 use crate::scalar::{re, Real};
-use crate::spatial::Force;
+use crate::spatial::{Force, Motion, SpatialInertia, Transform};
 
 /// The time-stepping parameters (dflex's `integrator.forward(…, sim_dt, substeps,
 /// MM_caching_frequency)` and the environment's ground switch; DiffRL's `envs/*.py`).
@@ -166,6 +167,79 @@ pub struct Tape {
     pub states: Vec<State<f64>>,
     /// The inputs of the control step.
     pub inputs: Inputs<f64>,
+    /// The stages' intermediates of every substep, for the reverse sweep.
+    stages: StageTape,
+}
+
+/// What the reverse sweep reads of each substep's [`ForwardDynamics`], kept by the forward so
+/// that the sweep need not recompute it: per substep the position stage (anchors, poses, S,
+/// world inertias), the twists, RNEA's accelerations and joint forces, and q̈; per group of
+/// substeps sharing a factor, the composite inertias and the factor. Flat arrays, substep-major.
+/// Size per substep: (12 + 12 + 13 + 3·6)·links + 7·nv numbers; per group 13·links + nv².
+#[derive(Clone, Debug, Default, PartialEq)]
+struct StageTape {
+    anchor: Vec<Transform<f64>>,
+    pose: Vec<Transform<f64>>,
+    subspace: Vec<Motion<f64>>,
+    inertia: Vec<SpatialInertia<f64>>,
+    cvel: Vec<Motion<f64>>,
+    cacc: Vec<Motion<f64>>,
+    cfrc_int: Vec<Force<f64>>,
+    qacc: Vec<f64>,
+    crb: Vec<SpatialInertia<f64>>,
+    qld: Vec<f64>,
+}
+
+impl StageTape {
+    fn with_capacity(model: &Model, substeps: usize, groups: usize) -> Self {
+        let (n, nv) = (model.links.len(), model.nv);
+        StageTape {
+            anchor: Vec::with_capacity(n * substeps),
+            pose: Vec::with_capacity(n * substeps),
+            subspace: Vec::with_capacity(nv * substeps),
+            inertia: Vec::with_capacity(n * substeps),
+            cvel: Vec::with_capacity(n * substeps),
+            cacc: Vec::with_capacity(n * substeps),
+            cfrc_int: Vec::with_capacity(n * substeps),
+            qacc: Vec::with_capacity(nv * substeps),
+            crb: Vec::with_capacity(n * groups),
+            qld: Vec::with_capacity(nv * nv * groups),
+        }
+    }
+
+    /// Appends one substep's intermediates (and, if it formed H, its group's).
+    fn push(&mut self, d: &ForwardDynamics<f64>, mode: MassMatrixMode) {
+        let k = &d.kinematics;
+        self.anchor.extend_from_slice(&k.anchor);
+        self.pose.extend_from_slice(&k.pose);
+        self.subspace.extend_from_slice(&k.subspace);
+        self.inertia.extend_from_slice(&k.inertia);
+        self.cvel.extend_from_slice(&d.cvel);
+        self.cacc.extend_from_slice(&d.cacc);
+        self.cfrc_int.extend_from_slice(&d.cfrc_int);
+        self.qacc.extend_from_slice(&d.qacc);
+        if mode == MassMatrixMode::Refresh {
+            self.crb.extend_from_slice(&d.crb);
+            self.qld.extend_from_slice(&d.qld);
+        }
+    }
+
+    /// Copies substep `i`'s intermediates, and those of its factor group `g`, into `d`.
+    fn restore(&self, i: usize, g: usize, d: &mut ForwardDynamics<f64>) {
+        let (n, nv) = (d.cvel.len(), d.qacc.len());
+        let (links, dofs) = (i * n..(i + 1) * n, i * nv..(i + 1) * nv);
+        let k = &mut d.kinematics;
+        k.anchor.copy_from_slice(&self.anchor[links.clone()]);
+        k.pose.copy_from_slice(&self.pose[links.clone()]);
+        k.subspace.copy_from_slice(&self.subspace[dofs.clone()]);
+        k.inertia.copy_from_slice(&self.inertia[links.clone()]);
+        d.cvel.copy_from_slice(&self.cvel[links.clone()]);
+        d.cacc.copy_from_slice(&self.cacc[links.clone()]);
+        d.cfrc_int.copy_from_slice(&self.cfrc_int[links]);
+        d.qacc.copy_from_slice(&self.qacc[dofs]);
+        d.crb.copy_from_slice(&self.crb[g * n..(g + 1) * n]);
+        d.qld.copy_from_slice(&self.qld[g * nv * nv..(g + 1) * nv * nv]);
+    }
 }
 
 /// A copy of the model ready to step: with the ground on, its contact points are the shapes'
@@ -199,19 +273,18 @@ impl<T: Real> StepWorkspace<T> {
     }
 }
 
-/// The reverse sweep's workspace: the group's H-forming substep, the current substep, and the
+/// The reverse sweep's workspace: the current substep's data (restored from the tape) and the
 /// cotangents.
 #[derive(Clone, Debug)]
 pub struct AdjointWorkspace {
-    refresh: StepWorkspace<f64>,
-    current: StepWorkspace<f64>,
+    data: ForwardDynamics<f64>,
     bar: ForwardDynamicsBar,
 }
 
 impl AdjointWorkspace {
     /// Storage for `model`.
     pub fn new(model: &Model) -> Self {
-        AdjointWorkspace { refresh: StepWorkspace::new(model), current: StepWorkspace::new(model), bar: ForwardDynamicsBar::new(model) }
+        AdjointWorkspace { data: ForwardDynamics::new(model), bar: ForwardDynamicsBar::new(model) }
     }
 }
 
@@ -222,6 +295,32 @@ pub struct Simulator<M: MuscleModel = LinearMuscle> {
     model: Model,
     config: StepConfig,
     muscles: Vec<M>,
+    pool: WorkspacePool,
+}
+
+/// Workspaces lent to the `*_pooled` calls, so that the environments' step paths allocate none
+/// per call; at most one per thread in use at a time. A workspace carries no state from one
+/// call to the next (every field is written before it is read), so results do not depend on
+/// which one a call gets.
+#[derive(Debug, Default)]
+struct WorkspacePool {
+    forward: Mutex<Vec<StepWorkspace<f64>>>,
+    adjoint: Mutex<Vec<AdjointWorkspace>>,
+}
+
+impl Clone for WorkspacePool {
+    fn clone(&self) -> Self {
+        WorkspacePool::default()
+    }
+}
+
+/// Takes a workspace from `pool` (or makes one), runs `f` with it, and returns it to the pool.
+fn with_pooled<W, R>(pool: &Mutex<Vec<W>>, make: impl FnOnce() -> W, f: impl FnOnce(&mut W) -> R) -> R {
+    let taken = pool.lock().unwrap_or_else(|e| e.into_inner()).pop();
+    let mut work = taken.unwrap_or_else(make);
+    let out = f(&mut work);
+    pool.lock().unwrap_or_else(|e| e.into_inner()).push(work);
+    out
 }
 
 impl Simulator<LinearMuscle> {
@@ -236,7 +335,7 @@ impl<M: MuscleModel> Simulator<M> {
     pub fn with_muscles(model: &Model, config: StepConfig, muscles: Vec<M>) -> Result<Self, StepError> {
         config.validate()?;
         check_len("muscle models", model.muscles.len(), muscles.len())?;
-        Ok(Simulator { model: prepare_model(model, config.ground), config, muscles })
+        Ok(Simulator { model: prepare_model(model, config.ground), config, muscles, pool: WorkspacePool::default() })
     }
 
     /// The prepared model (with its contact points).
@@ -293,23 +392,36 @@ impl<M: MuscleModel> Simulator<M> {
     /// One control step of `config.substeps` substeps from `state` under `inputs`, generic over
     /// the scalar (so the dual-number oracle runs this very code). Returns the next state.
     pub fn control_step<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>) -> Result<State<T>, StepError> {
-        self.control_step_recording(state, inputs, work, |_| ())
+        self.control_step_recording(state, inputs, work, |_, _, _| ())
     }
 
     /// [`Simulator::control_step`] on f64, keeping the [`Tape`] for
     /// [`Simulator::control_step_vjp`].
     pub fn control_step_taped(&self, state: &State<f64>, inputs: &Inputs<f64>, work: &mut StepWorkspace<f64>) -> Result<(State<f64>, Tape), StepError> {
-        let mut states = Vec::with_capacity(self.config.substeps);
-        let next = self.control_step_recording(state, inputs, work, |s| states.push(s.clone()))?;
-        Ok((next, Tape { states, inputs: inputs.clone() }))
+        let n = self.config.substeps;
+        let mut states = Vec::with_capacity(n);
+        let mut stages = StageTape::with_capacity(&self.model, n, n.div_ceil(self.config.mass_matrix_every));
+        let next = self.control_step_recording(state, inputs, work, |s, data, mode| {
+            states.push(s.clone());
+            stages.push(data, mode);
+        })?;
+        Ok((next, Tape { states, inputs: inputs.clone(), stages }))
     }
 
-    fn control_step_recording<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>, mut record: impl FnMut(&State<T>)) -> Result<State<T>, StepError> {
+    /// The control step, calling `record(start state, stages' data, mode)` after each substep.
+    fn control_step_recording<T: Real>(
+        &self,
+        state: &State<T>,
+        inputs: &Inputs<T>,
+        work: &mut StepWorkspace<T>,
+        mut record: impl FnMut(&State<T>, &ForwardDynamics<T>, MassMatrixMode),
+    ) -> Result<State<T>, StepError> {
         self.check_call(state, inputs)?;
         let mut s = state.clone();
         for i in 0..self.config.substeps {
-            record(&s);
-            self.substep(i, &s, inputs, self.config.mass_matrix_mode(i), work)?;
+            let mode = self.config.mass_matrix_mode(i);
+            self.substep(i, &s, inputs, mode, work)?;
+            record(&s, &work.data, mode);
             std::mem::swap(&mut s, &mut work.next);
         }
         Ok(s)
@@ -339,10 +451,19 @@ impl<M: MuscleModel> Simulator<M> {
         check_finite(substep, "qd_bar", &state_bar.qd)
     }
 
+    /// [`Simulator::control_step_taped`] with a workspace from the simulator's pool.
+    pub fn control_step_taped_pooled(&self, state: &State<f64>, inputs: &Inputs<f64>) -> Result<(State<f64>, Tape), StepError> {
+        with_pooled(&self.pool.forward, || StepWorkspace::new(&self.model), |work| self.control_step_taped(state, inputs, work))
+    }
+
+    /// [`Simulator::control_step_vjp`] with a workspace from the simulator's pool.
+    pub fn control_step_vjp_pooled(&self, tape: &Tape, next_state_bar: &State<f64>) -> Result<(State<f64>, Inputs<f64>), StepError> {
+        with_pooled(&self.pool.adjoint, || AdjointWorkspace::new(&self.model), |work| self.control_step_vjp(tape, next_state_bar, work))
+    }
+
     /// Adjoint of [`Simulator::control_step_taped`]: given the cotangent of the next state
-    /// (q̄', q̇̄'), returns (q̄, q̇̄) of the start state and (ū, ā) of the inputs. Recomputes
-    /// every substep's intermediates from the tape (module docs); cost ≈ one forward plus the
-    /// adjoints, plus one more forward of each cached group's first substep.
+    /// (q̄', q̇̄'), returns (q̄, q̇̄) of the start state and (ū, ā) of the inputs.
+    /// Restores every substep's intermediates from the tape (module docs); cost ≈ the adjoints.
     pub fn control_step_vjp(&self, tape: &Tape, next_state_bar: &State<f64>, work: &mut AdjointWorkspace) -> Result<(State<f64>, Inputs<f64>), StepError> {
         let cfg = &self.config;
         next_state_bar.check(&self.model)?;
@@ -350,17 +471,9 @@ impl<M: MuscleModel> Simulator<M> {
         tape.inputs.check(&self.model)?;
         let mut cot = (next_state_bar.clone(), Inputs { ctrl: vec![0.0; tape.inputs.ctrl.len()], activations: vec![0.0; tape.inputs.activations.len()] });
         work.bar.clear();
-        let group = cfg.mass_matrix_every;
-        let first_of_last_group = (cfg.substeps - 1) / group * group;
-        for start in (0..=first_of_last_group).rev().step_by(group) {
-            let end = (start + group).min(cfg.substeps);
-            self.substep_dynamics(start, &tape.states[start], &tape.inputs, MassMatrixMode::Refresh, &mut work.refresh)?;
-            for i in (start + 1..end).rev() {
-                work.current.data.qld.copy_from_slice(&work.refresh.data.qld);
-                self.substep_dynamics(i, &tape.states[i], &tape.inputs, MassMatrixMode::Cached, &mut work.current)?;
-                self.substep_vjp(tape, i, &work.current.data, &mut work.bar, &mut cot)?;
-            }
-            self.substep_vjp(tape, start, &work.refresh.data, &mut work.bar, &mut cot)?;
+        for i in (0..cfg.substeps).rev() {
+            tape.stages.restore(i, i / cfg.mass_matrix_every, &mut work.data);
+            self.substep_vjp(tape, i, &work.data, &mut work.bar, &mut cot)?;
         }
         Ok(cot)
     }

@@ -23,7 +23,7 @@ use crate::envs::task::{StepCotangents, Task};
 use crate::scalar::{c, Real};
 use crate::sim::mjcf::MjcfError;
 use crate::sim::state::State;
-use crate::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace, Tape as StepTape};
+use crate::sim::step::{Inputs, Simulator, StepConfig, StepError, StepWorkspace, Tape as StepTape};
 
 /// A locomotion task ready to step.
 #[derive(Clone, Debug)]
@@ -125,8 +125,7 @@ impl Task for LocomotionEnv {
 
     fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, Self::Tape) {
         let (start, inputs, ac) = self.step_inputs(state, action);
-        let mut work = StepWorkspace::new(self.sim.model());
-        match self.sim.control_step_taped(&start, &inputs, &mut work) {
+        match self.sim.control_step_taped_pooled(&start, &inputs) {
             Ok((next, tape)) => ([next.q.as_slice(), &next.qd, &ac].concat(), Some((next, tape))),
             Err(_) => (vec![f64::NAN; state.len()], None),
         }
@@ -165,8 +164,7 @@ impl Task for LocomotionEnv {
         let sum3 = |a: &[f64], b: &[f64], c: &[f64]| a.iter().zip(b).zip(c).map(|((x, y), z)| x + y + z).collect::<Vec<f64>>();
         let next_bar = State { q: sum3(qb, &o.q, &r.q), qd: sum3(qdb, &o.qd, &r.qd) };
         let ac_bar = sum3(ab, &o.action, &r.action);
-        let mut adj = AdjointWorkspace::new(self.sim.model());
-        let (state_bar, inputs_bar) = self.sim.control_step_vjp(tape, &next_bar, &mut adj).ok()?;
+        let (state_bar, inputs_bar) = self.sim.control_step_vjp_pooled(tape, &next_bar).ok()?;
         // a_c is both the actuator input and the stored action; the stored previous action in
         // s does not influence the step.
         let action_bar = ac_bar.iter().zip(&inputs_bar.ctrl).zip(&dclip).map(|((x, y), d)| (x + y) * d).collect();
