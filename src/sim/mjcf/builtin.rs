@@ -7,15 +7,15 @@ use crate::sim::model::Model;
 /// One of our own model files.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum BuiltinModel {
-    /// `models/cartpole.xml`: slide cart (50 kg) and hinged pole (2.5 kg), spec §2.1.
+    /// `models/cartpole.xml`: slide cart (50 kg) and hinged pole (2.5 kg) (DiffRL's `envs/cartpole_swing_up.py`).
     Cartpole,
-    /// `models/hopper.xml`: planar one-legged hopper, 15.82 kg, spec §2.3.
+    /// `models/hopper.xml`: planar one-legged hopper, 15.82 kg (DiffRL's `envs/hopper.py`).
     Hopper,
-    /// `models/half_cheetah.xml`: planar cheetah, 21.18 kg, spec §2.4.
+    /// `models/half_cheetah.xml`: planar cheetah, 21.18 kg (DiffRL's `envs/cheetah.py`).
     HalfCheetah,
-    /// `models/ant.xml`: free quadruped, 182.2 kg, spec §2.2.
+    /// `models/ant.xml`: free quadruped, 182.2 kg (DiffRL's `envs/ant.py`).
     Ant,
-    /// `models/humanoid.xml`: free humanoid with 21 hinges, 40.84 kg, spec §2.5.
+    /// `models/humanoid.xml`: free humanoid with 21 hinges, 40.84 kg (DiffRL's `envs/humanoid.py`).
     Humanoid,
 }
 
