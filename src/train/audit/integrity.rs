@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use crate::train::config::TrainConfig;
-use crate::train::checkpoint;
+use crate::train::{checkpoint, provenance};
 use crate::train::trainer::TrainerState;
 
 /// The run's checkpoint, read and verified; with what was verified.
@@ -15,22 +15,25 @@ pub fn checkpoint(dir: &Path) -> Result<(TrainerState, String), String> {
     Ok((v.state, detail))
 }
 
-/// `config.toml` parses and equals the checkpoint's configuration.
+/// `config.toml` parses, equals the checkpoint's configuration, and its SHA-256 is the one
+/// `provenance.json` recorded.
 pub fn config(dir: &Path, saved: Option<&TrainConfig>) -> Result<String, String> {
     let path = dir.join("config.toml");
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let cfg: TrainConfig = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    match saved {
-        Some(s) if *s != cfg => Err(format!("{} differs from the configuration inside the checkpoint", path.display())),
-        Some(_) => Ok(format!("{} equals the checkpoint's configuration", path.display())),
-        None => Ok(format!("{} parses", path.display())),
+    if saved.is_some_and(|s| *s != cfg) {
+        return Err(format!("{} differs from the configuration inside the checkpoint", path.display()));
+    }
+    let sha = checkpoint::sha256_hex(text.as_bytes());
+    match provenance::read(dir) {
+        Ok(p) if p.config_sha256 != sha => Err(format!("{}: sha256 {sha}, provenance.json recorded {}", path.display(), p.config_sha256)),
+        Ok(_) => Ok(format!("{} sha256 {} as recorded, equals the checkpoint's configuration", path.display(), &sha[..12])),
+        Err(_) => Ok(format!("{} equals the checkpoint's configuration (no provenance to hash against)", path.display())),
     }
 }
 
-/// `provenance.json` is present and parses.
+/// `provenance.json` is present and valid.
 pub fn provenance(dir: &Path) -> Result<String, String> {
-    let path = dir.join("provenance.json");
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-    serde_json::from_str::<serde_json::Value>(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok(format!("{} present", path.display()))
+    let p = provenance::read(dir).map_err(|e| e.to_string())?;
+    Ok(format!("present: seed {}, {} model files, {} sessions", p.seed, p.model_files.len(), p.sessions.len()))
 }
