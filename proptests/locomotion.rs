@@ -173,6 +173,9 @@ fn observation_sizes_and_start_states() {
 // The whole control step of each task (simulator + observation + reward) and its reverse.
 
 use shac::envs::locomotion::env::LocomotionEnv;
+use shac::envs::locomotion::planar::Planar;
+use shac::envs::locomotion::torso::{FreeTorso, HeightReward};
+use shac::envs::locomotion::Features;
 use shac::envs::check::StepChain;
 use shac::envs::Task;
 use shac::sim::contact::{contact_application_point, contact_regime, point_velocity, ContactRegime};
@@ -186,16 +189,22 @@ use shac_oracles::check::{dot_product_test, smooth_direction, standard_normal_ve
 const PROPERTY_SUBSTEPS: usize = 2;
 
 /// Where the step is not smooth: per substep start state, every contact point's regime
-/// (`sim::contact`: in contact, approaching, friction capped) and every joint's limit state.
-/// Actions stay inside the clip, so the clip adds no kink.
-fn regime_signature(env: &LocomotionEnv, s: &[f64], a: &[f64]) -> Option<(Vec<ContactRegime>, Vec<Option<f64>>)> {
+/// (`sim::contact`: in contact, approaching, friction capped) and every joint's limit state; and
+/// the piece of the clipped height reward (Hopper, Humanoid) at the step's end state. Actions
+/// stay inside the clip, so the clip adds no kink.
+fn regime_signature(env: &LocomotionEnv, s: &[f64], a: &[f64]) -> Option<(Vec<ContactRegime>, Vec<Option<f64>>, Option<i8>)> {
     let sim = env.simulator();
     let m = sim.model();
     let StateDims { nq, nv, .. } = env.task().dims();
     let st = State { q: s[..nq].to_vec(), qd: s[nq..nq + nv].to_vec() };
     let u = Inputs { ctrl: a.to_vec(), activations: Vec::new() };
     let mut work = StepWorkspace::new(m);
-    let (_, tape) = sim.control_step_taped(&st, &u, &mut work).ok()?;
+    let (next, tape) = sim.control_step_taped(&st, &u, &mut work).ok()?;
+    let height_piece = match env.task().features() {
+        Features::Planar(Planar { posture: Some(p), .. }) => Some(p.height.piece(next.q[1])),
+        Features::FreeTorso(FreeTorso { height: HeightReward::Clipped(t), .. }) => Some(t.piece(next.q[2])),
+        _ => None,
+    };
     let (mut contacts, mut limits) = (Vec::new(), Vec::new());
     for (i, x) in tape.states.iter().enumerate() {
         sim.substep_dynamics(i, x, &u, sim.config().mass_matrix_mode(i), &mut work).ok()?;
@@ -212,7 +221,7 @@ fn regime_signature(env: &LocomotionEnv, s: &[f64], a: &[f64]) -> Option<(Vec<Co
             }
         }
     }
-    Some((contacts, limits))
+    Some((contacts, limits, height_piece))
 }
 
 /// The lowest contact point's clearance (p_z − offset, m) at configuration q.
@@ -264,7 +273,7 @@ fn check_step(env: &LocomotionEnv, x: &[f64], rng: &mut rand_chacha::ChaCha8Rng)
 /// properties exercise contact.
 fn in_contact(env: &LocomotionEnv, x: &[f64]) -> bool {
     let sd = env.state_dim();
-    regime_signature(env, &x[..sd], &x[sd..]).is_some_and(|(c, _)| c.iter().any(|r| r.in_contact))
+    regime_signature(env, &x[..sd], &x[sd..]).is_some_and(|(c, _, _)| c.iter().any(|r| r.in_contact))
 }
 
 proptest! {

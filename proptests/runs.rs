@@ -51,7 +51,8 @@ fn tiny_run(name: &str, epochs: usize) -> PathBuf {
 /// The metrics rows without the wall-time column.
 fn rows(dir: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    text.lines().map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 2).map(|(_, c)| c).collect::<Vec<_>>().join(",")).collect()
+    let wall = text.lines().next().unwrap().split(',').position(|c| c == "wall_seconds").expect("a wall_seconds column");
+    text.lines().map(|l| l.split(',').enumerate().filter(|(i, _)| *i != wall).map(|(_, c)| c).collect::<Vec<_>>().join(",")).collect()
 }
 
 mod integrity {
@@ -485,7 +486,7 @@ mod messages {
         let cases: [(Vec<&str>, &str); 6] = [
             (vec!["plot", d, "--out", d], "is a folder; give a file name ending in .png"),
             (vec!["plot", d, "--out", "/tmp/curve.jpg"], "only .png files can be written"),
-            (vec!["render", d, "--out", d], "is a folder; give a file name ending in .gif"),
+            (vec!["render", d, "--out", d], "is a folder; give a file name ending in .html or .gif"),
             (vec!["render", d, "--out", "/nonexistent/dir/r.gif"], "does not exist; create it first"),
             (vec!["train", "--resume", d, "--env", "ant", "--out", "x"], "--resume continues"),
             (vec!["eval", d, "--episodes", "0"], "--episodes is 0"),

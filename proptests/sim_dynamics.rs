@@ -14,7 +14,6 @@ use shac::sim::dynamics::{
 };
 use shac::sim::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, Kinematics, KinematicsBar};
 use shac::sim::model::{JointType, Model};
-use shac::linalg::cholesky::CholeskyError;
 use shac::spatial::{Force, Motion};
 use shac_oracles::check::{dot_product_test, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::seeded_rng;
@@ -517,14 +516,15 @@ fn bad_input_is_reported() {
     let err = forward_dynamics(&m, &[0.0, 0.0], &[0.0], &[0.0], &[], MassMatrixMode::Refresh, &mut d).unwrap_err();
     assert_eq!(err, DynamicsError::State(StateError::WrongLength { what: "q", expected: 1, found: 2 }));
     let err = forward_dynamics(&m, &[f64::NAN], &[0.0], &[0.0], &[], MassMatrixMode::Refresh, &mut d).unwrap_err();
-    assert!(matches!(err, DynamicsError::MassMatrix(_) | DynamicsError::NonFinite { .. }), "{err}");
+    assert!(matches!(err, DynamicsError::SingularMassMatrix { .. } | DynamicsError::NonFinite { .. }), "{err}");
     // A massless link without armature has a singular mass matrix.
     let mut b = ModelBuilder::new();
     b.add_link(LinkSpec::new("a", None, JointType::Revolute).inertia(0.0, Vector3::zeros(), Matrix3::zeros())).unwrap();
     let m = b.build();
     let mut d = ForwardDynamics::new(&m);
     let err = forward_dynamics(&m, &[0.0], &[0.0], &[0.0], &[], MassMatrixMode::Refresh, &mut d).unwrap_err();
-    assert!(matches!(err, DynamicsError::MassMatrix(CholeskyError::NonPositivePivot { index: 0, .. })), "{err}");
+    assert!(matches!(&err, DynamicsError::SingularMassMatrix { dof: 0, body, .. } if body == "a"), "{err}");
+    assert!(err.to_string().contains("dof 0 (joint") && err.to_string().contains("of body \"a\""), "{err}");
 }
 
 /// The map T(q) from our velocities to MuJoCo's, q̇_mj = T q̇_ours, dof by dof (see

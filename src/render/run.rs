@@ -82,7 +82,11 @@ const STEPS_PER_GIF_FRAME: usize = 3;
 /// extension; a GIF shows one episode).
 pub fn render_run(dir: &Path, out: &Path, episodes: usize) -> Result<Rendered, RenderRunError> {
     let request = |reason: &str| RenderRunError::Request { path: out.to_path_buf(), reason: reason.into() };
-    let format = Format::of(out).ok_or_else(|| request("unknown output format: the file name must end in .html or .gif"))?;
+    let format = match Format::of(out) {
+        Some(format) => format,
+        None if out.is_dir() => return Err(request("is a folder; give a file name ending in .html or .gif, e.g. walk.html inside it")),
+        None => return Err(request("unknown output format: the file name must end in .html or .gif")),
+    };
     if episodes == 0 {
         return Err(request("--episodes must be at least 1"));
     }

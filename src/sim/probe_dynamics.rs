@@ -16,7 +16,6 @@ use std::process::ExitCode;
 
 use serde::{Deserialize, Serialize};
 
-use crate::linalg::cholesky::CholeskyError;
 use super::dynamics::{acceleration_stage, position_stage, velocity_stage, DynamicsError, ForwardDynamics, MassMatrixMode};
 use super::passive::passive_forces;
 use super::mjcf::{load_file_for_dynamics, MjcfError};
@@ -62,19 +61,6 @@ pub enum DynamicsProbeError {
     /// The dynamics failed (a non-finite result).
     #[error("dynamics: {0}")]
     Dynamics(#[from] DynamicsError),
-    /// The mass matrix is singular or not finite; the failing pivot's dof names the joint and
-    /// body (its subtree has no mass or inertia along that dof).
-    #[error("the mass matrix is not positive definite at dof {dof} (joint \"{joint}\" of body \"{body}\", pivot {value:e}): the bodies this dof moves need mass and inertia along it, or the joint armature")]
-    SingularMassMatrix {
-        /// The dof of the failing pivot.
-        dof: usize,
-        /// Its joint's name.
-        joint: String,
-        /// Its body's name.
-        body: String,
-        /// The pivot's value.
-        value: f64,
-    },
     /// A result overflowed (JSON cannot carry ±∞).
     #[error("output `{0}` is not finite; the state is too large")]
     NonFiniteOutput(&'static str),
@@ -127,18 +113,7 @@ pub fn dynamics_at(model: &Model, state: &MujocoState, file: &str) -> Result<Dyn
     position_stage(model, q, &mut data)?;
     velocity_stage(model, &qd, &mut data)?;
     passive_forces(model, q, &qd, &mut data);
-    acceleration_stage(model, &qd, MassMatrixMode::Refresh, &mut data).map_err(|e| match e {
-        DynamicsError::MassMatrix(CholeskyError::NonPositivePivot { index, value }) => {
-            let link = model.links.iter().find(|l| (l.joint.v_start..l.joint.v_start + l.joint.kind.nv()).contains(&index));
-            DynamicsProbeError::SingularMassMatrix {
-                dof: index,
-                joint: link.map_or(String::new(), |l| l.joint.name.clone()),
-                body: link.map_or(String::new(), |l| l.name.clone()),
-                value,
-            }
-        }
-        other => other.into(),
-    })?;
+    acceleration_stage(model, &qd, MassMatrixMode::Refresh, &mut data)?;
     let mj = dynamics_to_mujoco(model, q, &qd, &data.qm, &data.qfrc_bias, &data.qacc, &data.qfrc_passive).map_err(shape)?;
     let finite = |name, v: &[f64]| if v.iter().all(|x| x.is_finite()) { Ok(()) } else { Err(DynamicsProbeError::NonFiniteOutput(name)) };
     finite("mass_matrix", mj.mass_matrix.as_slice())?;

@@ -34,6 +34,22 @@ impl ClippedHeight {
         }
     }
 
+    /// Which smooth piece of the term the height h (m) lies in: −2 below the lower clip
+    /// (d < −1), −1 on the penalty (−1 ≤ d < 0), 0 on the slope (0 ≤ d ≤ cap), 1 above the cap.
+    /// The term is not differentiable where the piece changes.
+    pub fn piece(&self, h: f64) -> i8 {
+        let d = h - self.offset;
+        if d < -1.0 {
+            -2
+        } else if d > self.cap {
+            1
+        } else if d < 0.0 {
+            -1
+        } else {
+            0
+        }
+    }
+
     /// The term: −200·d² for d < 0, slope·d otherwise.
     pub fn value<T: Real>(&self, h: T) -> T {
         let (d, _) = self.clipped(h);

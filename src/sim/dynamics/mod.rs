@@ -44,9 +44,23 @@ pub enum DynamicsError {
     /// A state, force or cotangent vector has the wrong length.
     #[error(transparent)]
     State(#[from] StateError),
-    /// The mass matrix is not positive definite (e.g. a massless link without armature).
+    /// The mass matrix's factorisation failed structurally (a parent array or a length that
+    /// does not fit; a programmer error).
     #[error("mass matrix: {0}")]
     MassMatrix(#[from] CholeskyError),
+    /// The mass matrix is singular or not finite (e.g. a massless link without armature): the
+    /// failing pivot's dof, with the joint and body it belongs to.
+    #[error("the mass matrix is not positive definite at dof {dof} (joint \"{joint}\" of body \"{body}\", pivot {pivot:e}): the bodies this dof moves need mass and inertia along it, or the joint armature")]
+    SingularMassMatrix {
+        /// The dof of the failing pivot.
+        dof: usize,
+        /// Its joint's name.
+        joint: String,
+        /// Its body's name.
+        body: String,
+        /// The pivot's value (its real part).
+        pivot: f64,
+    },
     /// A result is NaN or infinite (a non-finite input, or a state far outside the model's range).
     #[error("{quantity}[{index}] is {value}, not finite")]
     NonFinite {
@@ -64,6 +78,23 @@ fn check_finite<T: Real>(quantity: &'static str, v: &[T]) -> Result<(), Dynamics
     match v.iter().position(|x| !re(*x).is_finite()) {
         None => Ok(()),
         Some(index) => Err(DynamicsError::NonFinite { quantity, index, value: re(v[index]) }),
+    }
+}
+
+/// A failed pivot of H's factorisation as [`DynamicsError::SingularMassMatrix`], naming the dof's
+/// joint and body; other Cholesky errors pass through.
+fn named_pivot(model: &Model, e: CholeskyError) -> DynamicsError {
+    match e {
+        CholeskyError::NonPositivePivot { index, value } => {
+            let link = model.links.iter().find(|l| (l.joint.v_start..l.joint.v_start + l.joint.kind.nv()).contains(&index));
+            DynamicsError::SingularMassMatrix {
+                dof: index,
+                joint: link.map_or_else(String::new, |l| l.joint.name.clone()),
+                body: link.map_or_else(String::new, |l| l.name.clone()),
+                pivot: value,
+            }
+        }
+        other => other.into(),
     }
 }
 
@@ -129,7 +160,7 @@ pub fn acceleration_stage<T: Real>(model: &Model, qd: &[T], mode: MassMatrixMode
     if mode == MassMatrixMode::Refresh {
         crb(model, data);
         data.qld.copy_from_slice(&data.qm);
-        ltl_factor_in_place(&mut data.qld, model.nv, &data.kinematics.dof_parent, &mut data.factor_work)?;
+        ltl_factor_in_place(&mut data.qld, model.nv, &data.kinematics.dof_parent, &mut data.factor_work).map_err(|e| named_pivot(model, e))?;
     }
     for k in 0..model.nv {
         data.qacc[k] = data.qfrc_passive[k] + data.qfrc_actuator[k] + data.qfrc_applied[k] - data.qfrc_bias[k];
