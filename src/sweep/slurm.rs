@@ -105,7 +105,7 @@ mod tests {
         for line in ["#SBATCH --array=0-3%2", "#SBATCH --time=00:10:00", "#SBATCH --cpus-per-task=2", "#SBATCH --partition=debug", "#SBATCH --requeue"] {
             assert!(text.contains(line), "missing {line}:\n{text}");
         }
-        assert!(text.contains("  3)\n    run=/data/sw/cartpole_shac-td_s1\n    fresh=(/opt/shac train --env cartpole --algo shac-td --set seed=1 --set epochs=3 --out /data/sw/cartpole_shac-td_s1 --quiet)"), "{text}");
+        assert!(text.contains("  3)\n    run=/data/sw/cartpole_shac-td_s1\n    fresh=(/opt/shac train --env cartpole --algo shac-td --set seed=1 --set epochs=3 --out /data/sw/cartpole_shac-td_s1 --force --quiet)"), "{text}");
         assert!(text.contains("if [ -f \"$run/checkpoint.json\" ]; then\n  /opt/shac train --resume \"$run\" --quiet"), "{text}");
         assert!(text.contains("/opt/shac eval \"$run\" --episodes 2 --json > \"$run/eval.json.tmp\""), "{text}");
     }

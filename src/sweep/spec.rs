@@ -146,13 +146,15 @@ impl RunSpec {
         TrainConfig::from_toml(text, Path::new(&origin), &self.overrides).map_err(|e| e.to_string())
     }
 
-    /// The arguments of `shac` that start this run fresh in `dir`.
+    /// The arguments of `shac` that start this run fresh in `dir`. `--force`, because the sweep
+    /// has already made `dir` for the run's `train.log`; a fresh start is chosen only where `dir`
+    /// holds no checkpoint, and `shac train` never trains over a checkpoint, forced or not.
     pub fn train_args(&self, dir: &Path) -> Vec<String> {
         let mut args = vec!["train".into(), "--env".into(), self.env.clone(), "--algo".into(), self.algo.name().into()];
         for o in &self.overrides {
             args.extend(["--set".into(), o.clone()]);
         }
-        args.extend(["--out".into(), dir.display().to_string(), "--quiet".into()]);
+        args.extend(["--out".into(), dir.display().to_string(), "--force".into(), "--quiet".into()]);
         args
     }
 }
@@ -191,7 +193,7 @@ ant = ["horizon=16"]
         assert_eq!((cfg.seed, cfg.epochs, cfg.num_envs, cfg.horizon, cfg.algo), (3, 4, 8, 16, Algo::Shac));
         assert_eq!(
             runs[0].train_args(Path::new("d/x")),
-            ["train", "--env", "cartpole", "--algo", "shac", "--set", "seed=0", "--set", "epochs=4", "--set", "num_envs=8", "--out", "d/x", "--quiet"]
+            ["train", "--env", "cartpole", "--algo", "shac", "--set", "seed=0", "--set", "epochs=4", "--set", "num_envs=8", "--out", "d/x", "--force", "--quiet"]
         );
     }
 
