@@ -219,7 +219,8 @@ ant = ["horizon=16"]
     #[test]
     fn shipped_specs_parse() {
         let specs = [
-            ("seed_claims_ant_hopper", include_str!("../../configs/sweeps/seed_claims_ant_hopper.toml"), 50),
+            ("seed_claims_ant_hopper", include_str!("../../configs/sweeps/seed_claims_ant_hopper.toml"), 30),
+            ("seed_claims_ant_hopper_aobg", include_str!("../../configs/sweeps/seed_claims_ant_hopper_aobg.toml"), 20),
             ("seed_claims_humanoid", include_str!("../../configs/sweeps/seed_claims_humanoid.toml"), 15),
             ("seed_claims_snu", include_str!("../../configs/sweeps/seed_claims_snu.toml"), 6),
             ("cartpole_smoke", include_str!("../../configs/sweeps/cartpole_smoke.toml"), 14),
