@@ -127,31 +127,36 @@ impl<K: Task> BatchedEnv<K> {
     /// One control step of every environment with `actions` (`N × act_dim`). Done environments
     /// are reset inside the step; the time-out sets `truncated`. Episodes continue across calls.
     pub fn step(&mut self, actions: &[f64]) -> StepOutput {
-        self.step_with(actions, |task, state, action| (task.dynamics(state, action), ())).0
+        let mut untaped = vec![(); self.num_envs()];
+        self.step_with(actions, &mut untaped, |task, state, action, _| task.dynamics(state, action))
     }
 
-    /// [`BatchedEnv::step`], also returning each environment's step tape
-    /// ([`Task::dynamics_taped`]) for the reverse sweep.
-    pub fn step_taped(&mut self, actions: &[f64]) -> (StepOutput, Vec<K::Tape>) {
-        self.step_with(actions, |task, state, action| task.dynamics_taped(state, action))
+    /// [`BatchedEnv::step`], also writing each environment's step tape
+    /// ([`Task::dynamics_taped_into`]) into `tapes` (resized to N; the tapes it already holds
+    /// are refilled in place) for the reverse sweep.
+    pub fn step_taped(&mut self, actions: &[f64], tapes: &mut Vec<K::Tape>) -> StepOutput {
+        tapes.resize_with(self.num_envs(), K::Tape::default);
+        self.step_with(actions, tapes, |task, state, action, tape| task.dynamics_taped_into(state, action, tape))
     }
 
     fn step_with<P: Send>(
         &mut self,
         actions: &[f64],
-        advance: impl Fn(&K, &[f64], &[f64]) -> (Vec<f64>, P) + Sync,
-    ) -> (StepOutput, Vec<P>) {
+        tapes: &mut [P],
+        advance: impl Fn(&K, &[f64], &[f64], &mut P) -> Vec<f64> + Sync,
+    ) -> StepOutput {
         let (task, sd, ad) = (&self.task, self.task.state_dim(), self.task.act_dim());
         assert_eq!(actions.len(), self.num_envs() * ad, "actions must be N × act_dim");
         let stochastic = self.stochastic_init;
-        let results: Vec<(EnvStep, P)> = self
+        let results: Vec<EnvStep> = self
             .states
             .par_chunks_mut(sd)
             .zip(self.progress.par_iter_mut())
             .zip(self.rngs.par_iter_mut())
             .zip(actions.par_chunks(ad))
-            .map(|(((state, progress), rng), action)| {
-                let (next, tape) = advance(task, state, action);
+            .zip(tapes.par_iter_mut())
+            .map(|((((state, progress), rng), action), tape)| {
+                let next = advance(task, state, action, tape);
                 let obs = task.observation(&next);
                 let reward = task.reward(&next, action);
                 let invalid = exploded(&next) || exploded(&obs) || exploded(&[reward]);
@@ -166,21 +171,18 @@ impl<K: Task> BatchedEnv<K> {
                 } else {
                     obs.clone()
                 };
-                let step = EnvStep {
+                EnvStep {
                     obs: obs_after,
                     obs_before_reset: obs,
                     reward: if invalid { 0.0 } else { reward },
                     terminated,
                     truncated,
                     invalid,
-                };
-                (step, tape)
+                }
             })
             .collect();
         let mut out = StepOutput::default();
-        let mut tapes = Vec::with_capacity(results.len());
-        for (r, tape) in results {
-            tapes.push(tape);
+        for r in results {
             out.obs.extend(r.obs);
             out.obs_before_reset.extend(r.obs_before_reset);
             out.rewards.push(r.reward);
@@ -188,7 +190,7 @@ impl<K: Task> BatchedEnv<K> {
             out.truncated.push(r.truncated);
             out.invalid.push(r.invalid);
         }
-        (out, tapes)
+        out
     }
 
     /// The batch's state, for a checkpoint.

@@ -58,6 +58,13 @@ pub trait Task: Send + Sync {
     type Tape: Clone + Default + Send + Sync;
     /// sₜ₊₁ = f(sₜ, aₜ) on f64 (the same numbers as [`Task::dynamics`]), with its tape.
     fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, Self::Tape);
+    /// [`Task::dynamics_taped`] into `tape`, which a task may refill in place (reusing its
+    /// buffers, as the rollout does with last window's tapes); the same numbers either way.
+    fn dynamics_taped_into(&self, state: &[f64], action: &[f64], tape: &mut Self::Tape) -> Vec<f64> {
+        let (next, t) = self.dynamics_taped(state, action);
+        *tape = t;
+        next
+    }
     /// The reverse of one step: given sₜ, aₜ, the step's tape and the cotangents s̄ₜ₊₁, ōₜ₊₁,
     /// r̄ₜ of the step's outputs, returns s̄ₜ and āₜ (see [`StepCotangents`]); None if the step
     /// failed, forward (no tape) or in its reverse (see [`StepCotangents::zeros`] for the rule

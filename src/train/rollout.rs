@@ -128,9 +128,7 @@ pub fn rollout<K: Task>(
         rec.norm_obs[t].clone_from(&nobs);
         let out = PhaseTimes::time(&mut rec.times.sim_forward, || {
             if rec.keep_tapes {
-                let (out, tapes) = env.step_taped(&actions);
-                rec.tapes[t] = tapes;
-                out
+                env.step_taped(&actions, &mut rec.tapes[t])
             } else {
                 env.step(&actions)
             }

@@ -124,10 +124,21 @@ impl Task for LocomotionEnv {
     type Tape = Option<(State<f64>, StepTape)>;
 
     fn dynamics_taped(&self, state: &[f64], action: &[f64]) -> (Vec<f64>, Self::Tape) {
+        let mut tape = None;
+        let next = self.dynamics_taped_into(state, action, &mut tape);
+        (next, tape)
+    }
+
+    fn dynamics_taped_into(&self, state: &[f64], action: &[f64], tape: &mut Self::Tape) -> Vec<f64> {
         let (start, inputs, ac) = self.step_inputs(state, action);
-        match self.sim.control_step_taped_pooled(&start, &inputs) {
-            Ok((next, tape)) => ([next.q.as_slice(), &next.qd, &ac].concat(), Some((next, tape))),
-            Err(_) => (vec![f64::NAN; state.len()], None),
+        let mut taped = tape.take().map_or_else(StepTape::default, |(_, t)| t);
+        match self.sim.control_step_taped_into_pooled(&start, &inputs, &mut taped) {
+            Ok(next) => {
+                let out = [next.q.as_slice(), &next.qd, &ac].concat();
+                *tape = Some((next, taped));
+                out
+            }
+            Err(_) => vec![f64::NAN; state.len()],
         }
     }
 
