@@ -12,12 +12,23 @@ use crate::scalar::Real;
 
 /// q and q̇ of one system. Quaternions in q should be unit (the integrator renormalises);
 /// kinematics normalises them before use, so any nonzero quaternion is a valid input.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct State<T: Real> {
     /// Generalised coordinates q (length `Model::nq`).
     pub q: Vec<T>,
     /// Generalised velocities q̇ (length `Model::nv`).
     pub qd: Vec<T>,
+}
+
+/// `clone_from` reuses the vectors (the tapes refill their states in place).
+impl<T: Real> Clone for State<T> {
+    fn clone(&self) -> Self {
+        State { q: self.q.clone(), qd: self.qd.clone() }
+    }
+    fn clone_from(&mut self, source: &Self) {
+        self.q.clone_from(&source.q);
+        self.qd.clone_from(&source.qd);
+    }
 }
 
 impl State<f64> {

@@ -135,12 +135,23 @@ fn check_finite<T: Real>(substep: usize, quantity: &'static str, v: &[T]) -> Res
 }
 
 /// The inputs of one control step, held over its substeps.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 pub struct Inputs<T: Real> {
     /// u, one per actuator (generalised force gear·u on its dof).
     pub ctrl: Vec<T>,
     /// Muscle activations, one per muscle of the model (empty for a model without muscles).
     pub activations: Vec<T>,
+}
+
+/// `clone_from` reuses the vectors (a tape refills its inputs in place).
+impl<T: Real> Clone for Inputs<T> {
+    fn clone(&self) -> Self {
+        Inputs { ctrl: self.ctrl.clone(), activations: self.activations.clone() }
+    }
+    fn clone_from(&mut self, source: &Self) {
+        self.ctrl.clone_from(&source.ctrl);
+        self.activations.clone_from(&source.activations);
+    }
 }
 
 impl Inputs<f64> {
@@ -159,49 +170,28 @@ impl<T: Real> Inputs<T> {
 }
 
 /// The states at the start of every substep of one control step, and its inputs: all that the
-/// reverse sweep needs. A tape can be refilled by [`Simulator::control_step_taped_into`], which
-/// reuses its buffers (no allocation once a tape has held one control step of the model).
-#[derive(Debug, Default)]
+/// reverse sweep needs. [`Simulator::control_step_taped_into`] refills a tape in place, reusing
+/// its buffers: a tape that has held one control step of the model allocates nothing more, so
+/// the rollout's tapes (hundreds of MB per epoch) are not fresh memory, page-faulted in again,
+/// every window.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Tape {
     /// State at the start of substep i, i = 0 … substeps − 1 (index 0 is the control step's
     /// start state).
     pub states: Vec<State<f64>>,
     /// The inputs of the control step.
     pub inputs: Inputs<f64>,
-    /// The stages' intermediates of every substep, for the reverse sweep. Behind a lock only
-    /// because the reverse sweep lends their buffers to its workspace for the duration of each
-    /// substep's adjoint (and gives them back), so that nothing is copied.
-    stages: Mutex<StageTape>,
-}
-
-impl Clone for Tape {
-    fn clone(&self) -> Self {
-        Tape { states: self.states.clone(), inputs: self.inputs.clone(), stages: Mutex::new(lock(&self.stages).clone()) }
-    }
-}
-
-/// The guard of `m`, also after a panic elsewhere (the data is buffers, valid in any state).
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|e| e.into_inner())
+    /// The stages' intermediates of every substep, for the reverse sweep.
+    stages: StageTape,
 }
 
 /// What the reverse sweep reads of each substep's [`ForwardDynamics`], kept by the forward so
 /// that the sweep need not recompute it: per substep the position stage (anchors, poses, S,
-/// world inertias), the twists, RNEA's accelerations and joint forces, and q̈
-/// ([`SubstepRecord`]); per group of substeps sharing a factor, the composite inertias and the
-/// factor (flat, group-major). Size per substep: (12 + 12 + 13 + 3·6)·links + 7·nv numbers; per
-/// group 13·links + nv².
-#[derive(Clone, Debug, Default)]
+/// world inertias), the twists, RNEA's accelerations and joint forces, and q̈; per group of
+/// substeps sharing a factor, the composite inertias and the factor. Flat arrays, substep-major.
+/// Size per substep: (12 + 12 + 13 + 3·6)·links + 7·nv numbers; per group 13·links + nv².
+#[derive(Clone, Debug, Default, PartialEq)]
 struct StageTape {
-    substeps: Vec<SubstepRecord>,
-    crb: Vec<SpatialInertia<f64>>,
-    qld: Vec<f64>,
-}
-
-/// One substep's share of a [`StageTape`]: the very buffers of the [`ForwardDynamics`] that
-/// computed them, exchanged with the workspace's (`std::mem::swap`) instead of copied.
-#[derive(Clone, Debug, Default)]
-struct SubstepRecord {
     anchor: Vec<Transform<f64>>,
     pose: Vec<Transform<f64>>,
     subspace: Vec<Motion<f64>>,
@@ -210,102 +200,63 @@ struct SubstepRecord {
     cacc: Vec<Motion<f64>>,
     cfrc_int: Vec<Force<f64>>,
     qacc: Vec<f64>,
-}
-
-impl SubstepRecord {
-    /// Exchanges these buffers with `d`'s. Every field exchanged is overwritten whole by each
-    /// substep's stages before it is read (the position, velocity and acceleration stages write
-    /// every link and dof), so the forward may run on the buffers it receives, whatever they hold.
-    fn swap(&mut self, d: &mut ForwardDynamics<f64>) {
-        let k = &mut d.kinematics;
-        std::mem::swap(&mut self.anchor, &mut k.anchor);
-        std::mem::swap(&mut self.pose, &mut k.pose);
-        std::mem::swap(&mut self.subspace, &mut k.subspace);
-        std::mem::swap(&mut self.inertia, &mut k.inertia);
-        std::mem::swap(&mut self.cvel, &mut d.cvel);
-        std::mem::swap(&mut self.cacc, &mut d.cacc);
-        std::mem::swap(&mut self.cfrc_int, &mut d.cfrc_int);
-        std::mem::swap(&mut self.qacc, &mut d.qacc);
-    }
-
-    /// `Ok` if the buffers have `d`'s sizes (a record of this model).
-    fn check(&self, d: &ForwardDynamics<f64>) -> Result<(), StateError> {
-        let k = &d.kinematics;
-        check_len("taped anchors", k.anchor.len(), self.anchor.len())?;
-        check_len("taped poses", k.pose.len(), self.pose.len())?;
-        check_len("taped motion subspace", k.subspace.len(), self.subspace.len())?;
-        check_len("taped inertias", k.inertia.len(), self.inertia.len())?;
-        check_len("taped cvel", d.cvel.len(), self.cvel.len())?;
-        check_len("taped cacc", d.cacc.len(), self.cacc.len())?;
-        check_len("taped cfrc_int", d.cfrc_int.len(), self.cfrc_int.len())?;
-        check_len("taped qacc", d.qacc.len(), self.qacc.len())
-    }
-
-    /// A record holding a copy of `d`'s buffers.
-    fn copy_of(d: &ForwardDynamics<f64>) -> Self {
-        let k = &d.kinematics;
-        SubstepRecord {
-            anchor: k.anchor.clone(),
-            pose: k.pose.clone(),
-            subspace: k.subspace.clone(),
-            inertia: k.inertia.clone(),
-            cvel: d.cvel.clone(),
-            cacc: d.cacc.clone(),
-            cfrc_int: d.cfrc_int.clone(),
-            qacc: d.qacc.clone(),
-        }
-    }
+    crb: Vec<SpatialInertia<f64>>,
+    qld: Vec<f64>,
 }
 
 impl StageTape {
-    /// Starts a control step of `substeps` substeps: keeps the buffers, forgets the groups.
-    fn begin(&mut self, substeps: usize) {
-        self.substeps.truncate(substeps);
-        self.crb.clear();
-        self.qld.clear();
+    /// Empties the tape for a control step of `substeps` substeps and `groups` factor groups
+    /// of `model`, keeping (and if need be growing, once) its buffers.
+    fn clear(&mut self, model: &Model, substeps: usize, groups: usize) {
+        let (n, nv) = (model.links.len(), model.nv);
+        fn empty<T>(v: &mut Vec<T>, len: usize) {
+            v.clear();
+            v.reserve_exact(len);
+        }
+        empty(&mut self.anchor, n * substeps);
+        empty(&mut self.pose, n * substeps);
+        empty(&mut self.subspace, nv * substeps);
+        empty(&mut self.inertia, n * substeps);
+        empty(&mut self.cvel, n * substeps);
+        empty(&mut self.cacc, n * substeps);
+        empty(&mut self.cfrc_int, n * substeps);
+        empty(&mut self.qacc, nv * substeps);
+        empty(&mut self.crb, n * groups);
+        empty(&mut self.qld, nv * nv * groups);
     }
 
-    /// Takes substep `i`'s intermediates from `d` (and, if it formed H, its group's): `d`'s
-    /// buffers move into the tape and `d` receives the tape's old ones (or, the first time, a
-    /// copy), which the next substep overwrites.
-    fn push(&mut self, i: usize, d: &mut ForwardDynamics<f64>, mode: MassMatrixMode) {
+    /// Appends one substep's intermediates (and, if it formed H, its group's).
+    fn push(&mut self, d: &ForwardDynamics<f64>, mode: MassMatrixMode) {
+        let k = &d.kinematics;
+        self.anchor.extend_from_slice(&k.anchor);
+        self.pose.extend_from_slice(&k.pose);
+        self.subspace.extend_from_slice(&k.subspace);
+        self.inertia.extend_from_slice(&k.inertia);
+        self.cvel.extend_from_slice(&d.cvel);
+        self.cacc.extend_from_slice(&d.cacc);
+        self.cfrc_int.extend_from_slice(&d.cfrc_int);
+        self.qacc.extend_from_slice(&d.qacc);
         if mode == MassMatrixMode::Refresh {
             self.crb.extend_from_slice(&d.crb);
             self.qld.extend_from_slice(&d.qld);
         }
-        if i == self.substeps.len() {
-            self.substeps.push(SubstepRecord::copy_of(d));
-        }
-        let slot = &mut self.substeps[i];
-        if slot.check(d).is_ok() {
-            slot.swap(d);
-        } else {
-            *slot = SubstepRecord::copy_of(d);
-        }
     }
 
-    /// `Ok` if the tape holds `substeps` substeps and `groups` factor groups of `d`'s model.
-    fn check(&self, d: &ForwardDynamics<f64>, substeps: usize, groups: usize) -> Result<(), StateError> {
-        check_len("taped substeps", substeps, self.substeps.len())?;
-        check_len("taped composite inertias", groups * d.crb.len(), self.crb.len())?;
-        check_len("taped factors", groups * d.qld.len(), self.qld.len())?;
-        self.substeps.iter().try_for_each(|r| r.check(d))
-    }
-
-    /// Lends substep `i`'s intermediates to `d` for `f`, then takes them back (the tape is
-    /// unchanged); with `group = Some(g)`, first copies factor group g's composite inertias and
-    /// factor into `d` (the substeps of one group share them). Call after [`StageTape::check`].
-    fn lend<R>(&mut self, i: usize, group: Option<usize>, d: &mut ForwardDynamics<f64>, f: impl FnOnce(&ForwardDynamics<f64>) -> R) -> R {
-        if let Some(g) = group {
-            let (n, nn) = (d.crb.len(), d.qld.len());
-            d.crb.copy_from_slice(&self.crb[g * n..(g + 1) * n]);
-            d.qld.copy_from_slice(&self.qld[g * nn..(g + 1) * nn]);
-        }
-        let slot = &mut self.substeps[i];
-        slot.swap(d);
-        let out = f(d);
-        slot.swap(d);
-        out
+    /// Copies substep `i`'s intermediates, and those of its factor group `g`, into `d`.
+    fn restore(&self, i: usize, g: usize, d: &mut ForwardDynamics<f64>) {
+        let (n, nv) = (d.cvel.len(), d.qacc.len());
+        let (links, dofs) = (i * n..(i + 1) * n, i * nv..(i + 1) * nv);
+        let k = &mut d.kinematics;
+        k.anchor.copy_from_slice(&self.anchor[links.clone()]);
+        k.pose.copy_from_slice(&self.pose[links.clone()]);
+        k.subspace.copy_from_slice(&self.subspace[dofs.clone()]);
+        k.inertia.copy_from_slice(&self.inertia[links.clone()]);
+        d.cvel.copy_from_slice(&self.cvel[links.clone()]);
+        d.cacc.copy_from_slice(&self.cacc[links.clone()]);
+        d.cfrc_int.copy_from_slice(&self.cfrc_int[links]);
+        d.qacc.copy_from_slice(&self.qacc[dofs]);
+        d.crb.copy_from_slice(&self.crb[g * n..(g + 1) * n]);
+        d.qld.copy_from_slice(&self.qld[g * nv * nv..(g + 1) * nv * nv]);
     }
 }
 
@@ -470,40 +421,38 @@ impl<M: MuscleModel> Simulator<M> {
         Ok((next, tape))
     }
 
-    /// [`Simulator::control_step_taped`] into `tape`, reusing its buffers (a tape of this
-    /// simulator's model then allocates nothing). On an error the tape holds a partial step
-    /// and must not be used for a VJP.
+    /// [`Simulator::control_step_taped`] into `tape`, refilled in place (its buffers reused).
+    /// On an error the tape holds a partial step and must not be used for a VJP.
     pub fn control_step_taped_into(&self, state: &State<f64>, inputs: &Inputs<f64>, work: &mut StepWorkspace<f64>, tape: &mut Tape) -> Result<State<f64>, StepError> {
         let n = self.config.substeps;
         let Tape { states, inputs: taped_inputs, stages } = tape;
-        let stages = stages.get_mut().unwrap_or_else(|e| e.into_inner());
         states.truncate(n);
-        stages.begin(n);
+        stages.clear(&self.model, n, n.div_ceil(self.config.mass_matrix_every));
         taped_inputs.clone_from(inputs);
         self.control_step_recording(state, inputs, work, |i, s, data, mode| {
             match states.get_mut(i) {
                 Some(slot) => slot.clone_from(s),
                 None => states.push(s.clone()),
             }
-            stages.push(i, data, mode);
+            stages.push(data, mode);
         })
     }
 
     /// The control step, calling `record(substep, start state, stages' data, mode)` after each
-    /// substep (the recorder may exchange the data's buffers: see [`SubstepRecord::swap`]).
+    /// substep.
     fn control_step_recording<T: Real>(
         &self,
         state: &State<T>,
         inputs: &Inputs<T>,
         work: &mut StepWorkspace<T>,
-        mut record: impl FnMut(usize, &State<T>, &mut ForwardDynamics<T>, MassMatrixMode),
+        mut record: impl FnMut(usize, &State<T>, &ForwardDynamics<T>, MassMatrixMode),
     ) -> Result<State<T>, StepError> {
         self.check_call(state, inputs)?;
         let mut s = state.clone();
         for i in 0..self.config.substeps {
             let mode = self.config.mass_matrix_mode(i);
             self.substep(i, &s, inputs, mode, work)?;
-            record(i, &s, &mut work.data, mode);
+            record(i, &s, &work.data, mode);
             std::mem::swap(&mut s, &mut work.next);
         }
         Ok(s)
@@ -545,21 +494,17 @@ impl<M: MuscleModel> Simulator<M> {
 
     /// Adjoint of [`Simulator::control_step_taped`]: given the cotangent of the next state
     /// (q̄', q̇̄'), returns (q̄, q̇̄) of the start state and (ū, ā) of the inputs.
-    /// Reads every substep's intermediates from the tape (module docs); cost ≈ the adjoints.
+    /// Restores every substep's intermediates from the tape (module docs); cost ≈ the adjoints.
     pub fn control_step_vjp(&self, tape: &Tape, next_state_bar: &State<f64>, work: &mut AdjointWorkspace) -> Result<(State<f64>, Inputs<f64>), StepError> {
-        let (n, k) = (self.config.substeps, self.config.mass_matrix_every);
+        let cfg = &self.config;
         next_state_bar.check(&self.model)?;
-        check_len("tape", n, tape.states.len())?;
+        check_len("tape", cfg.substeps, tape.states.len())?;
         tape.inputs.check(&self.model)?;
-        let mut stages = lock(&tape.stages);
-        stages.check(&work.data, n, n.div_ceil(k))?;
         let mut cot = (next_state_bar.clone(), Inputs { ctrl: vec![0.0; tape.inputs.ctrl.len()], activations: vec![0.0; tape.inputs.activations.len()] });
         work.bar.clear();
-        for i in (0..n).rev() {
-            // The sweep meets each factor group at its last substep first.
-            let g = i / k;
-            let group = (i + 1 == ((g + 1) * k).min(n)).then_some(g);
-            stages.lend(i, group, &mut work.data, |data| self.substep_vjp(tape, i, data, &mut work.bar, &mut cot))?;
+        for i in (0..cfg.substeps).rev() {
+            tape.stages.restore(i, i / cfg.mass_matrix_every, &mut work.data);
+            self.substep_vjp(tape, i, &work.data, &mut work.bar, &mut cot)?;
         }
         Ok(cot)
     }
