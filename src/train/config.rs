@@ -13,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use super::presets::preset;
 use crate::envs::registry::{MuscleKind, SnuOptions, TASK_NAMES};
+use crate::loss::LossWeights;
 
 /// The gradient estimator / actor loss of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -59,6 +60,45 @@ impl Algo {
             Algo::ZobgEmp => "zobg-emp",
         }
     }
+
+    /// The actor loss the variant's window is seeded with: the TD(λ) blend α·L₀ + (1−α)·L_λ
+    /// for `shac-td` (α = `td_blend_alpha`; Strozzi & Kick 2024, §3.2), the seed code's
+    /// α·L₀ − (1−α)·L_λ for `shac-td-seed`, and SHAC's L₀ for every other variant.
+    pub fn loss_weights(self, td_blend_alpha: f64) -> LossWeights {
+        match self {
+            Algo::ShacTd => LossWeights::blend(td_blend_alpha),
+            Algo::ShacTdSeed => LossWeights::seed_code(td_blend_alpha),
+            _ => LossWeights::blend(1.0),
+        }
+    }
+
+    /// Where the variant's zeroth-order samples come from; `None` for the SHAC variants, whose
+    /// actor steps on the first-order gradient (FoBG) itself. An estimator variant reads every
+    /// environment's first-order share and re-simulates the window from its start.
+    pub fn zeroth_order(self) -> Option<ZerothOrder> {
+        match self {
+            Algo::Shac | Algo::ShacTd | Algo::ShacTdSeed => None,
+            Algo::AobgTheo | Algo::ZobgTheo => Some(ZerothOrder::ActionNoise),
+            Algo::AobgEmp | Algo::ZobgEmp => Some(ZerothOrder::WeightSpace),
+        }
+    }
+
+    /// Whether the variant blends its zeroth-order estimate with the FoBG by the α rule (AoBG;
+    /// Suh et al. 2022, §4); the `zobg-*` variants step on the zeroth-order estimate alone
+    /// (α = 0).
+    pub fn blends(self) -> bool {
+        matches!(self, Algo::AobgTheo | Algo::AobgEmp)
+    }
+}
+
+/// The zeroth-order gradient estimate of an estimator variant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ZerothOrder {
+    /// Suh et al.'s ZoBG in action space: the score of the policy's own action noise times the
+    /// window's return, pulled back to the weights through the policy Jacobian.
+    ActionNoise,
+    /// The cGSG in weight space: antithetic Gaussian perturbations of the actor's parameters.
+    WeightSpace,
 }
 
 /// How the α rule's confidence radius ε is chosen (`alpha_epsilon`).
@@ -152,9 +192,10 @@ pub struct TrainConfig {
     pub audit_directions: usize,
 }
 
-/// The default audit cadence: the audit's cost stays within 3 % of an epoch's wall time on Ant
-/// and Humanoid (measured in BENCHMARKS.md, "In-run gradient audit").
-pub const DEFAULT_AUDIT_EVERY: usize = 50;
+/// The default audit cadence. One audit costs about 17 % of an Ant epoch and 13 % of a
+/// Humanoid epoch (BENCHMARKS.md, "In-run gradient audit"), so every 10 epochs it is about 1.8 %
+/// and 1.4 % of the run's wall time, within the 3 % budget with a margin of about 2.
+pub const DEFAULT_AUDIT_EVERY: usize = 10;
 
 impl Default for TrainConfig {
     fn default() -> Self {
@@ -363,12 +404,11 @@ impl TrainConfig {
         if !(self.checkpoint_minutes >= 0.0 && self.checkpoint_minutes.is_finite()) {
             return bad("checkpoint_minutes", &format!("must be a finite number ≥ 0 (0 turns it off), got {}", self.checkpoint_minutes));
         }
-        let estimated = !matches!(self.algo, Algo::Shac | Algo::ShacTd);
-        if estimated && self.num_envs < 2 {
+        if self.algo.zeroth_order().is_some() && self.num_envs < 2 {
             let reason = format!("is 1, but {} estimates the gradient's variance from per-environment samples and needs num_envs ≥ 2", self.algo.name());
             return bad("num_envs", &reason);
         }
-        if matches!(self.algo, Algo::AobgEmp | Algo::ZobgEmp) && self.cgsg_queries < 2 {
+        if self.algo.zeroth_order() == Some(ZerothOrder::WeightSpace) && self.cgsg_queries < 2 {
             let reason = format!("is {}, but {}'s cGSG estimate needs at least 2 queries for its variance", self.cgsg_queries, self.algo.name());
             return bad("cgsg_queries", &reason);
         }
@@ -407,7 +447,7 @@ impl TrainConfig {
         let n = self.num_envs as u128;
         let actor = params(obs_dim, &self.actor_hidden, act_dim)?.checked_add(ad)?;
         let critic = params(obs_dim, &self.critic_hidden, 1)?;
-        let per_env = if matches!(self.algo, Algo::Shac | Algo::ShacTd) { 0 } else { n };
+        let per_env = if self.algo.zeroth_order().is_some() { n } else { 0 };
         let nets = actor.checked_mul(per_env.checked_add(6)?)?.checked_add(critic.checked_mul(9)?)?;
         let widths: u128 = self.actor_hidden.iter().chain(&self.critic_hidden).map(|&w| w as u128).sum();
         let per_step = od.checked_mul(4)?.checked_add(ad.checked_mul(4)?)?.checked_add(sd.checked_mul(2)?)?.checked_add(widths.checked_mul(4)?)?;

@@ -1,6 +1,7 @@
 //! Where an epoch's wall time goes: the simulator's forward (the rollout's environment steps)
-//! and reverse (the sweep's step VJPs), the actor (forward and VJP) and the critic (target
-//! values in the rollout and sweep, and the fit). Timing only; it never affects the results.
+//! and reverse (the sweep's step VJPs), the actor (forward and VJP), the critic (target
+//! values in the rollout and sweep, and the fit) and the in-run gradient audit. Timing only; it
+//! never affects the results.
 
 use std::time::Instant;
 
@@ -16,6 +17,8 @@ pub struct PhaseTimes {
     pub actor: f64,
     /// Target-critic values and VJPs, and the critic fit.
     pub critic: f64,
+    /// The in-run gradient audits (`train::audit`), on the epochs that have one.
+    pub audit: f64,
     /// Whole epochs.
     pub total: f64,
 }
@@ -35,24 +38,26 @@ impl PhaseTimes {
         self.sim_vjp += other.sim_vjp;
         self.actor += other.actor;
         self.critic += other.critic;
+        self.audit += other.audit;
         self.total += other.total;
     }
 
-    /// total − the four phases: loss, normaliser, optimiser, bookkeeping.
+    /// total − the five phases: loss, normaliser, optimiser, bookkeeping.
     pub fn other(&self) -> f64 {
-        (self.total - self.sim_forward - self.sim_vjp - self.actor - self.critic).max(0.0)
+        (self.total - self.sim_forward - self.sim_vjp - self.actor - self.critic - self.audit).max(0.0)
     }
 
     /// One line: each phase's share of the total, e.g.
-    /// `sim forward 19% · sim VJP 54% · actor 10% · critic 8% · other 9%`.
+    /// `sim forward 19% · sim VJP 54% · actor 10% · critic 8% · audit 0.4% · other 9%`.
     pub fn summary(&self) -> String {
         let pct = |x: f64| 100.0 * x / self.total.max(f64::MIN_POSITIVE);
         format!(
-            "sim forward {:.0}% · sim VJP {:.0}% · actor {:.0}% · critic {:.0}% · other {:.0}% of {:.1} s",
+            "sim forward {:.0}% · sim VJP {:.0}% · actor {:.0}% · critic {:.0}% · audit {:.1}% · other {:.0}% of {:.1} s",
             pct(self.sim_forward),
             pct(self.sim_vjp),
             pct(self.actor),
             pct(self.critic),
+            pct(self.audit),
             pct(self.other()),
             self.total
         )

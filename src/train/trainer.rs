@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::audit::{self, AuditError, AuditInput, Auditor};
 use super::checkpoint::{check_finite, check_state, check_task, StateError};
-use super::config::{Algo, TrainConfig};
+use super::config::TrainConfig;
 use super::critic_fit::{dataset, fit_critic};
 use super::phase::PhaseTimes;
 use super::variants::{estimator_gradient, WindowStart};
@@ -18,8 +18,8 @@ use super::metrics::{EpisodeTracker, EpochMetrics};
 use super::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord, VALUE_LIMIT};
 use crate::envs::rng::RngSnapshot;
 use crate::envs::{BatchSnapshot, BatchedEnv, Task};
-use crate::estimators::EstimatorError;
-use crate::loss::{actor_loss, actor_loss_vjp, LossError, LossParams, LossWeights, Window};
+use crate::estimators::{AobgStats, EstimatorError};
+use crate::loss::{actor_loss, actor_loss_vjp, LossError, LossParams, Window};
 use crate::nn::{clip_grad_norm, polyak_update, Actor, Adam, AdamConfig, Critic, LinearLrDecay, NnError, RunningMeanStd};
 
 /// The largest actor gradient norm (before clipping) the reference trains on.
@@ -250,16 +250,6 @@ impl<K: Task> Trainer<K> {
         &self.learner.obs_rms
     }
 
-    /// The actor loss: the TD(λ) blend for `shac-td`, the seed code's sign for `shac-td-seed`,
-    /// L₀ for every other variant.
-    fn loss_weights(&self) -> LossWeights {
-        match self.learner.config.algo {
-            Algo::ShacTd => LossWeights::blend(self.learner.config.td_blend_alpha),
-            Algo::ShacTdSeed => LossWeights::seed_code(self.learner.config.td_blend_alpha),
-            _ => LossWeights::blend(1.0),
-        }
-    }
-
     /// Runs one epoch and returns its metrics. On an error the trainer is rewound to the
     /// epoch's start, so that [`Trainer::state`] is the last good state.
     pub fn run_epoch(&mut self) -> Result<&EpochMetrics, TrainError> {
@@ -275,20 +265,55 @@ impl<K: Task> Trainer<K> {
         }
     }
 
-    /// One epoch: learning rates, actor step, critic fit, target critic, metrics.
+    /// One epoch, in the order of SHAC's Algorithm 1 (Xu et al. 2022): the learning rates, the
+    /// window's rollout, the actor's loss and its first-order gradient, the audit (on the epochs
+    /// that have one), the variant's estimator (for the `aobg-*`/`zobg-*` variants), the
+    /// clipped Adam step, the critic fit and the target critic; then the epoch's metrics.
     fn advance(&mut self) -> Result<(), TrainError> {
         let start = Instant::now();
         let epoch = self.learner.epoch;
         let cfg = self.learner.config.clone();
-        let nn_err = |source| TrainError::Nn { epoch, source };
-        let weights = self.loss_weights();
-        let estimated = !matches!(cfg.algo, Algo::Shac | Algo::ShacTd | Algo::ShacTdSeed);
-        let window_start = estimated.then(|| (self.env.snapshot(), self.learner.obs_rms.clone()));
-        // 1. Learning rates.
-        let decay = |lr0| LinearLrDecay::new(lr0, cfg.lr_end, cfg.epochs).map(|d| d.at(epoch)).map_err(nn_err);
+        let mut times = PhaseTimes::default();
+        self.set_learning_rates(&cfg)?;
+        let window_start = cfg.algo.zeroth_order().map(|_| (self.env.snapshot(), self.learner.obs_rms.clone()));
+        self.collect_window(&cfg)?;
+        let weights = cfg.algo.loss_weights(cfg.td_blend_alpha);
+        let params = LossParams::new(cfg.gamma, cfg.lambda, weights).map_err(|source| TrainError::Loss { epoch, source })?;
+        let audit_due = audit::due(epoch, cfg.epochs, cfg.audit_every);
+        let first = self.first_order_gradient(&cfg, &params, window_start.is_some() || audit_due)?;
+        let (inputs, targets) = dataset(&self.record.norm_obs, &first.critic_targets, cfg.num_envs);
+        let audit = match (audit_due, first.per_env.as_deref()) {
+            (true, Some(per_env)) => Some(PhaseTimes::time(&mut times.audit, || self.audit_window(&cfg, &params, per_env, &inputs, &targets))?),
+            _ => None,
+        };
+        let mut sim_steps = (cfg.num_envs * cfg.horizon) as u64;
+        let (mut grad, stats) = match (first.per_env, window_start) {
+            (Some(per_env), Some((env, obs_rms))) => {
+                let (g, stats, steps) = self.estimate(&cfg, &params, &per_env, &env, &obs_rms)?;
+                sim_steps += steps;
+                (g, Some(stats))
+            }
+            _ => (first.grad, None),
+        };
+        let norm = self.actor_step(&cfg, &mut grad)?;
+        let critic_loss = PhaseTimes::time(&mut times.critic, || self.critic_step(&cfg, &inputs, &targets))?;
+        let elapsed = start.elapsed().as_secs_f64();
+        times.total = elapsed;
+        self.record_epoch(EpochOutcome { elapsed, sim_steps, actor_loss: first.loss, critic_loss, grad_norm: norm, stats, audit }, times)
+    }
+
+    /// Step 1: the actor's and the critic's learning rates on their linear schedules.
+    fn set_learning_rates(&mut self, cfg: &TrainConfig) -> Result<(), TrainError> {
+        let epoch = self.learner.epoch;
+        let decay = |lr0| LinearLrDecay::new(lr0, cfg.lr_end, cfg.epochs).map(|d| d.at(epoch)).map_err(|source| TrainError::Nn { epoch, source });
         self.learner.actor_opt.config.lr = decay(cfg.actor_lr)?;
         self.learner.critic_opt.config.lr = decay(cfg.critic_lr)?;
-        // 2. Actor: rollout, loss, reverse sweep, clip, Adam.
+        Ok(())
+    }
+
+    /// Step 2: the window of h control steps of every environment under the stochastic policy,
+    /// recorded with its step tapes; refused when a terminal value V′ exploded.
+    fn collect_window(&mut self, cfg: &TrainConfig) -> Result<(), TrainError> {
         let tracker = &mut self.learner.tracker;
         rollout(
             &mut self.env,
@@ -301,19 +326,24 @@ impl<K: Task> Trainer<K> {
             &mut self.record,
             |rewards, done| tracker.record(rewards, done),
         );
-        let rec = &self.record;
-        if let Some(v) = rec.next_values.iter().find(|v| v.is_nan() || v.abs() > VALUE_LIMIT) {
-            return Err(TrainError::ValueExplosion { epoch, value: *v });
+        match self.record.next_values.iter().find(|v| v.is_nan() || v.abs() > VALUE_LIMIT) {
+            Some(v) => Err(TrainError::ValueExplosion { epoch: self.learner.epoch, value: *v }),
+            None => Ok(()),
         }
+    }
+
+    /// Step 3: the window's actor loss, its gradient through the simulator (the reverse sweep),
+    /// and, when `per_env`, each environment's share of that gradient.
+    fn first_order_gradient(&mut self, cfg: &TrainConfig, params: &LossParams, per_env: bool) -> Result<FirstOrder, TrainError> {
+        let epoch = self.learner.epoch;
         let loss_err = |source| TrainError::Loss { epoch, source };
-        let params = LossParams::new(cfg.gamma, cfg.lambda, weights).map_err(loss_err)?;
+        let rec = &self.record;
         let window = Window::new(cfg.num_envs, cfg.horizon, &rec.rewards, &rec.next_values, &rec.terminated, &rec.truncated)
             .map_err(loss_err)?;
-        let loss = actor_loss(&window, &params);
-        let dloss = actor_loss_vjp(&window, &params, 1.0);
+        let loss = actor_loss(&window, params);
+        let dloss = actor_loss_vjp(&window, params, 1.0);
         let mut grad = vec![0.0; self.learner.actor.num_params()];
-        let audit_due = audit::due(epoch, cfg.epochs, cfg.audit_every);
-        let mut per_env = (estimated || audit_due).then(|| vec![vec![0.0; self.learner.actor.num_params()]; cfg.num_envs]);
+        let mut per_env = per_env.then(|| vec![vec![0.0; self.learner.actor.num_params()]; cfg.num_envs]);
         reverse_sweep(
             self.env.task(),
             &self.learner.actor,
@@ -325,96 +355,145 @@ impl<K: Task> Trainer<K> {
             per_env.as_deref_mut(),
             &mut self.sweep,
         );
-        let (inputs, targets) = dataset(&rec.norm_obs, &loss.critic_targets, cfg.num_envs);
-        let audit = match (audit_due, per_env.as_deref()) {
-            (true, Some(per_env)) => Some(self.auditor.audit(&AuditInput {
-                epoch,
-                config: &cfg,
-                task: self.env.task(),
-                actor: &self.learner.actor,
-                target_critic: &self.learner.target_critic,
-                record: rec,
-                params: &params,
-                per_env,
-                critic: &self.learner.critic,
-                critic_inputs: &inputs,
-                critic_targets: &targets,
-            })?),
-            _ => None,
+        Ok(FirstOrder { loss: loss.loss, critic_targets: loss.critic_targets, grad, per_env })
+    }
+
+    /// Step 4 (on the epochs [`audit::due`] names): the in-run gradient audit of the window just
+    /// used, and of the critic fit's gradient on one minibatch.
+    fn audit_window(
+        &mut self,
+        cfg: &TrainConfig,
+        params: &LossParams,
+        per_env: &[Vec<f64>],
+        critic_inputs: &[f64],
+        critic_targets: &[f64],
+    ) -> Result<audit::AuditRecord, TrainError> {
+        self.auditor.audit(&AuditInput {
+            epoch: self.learner.epoch,
+            config: cfg,
+            task: self.env.task(),
+            actor: &self.learner.actor,
+            target_critic: &self.learner.target_critic,
+            record: &self.record,
+            params,
+            per_env,
+            critic: &self.learner.critic,
+            critic_inputs,
+            critic_targets,
+        })
+    }
+
+    /// Step 5 (estimator variants): the actor gradient of the variant's estimator
+    /// ([`estimator_gradient`]) from the window's start `env`/`obs_rms`, its statistics, and
+    /// the control steps its extra rollouts simulated. The environments end where the window
+    /// left them.
+    fn estimate(
+        &mut self,
+        cfg: &TrainConfig,
+        params: &LossParams,
+        per_env: &[Vec<f64>],
+        env: &BatchSnapshot,
+        obs_rms: &RunningMeanStd,
+    ) -> Result<(Vec<f64>, AobgStats, u64), TrainError> {
+        let epoch = self.learner.epoch;
+        let after = self.env.snapshot();
+        let mut from = WindowStart {
+            env: &mut self.env,
+            start: env,
+            obs_rms,
+            target_critic: &self.learner.target_critic,
+            horizon: cfg.horizon,
+            params,
+            sim_steps: 0,
         };
-        let est_err = |source| TrainError::Estimator { epoch, source };
-        let mut sim_steps = (cfg.num_envs * cfg.horizon) as u64;
-        let stats = match (per_env, window_start) {
-            (Some(per_env), Some((start, rms))) => {
-                let after = self.env.snapshot();
-                let mut from = WindowStart {
-                    env: &mut self.env,
-                    start: &start,
-                    obs_rms: &rms,
-                    target_critic: &self.learner.target_critic,
-                    horizon: cfg.horizon,
-                    params: &params,
-                    sim_steps: 0,
-                };
-                let (g, stats) =
-                    estimator_gradient(&cfg, &mut from, &self.learner.actor, rec, &per_env, &mut self.rng).map_err(est_err)?;
-                sim_steps += from.sim_steps;
-                self.env.restore(&after).map_err(|reason| TrainError::Env { epoch, reason })?;
-                grad = g;
-                Some(stats)
-            }
-            _ => None,
-        };
-        let norm = match clip_grad_norm(&mut grad, cfg.grad_norm) {
+        let (g, stats) = estimator_gradient(cfg, &mut from, &self.learner.actor, &self.record, per_env, &mut self.rng)
+            .map_err(|source| TrainError::Estimator { epoch, source })?;
+        let steps = from.sim_steps;
+        self.env.restore(&after).map_err(|reason| TrainError::Env { epoch, reason })?;
+        Ok((g, stats, steps))
+    }
+
+    /// Step 6: the gradient clipped to `grad_norm`, then Adam; returns the norm before clipping,
+    /// refused when NaN or above [`GRAD_NORM_LIMIT`].
+    fn actor_step(&mut self, cfg: &TrainConfig, grad: &mut [f64]) -> Result<f64, TrainError> {
+        let epoch = self.learner.epoch;
+        let norm = match clip_grad_norm(grad, cfg.grad_norm) {
             Ok(n) if n <= GRAD_NORM_LIMIT => n,
             Ok(n) => return Err(TrainError::GradientExplosion { epoch, norm: n }),
             Err(_) => return Err(TrainError::GradientExplosion { epoch, norm: f64::NAN }),
         };
-        self.learner.actor_opt.step(self.learner.actor.params_mut(), &grad);
-        // 3–4. Critic: TD(λ) targets (constants), minibatch fit on the time-major dataset.
-        let (n, h) = (cfg.num_envs, cfg.horizon);
-        let critic = &mut self.learner.critic;
-        let critic_opt = &mut self.learner.critic_opt;
-        let mut fit_seconds = 0.0;
-        let critic_loss = PhaseTimes::time(&mut fit_seconds, || {
-            fit_critic(critic, critic_opt, &inputs, &targets, cfg.critic_iterations, cfg.num_batch, cfg.grad_norm)
-        })
-        .map_err(nn_err)?;
-        // 6. Target critic.
-        polyak_update(self.learner.target_critic.params_mut(), self.learner.critic.params(), cfg.target_alpha);
-        // 5. Record.
-        self.learner.env_steps += (n * h) as u64;
-        let sim_steps = self.metrics.last().map_or(0, |m| m.sim_steps) + sim_steps;
-        let elapsed = start.elapsed().as_secs_f64();
-        self.learner.wall_seconds += elapsed;
+        self.learner.actor_opt.step(self.learner.actor.params_mut(), grad);
+        Ok(norm)
+    }
 
+    /// Steps 7–8: the critic's minibatch fit to the TD(λ) targets (constants) on the
+    /// time-major dataset, then the target critic's Polyak update; returns the fit's loss.
+    fn critic_step(&mut self, cfg: &TrainConfig, inputs: &[f64], targets: &[f64]) -> Result<f64, TrainError> {
+        let epoch = self.learner.epoch;
+        let l = &mut self.learner;
+        let loss = fit_critic(&mut l.critic, &mut l.critic_opt, inputs, targets, cfg.critic_iterations, cfg.num_batch, cfg.grad_norm)
+            .map_err(|source| TrainError::Nn { epoch, source })?;
+        polyak_update(l.target_critic.params_mut(), l.critic.params(), cfg.target_alpha);
+        Ok(loss)
+    }
+
+    /// Step 9: the counters and the epoch's row of metrics (refused when anything in the state
+    /// or the row is not finite), and the epoch's phase times.
+    fn record_epoch(&mut self, out: EpochOutcome, mut times: PhaseTimes) -> Result<(), TrainError> {
+        let epoch = self.learner.epoch;
+        let cfg = &self.learner.config;
+        self.learner.env_steps += (cfg.num_envs * cfg.horizon) as u64;
+        self.learner.wall_seconds += out.elapsed;
         let logstd = self.learner.actor.logstd();
         let row = EpochMetrics {
             epoch,
             env_steps: self.learner.env_steps,
-            sim_steps,
+            sim_steps: self.metrics.last().map_or(0, |m| m.sim_steps) + out.sim_steps,
             wall_seconds: self.learner.wall_seconds,
             episode_reward: self.learner.tracker.mean(),
-            actor_loss: loss.loss,
-            critic_loss,
-            grad_norm: norm,
-            alpha: stats.map(|s| s.alpha),
-            sigma0_sq: stats.map(|s| s.sigma0_sq),
-            sigma1_sq: stats.map(|s| s.sigma1_sq),
-            bias_norm: stats.map(|s| s.bias_norm),
+            actor_loss: out.actor_loss,
+            critic_loss: out.critic_loss,
+            grad_norm: out.grad_norm,
+            alpha: out.stats.map(|s| s.alpha),
+            sigma0_sq: out.stats.map(|s| s.sigma0_sq),
+            sigma1_sq: out.stats.map(|s| s.sigma1_sq),
+            bias_norm: out.stats.map(|s| s.bias_norm),
             policy_sigma: logstd.iter().map(|l| l.exp()).sum::<f64>() / logstd.len() as f64,
-            invalid_steps: rec.invalid_steps,
-            audit_rel_err_dual: audit.as_ref().map(|a| a.rel_err_dual),
-            audit_rel_err_fd: audit.as_ref().map(|a| a.rel_err_fd),
+            invalid_steps: self.record.invalid_steps,
+            audit_rel_err_dual: out.audit.as_ref().map(|a| a.rel_err_dual),
+            audit_rel_err_fd: out.audit.as_ref().map(|a| a.rel_err_fd),
         };
         check_finite(&self.learner, std::slice::from_ref(&row)).map_err(|source| TrainError::NonFinite { epoch, source })?;
         self.metrics.push(row);
-        let mut epoch_times = std::mem::take(&mut self.record.times);
-        epoch_times.add(&std::mem::take(&mut self.sweep.times));
-        epoch_times.critic += fit_seconds;
-        epoch_times.total = elapsed;
-        self.times.add(&epoch_times);
+        let (rollout, sweep) = (std::mem::take(&mut self.record.times), std::mem::take(&mut self.sweep.times));
+        for t in [&rollout, &sweep] {
+            times.add(&PhaseTimes { total: 0.0, ..*t });
+        }
+        self.times.add(&times);
         self.learner.epoch += 1;
         Ok(())
     }
+}
+
+/// The window's actor loss and its first-order gradient (step 3 of an epoch).
+struct FirstOrder {
+    /// The loss's value.
+    loss: f64,
+    /// The TD(λ) targets of the critic fit.
+    critic_targets: Vec<f64>,
+    /// ∂loss/∂θ through the simulator, over every environment.
+    grad: Vec<f64>,
+    /// Each environment's share of `grad`, when asked.
+    per_env: Option<Vec<Vec<f64>>>,
+}
+
+/// What an epoch's steps produced, for its row of metrics (step 9).
+struct EpochOutcome {
+    elapsed: f64,
+    sim_steps: u64,
+    actor_loss: f64,
+    critic_loss: f64,
+    grad_norm: f64,
+    stats: Option<AobgStats>,
+    audit: Option<audit::AuditRecord>,
 }

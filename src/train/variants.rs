@@ -44,7 +44,7 @@ use crate::estimators::{
 use crate::loss::{actor_loss, LossParams, Window};
 use crate::nn::{Actor, ActorTape, ActorWorkspace, Critic, RunningMeanStd};
 
-use super::config::{Algo, AlphaEpsilon, TrainConfig};
+use super::config::{AlphaEpsilon, TrainConfig, ZerothOrder};
 use super::rollout::{rollout, WindowRecord};
 
 /// Fᵢ = N·Lᵢ, each environment's window loss on its own (normalised by h, not N·h).
@@ -209,17 +209,17 @@ pub fn estimator_gradient<K: Task>(
 ) -> Result<(Vec<f64>, AobgStats), EstimatorError> {
     let g1 = first_order_samples(per_env);
     let first = fobg(&g1)?;
-    let (zeroth, covariance) = match cfg.algo {
-        Algo::AobgTheo | Algo::ZobgTheo => {
+    let (zeroth, covariance) = match cfg.algo.zeroth_order() {
+        Some(ZerothOrder::ActionNoise) => {
             let g0 = zobg_theoretical_samples(start, actor, rec)?;
             (BatchedGradient::from_samples("ZoBG", &g0)?, mean_covariance(&g1, &g0)?)
         }
         _ => (cgsg_empirical(start, actor, cfg.cgsg_sigma, cfg.cgsg_queries, rng)?, 0.0),
     };
     let est = aobg_correlated(&first, &zeroth, covariance, &aobg_params(cfg))?;
-    if matches!(cfg.algo, Algo::ZobgTheo | Algo::ZobgEmp) {
-        Ok((zeroth.mean, AobgStats { alpha: 0.0, ..est.stats }))
-    } else {
+    if cfg.algo.blends() {
         Ok((est.gradient, est.stats))
+    } else {
+        Ok((zeroth.mean, AobgStats { alpha: 0.0, ..est.stats }))
     }
 }
