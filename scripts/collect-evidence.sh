@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # collect-evidence.sh SWEEP RESULTS: copy the evidence of every finished run of a sweep folder
 # into RESULTS/<run>/, for committing: metrics.csv, config.toml, provenance.json, eval.json,
-# audit.jsonl, log.jsonl, and the report of `shac audit` (audit_report.md, run first, so the
+# audit.jsonl, and the report of `shac audit` (audit_report.md, run first, so the
 # run's checkpoint, config hash and every gradient audit are verified before anything is
 # copied). Never a checkpoint. A run is finished when the sweep has written its eval.json (the
 # sweep evaluates a run after its last epoch). Runs already collected are refreshed.
@@ -21,7 +21,7 @@ for run in "$sweep"/*/; do
     status=1; continue
   fi
   mkdir -p "$results/$name"
-  for f in metrics.csv config.toml provenance.json eval.json audit.jsonl log.jsonl audit_report.md; do
+  for f in metrics.csv config.toml provenance.json eval.json audit.jsonl audit_report.md; do
     [ -f "$run/$f" ] && cp "$run/$f" "$results/$name/$f"
   done
   echo "$name"
