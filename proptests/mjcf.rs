@@ -741,3 +741,43 @@ fn shapes_match_mujoco_geoms() {
         }
     }
 }
+
+/// Models whose bodies take their mass and inertia from STL and OBJ meshes (fixtures/meshes,
+/// made by its `make_fixtures.py` with MuJoCo 4.0.1: every `inertia` mode but convex, `scale`
+/// with a mirror, `refpos`/`refquat`, geom poses, `mass`/`density`, a default mesh scale, an
+/// inline mesh, `meshdir`, a binary STL whose header starts with "solid "): the mass matrix,
+/// bias and passive forces and qacc agree with MuJoCo's to 1e-9 relative at qpos0 and at
+/// random states, as for the Gymnasium models.
+#[test]
+fn mesh_models_match_mujoco() {
+    let failures = crate::sim_mujoco::dynamics_fixture_failures("fixtures/meshes", 2);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// A model of one free body made of the mesh file `file` (in fixtures/meshes/assets).
+fn one_mesh_body(file: &str) -> Result<Model, shac::sim::mjcf::MjcfError> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/meshes/models");
+    let path = std::env::temp_dir().join(format!("shac_mesh_{}_{}.xml", std::process::id(), file.replace(['.', '/'], "_")));
+    let xml = format!(
+        r#"<mujoco><compiler meshdir="{}"/><asset><mesh name="m" file="{file}"/></asset>
+           <worldbody><body><freejoint/><geom type="mesh" mesh="m"/></body></worldbody></mujoco>"#,
+        dir.join("../assets").display()
+    );
+    std::fs::write(&path, xml).unwrap();
+    let model = shac::sim::mjcf::load_file(&path);
+    std::fs::remove_file(&path).unwrap();
+    model
+}
+
+/// The readers agree where MuJoCo cannot be asked: an ASCII STL gives the model of the same
+/// binary STL (MuJoCo refuses ASCII STL), an OBJ with a second object gives the model of its
+/// first object alone (MuJoCo's decoder reads only the first), and a binary STL whose header
+/// starts with "solid " is read as binary.
+#[test]
+fn mesh_readers_agree() {
+    let links = |file: &str| format!("{:?}", one_mesh_body(file).unwrap_or_else(|e| panic!("{e}")).links);
+    let binary = links("wedge.stl");
+    assert_eq!(links("wedge_ascii.stl"), binary);
+    assert_eq!(links("wedge_solid_header.stl"), binary);
+    assert_eq!(links("lprism_two_objects.obj"), links("lprism.obj"));
+}

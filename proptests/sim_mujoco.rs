@@ -87,13 +87,21 @@ fn probe_matches_mujoco_on_every_fixture() {
 /// (floor 1 N or 1 rad/s² for vectors that vanish). Also checks the loader's qpos0 (joint `ref`).
 #[test]
 fn probe_matches_mujoco_on_every_gymnasium_model() {
-    let mut files: Vec<_> = std::fs::read_dir(root().join("fixtures/gymnasium"))
+    let failures = dynamics_fixture_failures("fixtures/gymnasium", 14);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The comparison of the Gymnasium test for every `<dir>/*.json` fixture (`count` of them) in
+/// fixtures/gymnasium's format: qpos0, then the mass matrix, bias forces, passive forces and
+/// qacc at each state to 1e-9 relative (floor 1 for vectors). Returns one message per failure.
+pub(crate) fn dynamics_fixture_failures(dir: &str, count: usize) -> Vec<String> {
+    let mut files: Vec<_> = std::fs::read_dir(root().join(dir))
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == "json"))
         .collect();
     files.sort();
-    assert_eq!(files.len(), 14, "fixtures missing: run fixtures/gymnasium/make_fixtures.py");
+    assert_eq!(files.len(), count, "fixtures missing: run {dir}/make_fixtures.py");
     let mut failures = Vec::new();
     for file in files {
         let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
@@ -132,7 +140,7 @@ fn probe_matches_mujoco_on_every_gymnasium_model() {
             }
         }
     }
-    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    failures
 }
 
 /// The command itself on a fixture: `shac probe dynamics --model … --state …` prints the same

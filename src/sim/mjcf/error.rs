@@ -21,9 +21,10 @@ pub enum MjcfErrorKind {
     /// A joint `type` other than free, ball, hinge and slide.
     #[error("unknown joint type \"{0}\" (expected free, ball, hinge or slide)")]
     UnknownJointType(String),
-    /// A geom `type` other than sphere, capsule, box, cylinder, ellipsoid (and plane on the world).
+    /// A geom `type` other than sphere, capsule, box, cylinder, ellipsoid, mesh (and plane on
+    /// static bodies).
     #[error(
-        "unsupported geom type \"{0}\" (expected sphere, capsule, box, cylinder or ellipsoid)"
+        "unsupported geom type \"{0}\" (expected sphere, capsule, box, cylinder, ellipsoid or mesh)"
     )]
     UnknownGeomType(String),
     /// A required attribute is absent (also from the default classes).
@@ -56,6 +57,9 @@ pub enum MjcfErrorKind {
     /// A joint placed directly on `<worldbody>`.
     #[error("the world body cannot have joints")]
     JointOnWorld,
+    /// A mesh file (or inline mesh) that cannot be read or that MuJoCo's compiler would refuse.
+    #[error("mesh {file}: {reason}")]
+    Mesh { file: String, reason: String },
     /// Input that is well formed but physically or structurally invalid.
     #[error("{0}")]
     Invalid(String),

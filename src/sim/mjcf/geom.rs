@@ -1,10 +1,13 @@
 //! `<geom>`: shape, pose and mass, as MuJoCo's compiler reads them.
 
+use std::collections::HashMap;
+
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use super::attrs::{Element, Reader};
 use super::error::{MjcfError, MjcfErrorKind};
 use super::inertia::{MassPart, Solid};
+use super::mesh::MeshMass;
 use super::orientation::{orientation, usable_length, z_to, AngleConvention};
 use crate::sim::model::{Shape, ShapeKind};
 
@@ -13,8 +16,10 @@ const DEFAULT_DENSITY: f64 = 1000.0;
 
 /// A parsed geom, in the frame of the body that holds it.
 pub(super) struct Geom {
-    /// The solid, or `None` for a plane (allowed on static bodies only).
+    /// The solid, or `None` for a mesh or a plane (allowed on static bodies only).
     pub solid: Option<Solid>,
+    /// The mass properties per unit density of a mesh geom's mesh, in the mesh's frame.
+    pub mesh: Option<MeshMass>,
     /// The geom frame in the body frame (capsule and cylinder axis along its z).
     pub pose: Isometry3<f64>,
     /// Mass (kg): the `mass` attribute, else density × volume.
@@ -24,8 +29,20 @@ pub(super) struct Geom {
 }
 
 impl Geom {
-    /// Its contribution to the body's mass properties, in the body frame.
+    /// Whether it is a plane (no solid, no mesh).
+    pub fn is_plane(&self) -> bool {
+        self.solid.is_none() && self.mesh.is_none()
+    }
+
+    /// Its contribution to the body's mass properties, in the body frame. A mesh gives mass m
+    /// at pose·c with principal moments m·(per-mass moments) along R(quat)·R(q), its frame as
+    /// MuJoCo's compiler composes it ([`MeshMass::principal_frame`]).
     pub fn mass_part(&self) -> Option<MassPart> {
+        if let Some(mesh) = &self.mesh {
+            let (frame, per_mass) = mesh.principal_frame();
+            let com = (self.pose * nalgebra::Point3::from(mesh.com)).coords;
+            return Some(MassPart::from_principal(self.mass, com, &(self.pose.rotation * frame), &(per_mass * self.mass)));
+        }
         let solid = self.solid?;
         Some(MassPart::from_principal(
             self.mass,
@@ -37,7 +54,8 @@ impl Geom {
 
     /// The model's shape for it, in the body frame: spheres, capsules (our capsules run along
     /// local x, so the pose gains a rotation taking x to the geom's z) and boxes. Cylinders and
-    /// ellipsoids add mass and inertia but have no shape in [`ShapeKind`], hence no contact points.
+    /// ellipsoids add mass and inertia but have no shape in [`ShapeKind`], hence no contact
+    /// points; so do meshes.
     pub fn shape(&self) -> Option<Shape> {
         let kind = match self.solid? {
             Solid::Sphere { radius } => ShapeKind::Sphere { radius },
@@ -65,12 +83,14 @@ impl Geom {
     }
 }
 
-/// Reads one `<geom>` element. Errors: an unsupported type, missing or non-positive sizes,
-/// a bad `fromto`, negative mass or density, bad numbers or orientations.
+/// Reads one `<geom>` element; `meshes` are the model's mesh assets by name. Errors: an
+/// unsupported type, missing or non-positive sizes, a bad `fromto`, negative mass or density,
+/// bad numbers or orientations, an unknown mesh, a primitive fitted to a mesh.
 pub(super) fn parse_geom<'a>(
     reader: &Reader<'a, '_>,
     el: &Element<'a, '_>,
     angles: &AngleConvention,
+    meshes: &HashMap<String, MeshMass>,
 ) -> Result<Geom, MjcfError> {
     const TYPES: [&str; 9] = [
         "sphere",
@@ -88,10 +108,26 @@ pub(super) fn parse_geom<'a>(
         Some(raw) => TYPES
             .iter()
             .position(|t| *t == raw.value)
-            .filter(|&i| i <= 5)
+            .filter(|&i| i <= 6)
             .ok_or_else(|| {
                 reader.error(&raw, MjcfErrorKind::UnknownGeomType(raw.value.to_string()))
             })?,
+    };
+    let mesh = match (kind, reader.raw(el, "mesh")) {
+        (6, None) => return Err(reader.missing(el, "mesh")),
+        (6, Some(raw)) => Some(*meshes.get(raw.value).ok_or_else(|| {
+            reader.error(&raw, MjcfErrorKind::Invalid(format!("no mesh named \"{}\"", raw.value)))
+        })?),
+        (_, Some(raw)) => {
+            return Err(reader.error(
+                &raw,
+                MjcfErrorKind::Unsupported(format!(
+                    "a {} geom fitted to a mesh (only type=\"mesh\" geoms use meshes)",
+                    TYPES[kind]
+                )),
+            ))
+        }
+        (_, None) => None,
     };
     let fromto = reader.array::<6>(el, "fromto")?;
     if fromto.is_some() && !matches!(kind, 1 | 2) {
@@ -103,7 +139,8 @@ pub(super) fn parse_geom<'a>(
             )),
         ));
     }
-    // Sizes needed: sphere 1, capsule/cylinder 2 (1 with fromto), box/ellipsoid 3, plane 0.
+    // Sizes needed: sphere 1, capsule/cylinder 2 (1 with fromto), box/ellipsoid 3, plane and
+    // mesh 0.
     let needed = match kind {
         0 => 1,
         1 | 2 if fromto.is_some() => 1,
@@ -180,9 +217,10 @@ pub(super) fn parse_geom<'a>(
         }),
         _ => None,
     };
-    let mass = match (reader.raw(el, "mass"), &solid) {
+    let measure = solid.map(|s| s.volume()).or(mesh.map(|m| m.measure));
+    let mass = match (reader.raw(el, "mass"), measure) {
         (Some(_), _) => reader.nonnegative(el, "mass", 0.0)?,
-        (None, Some(s)) => reader.nonnegative(el, "density", DEFAULT_DENSITY)? * s.volume(),
+        (None, Some(v)) => reader.nonnegative(el, "density", DEFAULT_DENSITY)? * v,
         (None, None) => 0.0,
     };
     if let Some(raw) = reader.raw(el, "shellinertia").filter(|r| r.value == "true") {
@@ -205,6 +243,7 @@ pub(super) fn parse_geom<'a>(
     }
     Ok(Geom {
         solid,
+        mesh,
         pose,
         mass,
         group: group as i64,

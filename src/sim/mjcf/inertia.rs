@@ -142,3 +142,61 @@ pub(crate) fn combine(parts: &[MassPart]) -> BodyInertia {
     });
     BodyInertia { mass, com, inertia }
 }
+
+/// MuJoCo's principal axes of a symmetric 3×3 tensor (`mjuu_eig3`, src/user/user_util.cc):
+/// Jacobi rotations accumulated in a quaternion q, from the identity, each zeroing the largest
+/// off-diagonal entry of D = R(q)ᵀ·I·R(q), until that entry is below 1e-12 or the rotation's
+/// cosine exceeds 1 − 1e-12 (at most 500 rotations); then the eigenvalues are sorted in
+/// decreasing order by quarter turns. Returns diag(D) and q, so that I ≈ R(q)·diag·R(q)ᵀ.
+///
+/// The early stop can leave the axes off by up to ≈1e-6 rad. A mesh's frame is these axes in
+/// MuJoCo's compiler, and a geom's tensor is rebuilt from them, so a mesh geom's inertia is
+/// formed through them here too (a rotated mesh otherwise differs by ≈1e-8 relative). MuJoCo
+/// also passes a body of several geoms through this solver; the loader keeps that body's exact
+/// sum, which agrees with MuJoCo's to 1e-9 on every fixture (docs/deviations.md).
+pub(crate) fn mujoco_principal_axes(inertia: &Matrix3<f64>) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    const EPS: f64 = 1e-12;
+    let normalized = |q: nalgebra::Quaternion<f64>| UnitQuaternion::new_unchecked(q / q.norm());
+    let mut q = UnitQuaternion::identity();
+    let mut eig = Vector3::zeros();
+    for _ in 0..500 {
+        let r = q.to_rotation_matrix().into_inner();
+        let d = r.transpose() * inertia * r;
+        eig = d.diagonal();
+        let (rk, ck, axis) = if d[(0, 1)].abs() > d[(0, 2)].abs() && d[(0, 1)].abs() > d[(1, 2)].abs() {
+            (0, 1, 2)
+        } else if d[(0, 2)].abs() > d[(1, 2)].abs() {
+            (0, 2, 1)
+        } else {
+            (1, 2, 0)
+        };
+        if d[(rk, ck)].abs() < EPS {
+            break;
+        }
+        let tau = (d[(ck, ck)] - d[(rk, rk)]) / (2.0 * d[(rk, ck)]);
+        let t = if tau >= 0.0 { 1.0 / (tau + (1.0 + tau * tau).sqrt()) } else { -1.0 / (-tau + (1.0 + tau * tau).sqrt()) };
+        let c = 1.0 / (1.0 + t * t).sqrt();
+        if c > 1.0 - EPS {
+            break;
+        }
+        let mut s = if tau >= 0.0 { -(0.5 - 0.5 * c).sqrt() } else { (0.5 - 0.5 * c).sqrt() };
+        if axis == 1 {
+            s = -s;
+        }
+        let mut v = [0.0; 3];
+        v[axis] = s;
+        let rotation = normalized(nalgebra::Quaternion::new((1.0 - s * s).sqrt(), v[0], v[1], v[2]));
+        q = normalized(q.into_inner() * rotation.into_inner());
+    }
+    for j in 0..3 {
+        let lead = j % 2;
+        if eig[lead] + EPS < eig[lead + 1] {
+            eig.swap_rows(lead, lead + 1);
+            let h = std::f64::consts::FRAC_1_SQRT_2;
+            let mut v = [0.0; 3];
+            v[(lead + 2) % 3] = h;
+            q = normalized(q.into_inner() * nalgebra::Quaternion::new(h, v[0], v[1], v[2]));
+        }
+    }
+    (eig, q)
+}

@@ -20,10 +20,14 @@
 //!   springs pull toward `springref`. A free joint's `pos` is ignored, as in MuJoCo. Limited
 //!   ball joints are not supported.
 //! - `<geom>`: sphere, capsule and cylinder (`size` with `fromto`, or with `pos`/orientation and
-//!   a half-length), box, ellipsoid; `density` (default 1000 kg/m³) or `mass`; `group`. Planes
-//!   only on static bodies. Mass and inertia follow MuJoCo's compiler exactly (module `inertia`).
-//!   Cylinders and ellipsoids have no [`crate::sim::model::ShapeKind`], so they add inertia
-//!   but no shape.
+//!   a half-length), box, ellipsoid, mesh (`mesh`); `density` (default 1000 kg/m³) or `mass`;
+//!   `group`. Planes only on static bodies. Mass and inertia follow MuJoCo's compiler exactly
+//!   (modules `inertia` and `mesh`). Cylinders, ellipsoids and meshes have no
+//!   [`crate::sim::model::ShapeKind`], so they add inertia but no shape.
+//! - `<asset><mesh>` (module `mesh`): binary or ASCII STL, OBJ, or inline `vertex`/`face`, with
+//!   `scale`, `refpos`, `refquat`, `inertia` (legacy, exact, shell), found through
+//!   `<compiler meshdir assetdir strippath>` from the main file's folder. The other assets
+//!   (textures, materials, …) are skipped.
 //! - `<inertial>` (`pos`, orientation, `mass`, `diaginertia` or `fullinertia`), used unless
 //!   `inertiafromgeom="true"` (an inertial that is discarded is not read), checked as MuJoCo's
 //!   compiler does (positive eigenvalues, triangle inequality); every moving body, with the
@@ -37,7 +41,7 @@
 //!   `springdamper`, geom `shellinertia="true"`.
 //! - Sites, cameras, lights, and the top-level `size`, `visual`, `asset`, `statistic`,
 //!   `custom`, `contact`, `sensor`, `keyframe`, `extension` sections are ignored. Anything else
-//!   (`include`, `tendon`, `equality`, `frame`, meshes, …) is an error.
+//!   (`equality`, `frame`, hfields, …) is an error.
 //!
 //! # Mapping to the model
 //! A body with joints j₁ … jₙ (MJCF order) becomes n links, as [`crate::sim::model`] says: link
@@ -63,10 +67,12 @@ mod geom;
 mod include;
 pub(crate) mod inertia;
 mod joint;
+mod mesh;
 mod option;
 mod orientation;
 mod tendon;
 
+use std::collections::HashMap;
 use std::path::Path;
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
@@ -80,6 +86,7 @@ use self::attrs::{Defaults, Element, Reader, Source, ACTUATOR_TAGS, MAIN_CLASS};
 use self::geom::parse_geom;
 use self::inertia::{combine, MassPart};
 use self::joint::{parse_joint, JointSpec};
+use self::mesh::{read_meshes, MeshDirs, MeshMass};
 use self::option::{read_option, Options};
 use self::orientation::{orientation, AngleConvention};
 use self::tendon::parse_tendons;
@@ -110,12 +117,18 @@ pub fn load_str(xml: &str, source_name: &str) -> Result<Model, MjcfError> {
 /// Loads a model from MJCF text for `purpose`. `<include>` needs a file to be relative to, so
 /// it is an error here ([`load_file`] expands it).
 pub fn load_str_for(xml: &str, source_name: &str, purpose: Purpose) -> Result<Model, MjcfError> {
-    load_expanded(xml, source_name, None, purpose)
+    load_expanded(xml, source_name, None, None, purpose)
 }
 
 /// Loads MJCF text whose includes, if it came from a file, are expanded (`map`: where each
-/// byte came from).
-fn load_expanded(xml: &str, source_name: &str, map: Option<&include::SourceMap>, purpose: Purpose) -> Result<Model, MjcfError> {
+/// byte came from; `model_dir`: the main file's folder, where mesh files are looked up).
+fn load_expanded(
+    xml: &str,
+    source_name: &str,
+    map: Option<&include::SourceMap>,
+    model_dir: Option<&Path>,
+    purpose: Purpose,
+) -> Result<Model, MjcfError> {
     let doc = include::parse(xml, source_name)?;
     let src = Source {
         name: source_name,
@@ -139,7 +152,7 @@ fn load_expanded(xml: &str, source_name: &str, map: Option<&include::SourceMap>,
         src,
         defaults: Defaults::collect(&src, root)?,
     };
-    let mut builder = Builder::new(reader, root)?;
+    let mut builder = Builder::new(reader, root, model_dir)?;
     if let (Purpose::Simulation, Some(pos)) = (purpose, builder.options.foreign_integrator) {
         return Err(builder.reader.src.error_at(
             pos,
@@ -190,7 +203,8 @@ pub fn load_file_for_dynamics(path: impl AsRef<Path>) -> Result<Model, MjcfError
 pub fn load_file_for(path: impl AsRef<Path>, purpose: Purpose) -> Result<Model, MjcfError> {
     let path = path.as_ref();
     let (text, map) = include::expand_file(path)?;
-    load_expanded(&text, &path.display().to_string(), Some(&map), purpose)
+    let dir = path.parent().map(|d| if d.as_os_str().is_empty() { Path::new(".") } else { d });
+    load_expanded(&text, &path.display().to_string(), Some(&map), dir, purpose)
 }
 
 fn unsupported_element(src: &Source, node: Node, element: &str, parent: &str) -> MjcfError {
@@ -221,6 +235,8 @@ struct Compiler {
     autolimits: bool,
     settotalmass: Option<f64>,
     inertia_groups: (f64, f64),
+    /// Where mesh files are (`meshdir`, `assetdir`, `strippath`).
+    mesh_dirs: MeshDirs,
 }
 
 /// The model under construction.
@@ -239,6 +255,8 @@ struct Builder<'a, 'input> {
     actuators: Vec<Actuator>,
     /// Mass of the static bodies (not links), which `settotalmass` counts as MuJoCo does.
     static_mass: f64,
+    /// The `<mesh>` assets by name (mass per unit density).
+    meshes: HashMap<String, MeshMass>,
 }
 
 /// What a body holds, read before its links are made.
@@ -268,13 +286,14 @@ struct Parent<'a> {
 const MAX_BODY_DEPTH: usize = 256;
 
 impl<'a, 'input> Builder<'a, 'input> {
-    fn new(reader: Reader<'a, 'input>, root: Node<'a, 'input>) -> Result<Self, MjcfError> {
+    fn new(reader: Reader<'a, 'input>, root: Node<'a, 'input>, model_dir: Option<&Path>) -> Result<Self, MjcfError> {
         let mut compiler = Compiler {
             angles: AngleConvention::default(),
             inertia: InertiaSource::Auto,
             autolimits: true,
             settotalmass: None,
             inertia_groups: (0.0, 5.0),
+            mesh_dirs: MeshDirs { model_dir: model_dir.map(Path::to_path_buf), meshdir: String::new(), strippath: false },
         };
         let mut options = Options::default();
         for node in root.children().filter(Node::is_element) {
@@ -287,6 +306,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                 _ => {}
             }
         }
+        let meshes = read_meshes(&reader, root, &compiler.mesh_dirs)?;
         Ok(Builder {
             reader,
             compiler,
@@ -299,6 +319,7 @@ impl<'a, 'input> Builder<'a, 'input> {
             nv: 0,
             actuators: Vec::new(),
             static_mass: 0.0,
+            meshes,
         })
     }
 
@@ -316,7 +337,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                 "body" => self.body(child, &parent)?,
                 "geom" => {
                     let el = self.reader.element(child, &["geom"], MAIN_CLASS)?;
-                    parse_geom(&self.reader, &el, &self.compiler.angles)?;
+                    parse_geom(&self.reader, &el, &self.compiler.angles, &self.meshes)?;
                 }
                 "joint" | "freejoint" => {
                     return Err(self
@@ -474,8 +495,8 @@ impl<'a, 'input> Builder<'a, 'input> {
                 }
                 "geom" => {
                     let gel = reader.element(child, &["geom"], childclass)?;
-                    let geom = parse_geom(reader, &gel, &self.compiler.angles)?;
-                    if geom.solid.is_none() {
+                    let geom = parse_geom(reader, &gel, &self.compiler.angles, &self.meshes)?;
+                    if geom.is_plane() {
                         c.plane = Some(child);
                     }
                     let (lo, hi) = self.compiler.inertia_groups;
@@ -878,6 +899,11 @@ fn read_compiler<'a>(
         let g = reader.numbers(&raw, 2, 2)?;
         compiler.inertia_groups = (g[0], g[1]);
     }
+    // meshdir takes precedence over assetdir (MJCF reference, compiler/assetdir).
+    if let Some(dir) = reader.raw(el, "meshdir").or(reader.raw(el, "assetdir")) {
+        compiler.mesh_dirs.meshdir = dir.value.to_string();
+    }
+    compiler.mesh_dirs.strippath = reader.boolean(el, "strippath", compiler.mesh_dirs.strippath)?;
     if reader.keyword(el, "coordinate", &["local", "global"], 0)? == 1 {
         return Err(reader.src.error_node(
             el.node,

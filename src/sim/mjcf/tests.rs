@@ -148,6 +148,41 @@ fn settotalmass_scales_every_body() {
     );
 }
 
+/// A unit right tetrahedron, faces outward (counter-clockwise seen from outside).
+const TET: &str = r#"<mesh name="tet" vertex="0 0 0  1 0 0  0 1 0  0 0 1" face="0 2 1  0 1 3  0 3 2  1 2 3"/>"#;
+
+/// The mesh computation on solids with known answers: the unit cube (V = 1, c = ½(1, 1, 1),
+/// J = E/6) in the volume modes; as a shell, area 6 and J = 5/3·E (a unit face contributes 1/6
+/// about its normal and 1/12 + ¼ about an in-plane axis through the centre: 2·(1/6) + 4·(1/3));
+/// and the unit right tetrahedron: V = 1/6, c = ¼(1, 1, 1), about c moments 1/80 and
+/// off-diagonal entries −∫xy dV = −(1/120 − V/16) = 1/480.
+#[test]
+fn mesh_mass_properties_have_the_known_values() {
+    use super::mesh::{mesh_mass, MeshInertia};
+    let v: Vec<Vector3<f64>> = (0..8).map(|k| Vector3::new((k & 1) as f64, ((k >> 1) & 1) as f64, ((k >> 2) & 1) as f64)).collect();
+    // Outward triangles of the cube, two per face.
+    let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+    let faces: Vec<[usize; 3]> = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+    for mode in [MeshInertia::Legacy, MeshInertia::Exact] {
+        let m = mesh_mass(&v, &faces, mode).unwrap();
+        assert_relative_eq!(m.measure, 1.0, max_relative = 1e-14);
+        assert_relative_eq!(m.com, Vector3::repeat(0.5), max_relative = 1e-14);
+        assert_relative_eq!(m.inertia, Matrix3::identity() / 6.0, max_relative = 1e-14, epsilon = 1e-15);
+    }
+    let shell = mesh_mass(&v, &faces, MeshInertia::Shell).unwrap();
+    assert_relative_eq!(shell.measure, 6.0, max_relative = 1e-14);
+    assert_relative_eq!(shell.inertia, Matrix3::identity() * 5.0 / 3.0, max_relative = 1e-14, epsilon = 1e-15);
+
+    let tv = [Vector3::zeros(), Vector3::x(), Vector3::y(), Vector3::z()];
+    let tf = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+    let t = mesh_mass(&tv, &tf, MeshInertia::Exact).unwrap();
+    assert_relative_eq!(t.measure, 1.0 / 6.0, max_relative = 1e-14);
+    assert_relative_eq!(t.com, Vector3::repeat(0.25), max_relative = 1e-14);
+    let (d, p) = (1.0 / 80.0, 1.0 / 480.0);
+    let expected = Matrix3::new(d, p, p, p, d, p, p, p, d);
+    assert_relative_eq!(t.inertia, expected, max_relative = 1e-12);
+}
+
 #[test]
 fn errors_name_the_line_and_the_reason() {
     use MjcfErrorKind as K;
@@ -212,9 +247,61 @@ fn errors_name_the_line_and_the_reason() {
             4,
         ),
         (
-            model("", "<body><geom type=\"mesh\"/></body>"),
-            |k| matches!(k, K::UnknownGeomType(t) if t == "mesh"),
+            model("", "<body><geom type=\"hfield\"/></body>"),
+            |k| matches!(k, K::UnknownGeomType(t) if t == "hfield"),
             4,
+        ),
+        (
+            model("", "<body><geom type=\"mesh\"/></body>"),
+            |k| matches!(k, K::MissingAttribute { attribute, .. } if attribute == "mesh"),
+            4,
+        ),
+        (
+            model("", "<body><geom type=\"mesh\" mesh=\"ghost\"/></body>"),
+            |k| matches!(k, K::Invalid(m) if m.contains("ghost")),
+            4,
+        ),
+        (
+            model(&format!("<asset>{TET}</asset>"), "<body><geom type=\"box\" mesh=\"tet\"/></body>"),
+            |k| matches!(k, K::Unsupported(m) if m.contains("fitted")),
+            4,
+        ),
+        (
+            model("<asset><mesh file=\"a.stl\"/></asset>", ""),
+            |k| matches!(k, K::Unsupported(m) if m.contains("given as text")),
+            2,
+        ),
+        (
+            model("<asset><mesh name=\"a\" vertex=\"0 0 0 1 0 0 0 1 0 0 0 1\"/></asset>", ""),
+            |k| matches!(k, K::Unsupported(m) if m.contains("convex hull")),
+            2,
+        ),
+        (
+            model(&format!("<asset>{}</asset>", TET.replace("/>", " inertia=\"convex\"/>")), ""),
+            |k| matches!(k, K::Unsupported(m) if m.contains("convex")),
+            2,
+        ),
+        (
+            // One face turned over: two faces share a directed edge.
+            model(&format!("<asset>{}</asset>", TET.replace("1 2 3\"", "1 3 2\" inertia=\"exact\"")), ""),
+            |k| matches!(k, K::Mesh { reason, .. } if reason.contains("inconsistent orientation")),
+            2,
+        ),
+        (
+            // Every face turned over: the volume is negative.
+            model(&format!("<asset>{}</asset>", TET.replace("0 2 1  0 1 3  0 3 2  1 2 3\"", "0 1 2  0 3 1  0 2 3  1 3 2\" inertia=\"exact\"")), ""),
+            |k| matches!(k, K::Mesh { reason, .. } if reason.contains("negative")),
+            2,
+        ),
+        (
+            model("<asset><mesh name=\"flat\" vertex=\"0 0 0 1 0 0 0 1 0 1 1 0\" face=\"0 1 2 1 3 2\"/></asset>", ""),
+            |k| matches!(k, K::Mesh { reason, .. } if reason.contains("too small")),
+            2,
+        ),
+        (
+            model("<asset><mesh name=\"t\" vertex=\"0 0 0 1 0 0 0 1 0 0 0 1\" face=\"0 1 4\"/></asset>", ""),
+            |k| matches!(k, K::BadNumber { attribute, .. } if attribute == "face"),
+            2,
         ),
         (
             model("", "<body><joint/><geom size=\"-1\"/></body>"),
