@@ -315,7 +315,14 @@ fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
                 .collect();
             let lo = rng.random_range(-1.0..1.0);
             let width = if rng.random_range(0.0..1.0) < 0.5 { 0.0 } else { rng.random_range(0.0..0.5) };
-            m.tendons.push(Tendon { name: String::new(), joints, stiffness: rng.random_range(0.0..5.0), damping: rng.random_range(0.0..2.0), lengthspring: (lo, lo + width), range: None });
+            // Half the tendons limited, with a range around 0 that random states leave often.
+            let (range, limit_ke, limit_kd) = if rng.random_range(0.0..1.0) < 0.5 {
+                let lower = rng.random_range(-1.0..0.0);
+                (Some((lower, lower + rng.random_range(0.0..1.0))), rng.random_range(0.0..50.0), rng.random_range(0.0..5.0))
+            } else {
+                (None, 0.0, 0.0)
+            };
+            m.tendons.push(Tendon { name: String::new(), joints, stiffness: rng.random_range(0.0..5.0), damping: rng.random_range(0.0..2.0), lengthspring: (lo, lo + width), range, limit_ke, limit_kd });
         }
     }
     let s = random_state(&m, rng);
@@ -324,28 +331,65 @@ fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
     (m, x)
 }
 
+/// The pieces of a tendon's force law at length `l`: which side of its dead band, and which
+/// limit it violates (each −1, 0 or 1).
+fn tendon_regime(t: &Tendon, l: f64) -> [i8; 2] {
+    let band = if l > t.lengthspring.1 { 1 } else if l < t.lengthspring.0 { -1 } else { 0 };
+    let limit = match (t.violated_bound(l), t.range) {
+        (Some(b), Some((lower, _))) if b == lower => -1,
+        (Some(_), _) => 1,
+        _ => 0,
+    };
+    [band, limit]
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(128))]
 
     /// Fluid and tendon forces against their adjoints: the dot-product test with both oracles
     /// (dual numbers exactly, finite differences within their error estimate) on random trees,
-    /// media and tendons, along directions that cross no kink of a tendon's dead band.
+    /// media and tendons (half of them limited, with their limit active or not), along
+    /// directions that cross no kink of a tendon's dead band or limits.
     #[test]
     fn passive_terms_adjoint_dot_product(s in seed()) {
         let mut rng = seeded_rng(s);
         let (model, x) = passive_model(&mut rng);
-        let f = PassiveFn { model };
-        let opts = DotOptions::default();
-        let band = |z: &[f64]| -> Vec<i8> {
-            f.model.tendons.iter().map(|t| {
-                let l = t.length(&z[..f.model.nq]);
-                if l > t.lengthspring.1 { 1 } else if l < t.lengthspring.0 { -1 } else { 0 }
-            }).collect()
-        };
-        let Some(u) = smooth_direction(&x, band, &opts, &mut rng, 20) else { return Ok(()) };
-        let ybar = standard_normal_vec(&mut rng, f.model.nv);
-        dot_product_test(&f, |x, yb| f.vjp(x, yb), &x, &u, &ybar, &opts)?;
+        passive_adjoint_dot_product(model, &x, &mut rng)?;
     }
+
+    /// Tendon limits in each regime by construction: every tendon gets a limit penalty and a
+    /// range that its length at x violates (`active`, below or above at random) or lies inside.
+    #[test]
+    fn tendon_limits_adjoint_in_both_regimes(s in seed(), active in any::<bool>()) {
+        let mut rng = seeded_rng(s);
+        let (mut model, x) = passive_model(&mut rng);
+        for t in &mut model.tendons {
+            let l = t.length(&x[..model.nq]);
+            let (gap, width) = (rng.random_range(0.05..0.5), rng.random_range(0.0..1.0));
+            let lower = match (active, rng.random_range(0.0..1.0) < 0.5) {
+                (true, true) => l + gap,
+                (true, false) => l - gap - width,
+                (false, _) => l - gap,
+            };
+            t.range = Some((lower, lower + width + if active { 0.0 } else { 2.0 * gap }));
+            t.limit_ke = rng.random_range(1.0..50.0);
+            t.limit_kd = rng.random_range(0.0..5.0);
+            prop_assert_eq!(t.violated_bound(l).is_some(), active);
+        }
+        passive_adjoint_dot_product(model, &x, &mut rng)?;
+    }
+}
+
+/// The passive terms' dot-product test at x, along a direction that crosses no kink of a
+/// tendon's dead band or limits.
+fn passive_adjoint_dot_product(model: Model, x: &[f64], rng: &mut impl rand::Rng) -> Result<(), TestCaseError> {
+    let f = PassiveFn { model };
+    let opts = DotOptions::default();
+    let regimes = |z: &[f64]| -> Vec<i8> { f.model.tendons.iter().flat_map(|t| tendon_regime(t, t.length(&z[..f.model.nq]))).collect() };
+    let Some(u) = smooth_direction(x, regimes, &opts, rng, 20) else { return Ok(()) };
+    let ybar = standard_normal_vec(rng, f.model.nv);
+    dot_product_test(&f, |x, yb| f.vjp(x, yb), x, &u, &ybar, &opts)?;
+    Ok(())
 }
 
 proptest! {
@@ -369,9 +413,8 @@ proptest! {
             let (st, u) = f.split(z);
             let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).ok()?;
             Some(tape.states.iter().flat_map(|st| model.tendons.iter().map(|t| {
-                let l = t.length(&st.q);
-                if l > t.lengthspring.1 { 1 } else if l < t.lengthspring.0 { -1 } else { 0 }
-            }).collect::<Vec<i8>>()).collect())
+                tendon_regime(t, t.length(&st.q))
+            }).flatten().collect::<Vec<i8>>()).collect())
         };
         let (st, u) = f.split(&x);
         let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).unwrap();

@@ -10,9 +10,16 @@
 //!
 //! acting on each dof as τᵢ = cᵢ F (the tendon Jacobian is ∂L/∂q = c). The spring is piecewise
 //! linear with kinks at L₋ and L₊ (a single point, C⁰ there, when L₋ = L₊, MuJoCo's default).
+//!
+//! **Limits** (`range`, when `limited`) are penalties like a joint's (`sim::joint`): while L is
+//! outside [lower, upper], F gains limit_ke·(bound − L) − limit_kd·L̇, and nothing inside. A
+//! loaded model's `limit_ke` and `limit_kd` are 0, as for joints (MuJoCo enforces limits with
+//! its constraint solver instead: docs/deviations.md); a task sets them. The branch is chosen
+//! on the real part of L, so f64 and dual numbers take the same one; the force is continuous at
+//! the bounds, with a kink there.
 
 use super::model::Model;
-use crate::scalar::{c, Real};
+use crate::scalar::{c, re, Real};
 
 /// One fixed tendon.
 #[derive(Clone, Debug, PartialEq)]
@@ -28,8 +35,13 @@ pub struct Tendon {
     pub damping: f64,
     /// The spring's dead band [L₋, L₊] (MuJoCo's `tendon_lengthspring`).
     pub lengthspring: (f64, f64),
-    /// Length limits (`range`, when `limited`), held for limit handling like a joint's.
+    /// Length limits [lower, upper] (`range`, when `limited`).
     pub range: Option<(f64, f64)>,
+    /// Limit penalty stiffness (N/m, or N·m/rad for a tendon of hinges) while L is outside
+    /// `range`, as [`crate::sim::model::Joint::limit_ke`]; 0 from the loader.
+    pub limit_ke: f64,
+    /// Limit penalty damping (N·s/m) while L is outside `range`; 0 from the loader.
+    pub limit_kd: f64,
 }
 
 /// One term cᵢ qᵢ of a fixed tendon.
@@ -54,7 +66,25 @@ impl Tendon {
         self.joints.iter().fold(T::zero(), |acc, j| acc + c::<T>(j.coef) * qd[j.dof])
     }
 
-    /// The spring-damper force F(L, L̇) along the tendon (module docs).
+    /// The bound a length L violates, if any: `Some(lower)` while L < lower, `Some(upper)`
+    /// while L > upper, `None` inside the range or for an unlimited tendon.
+    pub fn violated_bound(&self, length: f64) -> Option<f64> {
+        let (lower, upper) = self.range?;
+        if length < lower {
+            Some(lower)
+        } else if length > upper {
+            Some(upper)
+        } else {
+            None
+        }
+    }
+
+    /// Whether the tendon can exert a force (a spring, a damper, or a limit with a penalty).
+    fn acts(&self) -> bool {
+        self.stiffness != 0.0 || self.damping != 0.0 || (self.range.is_some() && (self.limit_ke != 0.0 || self.limit_kd != 0.0))
+    }
+
+    /// The force F(L, L̇) along the tendon: the spring-damper and the limit penalty (module docs).
     pub fn force<T: Real>(&self, length: T, velocity: T) -> T {
         let (lo, hi) = self.lengthspring;
         let k = c::<T>(self.stiffness);
@@ -65,20 +95,31 @@ impl Tendon {
         } else {
             T::zero()
         };
-        spring - c::<T>(self.damping) * velocity
+        let mut f = spring - c::<T>(self.damping) * velocity;
+        if let Some(bound) = self.violated_bound(re(length)) {
+            f += c::<T>(self.limit_ke) * (c::<T>(bound) - length) - c::<T>(self.limit_kd) * velocity;
+        }
+        f
     }
 
-    /// ∂F/∂L (the spring's slope: −k outside the dead band, 0 inside) and ∂F/∂L̇ = −d.
+    /// ∂F/∂L (−k outside the dead band, 0 inside; −limit_ke more while a limit is violated) and
+    /// ∂F/∂L̇ (−d; −limit_kd more while violated).
     fn force_derivatives(&self, length: f64) -> (f64, f64) {
         let (lo, hi) = self.lengthspring;
-        let dl = if length > hi || length < lo { -self.stiffness } else { 0.0 };
-        (dl, -self.damping)
+        let mut dl = if length > hi || length < lo { -self.stiffness } else { 0.0 };
+        let mut dv = -self.damping;
+        if self.violated_bound(length).is_some() {
+            dl -= self.limit_ke;
+            dv -= self.limit_kd;
+        }
+        (dl, dv)
     }
 }
 
-/// Adds every tendon's spring-damper force, τᵢ += cᵢ F (module docs), into `qfrc`.
+/// Adds every tendon's force (spring-damper and limit penalty), τᵢ += cᵢ F (module docs),
+/// into `qfrc`.
 pub fn add_tendon_forces<T: Real>(model: &Model, q: &[T], qd: &[T], qfrc: &mut [T]) {
-    for t in model.tendons.iter().filter(|t| t.stiffness != 0.0 || t.damping != 0.0) {
+    for t in model.tendons.iter().filter(|t| t.acts()) {
         let f = t.force(t.length(q), t.velocity(qd));
         for j in &t.joints {
             qfrc[j.dof] += c::<T>(j.coef) * f;
@@ -89,7 +130,7 @@ pub fn add_tendon_forces<T: Real>(model: &Model, q: &[T], qd: &[T], qfrc: &mut [
 /// Adjoint of [`add_tendon_forces`]: with τ̄ = `qfrc_bar`, F̄ = Σ cᵢ τ̄ᵢ, and
 /// q̄ᵢ += cᵢ ∂F/∂L F̄, q̇̄ᵢ += cᵢ ∂F/∂L̇ F̄.
 pub fn add_tendon_forces_vjp(model: &Model, q: &[f64], qfrc_bar: &[f64], q_bar: &mut [f64], qd_bar: &mut [f64]) {
-    for t in model.tendons.iter().filter(|t| t.stiffness != 0.0 || t.damping != 0.0) {
+    for t in model.tendons.iter().filter(|t| t.acts()) {
         let f_bar: f64 = t.joints.iter().map(|j| j.coef * qfrc_bar[j.dof]).sum();
         let (dl, dv) = t.force_derivatives(t.length(q));
         for j in &t.joints {

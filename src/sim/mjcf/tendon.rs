@@ -125,5 +125,7 @@ fn fixed<'a, 'input>(
         damping: reader.nonnegative(&el, "damping", 0.0)?,
         lengthspring,
         range,
+        limit_ke: 0.0,
+        limit_kd: 0.0,
     })
 }
