@@ -69,7 +69,7 @@ fn four_joint_model(gains: &[f64]) -> Model {
         j.limit_kd = g(qs + 4);
         links.push(link(Some(0), j, vec![]));
     }
-    let actuator = |dof: usize, gear: f64| Actuator { name: String::new(), dof, gear };
+    let actuator = |dof: usize, gear: f64| Actuator { name: String::new(), dof, gear, tendon: None };
     Model {
         links,
         nq: 13,

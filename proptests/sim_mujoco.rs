@@ -295,7 +295,7 @@ impl PassiveFn {
 
 /// A random tree in a random medium (density up to 2000 kg/m³, viscosity up to 1 Pa·s, wind
 /// up to 2 m/s), with up to three random fixed tendons over its hinges and slides (dead band
-/// of random width, possibly zero).
+/// of random width, possibly zero; half limited; half pulled by a motor).
 fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
     let opts = RandomTree { nested_free: false, free_root: rng.random_range(0.0..1.0) < 0.5, ..RandomTree::default() };
     let mut m = random_tree_with(rng, &opts);
@@ -323,6 +323,11 @@ fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
                 (None, 0.0, 0.0)
             };
             m.tendons.push(Tendon { name: String::new(), joints, stiffness: rng.random_range(0.0..5.0), damping: rng.random_range(0.0..2.0), lengthspring: (lo, lo + width), range, limit_ke, limit_kd });
+            // Half the tendons pulled by a motor (MJCF `<motor tendon=…>`).
+            if rng.random_range(0.0..1.0) < 0.5 {
+                let (dof, tendon) = (m.tendons.last().unwrap().joints[0].dof, Some(m.tendons.len() - 1));
+                m.actuators.push(shac::sim::model::Actuator { name: String::new(), dof, gear: rng.random_range(-3.0..3.0), tendon });
+            }
         }
     }
     let s = random_state(&m, rng);
@@ -397,7 +402,8 @@ proptest! {
 
     /// The same terms inside the simulator's control step (two substeps, the passive stage's
     /// adjoint feeding the velocity and position stages'): the step's VJP against both oracles,
-    /// on random trees in a random medium with random fixed tendons, along directions that keep
+    /// on random trees in a random medium with random fixed tendons (some pulled by motors, so
+    /// the controls' cotangents go through the tendons' moment arms), along directions that keep
     /// every substep's tendon lengths on one side of their dead bands. FD noise scaled by κ(H)
     /// as in `sim_step`.
     #[test]

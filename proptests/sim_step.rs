@@ -45,7 +45,7 @@ fn random_case(rng: &mut Rng, case: Case) -> (ControlStepFn<LinearMuscle>, Vec<f
     let s = random_state(&m, rng);
     for link in &m.links {
         if link.joint.kind.nv() == 1 {
-            m.actuators.push(shac::sim::model::Actuator { name: String::new(), dof: link.joint.v_start, gear: rng.random_range(0.5..2.0) });
+            m.actuators.push(shac::sim::model::Actuator { name: String::new(), dof: link.joint.v_start, gear: rng.random_range(0.5..2.0), tendon: None });
         }
     }
     let massive: Vec<usize> = (0..m.links.len()).filter(|&i| m.links[i].inertia.mass > 0.0).collect();

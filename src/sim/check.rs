@@ -349,7 +349,7 @@ fn control_step_check(rng: &mut ChaCha8Rng, opts: &DotOptions) -> CheckResult {
         let j = &model.links[i].joint;
         if j.kind.nv() == 1 {
             let dof = j.v_start;
-            model.actuators.push(Actuator { name: String::new(), dof, gear: 1.0 });
+            model.actuators.push(Actuator { name: String::new(), dof, gear: 1.0, tendon: None });
         }
     }
     let s = random_state(&model, rng);

@@ -110,22 +110,35 @@ pub fn with_reference_limit_damping(joint: &Joint) -> Joint {
 }
 
 /// The generalised actuator forces (nv) into `qfrc_actuator`: τ_dof = Σ over the actuators on
-/// that dof of gear·u (N or N·m), with `ctrl` the actuator inputs u in model order.
+/// that dof of gear·u (N or N·m), with `ctrl` the actuator inputs u in model order; a tendon
+/// actuator adds cᵢ·gear·u on each joint i of its fixed tendon (the moment arm ∂L/∂qᵢ = cᵢ, as
+/// MuJoCo's `actuator_moment` for a fixed tendon).
 #[track_caller]
 pub fn actuator_forces<T: Real>(model: &Model, ctrl: &[T], qfrc_actuator: &mut [T]) {
     assert_eq!((ctrl.len(), qfrc_actuator.len()), (model.actuators.len(), model.nv), "actuator_forces: one control per actuator, one force per dof");
     qfrc_actuator.iter_mut().for_each(|x| *x = T::zero());
     for (act, &u) in model.actuators.iter().zip(ctrl) {
-        qfrc_actuator[act.dof] += c::<T>(act.gear) * u;
+        match act.tendon {
+            None => qfrc_actuator[act.dof] += c::<T>(act.gear) * u,
+            Some(t) => {
+                for j in &model.tendons[t].joints {
+                    qfrc_actuator[j.dof] += c::<T>(j.coef * act.gear) * u;
+                }
+            }
+        }
     }
 }
 
-/// Adjoint of [`actuator_forces`]: adds ū_a += gear_a·τ̄(dof_a) into `ctrl_bar`.
+/// Adjoint of [`actuator_forces`]: adds ū_a += gear_a·τ̄(dof_a) into `ctrl_bar` (a tendon
+/// actuator: ū_a += gear_a·Σᵢ cᵢ τ̄(dofᵢ) over its tendon's joints).
 #[track_caller]
 pub fn actuator_forces_vjp(model: &Model, qfrc_bar: &[f64], ctrl_bar: &mut [f64]) {
     assert_eq!(ctrl_bar.len(), model.actuators.len(), "actuator_forces_vjp: one cotangent per actuator");
     for (a, u) in model.actuators.iter().zip(ctrl_bar) {
-        *u += a.gear * qfrc_bar[a.dof];
+        *u += match a.tendon {
+            None => a.gear * qfrc_bar[a.dof],
+            Some(t) => a.gear * model.tendons[t].joints.iter().map(|j| j.coef * qfrc_bar[j.dof]).sum::<f64>(),
+        };
     }
 }
 

@@ -161,10 +161,14 @@ pub struct ContactParams {
 pub struct Actuator {
     /// Name, from the model file.
     pub name: String,
-    /// The degree of freedom (index into q̇) it drives.
+    /// The degree of freedom (index into q̇) it drives; for a tendon actuator, the first dof of
+    /// its tendon (the forces go through the tendon's moment arms instead).
     pub dof: usize,
     /// Gear ratio: τ = gear·u.
     pub gear: f64,
+    /// The fixed tendon it pulls (index into [`Model::tendons`]; MJCF `<motor tendon=…>`), or
+    /// `None` for a joint actuator: then τᵢ = cᵢ·gear·u on each of the tendon's joints.
+    pub tendon: Option<usize>,
 }
 
 /// A via point of a muscle path, fixed on a link.

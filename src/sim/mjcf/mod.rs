@@ -32,8 +32,9 @@
 //!   `inertiafromgeom="true"` (an inertial that is discarded is not read), checked as MuJoCo's
 //!   compiler does (positive eigenvalues, triangle inequality); every moving body, with the
 //!   bodies welded to it, must have mass and principal moments of at least mjMINVAL.
-//! - `<actuator>`: `<motor joint gear>`, and `<general>` with the motor's gain and bias
-//!   (the gain `gainprm[0]` is folded into the gear); only the first gear entry acts on a joint.
+//! - `<actuator>`: `<motor joint gear>` or `<motor tendon gear>` (a fixed tendon: the force
+//!   goes to its joints through the moment arms cᵢ), and `<general>` with the motor's gain and
+//!   bias (the gain `gainprm[0]` is folded into the gear); only the first gear entry acts.
 //!   Control ranges are ignored (the tasks clip their actions).
 //! - Other attributes (friction, solref, margin, rgba, ctrlrange, …) are ignored, and an
 //!   unknown attribute is not an error; those that would change the dynamics in ways the model
@@ -656,44 +657,43 @@ impl<'a, 'input> Builder<'a, 'input> {
             let name = reader
                 .own(&el, "name")
                 .map_or(String::new(), |r| r.value.to_string());
-            let joint = match reader.raw(&el, "joint") {
-                Some(raw) => raw,
-                None => {
-                    return Err(
-                        match ["tendon", "site", "body", "jointinparent", "cranksite"]
-                            .iter()
-                            .find(|t| reader.raw(&el, t).is_some())
-                        {
-                            Some(t) => reader.src.error_node(
-                                node,
-                                MjcfErrorKind::Unsupported(format!(
-                                    "actuator transmission \"{t}\" (only joint)"
-                                )),
-                            ),
-                            None => reader.missing(&el, "joint"),
-                        },
-                    )
+            // The transmission: a hinge or slide joint, or a fixed tendon.
+            let (dof, tendon) = match (reader.raw(&el, "joint"), reader.raw(&el, "tendon")) {
+                (Some(_), Some(t)) => {
+                    return Err(reader.error(&t, MjcfErrorKind::Invalid("an actuator has one transmission: joint or tendon, not both".into())))
+                }
+                (None, Some(t)) => {
+                    let index = self.tendons.iter().position(|x| x.name == t.value).ok_or_else(|| {
+                        reader.error(&t, MjcfErrorKind::Invalid(format!("no tendon named \"{}\"", t.value)))
+                    })?;
+                    let first = self.tendons[index].joints.first().ok_or_else(|| {
+                        reader.error(&t, MjcfErrorKind::Invalid(format!("tendon \"{}\" has no joints", t.value)))
+                    })?;
+                    (first.dof, Some(index))
+                }
+                (Some(joint), None) => {
+                    let link = self.links.iter().position(|l| l.joint.name == joint.value).ok_or_else(|| {
+                        reader.error(&joint, MjcfErrorKind::Invalid(format!("no joint named \"{}\"", joint.value)))
+                    })?;
+                    let kind = self.links[link].joint.kind;
+                    if !matches!(kind, JointType::Revolute | JointType::Prismatic) {
+                        return Err(reader.error(
+                            &joint,
+                            MjcfErrorKind::Unsupported(format!("an actuator on a {kind:?} joint (only hinge and slide)")),
+                        ));
+                    }
+                    (self.links[link].joint.v_start, None)
+                }
+                (None, None) => {
+                    return Err(match ["site", "body", "jointinparent", "cranksite"].iter().find(|t| reader.raw(&el, t).is_some()) {
+                        Some(t) => reader.src.error_node(
+                            node,
+                            MjcfErrorKind::Unsupported(format!("actuator transmission \"{t}\" (only joint and fixed tendon)")),
+                        ),
+                        None => reader.missing(&el, "joint"),
+                    })
                 }
             };
-            let link = self
-                .links
-                .iter()
-                .position(|l| l.joint.name == joint.value)
-                .ok_or_else(|| {
-                    reader.error(
-                        &joint,
-                        MjcfErrorKind::Invalid(format!("no joint named \"{}\"", joint.value)),
-                    )
-                })?;
-            let kind = self.links[link].joint.kind;
-            if !matches!(kind, JointType::Revolute | JointType::Prismatic) {
-                return Err(reader.error(
-                    &joint,
-                    MjcfErrorKind::Unsupported(format!(
-                        "an actuator on a {kind:?} joint (only hinge and slide)"
-                    )),
-                ));
-            }
             let mut gear = match reader.raw(&el, "gear") {
                 Some(raw) => reader.numbers(&raw, 1, 6)?[0],
                 None => 1.0,
@@ -723,11 +723,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                     gear *= reader.numbers(&raw, 1, 10)?[0];
                 }
             }
-            self.actuators.push(Actuator {
-                name,
-                dof: self.links[link].joint.v_start,
-                gear,
-            });
+            self.actuators.push(Actuator { name, dof, gear, tendon });
         }
         Ok(())
     }

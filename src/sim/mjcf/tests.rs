@@ -571,6 +571,31 @@ fn fixed_tendons_are_read_and_checked() {
     }
 }
 
+/// A motor on a fixed tendon drives its joints through the moment arms: with ctrl (0.7, −0.2),
+/// MuJoCo 4.0.1's `qfrc_actuator` for this model is (0.5·3·0.7 − 2·0.2, −1.5·3·0.7) =
+/// (0.65, −3.15).
+#[test]
+fn tendon_motors_act_through_the_moment_arms() {
+    let xml = r#"<mujoco><worldbody><body><joint name="a" axis="0 1 0"/><geom size="0.1" pos="0 0 -0.5"/>
+        <body pos="0 0 -0.5"><joint name="b" type="slide" axis="1 0 0"/><geom size="0.1"/></body></body></worldbody>
+        <tendon><fixed name="t" stiffness="2"><joint joint="a" coef="0.5"/><joint joint="b" coef="-1.5"/></fixed></tendon>
+        <actuator><motor tendon="t" gear="3"/><motor joint="a" gear="2"/></actuator></mujoco>"#;
+    let m = load(xml).unwrap();
+    let mut qfrc = vec![0.0; m.nv];
+    crate::sim::joint::actuator_forces(&m, &[0.7, -0.2], &mut qfrc);
+    assert_relative_eq!(qfrc.as_slice(), [0.65, -3.15].as_slice(), max_relative = 1e-15);
+    let mut ctrl_bar = vec![0.0; 2];
+    crate::sim::joint::actuator_forces_vjp(&m, &[1.0, 10.0], &mut ctrl_bar);
+    assert_relative_eq!(ctrl_bar.as_slice(), [3.0 * (0.5 - 15.0), 2.0].as_slice(), max_relative = 1e-15);
+    for (bad, why) in [(r#"tendon="ghost""#, "no tendon"), (r#"tendon="t" joint="a""#, "not both")] {
+        let text = xml.replace(r#"tendon="t" gear="3""#, bad);
+        match load(&text) {
+            Err(MjcfError { kind: MjcfErrorKind::Invalid(m), .. }) => assert!(m.contains(why), "{m}"),
+            other => panic!("{other:?}"),
+        }
+    }
+}
+
 #[test]
 fn inertia_is_checked_as_mujocos_compiler_does() {
     // The cases and verdicts were measured with MuJoCo 4.0.1's compiler.
