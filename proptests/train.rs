@@ -446,6 +446,15 @@ mod blind_spots {
     //! beside the dot-product test of `window_gradient`). The actor loss's seed in the trainer
     //! and the action clip are covered by `audit` (the in-run audit) and by
     //! `locomotion::clipped_actions_pass_nothing_back`.
+    //!
+    //! Re-planted on 2026-12-15 against the whole `cargo test --workspace`:
+    //! - the logstd score ε² − 1 as ε² − 0.5 (`variants::zobg_theoretical_samples`): caught by
+    //!   `zobg_samples_follow_their_definition_with_several_actions` (the definition) and by
+    //!   `zobg_window::zobg_matches_fobg_in_mean` (the statistics);
+    //! - the reset cut as `t == 0` alone (`rollout::reverse_sweep`): caught by
+    //!   `nothing_flows_back_across_a_reset`, `window_gradient::shac_window_gradient_dot_product`,
+    //!   `locomotion::clipped_actions_pass_nothing_back`, and by the in-run audit of
+    //!   `runs::resume_matches_uninterrupted_run` (the run stops at its audit with a failure file).
 
     use proptest::prelude::*;
     use rand::SeedableRng;
