@@ -275,6 +275,24 @@ impl<'a, 'input> Reader<'a, 'input> {
         Ok(out)
     }
 
+    /// An interval [lower, upper] from `min` or 2 numbers (one number: lower = upper), with
+    /// lower ≤ upper.
+    pub fn interval(&self, raw: &Raw, min: usize) -> Result<(f64, f64), MjcfError> {
+        let v = self.numbers(raw, min, 2)?;
+        let (lower, upper) = (v[0], *v.last().expect("at least one number"));
+        if lower > upper {
+            return Err(self.error(
+                raw,
+                MjcfErrorKind::BadNumber {
+                    attribute: raw.name.into(),
+                    value: raw.value.into(),
+                    expected: "lower must not exceed upper".into(),
+                },
+            ));
+        }
+        Ok((lower, upper))
+    }
+
     /// Exactly N numbers, if the attribute is present.
     pub fn array<const N: usize>(
         &self,

@@ -135,23 +135,13 @@ pub(super) fn parse_joint<'a>(
                     MjcfErrorKind::Invalid("a limited joint needs a range".into()),
                 )
             })?;
-            let r = reader.numbers(&raw, 2, 2)?;
-            if r[0] > r[1] {
-                return Err(reader.error(
-                    &raw,
-                    MjcfErrorKind::BadNumber {
-                        attribute: "range".into(),
-                        value: raw.value.into(),
-                        expected: "lower must not exceed upper".into(),
-                    },
-                ));
-            }
+            let (lower, upper) = reader.interval(&raw, 2)?;
             let scale = if kind == JointType::Revolute {
                 angles.to_radians
             } else {
                 1.0
             };
-            Some((r[0] * scale, r[1] * scale))
+            Some((lower * scale, upper * scale))
         }
     };
     // MuJoCo reads ref and springref for every type but uses them for hinges and slides only.

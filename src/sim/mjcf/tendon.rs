@@ -73,25 +73,11 @@ fn fixed<'a, 'input>(
     }
     let lengthspring = match reader.raw(&el, "springlength") {
         None => (springref_length, springref_length),
-        Some(raw) => {
-            let v = reader.numbers(&raw, 1, 2)?;
-            let (lo, hi) = (v[0], *v.last().expect("one or two numbers"));
-            if lo == -1.0 && hi == -1.0 {
-                // MuJoCo's default: the length at qpos_spring (the joints' springref).
-                (springref_length, springref_length)
-            } else if lo > hi {
-                return Err(reader.error(
-                    &raw,
-                    MjcfErrorKind::BadNumber {
-                        attribute: "springlength".into(),
-                        value: raw.value.into(),
-                        expected: "lower must not exceed upper".into(),
-                    },
-                ));
-            } else {
-                (lo, hi)
-            }
-        }
+        Some(raw) => match reader.interval(&raw, 1)? {
+            // MuJoCo's default: the length at qpos_spring (the joints' springref).
+            (lo, hi) if lo == -1.0 && hi == -1.0 => (springref_length, springref_length),
+            band => band,
+        },
     };
     let limited = match reader.keyword(&el, "limited", &["false", "true", "auto"], 2)? {
         0 => false,
@@ -103,20 +89,7 @@ fn fixed<'a, 'input>(
         (true, None) => {
             return Err(reader.src.error_node(node, MjcfErrorKind::Invalid("a limited tendon needs a range".into())))
         }
-        (true, Some(raw)) => {
-            let r = reader.numbers(&raw, 2, 2)?;
-            if r[0] > r[1] {
-                return Err(reader.error(
-                    &raw,
-                    MjcfErrorKind::BadNumber {
-                        attribute: "range".into(),
-                        value: raw.value.into(),
-                        expected: "lower must not exceed upper".into(),
-                    },
-                ));
-            }
-            Some((r[0], r[1]))
-        }
+        (true, Some(raw)) => Some(reader.interval(&raw, 2)?),
     };
     Ok(Tendon {
         name,
