@@ -252,55 +252,7 @@ proptest! {
     }
 }
 
-/// The fixture directory, `fixtures/mujoco` in the crate.
-fn fixture_dir() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/mujoco")
-}
-
-fn numbers(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array()
-        .expect("a JSON array")
-        .iter()
-        .map(|x| x.as_f64().expect("a number"))
-        .collect()
-}
-
-/// Every fixture file, parsed, with our model of its source file.
-fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
-    let mut files: Vec<_> = std::fs::read_dir(fixture_dir())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
-        .collect();
-    files.sort();
-    assert!(
-        files.len() >= 11,
-        "fixtures missing: run fixtures/mujoco/make_fixtures.py"
-    );
-    files
-        .into_iter()
-        .map(|file| {
-            let fx: serde_json::Value =
-                serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
-            let source = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join(fx["source"].as_str().unwrap());
-            let model = shac::sim::mjcf::load_file(source).unwrap_or_else(|e| panic!("{e}"));
-            (file, fx, model)
-        })
-        .collect()
-}
-
-/// ‖a − b‖ ≤ tol·max(‖b‖, floor): relative, with an absolute floor for quantities near zero.
-fn close(a: &[f64], b: &[f64], tol: f64, floor: f64) -> bool {
-    let diff = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).powi(2))
-        .sum::<f64>()
-        .sqrt();
-    let size = b.iter().map(|y| y * y).sum::<f64>().sqrt();
-    a.len() == b.len() && diff <= tol * size.max(floor)
-}
+use crate::sim_mujoco::{close, fixtures, numbers};
 
 /// Our body masses, centres of mass and inertia tensors agree with MuJoCo's compiler on every
 /// fixture (our model files and the random trees).

@@ -22,12 +22,13 @@ fn root() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn numbers(v: &serde_json::Value) -> Vec<f64> {
+/// A JSON array of numbers.
+pub(crate) fn numbers(v: &serde_json::Value) -> Vec<f64> {
     v.as_array().expect("a JSON array").iter().map(|x| x.as_f64().expect("a number")).collect()
 }
 
-/// Every fixture: (its path, its JSON, our model of its source file).
-fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
+/// Every fixture of fixtures/mujoco: (its path, its JSON, our model of its source file).
+pub(crate) fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
     let mut files: Vec<_> = std::fs::read_dir(root().join("fixtures/mujoco"))
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -45,8 +46,8 @@ fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
         .collect()
 }
 
-/// ‖a − b‖ ≤ tol·max(‖b‖, floor).
-fn close(a: &[f64], b: &[f64], tol: f64, floor: f64) -> bool {
+/// ‖a − b‖ ≤ tol·max(‖b‖, floor): relative, with an absolute floor for quantities near zero.
+pub(crate) fn close(a: &[f64], b: &[f64], tol: f64, floor: f64) -> bool {
     let diff = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
     let size = b.iter().map(|y| y * y).sum::<f64>().sqrt();
     a.len() == b.len() && diff <= tol * size.max(floor)
