@@ -252,55 +252,7 @@ proptest! {
     }
 }
 
-/// The fixture directory, `fixtures/mujoco` in the crate.
-fn fixture_dir() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/mujoco")
-}
-
-fn numbers(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array()
-        .expect("a JSON array")
-        .iter()
-        .map(|x| x.as_f64().expect("a number"))
-        .collect()
-}
-
-/// Every fixture file, parsed, with our model of its source file.
-fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
-    let mut files: Vec<_> = std::fs::read_dir(fixture_dir())
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
-        .collect();
-    files.sort();
-    assert!(
-        files.len() >= 11,
-        "fixtures missing: run fixtures/mujoco/make_fixtures.py"
-    );
-    files
-        .into_iter()
-        .map(|file| {
-            let fx: serde_json::Value =
-                serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
-            let source = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join(fx["source"].as_str().unwrap());
-            let model = shac::sim::mjcf::load_file(source).unwrap_or_else(|e| panic!("{e}"));
-            (file, fx, model)
-        })
-        .collect()
-}
-
-/// ‖a − b‖ ≤ tol·max(‖b‖, floor): relative, with an absolute floor for quantities near zero.
-fn close(a: &[f64], b: &[f64], tol: f64, floor: f64) -> bool {
-    let diff = a
-        .iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).powi(2))
-        .sum::<f64>()
-        .sqrt();
-    let size = b.iter().map(|y| y * y).sum::<f64>().sqrt();
-    a.len() == b.len() && diff <= tol * size.max(floor)
-}
+use crate::sim_mujoco::{close, fixtures, numbers};
 
 /// Our body masses, centres of mass and inertia tensors agree with MuJoCo's compiler on every
 /// fixture (our model files and the random trees).
@@ -740,4 +692,44 @@ fn shapes_match_mujoco_geoms() {
             }
         }
     }
+}
+
+/// Models whose bodies take their mass and inertia from STL and OBJ meshes (fixtures/meshes,
+/// made by its `make_fixtures.py` with MuJoCo 4.0.1: every `inertia` mode but convex, `scale`
+/// with a mirror, `refpos`/`refquat`, geom poses, `mass`/`density`, a default mesh scale, an
+/// inline mesh, `meshdir`, a binary STL whose header starts with "solid "): the mass matrix,
+/// bias and passive forces and qacc agree with MuJoCo's to 1e-9 relative at qpos0 and at
+/// random states, as for the Gymnasium models.
+#[test]
+fn mesh_models_match_mujoco() {
+    let failures = crate::sim_mujoco::dynamics_fixture_failures("fixtures/meshes", 2);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// A model of one free body made of the mesh file `file` (in fixtures/meshes/assets).
+fn one_mesh_body(file: &str) -> Result<Model, shac::sim::mjcf::MjcfError> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/meshes/models");
+    let path = std::env::temp_dir().join(format!("shac_mesh_{}_{}.xml", std::process::id(), file.replace(['.', '/'], "_")));
+    let xml = format!(
+        r#"<mujoco><compiler meshdir="{}"/><asset><mesh name="m" file="{file}"/></asset>
+           <worldbody><body><freejoint/><geom type="mesh" mesh="m"/></body></worldbody></mujoco>"#,
+        dir.join("../assets").display()
+    );
+    std::fs::write(&path, xml).unwrap();
+    let model = shac::sim::mjcf::load_file(&path);
+    std::fs::remove_file(&path).unwrap();
+    model
+}
+
+/// The readers agree where MuJoCo cannot be asked: an ASCII STL gives the model of the same
+/// binary STL (MuJoCo refuses ASCII STL), an OBJ with a second object gives the model of its
+/// first object alone (MuJoCo's decoder reads only the first), and a binary STL whose header
+/// starts with "solid " is read as binary.
+#[test]
+fn mesh_readers_agree() {
+    let links = |file: &str| format!("{:?}", one_mesh_body(file).unwrap_or_else(|e| panic!("{e}")).links);
+    let binary = links("wedge.stl");
+    assert_eq!(links("wedge_ascii.stl"), binary);
+    assert_eq!(links("wedge_solid_header.stl"), binary);
+    assert_eq!(links("lprism_two_objects.obj"), links("lprism.obj"));
 }

@@ -22,12 +22,13 @@ fn root() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn numbers(v: &serde_json::Value) -> Vec<f64> {
+/// A JSON array of numbers.
+pub(crate) fn numbers(v: &serde_json::Value) -> Vec<f64> {
     v.as_array().expect("a JSON array").iter().map(|x| x.as_f64().expect("a number")).collect()
 }
 
-/// Every fixture: (its path, its JSON, our model of its source file).
-fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
+/// Every fixture of fixtures/mujoco: (its path, its JSON, our model of its source file).
+pub(crate) fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
     let mut files: Vec<_> = std::fs::read_dir(root().join("fixtures/mujoco"))
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -45,8 +46,8 @@ fn fixtures() -> Vec<(std::path::PathBuf, serde_json::Value, Model)> {
         .collect()
 }
 
-/// ‖a − b‖ ≤ tol·max(‖b‖, floor).
-fn close(a: &[f64], b: &[f64], tol: f64, floor: f64) -> bool {
+/// ‖a − b‖ ≤ tol·max(‖b‖, floor): relative, with an absolute floor for quantities near zero.
+pub(crate) fn close(a: &[f64], b: &[f64], tol: f64, floor: f64) -> bool {
     let diff = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
     let size = b.iter().map(|y| y * y).sum::<f64>().sqrt();
     a.len() == b.len() && diff <= tol * size.max(floor)
@@ -87,13 +88,21 @@ fn probe_matches_mujoco_on_every_fixture() {
 /// (floor 1 N or 1 rad/s² for vectors that vanish). Also checks the loader's qpos0 (joint `ref`).
 #[test]
 fn probe_matches_mujoco_on_every_gymnasium_model() {
-    let mut files: Vec<_> = std::fs::read_dir(root().join("fixtures/gymnasium"))
+    let failures = dynamics_fixture_failures("fixtures/gymnasium", 14);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The comparison of the Gymnasium test for every `<dir>/*.json` fixture (`count` of them) in
+/// fixtures/gymnasium's format: qpos0, then the mass matrix, bias forces, passive forces and
+/// qacc at each state to 1e-9 relative (floor 1 for vectors). Returns one message per failure.
+pub(crate) fn dynamics_fixture_failures(dir: &str, count: usize) -> Vec<String> {
+    let mut files: Vec<_> = std::fs::read_dir(root().join(dir))
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|e| e == "json"))
         .collect();
     files.sort();
-    assert_eq!(files.len(), 14, "fixtures missing: run fixtures/gymnasium/make_fixtures.py");
+    assert_eq!(files.len(), count, "fixtures missing: run {dir}/make_fixtures.py");
     let mut failures = Vec::new();
     for file in files {
         let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
@@ -132,7 +141,7 @@ fn probe_matches_mujoco_on_every_gymnasium_model() {
             }
         }
     }
-    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    failures
 }
 
 /// The command itself on a fixture: `shac probe dynamics --model … --state …` prints the same
@@ -287,7 +296,7 @@ impl PassiveFn {
 
 /// A random tree in a random medium (density up to 2000 kg/m³, viscosity up to 1 Pa·s, wind
 /// up to 2 m/s), with up to three random fixed tendons over its hinges and slides (dead band
-/// of random width, possibly zero).
+/// of random width, possibly zero; half limited; half pulled by a motor).
 fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
     let opts = RandomTree { nested_free: false, free_root: rng.random_range(0.0..1.0) < 0.5, ..RandomTree::default() };
     let mut m = random_tree_with(rng, &opts);
@@ -307,7 +316,19 @@ fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
                 .collect();
             let lo = rng.random_range(-1.0..1.0);
             let width = if rng.random_range(0.0..1.0) < 0.5 { 0.0 } else { rng.random_range(0.0..0.5) };
-            m.tendons.push(Tendon { name: String::new(), joints, stiffness: rng.random_range(0.0..5.0), damping: rng.random_range(0.0..2.0), lengthspring: (lo, lo + width), range: None });
+            // Half the tendons limited, with a range around 0 that random states leave often.
+            let (range, limit_ke, limit_kd) = if rng.random_range(0.0..1.0) < 0.5 {
+                let lower = rng.random_range(-1.0..0.0);
+                (Some((lower, lower + rng.random_range(0.0..1.0))), rng.random_range(0.0..50.0), rng.random_range(0.0..5.0))
+            } else {
+                (None, 0.0, 0.0)
+            };
+            m.tendons.push(Tendon { name: String::new(), joints, stiffness: rng.random_range(0.0..5.0), damping: rng.random_range(0.0..2.0), lengthspring: (lo, lo + width), range, limit_ke, limit_kd });
+            // Half the tendons pulled by a motor (MJCF `<motor tendon=…>`).
+            if rng.random_range(0.0..1.0) < 0.5 {
+                let (dof, tendon) = (m.tendons.last().unwrap().joints[0].dof, Some(m.tendons.len() - 1));
+                m.actuators.push(shac::sim::model::Actuator { name: String::new(), dof, gear: rng.random_range(-3.0..3.0), tendon });
+            }
         }
     }
     let s = random_state(&m, rng);
@@ -316,28 +337,65 @@ fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
     (m, x)
 }
 
+/// The pieces of a tendon's force law at length `l`: which side of its dead band, and which
+/// limit it violates (each −1, 0 or 1).
+fn tendon_regime(t: &Tendon, l: f64) -> [i8; 2] {
+    let band = if l > t.lengthspring.1 { 1 } else if l < t.lengthspring.0 { -1 } else { 0 };
+    let limit = match (t.violated_bound(l), t.range) {
+        (Some(b), Some((lower, _))) if b == lower => -1,
+        (Some(_), _) => 1,
+        _ => 0,
+    };
+    [band, limit]
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(128))]
 
     /// Fluid and tendon forces against their adjoints: the dot-product test with both oracles
     /// (dual numbers exactly, finite differences within their error estimate) on random trees,
-    /// media and tendons, along directions that cross no kink of a tendon's dead band.
+    /// media and tendons (half of them limited, with their limit active or not), along
+    /// directions that cross no kink of a tendon's dead band or limits.
     #[test]
     fn passive_terms_adjoint_dot_product(s in seed()) {
         let mut rng = seeded_rng(s);
         let (model, x) = passive_model(&mut rng);
-        let f = PassiveFn { model };
-        let opts = DotOptions::default();
-        let band = |z: &[f64]| -> Vec<i8> {
-            f.model.tendons.iter().map(|t| {
-                let l = t.length(&z[..f.model.nq]);
-                if l > t.lengthspring.1 { 1 } else if l < t.lengthspring.0 { -1 } else { 0 }
-            }).collect()
-        };
-        let Some(u) = smooth_direction(&x, band, &opts, &mut rng, 20) else { return Ok(()) };
-        let ybar = standard_normal_vec(&mut rng, f.model.nv);
-        dot_product_test(&f, |x, yb| f.vjp(x, yb), &x, &u, &ybar, &opts)?;
+        passive_adjoint_dot_product(model, &x, &mut rng)?;
     }
+
+    /// Tendon limits in each regime by construction: every tendon gets a limit penalty and a
+    /// range that its length at x violates (`active`, below or above at random) or lies inside.
+    #[test]
+    fn tendon_limits_adjoint_in_both_regimes(s in seed(), active in any::<bool>()) {
+        let mut rng = seeded_rng(s);
+        let (mut model, x) = passive_model(&mut rng);
+        for t in &mut model.tendons {
+            let l = t.length(&x[..model.nq]);
+            let (gap, width) = (rng.random_range(0.05..0.5), rng.random_range(0.0..1.0));
+            let lower = match (active, rng.random_range(0.0..1.0) < 0.5) {
+                (true, true) => l + gap,
+                (true, false) => l - gap - width,
+                (false, _) => l - gap,
+            };
+            t.range = Some((lower, lower + width + if active { 0.0 } else { 2.0 * gap }));
+            t.limit_ke = rng.random_range(1.0..50.0);
+            t.limit_kd = rng.random_range(0.0..5.0);
+            prop_assert_eq!(t.violated_bound(l).is_some(), active);
+        }
+        passive_adjoint_dot_product(model, &x, &mut rng)?;
+    }
+}
+
+/// The passive terms' dot-product test at x, along a direction that crosses no kink of a
+/// tendon's dead band or limits.
+fn passive_adjoint_dot_product(model: Model, x: &[f64], rng: &mut impl rand::Rng) -> Result<(), TestCaseError> {
+    let f = PassiveFn { model };
+    let opts = DotOptions::default();
+    let regimes = |z: &[f64]| -> Vec<i8> { f.model.tendons.iter().flat_map(|t| tendon_regime(t, t.length(&z[..f.model.nq]))).collect() };
+    let Some(u) = smooth_direction(x, regimes, &opts, rng, 20) else { return Ok(()) };
+    let ybar = standard_normal_vec(rng, f.model.nv);
+    dot_product_test(&f, |x, yb| f.vjp(x, yb), x, &u, &ybar, &opts)?;
+    Ok(())
 }
 
 proptest! {
@@ -345,7 +403,8 @@ proptest! {
 
     /// The same terms inside the simulator's control step (two substeps, the passive stage's
     /// adjoint feeding the velocity and position stages'): the step's VJP against both oracles,
-    /// on random trees in a random medium with random fixed tendons, along directions that keep
+    /// on random trees in a random medium with random fixed tendons (some pulled by motors, so
+    /// the controls' cotangents go through the tendons' moment arms), along directions that keep
     /// every substep's tendon lengths on one side of their dead bands. FD noise scaled by κ(H)
     /// as in `sim_step`.
     #[test]
@@ -361,9 +420,8 @@ proptest! {
             let (st, u) = f.split(z);
             let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).ok()?;
             Some(tape.states.iter().flat_map(|st| model.tendons.iter().map(|t| {
-                let l = t.length(&st.q);
-                if l > t.lengthspring.1 { 1 } else if l < t.lengthspring.0 { -1 } else { 0 }
-            }).collect::<Vec<i8>>()).collect())
+                tendon_regime(t, t.length(&st.q))
+            }).flatten().collect::<Vec<i8>>()).collect())
         };
         let (st, u) = f.split(&x);
         let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).unwrap();
