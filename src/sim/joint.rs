@@ -28,10 +28,17 @@ use crate::sim::model::{Joint, JointType, Model};
 /// The bound a scalar joint currently violates, if any: `Some(lower)` while q < lower,
 /// `Some(upper)` while q > upper, `None` inside the range or for an unlimited joint.
 pub fn violated_bound(joint: &Joint, q: f64) -> Option<f64> {
-    let (lower, upper) = joint.range?;
-    if q < lower {
+    range_violation(joint.range, q)
+}
+
+/// The bound of `range` = (lower, upper) that x violates: `Some(lower)` while x < lower,
+/// `Some(upper)` while x > upper, `None` inside it or without a range. Joint and tendon limits
+/// both switch their penalty on with it.
+pub fn range_violation(range: Option<(f64, f64)>, x: f64) -> Option<f64> {
+    let (lower, upper) = range?;
+    if x < lower {
         Some(lower)
-    } else if q > upper {
+    } else if x > upper {
         Some(upper)
     } else {
         None

@@ -69,14 +69,7 @@ impl Tendon {
     /// The bound a length L violates, if any: `Some(lower)` while L < lower, `Some(upper)`
     /// while L > upper, `None` inside the range or for an unlimited tendon.
     pub fn violated_bound(&self, length: f64) -> Option<f64> {
-        let (lower, upper) = self.range?;
-        if length < lower {
-            Some(lower)
-        } else if length > upper {
-            Some(upper)
-        } else {
-            None
-        }
+        crate::sim::joint::range_violation(self.range, length)
     }
 
     /// Whether the tendon can exert a force (a spring, a damper, or a limit with a penalty).
