@@ -298,7 +298,6 @@ impl<K: Task> Trainer<K> {
         let norm = self.actor_step(&cfg, &mut grad)?;
         let critic_loss = PhaseTimes::time(&mut times.critic, || self.critic_step(&cfg, &inputs, &targets))?;
         let elapsed = start.elapsed().as_secs_f64();
-        times.total = elapsed;
         self.record_epoch(EpochOutcome { elapsed, sim_steps, actor_loss: first.loss, critic_loss, grad_norm: norm, stats, audit }, times)
     }
 
@@ -465,10 +464,9 @@ impl<K: Task> Trainer<K> {
         };
         check_finite(&self.learner, std::slice::from_ref(&row)).map_err(|source| TrainError::NonFinite { epoch, source })?;
         self.metrics.push(row);
-        let (rollout, sweep) = (std::mem::take(&mut self.record.times), std::mem::take(&mut self.sweep.times));
-        for t in [&rollout, &sweep] {
-            times.add(&PhaseTimes { total: 0.0, ..*t });
-        }
+        times.add(&std::mem::take(&mut self.record.times));
+        times.add(&std::mem::take(&mut self.sweep.times));
+        times.total = out.elapsed;
         self.times.add(&times);
         self.learner.epoch += 1;
         Ok(())
