@@ -117,7 +117,7 @@ fn all_joint_forces<T: RealField + Copy>(m: &Model, x: &[T]) -> Vec<T> {
     let (nq, nv) = (m.nq, m.nv);
     let mut d = ForwardDynamics::<T>::new(m);
     shac::sim::passive::passive_forces(m, &x[..nq], &x[nq..nq + nv], &mut d);
-    actuator_forces(m, &x[nq + nv..], &mut d.qfrc_actuator);
+    actuator_forces(m, &x[nq + nv..], &d.kinematics, &mut d.qfrc_actuator);
     d.qfrc_passive.iter().zip(&d.qfrc_actuator).map(|(a, b)| *a + *b).collect()
 }
 impl GenericFunction for AllJoints {
@@ -244,7 +244,7 @@ proptest! {
             let d = ForwardDynamics::<f64>::new(&model);
             shac::sim::passive::passive_forces_vjp(&model, &x[..13], &d, &mut bar);
             let mut ctrl_bar = vec![0.0; model.actuators.len()];
-            actuator_forces_vjp(&model, yb, &mut ctrl_bar);
+            actuator_forces_vjp(&model, &x[13 + 11..], &d.kinematics, yb, &mut ctrl_bar, &mut bar.kinematics.pose, &mut bar.kinematics.subspace);
             [bar.q, bar.qd, ctrl_bar].concat()
         };
         dot_product_test_random(&AllJoints(model.clone()), vjp, &x, &mut seeded_rng(s), &DotOptions::default())?;

@@ -8,7 +8,7 @@ use rand::RngExt;
 use shac::sim::builder::{random_state, random_tree_with, RandomTree};
 use shac::sim::fluid::{add_fluid_forces, add_fluid_forces_vjp, Medium};
 use shac::sim::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, Kinematics, KinematicsBar};
-use shac::sim::tendon::{add_tendon_forces, add_tendon_forces_vjp, Tendon, TendonJoint};
+use shac::sim::tendon::{add_tendon_forces, add_tendon_forces_vjp, Site, Tendon, TendonForcesBar, TendonJoint, TendonPath};
 use shac_oracles::check::{dot_product_test, smooth_direction, standard_normal_vec, DotOptions};
 use shac::sim::model::{JointType, Model};
 use shac::sim::mujoco_coords::{velocity_from_mujoco, velocity_map, velocity_map_inverse, velocity_to_mujoco};
@@ -90,6 +90,48 @@ fn probe_matches_mujoco_on_every_fixture() {
 fn probe_matches_mujoco_on_every_gymnasium_model() {
     let failures = dynamics_fixture_failures("fixtures/gymnasium", 14);
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Our spatial-tendon models (fixtures/tendons, made by its `make_fixtures.py` with MuJoCo
+/// 4.0.1: tendons through sites on hinged, sliding, ball-jointed, welded and free bodies, with
+/// default, single and dead-band spring lengths): the Gymnasium test's comparison at qpos0 (at
+/// rest and moving) and three random states, each to 1e-9 relative.
+#[test]
+fn probe_matches_mujoco_on_spatial_tendon_models() {
+    let failures = dynamics_fixture_failures("fixtures/tendons", 2);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// On the same fixtures, the tendons themselves: the loader's spring lengths (MuJoCo's default,
+/// the length at `qpos_spring`, included) and the lengths L(q) at every state to 1e-12
+/// relative, and the motors on spatial tendons (τ = Jᵀ·gear·u, with the fixture's random
+/// controls, carried into MuJoCo's coordinates as T⁻ᵀτ) against `qfrc_actuator` to 1e-9.
+#[test]
+fn spatial_tendons_match_mujoco_lengths_and_motors() {
+    let dir = root().join("fixtures/tendons");
+    let mut files: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "json")).collect();
+    files.sort();
+    assert_eq!(files.len(), 2, "fixtures missing: run fixtures/tendons/make_fixtures.py");
+    for file in files {
+        let fx: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+        let model = shac::sim::mjcf::load_file_for_dynamics(root().join(fx["source"].as_str().unwrap())).unwrap();
+        let spring: Vec<f64> = fx["tendon_lengthspring"].as_array().unwrap().iter().flat_map(numbers).collect();
+        let ours: Vec<f64> = model.tendons.iter().flat_map(|t| [t.lengthspring.0, t.lengthspring.1]).collect();
+        assert!(close(&ours, &spring, 1e-12, 0.0), "{}: springlength {ours:?} vs MuJoCo {spring:?}", file.display());
+        for (k, state) in fx["states"].as_array().unwrap().iter().enumerate() {
+            let (q, ctrl) = (numbers(&state["qpos"]), numbers(&state["ctrl"]));
+            let what = format!("{} state {k}", file.display());
+            let lengths = tendon_lengths(&model, &q);
+            assert!(close(&lengths, &numbers(&state["ten_length"]), 1e-12, 0.0), "{what}: lengths {lengths:?}");
+            let mut kin = Kinematics::<f64>::new(&model);
+            forward_kinematics(&model, &q, &mut kin).unwrap();
+            let mut tau = vec![0.0; model.nv];
+            shac::sim::joint::actuator_forces(&model, &ctrl, &kin, &mut tau);
+            let tau_mj = velocity_map_inverse(&model, &q).unwrap().transpose() * DVector::from_column_slice(&tau);
+            let expected = numbers(&state["qfrc_actuator"]);
+            assert!(close(tau_mj.as_slice(), &expected, 1e-9, 1.0), "{what}: qfrc_actuator\n  ours   {:?}\n  MuJoCo {expected:?}", tau_mj.as_slice());
+        }
+    }
 }
 
 /// The comparison of the Gymnasium test for every `<dir>/*.json` fixture (`count` of them) in
@@ -247,7 +289,8 @@ proptest! {
 }
 
 /// The passive terms the MJCF loader adds, as one function of (q, q̇): fluid forces (MuJoCo's
-/// inertia-box model, `sim::fluid`) plus fixed-tendon spring-dampers (`sim::tendon`).
+/// inertia-box model, `sim::fluid`) plus fixed and spatial tendon spring-dampers and limit
+/// penalties (`sim::tendon`).
 struct PassiveFn {
     model: Model,
 }
@@ -268,7 +311,7 @@ impl shac_oracles::GenericFunction for PassiveFn {
         body_velocities(m, &kin, qd, &mut v).unwrap();
         let mut tau = vec![T::zero(); m.nv];
         add_fluid_forces(m, &kin, &v, &mut tau);
-        add_tendon_forces(m, q, qd, &mut tau);
+        add_tendon_forces(m, q, qd, &kin, &v, &mut tau);
         tau
     }
 }
@@ -286,7 +329,8 @@ impl PassiveFn {
         let mut v_bar = vec![Motion::zero(); m.links.len()];
         let (mut q_bar, mut qd_bar) = (vec![0.0; m.nq], vec![0.0; m.nv]);
         add_fluid_forces_vjp(m, &kin, &v, tau_bar, &mut bar.pose, &mut bar.subspace, &mut v_bar);
-        add_tendon_forces_vjp(m, q, tau_bar, &mut q_bar, &mut qd_bar);
+        let tendons_bar = TendonForcesBar { q: &mut q_bar, qd: &mut qd_bar, pose: &mut bar.pose, subspace: &mut bar.subspace, cvel: &mut v_bar };
+        add_tendon_forces_vjp(m, q, &kin, &v, tau_bar, tendons_bar);
         body_velocities_vjp(m, &kin, qd, &mut v_bar, &mut bar.subspace, &mut qd_bar).unwrap();
         forward_kinematics_vjp(m, q, &kin, &mut bar, &mut q_bar).unwrap();
         q_bar.extend(qd_bar);
@@ -295,8 +339,10 @@ impl PassiveFn {
 }
 
 /// A random tree in a random medium (density up to 2000 kg/m³, viscosity up to 1 Pa·s, wind
-/// up to 2 m/s), with up to three random fixed tendons over its hinges and slides (dead band
-/// of random width, possibly zero; half limited; half pulled by a motor).
+/// up to 2 m/s), with up to three random fixed tendons over its hinges and slides and up to
+/// three random spatial tendons through 2–4 sites on random links or the world (dead band of
+/// random width, possibly zero, placed so that the length at the drawn state is inside, below
+/// or above it; half limited; half pulled by a motor).
 fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
     let opts = RandomTree { nested_free: false, free_root: rng.random_range(0.0..1.0) < 0.5, ..RandomTree::default() };
     let mut m = random_tree_with(rng, &opts);
@@ -306,6 +352,7 @@ fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
         wind: nalgebra::Vector3::from_fn(|_, _| rng.random_range(-2.0..2.0)),
     };
     let scalar: Vec<_> = m.links.iter().map(|l| &l.joint).filter(|j| matches!(j.kind, JointType::Revolute | JointType::Prismatic)).cloned().collect();
+    let mut paths = Vec::new();
     if !scalar.is_empty() {
         for _ in 0..rng.random_range(0..4) {
             let joints = (0..rng.random_range(1..4))
@@ -314,27 +361,71 @@ fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
                     TendonJoint { q_index: j.q_start, dof: j.v_start, coef: rng.random_range(-2.0..2.0) }
                 })
                 .collect();
-            let lo = rng.random_range(-1.0..1.0);
-            let width = if rng.random_range(0.0..1.0) < 0.5 { 0.0 } else { rng.random_range(0.0..0.5) };
-            // Half the tendons limited, with a range around 0 that random states leave often.
-            let (range, limit_ke, limit_kd) = if rng.random_range(0.0..1.0) < 0.5 {
-                let lower = rng.random_range(-1.0..0.0);
-                (Some((lower, lower + rng.random_range(0.0..1.0))), rng.random_range(0.0..50.0), rng.random_range(0.0..5.0))
-            } else {
-                (None, 0.0, 0.0)
-            };
-            m.tendons.push(Tendon { name: String::new(), joints, stiffness: rng.random_range(0.0..5.0), damping: rng.random_range(0.0..2.0), lengthspring: (lo, lo + width), range, limit_ke, limit_kd });
-            // Half the tendons pulled by a motor (MJCF `<motor tendon=…>`).
-            if rng.random_range(0.0..1.0) < 0.5 {
-                let (dof, tendon) = (m.tendons.last().unwrap().joints[0].dof, Some(m.tendons.len() - 1));
-                m.actuators.push(shac::sim::model::Actuator { name: String::new(), dof, gear: rng.random_range(-3.0..3.0), tendon });
-            }
+            paths.push(TendonPath::Fixed(joints));
         }
     }
+    for _ in 0..rng.random_range(0..4) {
+        let sites = (0..rng.random_range(2..5))
+            .map(|k| Site {
+                name: format!("s{k}"),
+                link: if rng.random_range(0.0..1.0) < 0.2 { None } else { Some(rng.random_range(0..m.links.len())) },
+                local: nalgebra::Vector3::from_fn(|_, _| rng.random_range(-0.5..0.5)),
+            })
+            .collect();
+        paths.push(TendonPath::Spatial(sites));
+    }
     let s = random_state(&m, rng);
+    let pose = poses(&m, &s.q);
+    for path in paths {
+        let mut t = Tendon { name: String::new(), path, stiffness: rng.random_range(0.0..5.0), damping: rng.random_range(0.0..2.0), lengthspring: (0.0, 0.0), range: None, limit_ke: 0.0, limit_kd: 0.0 };
+        if let TendonPath::Spatial(sites) = &t.path {
+            // Consecutive sites kept ≥ 5 cm apart at the state, away from the kink of |Δp| at 0.
+            let p: Vec<_> = sites.iter().map(|s| s.link.map_or(s.local, |l| pose[l].transform_point(&s.local))).collect();
+            if p.windows(2).any(|w| (w[1] - w[0]).norm() < 0.05) {
+                continue;
+            }
+        }
+        let l = t.length(&s.q, &pose);
+        let lo = l + rng.random_range(-1.0..1.0);
+        let width = if rng.random_range(0.0..1.0) < 0.5 { 0.0 } else { rng.random_range(0.0..0.5) };
+        t.lengthspring = (lo, lo + width);
+        // Half the tendons limited, with a range around the length that random states leave often.
+        if rng.random_range(0.0..1.0) < 0.5 {
+            let lower = l + rng.random_range(-1.0..0.0);
+            (t.range, t.limit_ke, t.limit_kd) = (Some((lower, lower + rng.random_range(0.0..1.0))), rng.random_range(0.0..50.0), rng.random_range(0.0..5.0));
+        }
+        let dof = match &t.path {
+            TendonPath::Fixed(joints) => joints[0].dof,
+            TendonPath::Spatial(_) => 0,
+        };
+        m.tendons.push(t);
+        // Half the tendons pulled by a motor (MJCF `<motor tendon=…>`).
+        if rng.random_range(0.0..1.0) < 0.5 {
+            let tendon = Some(m.tendons.len() - 1);
+            m.actuators.push(shac::sim::model::Actuator { name: String::new(), dof, gear: rng.random_range(-3.0..3.0), tendon });
+        }
+    }
     let mut x = s.q;
     x.extend(s.qd);
     (m, x)
+}
+
+/// The link poses at q (world frame).
+fn poses(m: &Model, q: &[f64]) -> Vec<shac::spatial::Transform<f64>> {
+    let mut kin = Kinematics::<f64>::new(m);
+    forward_kinematics(m, q, &mut kin).unwrap();
+    kin.pose
+}
+
+/// Every tendon's length at q.
+fn tendon_lengths(m: &Model, q: &[f64]) -> Vec<f64> {
+    let pose = poses(m, q);
+    m.tendons.iter().map(|t| t.length(q, &pose)).collect()
+}
+
+/// The regimes ([`tendon_regime`]) of every tendon at q.
+fn tendon_regimes(m: &Model, q: &[f64]) -> Vec<i8> {
+    m.tendons.iter().zip(tendon_lengths(m, q)).flat_map(|(t, l)| tendon_regime(t, l)).collect()
 }
 
 /// The pieces of a tendon's force law at length `l`: which side of its dead band, and which
@@ -369,8 +460,8 @@ proptest! {
     fn tendon_limits_adjoint_in_both_regimes(s in seed(), active in any::<bool>()) {
         let mut rng = seeded_rng(s);
         let (mut model, x) = passive_model(&mut rng);
-        for t in &mut model.tendons {
-            let l = t.length(&x[..model.nq]);
+        let lengths = tendon_lengths(&model, &x[..model.nq]);
+        for (t, l) in model.tendons.iter_mut().zip(lengths) {
             let (gap, width) = (rng.random_range(0.05..0.5), rng.random_range(0.0..1.0));
             let lower = match (active, rng.random_range(0.0..1.0) < 0.5) {
                 (true, true) => l + gap,
@@ -384,6 +475,28 @@ proptest! {
         }
         passive_adjoint_dot_product(model, &x, &mut rng)?;
     }
+
+    /// Tendon springs in each regime by construction: every tendon's length at x is below
+    /// (`side` 0), inside (1, a band of positive width) or above (2) its dead band, so the
+    /// spatial tendons' adjoint is tested with the spring both slack and stretched.
+    #[test]
+    fn tendon_springs_adjoint_in_every_regime(s in seed(), side in 0..3usize) {
+        let mut rng = seeded_rng(s);
+        let (mut model, x) = passive_model(&mut rng);
+        let lengths = tendon_lengths(&model, &x[..model.nq]);
+        for (t, l) in model.tendons.iter_mut().zip(lengths) {
+            let (gap, width) = (rng.random_range(0.05..0.5), rng.random_range(0.0..0.5));
+            let lo = match side {
+                0 => l + gap,
+                1 => l - gap,
+                _ => l - gap - width,
+            };
+            t.lengthspring = (lo, lo + width + if side == 1 { 2.0 * gap } else { 0.0 });
+            t.stiffness = rng.random_range(0.5..5.0);
+            prop_assert_eq!(tendon_regime(t, l)[0], side as i8 - 1);
+        }
+        passive_adjoint_dot_product(model, &x, &mut rng)?;
+    }
 }
 
 /// The passive terms' dot-product test at x, along a direction that crosses no kink of a
@@ -391,7 +504,7 @@ proptest! {
 fn passive_adjoint_dot_product(model: Model, x: &[f64], rng: &mut impl rand::Rng) -> Result<(), TestCaseError> {
     let f = PassiveFn { model };
     let opts = DotOptions::default();
-    let regimes = |z: &[f64]| -> Vec<i8> { f.model.tendons.iter().flat_map(|t| tendon_regime(t, t.length(&z[..f.model.nq]))).collect() };
+    let regimes = |z: &[f64]| -> Vec<i8> { tendon_regimes(&f.model, &z[..f.model.nq]) };
     let Some(u) = smooth_direction(x, regimes, &opts, rng, 20) else { return Ok(()) };
     let ybar = standard_normal_vec(rng, f.model.nv);
     dot_product_test(&f, |x, yb| f.vjp(x, yb), x, &u, &ybar, &opts)?;
@@ -419,9 +532,7 @@ proptest! {
         let bands = |z: &[f64]| -> Option<Vec<i8>> {
             let (st, u) = f.split(z);
             let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).ok()?;
-            Some(tape.states.iter().flat_map(|st| model.tendons.iter().map(|t| {
-                tendon_regime(t, t.length(&st.q))
-            }).flatten().collect::<Vec<i8>>()).collect())
+            Some(tape.states.iter().flat_map(|st| tendon_regimes(&model, &st.q)).collect())
         };
         let (st, u) = f.split(&x);
         let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).unwrap();

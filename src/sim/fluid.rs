@@ -16,7 +16,7 @@
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
-use super::kinematics::Kinematics;
+use super::kinematics::{add_link_wrenches, add_link_wrenches_vjp, subtree_wrenches, Kinematics};
 use super::model::{Link, Model};
 use crate::scalar::{c, Real};
 use crate::spatial::{Force, Motion, Transform};
@@ -116,16 +116,7 @@ pub fn add_fluid_forces<T: Real>(model: &Model, kin: &Kinematics<T>, cvel: &[Mot
             subtree[i] = link_wrench(link, &bx, medium, &kin.pose[i], &cvel[i]);
         }
     }
-    for (i, link) in model.links.iter().enumerate().rev() {
-        let j = &link.joint;
-        for k in j.v_start..j.v_start + j.kind.nv() {
-            qfrc[k] += kin.subspace[k].dot(&subtree[i]);
-        }
-        if let Some(p) = link.parent {
-            let f = subtree[i];
-            subtree[p] += f;
-        }
-    }
+    add_link_wrenches(model, kin, &mut subtree, qfrc);
 }
 
 /// Adjoint of [`add_fluid_forces`]: with τ̄ = `qfrc_bar`, adds the cotangents of the link
@@ -153,25 +144,8 @@ pub fn add_fluid_forces_vjp(
             subtree[i] = link_wrench(link, bx, medium, &kin.pose[i], &cvel[i]);
         }
     }
-    for (i, link) in model.links.iter().enumerate().rev() {
-        if let Some(p) = link.parent {
-            let f = subtree[i];
-            subtree[p] += f;
-        }
-    }
-    // F̄_sub,i = Σ_k τ̄_k S_k and S̄_k += τ̄_k F_sub,i; then F̄_i = Σ over i and its ancestors.
-    let mut wrench_bar = vec![Force::zero(); n];
-    for (i, link) in model.links.iter().enumerate() {
-        let j = &link.joint;
-        let mut fb = link.parent.map_or(Force::zero(), |p| wrench_bar[p]);
-        for k in j.v_start..j.v_start + j.kind.nv() {
-            let s = kin.subspace[k];
-            fb += Force { ang: s.ang * qfrc_bar[k], lin: s.lin * qfrc_bar[k] };
-            let fs = subtree[i];
-            subspace_bar[k] += Motion { ang: fs.ang * qfrc_bar[k], lin: fs.lin * qfrc_bar[k] };
-        }
-        wrench_bar[i] = fb;
-    }
+    subtree_wrenches(model, &mut subtree);
+    let wrench_bar = add_link_wrenches_vjp(model, kin, &subtree, qfrc_bar, subspace_bar);
     for (i, link) in model.links.iter().enumerate() {
         if let Some(bx) = &boxes[i] {
             link_wrench_vjp(link, bx, medium, &kin.pose[i], &cvel[i], &wrench_bar[i], &mut pose_bar[i], &mut cvel_bar[i]);

@@ -23,7 +23,10 @@
 use nalgebra::{Quaternion, Vector3};
 
 use crate::scalar::{c, re, Real};
+use crate::sim::kinematics::Kinematics;
 use crate::sim::model::{Joint, JointType, Model};
+use crate::sim::tendon::{add_spatial_pulls, add_spatial_pulls_vjp, TendonPath};
+use crate::spatial::{Motion, Transform};
 
 /// The bound a scalar joint currently violates, if any: `Some(lower)` while q < lower,
 /// `Some(upper)` while q > upper, `None` inside the range or for an unlimited joint.
@@ -118,34 +121,62 @@ pub fn with_reference_limit_damping(joint: &Joint) -> Joint {
 
 /// The generalised actuator forces (nv) into `qfrc_actuator`: τ_dof = Σ over the actuators on
 /// that dof of gear·u (N or N·m), with `ctrl` the actuator inputs u in model order; a tendon
-/// actuator adds cᵢ·gear·u on each joint i of its fixed tendon (the moment arm ∂L/∂qᵢ = cᵢ, as
-/// MuJoCo's `actuator_moment` for a fixed tendon).
+/// actuator pulls its tendon with F = gear·u through the moment arms J = ∂L/∂q (MuJoCo's
+/// `actuator_moment` = gear·J): cᵢ·gear·u on each joint i of a fixed tendon, Jᵀ(gear·u) from
+/// the link poses and subspaces `kin` for a spatial one (`tendon::add_spatial_pulls`).
 #[track_caller]
-pub fn actuator_forces<T: Real>(model: &Model, ctrl: &[T], qfrc_actuator: &mut [T]) {
+pub fn actuator_forces<T: Real>(model: &Model, ctrl: &[T], kin: &Kinematics<T>, qfrc_actuator: &mut [T]) {
     assert_eq!((ctrl.len(), qfrc_actuator.len()), (model.actuators.len(), model.nv), "actuator_forces: one control per actuator, one force per dof");
     qfrc_actuator.iter_mut().for_each(|x| *x = T::zero());
+    let mut pulls = Vec::new();
     for (act, &u) in model.actuators.iter().zip(ctrl) {
-        match act.tendon {
+        match act.tendon.map(|t| (t, &model.tendons[t].path)) {
             None => qfrc_actuator[act.dof] += c::<T>(act.gear) * u,
-            Some(t) => {
-                for j in &model.tendons[t].joints {
+            Some((_, TendonPath::Fixed(joints))) => {
+                for j in joints {
                     qfrc_actuator[j.dof] += c::<T>(j.coef * act.gear) * u;
                 }
             }
+            Some((t, TendonPath::Spatial(_))) => pulls.push((t, c::<T>(act.gear) * u)),
         }
+    }
+    if !pulls.is_empty() {
+        add_spatial_pulls(model, kin, &pulls, qfrc_actuator);
     }
 }
 
-/// Adjoint of [`actuator_forces`]: adds ū_a += gear_a·τ̄(dof_a) into `ctrl_bar` (a tendon
-/// actuator: ū_a += gear_a·Σᵢ cᵢ τ̄(dofᵢ) over its tendon's joints).
+/// Adjoint of [`actuator_forces`] with τ̄ = `qfrc_bar`: adds ū_a += gear_a·τ̄(dof_a) into
+/// `ctrl_bar` (a fixed-tendon actuator: ū_a += gear_a·Σᵢ cᵢ τ̄(dofᵢ) over its tendon's joints; a
+/// spatial one: ū_a += gear_a·F̄ with F̄ = J τ̄, adding the moment arms' cotangents X̄ into
+/// `pose_bar` and S̄ into `subspace_bar`). `kin` is the forward's.
 #[track_caller]
-pub fn actuator_forces_vjp(model: &Model, qfrc_bar: &[f64], ctrl_bar: &mut [f64]) {
+pub fn actuator_forces_vjp(
+    model: &Model,
+    ctrl: &[f64],
+    kin: &Kinematics<f64>,
+    qfrc_bar: &[f64],
+    ctrl_bar: &mut [f64],
+    pose_bar: &mut [Transform<f64>],
+    subspace_bar: &mut [Motion<f64>],
+) {
     assert_eq!(ctrl_bar.len(), model.actuators.len(), "actuator_forces_vjp: one cotangent per actuator");
-    for (a, u) in model.actuators.iter().zip(ctrl_bar) {
-        *u += match a.tendon {
-            None => a.gear * qfrc_bar[a.dof],
-            Some(t) => a.gear * model.tendons[t].joints.iter().map(|j| j.coef * qfrc_bar[j.dof]).sum::<f64>(),
-        };
+    let mut pulls = Vec::new();
+    let mut pulled = Vec::new();
+    for (k, (a, &u)) in model.actuators.iter().zip(ctrl).enumerate() {
+        match a.tendon.map(|t| (t, &model.tendons[t].path)) {
+            None => ctrl_bar[k] += a.gear * qfrc_bar[a.dof],
+            Some((_, TendonPath::Fixed(joints))) => ctrl_bar[k] += a.gear * joints.iter().map(|j| j.coef * qfrc_bar[j.dof]).sum::<f64>(),
+            Some((t, TendonPath::Spatial(_))) => {
+                pulls.push((t, a.gear * u));
+                pulled.push(k);
+            }
+        }
+    }
+    if !pulls.is_empty() {
+        let force_bar = add_spatial_pulls_vjp(model, kin, &pulls, qfrc_bar, pose_bar, subspace_bar);
+        for (k, f_bar) in pulled.into_iter().zip(force_bar) {
+            ctrl_bar[k] += model.actuators[k].gear * f_bar;
+        }
     }
 }
 

@@ -34,7 +34,7 @@ use nalgebra::{Matrix3, Vector3};
 use super::model::{Joint, JointType, Link, Model};
 use super::state::{check_len, StateError};
 use crate::scalar::{c, Real};
-use crate::spatial::{skew, Motion, SpatialInertia, Transform};
+use crate::spatial::{skew, Force, Motion, SpatialInertia, Transform};
 
 /// The position-stage quantities of every link (MuJoCo's `mj_kinematics` + `mj_comPos`), all in
 /// world coordinates about the world origin.
@@ -340,4 +340,55 @@ pub fn joint_velocity_vjp(
         subspace_bar[k] += vj_bar.scale(qd[k]);
         qd_bar[k] += subspace[k].euclid_dot(vj_bar);
     }
+}
+
+/// Sums world-frame wrenches (about the world origin) over subtrees, in place: on return
+/// `wrenches[i]` = Σ over link i and its descendants of their input wrenches.
+pub fn subtree_wrenches<T: Real>(model: &Model, wrenches: &mut [Force<T>]) {
+    for (i, link) in model.links.iter().enumerate().rev() {
+        if let Some(p) = link.parent {
+            let f = wrenches[i];
+            wrenches[p] += f;
+        }
+    }
+}
+
+/// Adds the generalised force τ = Σᵢ Jᵢᵀ fᵢ (N, N·m) of world-frame wrenches fᵢ (N·m, N; about
+/// the world origin, one per link) into `qfrc`: τ_k = S_k·Σ_{j ∈ subtree(i)} f_j for each dof k
+/// of link i (the transpose of v_i = Σ over ancestors of S q̇, [`body_velocities`]; MuJoCo's
+/// `mj_applyFT` summed over the bodies). `wrenches` is left holding the subtree sums
+/// ([`subtree_wrenches`]).
+pub fn add_link_wrenches<T: Real>(model: &Model, kin: &Kinematics<T>, wrenches: &mut [Force<T>], qfrc: &mut [T]) {
+    subtree_wrenches(model, wrenches);
+    for (link, f) in model.links.iter().zip(wrenches.iter()) {
+        let dofs = link.joint.v_start..link.joint.v_start + link.joint.kind.nv();
+        for (tau, s) in qfrc[dofs.clone()].iter_mut().zip(&kin.subspace[dofs]) {
+            *tau += s.dot(f);
+        }
+    }
+}
+
+/// Adjoint of [`add_link_wrenches`] given the forward's subtree sums `subtree` and τ̄ =
+/// `qfrc_bar`: adds S̄_k += τ̄_k·f_sub,i into `subspace_bar` and returns each link's wrench
+/// cotangent f̄_i = Σ over link i and its ancestors of S_k τ̄_k.
+pub fn add_link_wrenches_vjp(
+    model: &Model,
+    kin: &Kinematics<f64>,
+    subtree: &[Force<f64>],
+    qfrc_bar: &[f64],
+    subspace_bar: &mut [Motion<f64>],
+) -> Vec<Force<f64>> {
+    let mut wrench_bar = vec![Force::zero(); model.links.len()];
+    for (i, link) in model.links.iter().enumerate() {
+        let j = &link.joint;
+        let mut fb = link.parent.map_or(Force::zero(), |p| wrench_bar[p]);
+        for k in j.v_start..j.v_start + j.kind.nv() {
+            let s = kin.subspace[k];
+            fb += Force { ang: s.ang * qfrc_bar[k], lin: s.lin * qfrc_bar[k] };
+            let fs = subtree[i];
+            subspace_bar[k] += Motion { ang: fs.ang * qfrc_bar[k], lin: fs.lin * qfrc_bar[k] };
+        }
+        wrench_bar[i] = fb;
+    }
+    wrench_bar
 }

@@ -14,6 +14,7 @@ pub mod kinematics;
 pub mod mjcf;
 pub mod model;
 pub mod muscle;
+pub mod path;
 pub mod passive;
 pub mod state;
 pub mod step;

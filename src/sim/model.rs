@@ -161,13 +161,14 @@ pub struct ContactParams {
 pub struct Actuator {
     /// Name, from the model file.
     pub name: String,
-    /// The degree of freedom (index into q̇) it drives; for a tendon actuator, the first dof of
-    /// its tendon (the forces go through the tendon's moment arms instead).
+    /// The degree of freedom (index into q̇) it drives; for a tendon actuator unused (the
+    /// forces go through the tendon's moment arms instead): the first dof of a fixed tendon's
+    /// joints, 0 for a spatial tendon.
     pub dof: usize,
     /// Gear ratio: τ = gear·u.
     pub gear: f64,
-    /// The fixed tendon it pulls (index into [`Model::tendons`]; MJCF `<motor tendon=…>`), or
-    /// `None` for a joint actuator: then τᵢ = cᵢ·gear·u on each of the tendon's joints.
+    /// The tendon it pulls (index into [`Model::tendons`]; MJCF `<motor tendon=…>`) with
+    /// F = gear·u, τ = Jᵀ F (`sim::joint::actuator_forces`), or `None` for a joint actuator.
     pub tendon: Option<usize>,
 }
 
@@ -218,7 +219,7 @@ pub struct Model {
     pub actuators: Vec<Actuator>,
     /// Muscles.
     pub muscles: Vec<Muscle>,
-    /// Fixed tendons (`sim::tendon`; from MJCF `<tendon>`, else empty).
+    /// Fixed and spatial tendons (`sim::tendon`; from MJCF `<tendon>`, else empty).
     pub tendons: Vec<crate::sim::tendon::Tendon>,
     /// The fluid medium (`sim::fluid`; from MJCF `<option density viscosity wind>`, else none).
     pub medium: crate::sim::fluid::Medium,

@@ -4,8 +4,8 @@
 //! Terms, in MuJoCo's order:
 //! - joint springs toward a target, viscous damping and limit penalties
 //!   ([`add_joint_forces`], `sim::joint`);
-//! - fixed-tendon spring-dampers ([`add_tendon_forces`], `sim::tendon`; none unless the model
-//!   file has `<tendon>`);
+//! - tendon spring-dampers and limit penalties, fixed and spatial ([`add_tendon_forces`],
+//!   `sim::tendon`; none unless the model file has `<tendon>`);
 //! - fluid forces of the inertia-box model ([`add_fluid_forces`], `sim::fluid`; none unless the
 //!   model's medium is active).
 //!
@@ -22,7 +22,7 @@
 use super::dynamics::{ForwardDynamics, ForwardDynamicsBar};
 use super::fluid::{add_fluid_forces, add_fluid_forces_vjp};
 use super::joint::{add_joint_forces, add_joint_forces_vjp};
-use super::tendon::{add_tendon_forces, add_tendon_forces_vjp};
+use super::tendon::{add_tendon_forces, add_tendon_forces_vjp, TendonForcesBar};
 use super::model::Model;
 use crate::scalar::Real;
 
@@ -31,7 +31,7 @@ use crate::scalar::Real;
 pub fn passive_forces<T: Real>(model: &Model, q: &[T], qd: &[T], data: &mut ForwardDynamics<T>) {
     data.qfrc_passive.iter_mut().for_each(|x| *x = T::zero());
     add_joint_forces(model, q, qd, &mut data.qfrc_passive);
-    add_tendon_forces(model, q, qd, &mut data.qfrc_passive);
+    add_tendon_forces(model, q, qd, &data.kinematics, &data.cvel, &mut data.qfrc_passive);
     add_fluid_forces(model, &data.kinematics, &data.cvel, &mut data.qfrc_passive);
 }
 
@@ -41,6 +41,7 @@ pub fn passive_forces<T: Real>(model: &Model, q: &[T], qd: &[T], data: &mut Forw
 pub fn passive_forces_vjp(model: &Model, q: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
     let ForwardDynamicsBar { qfrc, q: q_bar, qd: qd_bar, kinematics, cvel, .. } = bar;
     add_joint_forces_vjp(model, q, qfrc, q_bar, qd_bar);
-    add_tendon_forces_vjp(model, q, qfrc, q_bar, qd_bar);
+    let tendons_bar = TendonForcesBar { q: &mut q_bar[..], qd: &mut qd_bar[..], pose: &mut kinematics.pose, subspace: &mut kinematics.subspace, cvel: &mut cvel[..] };
+    add_tendon_forces_vjp(model, q, &data.kinematics, &data.cvel, qfrc, tendons_bar);
     add_fluid_forces_vjp(model, &data.kinematics, &data.cvel, qfrc, &mut kinematics.pose, &mut kinematics.subspace, cvel);
 }

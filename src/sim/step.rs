@@ -383,7 +383,7 @@ impl<M: MuscleModel> Simulator<M> {
         d.cfrc_ext.iter_mut().for_each(|f| *f = Force::zero());
         contact_wrenches(m, d);
         muscle_wrenches(m, &self.muscles, &inputs.activations, d);
-        actuator_forces(m, &inputs.ctrl, &mut d.qfrc_actuator);
+        actuator_forces(m, &inputs.ctrl, &d.kinematics, &mut d.qfrc_actuator);
         acceleration_stage(m, &state.qd, mode, d).map_err(at)
     }
 
@@ -470,7 +470,7 @@ impl<M: MuscleModel> Simulator<M> {
         bar.clear_substep();
         integrate_joints_vjp(m, &state.q, &state.qd, &data.qacc, self.config.substep_dt(), (&state_bar.q, &state_bar.qd), bar);
         acceleration_stage_vjp(m, &state.qd, data, mode, bar).map_err(at)?;
-        actuator_forces_vjp(m, &bar.qfrc, &mut inputs_bar.ctrl);
+        actuator_forces_vjp(m, &inputs.ctrl, &data.kinematics, &bar.qfrc, &mut inputs_bar.ctrl, &mut bar.kinematics.pose, &mut bar.kinematics.subspace);
         passive_forces_vjp(m, &state.q, data, bar);
         contact_wrenches_vjp(m, data, bar);
         muscle_wrenches_vjp(m, &self.muscles, &inputs.activations, data, bar, &mut inputs_bar.activations);

@@ -32,15 +32,21 @@
 //!   `inertiafromgeom="true"` (an inertial that is discarded is not read), checked as MuJoCo's
 //!   compiler does (positive eigenvalues, triangle inequality); every moving body, with the
 //!   bodies welded to it, must have mass and principal moments of at least mjMINVAL.
-//! - `<actuator>`: `<motor joint gear>` or `<motor tendon gear>` (a fixed tendon: the force
-//!   goes to its joints through the moment arms cᵢ), and `<general>` with the motor's gain and
+//! - `<tendon>` (module `tendon`): `<fixed>` over hinges and slides, and `<spatial>` through
+//!   two or more `<site>`s (no wrapping: `<geom>` and `<pulley>` in a path are refused), with
+//!   `stiffness`, `damping`, `springlength` (unset or −1: the length at `qpos_spring`, as
+//!   MuJoCo's `setSpring`), `range`, `limited` (`sim::tendon`).
+//! - `<actuator>`: `<motor joint gear>` or `<motor tendon gear>` (the force gear·u pulls the
+//!   tendon, reaching the joints through its moment arms ∂L/∂q), and `<general>` with the motor's gain and
 //!   bias (the gain `gainprm[0]` is folded into the gear); only the first gear entry acts.
 //!   Control ranges are ignored (the tasks clip their actions).
 //! - Other attributes (friction, solref, margin, rgba, ctrlrange, …) are ignored, and an
 //!   unknown attribute is not an error; those that would change the dynamics in ways the model
 //!   cannot hold are errors when non-zero: body `gravcomp`, joint `frictionloss` and
 //!   `springdamper`, geom `shellinertia="true"`.
-//! - Sites, cameras, lights, and the top-level `size`, `visual`, `asset`, `statistic`,
+//! - Named sites are read only where a spatial tendon uses them (`pos`, in the frame of the
+//!   link their body moves with, or of the world for a static body; names must be unique).
+//! - Cameras, lights, the other sites, and the top-level `size`, `visual`, `asset`, `statistic`,
 //!   `custom`, `contact`, `sensor`, `keyframe`, `extension` sections are ignored. Anything else
 //!   (`equality`, `frame`, hfields, …) is an error.
 //!
@@ -90,8 +96,9 @@ use self::joint::{parse_joint, JointSpec};
 use self::mesh::{read_meshes, MeshDirs, MeshMass};
 use self::option::{read_option, Options};
 use self::orientation::{orientation, AngleConvention};
-use self::tendon::parse_tendons;
+use self::tendon::{parse_tendons, SiteRef};
 use crate::sim::fluid::MJ_MINVAL;
+use crate::sim::tendon::TendonPath;
 use crate::spatial::skew;
 use crate::sim::model::{
     Actuator, BodyInertia, ContactParams, Joint, JointType, Link, Model, Shape,
@@ -181,8 +188,13 @@ fn load_expanded(
         }
     }
     for section in root.children().filter(|n| n.has_tag_name("tendon")) {
-        let tendons = parse_tendons(&builder.reader, section, &builder.links, builder.compiler.autolimits)?;
-        builder.tendons.extend(tendons);
+        let tendons = parse_tendons(&builder.reader, section, &builder.links, &builder.sites, builder.compiler.autolimits)?;
+        for t in tendons {
+            if t.default_springlength {
+                builder.default_springlength.push(builder.tendons.len());
+            }
+            builder.tendons.push(t.tendon);
+        }
     }
     for section in root.children().filter(|n| n.has_tag_name("actuator")) {
         builder.actuators(section)?;
@@ -247,6 +259,10 @@ struct Builder<'a, 'input> {
     options: Options,
     links: Vec<Link>,
     tendons: Vec<crate::sim::tendon::Tendon>,
+    /// The tendons whose spring length is MuJoCo's default, the length at `qpos_spring`.
+    default_springlength: Vec<usize>,
+    /// The named sites, for spatial tendons.
+    sites: HashMap<String, SiteRef<'a, 'input>>,
     /// The MJCF body element of each link (for error positions).
     link_nodes: Vec<Node<'a, 'input>>,
     /// Whether each link is the last of a body with joints (the one holding its mass).
@@ -314,6 +330,8 @@ impl<'a, 'input> Builder<'a, 'input> {
             options,
             links: Vec::new(),
             tendons: Vec::new(),
+            default_springlength: Vec::new(),
+            sites: HashMap::new(),
             link_nodes: Vec::new(),
             jointed_body_last: Vec::new(),
             qpos0: Vec::new(),
@@ -346,7 +364,8 @@ impl<'a, 'input> Builder<'a, 'input> {
                         .src
                         .error_node(child, MjcfErrorKind::JointOnWorld))
                 }
-                "site" | "camera" | "light" => {}
+                "site" => self.site(child, &parent)?,
+                "camera" | "light" => {}
                 other => {
                     return Err(unsupported_element(
                         &self.reader.src,
@@ -446,9 +465,24 @@ impl<'a, 'input> Builder<'a, 'input> {
                 depth: parent.depth + 1,
             }
         };
+        for child in node.children().filter(|n| n.has_tag_name("site")) {
+            self.site(child, &child_parent)?;
+        }
         for child in node.children().filter(|n| n.has_tag_name("body")) {
             self.body(child, &child_parent)?;
         }
+        Ok(())
+    }
+
+    /// Records a named `<site>` of the body whose frame and link `body` gives (read only if a
+    /// spatial tendon uses it). Site names are unique, as MuJoCo's compiler requires.
+    fn site(&mut self, node: Node<'a, 'input>, body: &Parent<'a>) -> Result<(), MjcfError> {
+        let Some(name) = node.attribute("name") else { return Ok(()) };
+        if self.sites.contains_key(name) {
+            return Err(self.reader.src.error_node(node, MjcfErrorKind::Invalid(format!("two sites are named \"{name}\""))));
+        }
+        let site = SiteRef { node, class: body.childclass, link: body.link, frame: body.frame };
+        self.sites.insert(name.to_string(), site);
         Ok(())
     }
 
@@ -657,7 +691,7 @@ impl<'a, 'input> Builder<'a, 'input> {
             let name = reader
                 .own(&el, "name")
                 .map_or(String::new(), |r| r.value.to_string());
-            // The transmission: a hinge or slide joint, or a fixed tendon.
+            // The transmission: a hinge or slide joint, or a tendon.
             let (dof, tendon) = match (reader.raw(&el, "joint"), reader.raw(&el, "tendon")) {
                 (Some(_), Some(t)) => {
                     return Err(reader.error(&t, MjcfErrorKind::Invalid("an actuator has one transmission: joint or tendon, not both".into())))
@@ -666,10 +700,13 @@ impl<'a, 'input> Builder<'a, 'input> {
                     let index = self.tendons.iter().position(|x| x.name == t.value).ok_or_else(|| {
                         reader.error(&t, MjcfErrorKind::Invalid(format!("no tendon named \"{}\"", t.value)))
                     })?;
-                    let first = self.tendons[index].joints.first().ok_or_else(|| {
-                        reader.error(&t, MjcfErrorKind::Invalid(format!("tendon \"{}\" has no joints", t.value)))
-                    })?;
-                    (first.dof, Some(index))
+                    let dof = match &self.tendons[index].path {
+                        TendonPath::Fixed(joints) => joints.first().ok_or_else(|| {
+                            reader.error(&t, MjcfErrorKind::Invalid(format!("tendon \"{}\" has no joints", t.value)))
+                        })?.dof,
+                        TendonPath::Spatial(_) => 0,
+                    };
+                    (dof, Some(index))
                 }
                 (Some(joint), None) => {
                     let link = self.links.iter().position(|l| l.joint.name == joint.value).ok_or_else(|| {
@@ -688,7 +725,7 @@ impl<'a, 'input> Builder<'a, 'input> {
                     return Err(match ["site", "body", "jointinparent", "cranksite"].iter().find(|t| reader.raw(&el, t).is_some()) {
                         Some(t) => reader.src.error_node(
                             node,
-                            MjcfErrorKind::Unsupported(format!("actuator transmission \"{t}\" (only joint and fixed tendon)")),
+                            MjcfErrorKind::Unsupported(format!("actuator transmission \"{t}\" (only joint and tendon)")),
                         ),
                         None => reader.missing(&el, "joint"),
                     })
@@ -830,7 +867,8 @@ impl<'a, 'input> Builder<'a, 'input> {
             t.damping *= if o.no_dampers { 0.0 } else { 1.0 };
             t.range = t.range.filter(|_| !o.no_limits);
         }
-        Ok(Model {
+        let default_springlength = std::mem::take(&mut self.default_springlength);
+        let mut model = Model {
             nq: self.qpos0.len(),
             nv: self.nv,
             links: self.links,
@@ -852,7 +890,30 @@ impl<'a, 'input> Builder<'a, 'input> {
             },
             timestep: o.timestep,
             qpos0: self.qpos0,
-        })
+        };
+        set_default_springlengths(&mut model, &default_springlength);
+        Ok(model)
+    }
+}
+
+/// MuJoCo's default spring length (`setSpring` in engine_setconst.c): each tendon of `which`
+/// gets the dead band [L, L] with L its length at `qpos_spring`, the configuration with every
+/// hinge and slide at its `springref` and ball and free joints at `qpos0`.
+fn set_default_springlengths(model: &mut Model, which: &[usize]) {
+    if which.is_empty() {
+        return;
+    }
+    let mut qpos_spring = model.qpos0.clone();
+    for link in &model.links {
+        if matches!(link.joint.kind, JointType::Revolute | JointType::Prismatic) {
+            qpos_spring[link.joint.q_start] = link.joint.target;
+        }
+    }
+    let mut kin = crate::sim::kinematics::Kinematics::<f64>::new(model);
+    crate::sim::kinematics::forward_kinematics(model, &qpos_spring, &mut kin).expect("qpos_spring has the model's length");
+    for &t in which {
+        let length = model.tendons[t].length(&qpos_spring, &kin.pose);
+        model.tendons[t].lengthspring = (length, length);
     }
 }
 

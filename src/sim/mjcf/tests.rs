@@ -370,7 +370,7 @@ fn errors_name_the_line_and_the_reason() {
             4,
         ),
         (
-            model("<tendon><spatial/></tendon>", ""),
+            model("<tendon><spatial><geom geom=\"g\"/></spatial></tendon>", ""),
             |k| matches!(k, K::Unsupported(_)),
             2,
         ),
@@ -554,7 +554,7 @@ fn fixed_tendons_are_read_and_checked() {
     .unwrap();
     let t = &m.tendons[0];
     assert_eq!((t.stiffness, t.damping, t.range), (3.0, 0.5, Some((-1.0, 1.0))));
-    assert_eq!(t.joints.len(), 2);
+    assert!(matches!(&t.path, crate::sim::tendon::TendonPath::Fixed(j) if j.len() == 2));
     // Default spring length: the length at the joints' springref, 2·20°.
     let l0 = 2.0 * 20f64.to_radians();
     assert_relative_eq!(t.lengthspring.0, l0, max_relative = 1e-15);
@@ -562,13 +562,70 @@ fn fixed_tendons_are_read_and_checked() {
     for (tendon, needle) in [
         (r#"<fixed><joint joint="z" coef="1"/></fixed>"#, "no joint named \"z\""),
         (r#"<fixed><joint joint="c" coef="1"/></fixed>"#, "hinge and slide"),
-        (r#"<spatial><site site="s"/></spatial>"#, "spatial tendons"),
         (r#"<fixed frictionloss="1"><joint joint="a" coef="1"/></fixed>"#, "frictionloss"),
         (r#"<fixed springlength="0.3 0.1"><joint joint="a" coef="1"/></fixed>"#, "lower must not exceed upper"),
     ] {
         let e = load_dynamics(&with(tendon)).unwrap_err();
         assert!(e.to_string().contains(needle), "{tendon}: {e}");
     }
+}
+
+/// Spatial tendons: each site on the link its body moves with (the last link of a body with
+/// several joints, shifted by that joint's anchor; a welded body's own link; the world for a
+/// static body), `<default><site>` classes applied; the default spring length is the length at
+/// `qpos_spring` (hinges at their springref); wrapping, pulleys and malformed paths are refused
+/// with their line.
+#[test]
+fn spatial_tendons_are_read_and_checked() {
+    use crate::sim::tendon::{Site, TendonPath};
+    let head = r#"<default><default class="c"><site pos="0 0 -0.4"/></default></default>"#;
+    let world = r#"<site name="w" pos="1 2 3"/>
+        <body name="fixedbase" pos="0 0 1"><site name="s" pos="0 0.5 0"/></body>
+        <body name="a" pos="0 0 2"><joint name="h" axis="0 1 0" springref="90"/><joint type="slide" axis="1 0 0" pos="0.1 0 0"/>
+          <geom size="0.1"/><site name="a1" pos="0.3 0 0"/>
+          <body pos="0 0 -1"><geom size="0.1"/><site name="welded" class="c"/></body></body>"#;
+    let with = |tendon: &str| format!("<mujoco>\n{head}\n<worldbody>{world}</worldbody>\n<tendon>\n{tendon}\n</tendon></mujoco>");
+    let m = load_dynamics(&with(
+        r#"<spatial name="t" stiffness="2" damping="0.5" range="0 9"><site site="w"/><site site="s"/><site site="a1"/><site site="welded"/></spatial>
+           <spatial springlength="1.5"><site site="w"/><site site="s"/></spatial>"#,
+    ))
+    .unwrap();
+    let t = &m.tendons[0];
+    assert_eq!((t.stiffness, t.damping, t.range), (2.0, 0.5, Some((0.0, 9.0))));
+    let TendonPath::Spatial(sites) = &t.path else { panic!("{t:?}") };
+    let site = |name: &str, link: Option<usize>, local: [f64; 3]| Site { name: name.into(), link, local: local.into() };
+    // Links: 0 the hinge (anchor at the body origin), 1 the slide at (0.1, 0, 0) holding the
+    // body, 2 the welded child.
+    let expected = [site("w", None, [1.0, 2.0, 3.0]), site("s", None, [0.0, 0.5, 1.0]), site("a1", Some(1), [0.2, 0.0, 0.0]), site("welded", Some(2), [0.0, 0.0, -0.4])];
+    assert_eq!(sites.len(), 4);
+    for (got, want) in sites.iter().zip(&expected) {
+        assert_eq!((&got.name, got.link), (&want.name, want.link));
+        assert_relative_eq!(got.local, want.local, epsilon = 1e-15);
+    }
+    // qpos_spring: the hinge at 90° about y carries a1 from (0.3, 0, 2) to (0, 0, 1.7) and the
+    // welded site from (0, 0, 0.6) to (−1.4, 0, 2).
+    let (w, s) = (nalgebra::Vector3::new(1.0, 2.0, 3.0), nalgebra::Vector3::new(0.0, 0.5, 1.0));
+    let (a1, welded) = (nalgebra::Vector3::new(0.0, 0.0, 1.7), nalgebra::Vector3::new(-1.4, 0.0, 2.0));
+    let l0 = (s - w).norm() + (a1 - s).norm() + (welded - a1).norm();
+    assert_relative_eq!(t.lengthspring.0, l0, max_relative = 1e-14);
+    assert_eq!(t.lengthspring.0, t.lengthspring.1);
+    assert_eq!(m.tendons[1].lengthspring, (1.5, 1.5));
+    for (tendon, needle, line) in [
+        (r#"<spatial><site site="w"/><geom geom="g"/><site site="s"/></spatial>"#, "wrapping around geoms", 9),
+        (r#"<spatial><site site="w"/><pulley divisor="2"/><site site="s"/></spatial>"#, "pulleys", 9),
+        (r#"<spatial><site site="w"/><joint joint="h"/></spatial>"#, "unsupported element <joint> inside <spatial>", 9),
+        (r#"<spatial><site site="w"/><site site="ghost"/></spatial>"#, "no site named \"ghost\"", 9),
+        (r#"<spatial><site/><site site="w"/></spatial>"#, "site", 9),
+        (r#"<spatial><site site="w"/></spatial>"#, "at least two sites", 9),
+        (r#"<spatial frictionloss="1"><site site="w"/><site site="s"/></spatial>"#, "frictionloss", 9),
+    ] {
+        let e = load_dynamics(&with(tendon)).unwrap_err();
+        assert!(e.to_string().contains(needle) && e.line == line, "{tendon}: {e}");
+    }
+    let twice = with(r#"<spatial><site site="w"/><site site="s"/></spatial>"#).replace(r#"name="s""#, r#"name="w""#);
+    assert!(load_dynamics(&twice).unwrap_err().to_string().contains("two sites are named \"w\""));
+    let fromto = with(r#"<spatial><site site="w"/><site site="s"/></spatial>"#).replace(r#"name="s" pos="0 0.5 0""#, r#"name="s" type="capsule" size="0.1" fromto="0 0 0 0 1 0""#);
+    assert!(load_dynamics(&fromto).unwrap_err().to_string().contains("fromto"));
 }
 
 /// A motor on a fixed tendon drives its joints through the moment arms: with ctrl (0.7, −0.2),
@@ -581,11 +638,14 @@ fn tendon_motors_act_through_the_moment_arms() {
         <tendon><fixed name="t" stiffness="2"><joint joint="a" coef="0.5"/><joint joint="b" coef="-1.5"/></fixed></tendon>
         <actuator><motor tendon="t" gear="3"/><motor joint="a" gear="2"/></actuator></mujoco>"#;
     let m = load(xml).unwrap();
+    let mut kin = crate::sim::kinematics::Kinematics::<f64>::new(&m);
+    crate::sim::kinematics::forward_kinematics(&m, &m.qpos0, &mut kin).unwrap();
     let mut qfrc = vec![0.0; m.nv];
-    crate::sim::joint::actuator_forces(&m, &[0.7, -0.2], &mut qfrc);
+    crate::sim::joint::actuator_forces(&m, &[0.7, -0.2], &kin, &mut qfrc);
     assert_relative_eq!(qfrc.as_slice(), [0.65, -3.15].as_slice(), max_relative = 1e-15);
     let mut ctrl_bar = vec![0.0; 2];
-    crate::sim::joint::actuator_forces_vjp(&m, &[1.0, 10.0], &mut ctrl_bar);
+    let mut bar = crate::sim::kinematics::KinematicsBar::new(&m);
+    crate::sim::joint::actuator_forces_vjp(&m, &[0.7, -0.2], &kin, &[1.0, 10.0], &mut ctrl_bar, &mut bar.pose, &mut bar.subspace);
     assert_relative_eq!(ctrl_bar.as_slice(), [3.0 * (0.5 - 15.0), 2.0].as_slice(), max_relative = 1e-15);
     for (bad, why) in [(r#"tendon="ghost""#, "no tendon"), (r#"tendon="t" joint="a""#, "not both")] {
         let text = xml.replace(r#"tendon="t" gear="3""#, bad);

@@ -1,0 +1,241 @@
+//! Via-point paths: a polyline through points fixed on links (or on the world), the geometry
+//! that muscles (`sim::muscle`, dflex's `compute_muscle_force` in `dflex/adjoint.py`) and
+//! spatial tendons without wrapping (`sim::tendon`, MuJoCo's `mj_tendon` in
+//! engine_core_smooth.c) share.
+//!
+//! A path's points P₀ … P_{n−1} have world positions P_k = X_{link_k}·local_k (m) and
+//! velocities Ṗ_k = v₀ + ω × P_k (m/s) from their links' poses and twists ([`path_points`]; a
+//! point on the world stays at `local` and has Ṗ = 0). Its length and rate are
+//!
+//!   L = Σ|P_{k+1} − P_k|,   L̇ = Σ û_k·(Ṗ_{k+1} − Ṗ_k),   û_k = (P_{k+1} − P_k)/|P_{k+1} − P_k|
+//!
+//! ([`path_length_and_speed`]). A tension T (N, ≥ 0 pulls the points together) acts along each
+//! segment whose two points lie on **different** links as an equal and opposite pair
+//! ([`path_point_forces`]):
+//!
+//!   F_k += T·û_k at P_k,   F_{k+1} −= T·û_k at P_{k+1}.
+//!
+//! Same-link segments produce no force (their pair would cancel within the link) but count in
+//! L, as in MuJoCo's `mj_tendon` (moments only "if consecutive points are in different
+//! bodies"). Each point force is the spatial force (P×F, F) on its link ([`add_point_wrenches`]),
+//! so the generalised force is τ = −T·Jᵀ with J = ∂L/∂q the path's Jacobian (MuJoCo's
+//! `ten_J`): the virtual work of the pairs is −T·δL.
+//!
+//! A zero-length segment has û = 0 (the reference's `normalize(0) = 0`; MuJoCo's
+//! `mju_normalize3` gives (1, 0, 0) instead); its length has no derivative there, so paths
+//! must keep consecutive points apart.
+
+use nalgebra::Vector3;
+
+use crate::scalar::{c, re, Real};
+use crate::sim::contact::{point_force_wrench, point_force_wrench_vjp, point_velocity, point_velocity_vjp};
+use crate::sim::model::ViaPoint;
+use crate::spatial::{Force, Motion, Transform};
+
+/// A point of a path: the link it is fixed on and its position there.
+pub trait PathPoint {
+    /// The link (index into the model's links), or `None` for a point fixed in the world.
+    fn link(&self) -> Option<usize>;
+    /// The position in the link frame, or in the world frame for a world point (m).
+    fn local(&self) -> &Vector3<f64>;
+}
+
+impl PathPoint for ViaPoint {
+    fn link(&self) -> Option<usize> {
+        Some(self.link)
+    }
+    fn local(&self) -> &Vector3<f64> {
+        &self.local
+    }
+}
+
+/// Segment k of a path: its unit direction û_k (zero for a zero-length segment) and length.
+fn segment<T: Real>(points: &[Vector3<T>], k: usize) -> (Vector3<T>, T) {
+    let delta = points[k + 1] - points[k];
+    let length = delta.norm();
+    if re(length) == 0.0 {
+        (Vector3::zeros(), length)
+    } else {
+        (delta / length, length)
+    }
+}
+
+/// Whether segment k joins two different links (module docs).
+fn crosses_links<P: PathPoint>(path: &[P], k: usize) -> bool {
+    path[k].link() != path[k + 1].link()
+}
+
+/// The path length L = Σ|P_{k+1} − P_k| (m) and its rate L̇ = Σ û_k·(Ṗ_{k+1} − Ṗ_k) (m/s).
+pub fn path_length_and_speed<T: Real>(points: &[Vector3<T>], velocities: &[Vector3<T>]) -> (T, T) {
+    assert_eq!(points.len(), velocities.len(), "path_length_and_speed: one velocity per via point");
+    let (mut length, mut speed) = (T::zero(), T::zero());
+    for k in 0..points.len().saturating_sub(1) {
+        let (u, l) = segment(points, k);
+        length += l;
+        speed += u.dot(&(velocities[k + 1] - velocities[k]));
+    }
+    (length, speed)
+}
+
+/// The world-frame force (N) at each point of a path under tension T (N; module docs), given the
+/// points' world positions in path order.
+pub fn path_point_forces<T: Real, P: PathPoint>(path: &[P], points: &[Vector3<T>], tension: T) -> Vec<Vector3<T>> {
+    let mut forces = vec![Vector3::zeros(); points.len()];
+    for k in 0..points.len().saturating_sub(1) {
+        if crosses_links(path, k) {
+            let pull = segment(points, k).0 * tension;
+            forces[k] += pull;
+            forces[k + 1] -= pull;
+        }
+    }
+    forces
+}
+
+/// The tension's cotangent from the point forces' F̄ (adjoint of [`path_point_forces`] in T):
+/// T̄ = Σ_{crossing k} û_k·(F̄_k − F̄_{k+1}).
+pub fn path_tension_bar<P: PathPoint>(path: &[P], points: &[Vector3<f64>], forces_bar: &[Vector3<f64>]) -> f64 {
+    let mut tension_bar = 0.0;
+    for k in (0..points.len().saturating_sub(1)).filter(|&k| crosses_links(path, k)) {
+        tension_bar += segment(points, k).0.dot(&(forces_bar[k] - forces_bar[k + 1]));
+    }
+    tension_bar
+}
+
+/// The cotangents of a path's point positions and velocities.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathBar {
+    /// P̄, per point.
+    pub points: Vec<Vector3<f64>>,
+    /// Ṗ̄, per point.
+    pub velocities: Vec<Vector3<f64>>,
+}
+
+/// Adjoint of [`path_point_forces`] at tension T and of [`path_length_and_speed`] together,
+/// through the geometry: given F̄ per point and the cotangents L̄ (`length_bar`) and L̇̄
+/// (`speed_bar`) of the length and rate (the tension's dependence on them, which the caller's
+/// force law gives from [`path_tension_bar`]), returns (P̄, Ṗ̄). Per segment
+/// ū_k = 𝟙(crossing)·T·(F̄_k − F̄_{k+1}) + L̇̄·ΔṖ_k and ΔP̄_k = L̄·û_k + (I − û_kû_kᵀ)ū_k/|ΔP_k|,
+/// ΔṖ̄_k = L̇̄·û_k, scattered to P_{k+1} (+) and P_k (−).
+pub fn path_point_forces_vjp<P: PathPoint>(
+    path: &[P],
+    points: &[Vector3<f64>],
+    velocities: &[Vector3<f64>],
+    tension: f64,
+    forces_bar: &[Vector3<f64>],
+    length_bar: f64,
+    speed_bar: f64,
+) -> PathBar {
+    let n = points.len();
+    let mut bar = PathBar { points: vec![Vector3::zeros(); n], velocities: vec![Vector3::zeros(); n] };
+    for k in 0..n.saturating_sub(1) {
+        let (u, l) = segment(points, k);
+        if l == 0.0 {
+            continue;
+        }
+        let relative_velocity = velocities[k + 1] - velocities[k];
+        let mut u_bar = relative_velocity * speed_bar;
+        if crosses_links(path, k) {
+            u_bar += (forces_bar[k] - forces_bar[k + 1]) * tension;
+        }
+        let delta_bar = u * length_bar + (u_bar - u * u.dot(&u_bar)) / l;
+        bar.points[k + 1] += delta_bar;
+        bar.points[k] -= delta_bar;
+        bar.velocities[k + 1] += u * speed_bar;
+        bar.velocities[k] -= u * speed_bar;
+    }
+    bar
+}
+
+/// World positions P_k = X_{link_k}·local_k (m) of a path's points, from the link poses (world
+/// frame); a world point is at `local`.
+pub fn path_positions<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<T>]) -> Vec<Vector3<T>> {
+    path.iter()
+        .map(|v| match v.link() {
+            Some(link) => pose[link].transform_point(&v.local().map(c)),
+            None => v.local().map(c),
+        })
+        .collect()
+}
+
+/// World positions ([`path_positions`]) and velocities Ṗ_k = [`point_velocity`] (m/s) of a
+/// path's points, from the link poses and twists (world frame about the world origin); a world
+/// point is at rest.
+pub fn path_points<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<T>], twist: &[Motion<T>]) -> (Vec<Vector3<T>>, Vec<Vector3<T>>) {
+    let points = path_positions(path, pose);
+    let velocities = path
+        .iter()
+        .zip(&points)
+        .map(|(v, p)| v.link().map_or_else(Vector3::zeros, |link| point_velocity(&twist[link], p)))
+        .collect();
+    (points, velocities)
+}
+
+/// Adjoint of [`path_positions`]: given P̄ per point, adds X̄ into `pose_bar` (world points
+/// have none).
+pub fn path_positions_vjp<P: PathPoint>(path: &[P], pose: &[Transform<f64>], points_bar: &[Vector3<f64>], pose_bar: &mut [Transform<f64>]) {
+    for (via, pb) in path.iter().zip(points_bar) {
+        if let Some(link) = via.link() {
+            pose_bar[link].accumulate(&pose[link].transform_point_vjp(via.local(), pb).0);
+        }
+    }
+}
+
+/// Adjoint of [`path_points`]: given P̄ and Ṗ̄ per point, adds X̄ into `pose_bar` and v̄ into
+/// `twist_bar` (world points have none).
+#[allow(clippy::too_many_arguments)]
+pub fn path_points_vjp<P: PathPoint>(
+    path: &[P],
+    pose: &[Transform<f64>],
+    twist: &[Motion<f64>],
+    points: &[Vector3<f64>],
+    points_bar: &[Vector3<f64>],
+    velocities_bar: &[Vector3<f64>],
+    pose_bar: &mut [Transform<f64>],
+    twist_bar: &mut [Motion<f64>],
+) {
+    let total: Vec<Vector3<f64>> = path
+        .iter()
+        .enumerate()
+        .map(|(k, via)| match via.link() {
+            Some(link) => points_bar[k] + point_velocity_vjp(&twist[link], &points[k], &velocities_bar[k], &mut twist_bar[link]),
+            None => Vector3::zeros(),
+        })
+        .collect();
+    path_positions_vjp(path, pose, &total, pose_bar);
+}
+
+/// Adds each point force F_k at P_k as the spatial force (P_k × F_k, F_k) (N·m, N; world frame
+/// about the world origin) on its link into `wrenches` (per link); world points' forces act on
+/// nothing.
+pub fn add_point_wrenches<T: Real, P: PathPoint>(path: &[P], points: &[Vector3<T>], forces: &[Vector3<T>], wrenches: &mut [Force<T>]) {
+    for ((via, p), f) in path.iter().zip(points).zip(forces) {
+        if let Some(link) = via.link() {
+            let (ang, lin) = point_force_wrench(p, f);
+            wrenches[link] += Force::new(ang, lin);
+        }
+    }
+}
+
+/// Adjoint of [`add_point_wrenches`]: given the wrenches' cotangents per link, returns
+/// (P̄, F̄) per point (zero for world points).
+pub fn add_point_wrenches_vjp<P: PathPoint>(
+    path: &[P],
+    points: &[Vector3<f64>],
+    forces: &[Vector3<f64>],
+    wrenches_bar: &[Force<f64>],
+) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+    let mut p_bar = Vec::with_capacity(points.len());
+    let mut f_bar = Vec::with_capacity(points.len());
+    for ((via, p), f) in path.iter().zip(points).zip(forces) {
+        let (pb, fbi) = match via.link() {
+            Some(link) => {
+                let fb = &wrenches_bar[link];
+                point_force_wrench_vjp(p, f, &fb.ang, &fb.lin)
+            }
+            None => (Vector3::zeros(), Vector3::zeros()),
+        };
+        p_bar.push(pb);
+        f_bar.push(fbi);
+    }
+    (p_bar, f_bar)
+}
