@@ -4,6 +4,7 @@
 use proptest::prelude::*;
 use shac::sim::mjcf::load_str;
 use shac::sim::model::Model;
+use shac::sim::tendon::TendonPath;
 
 /// A file that exercises every supported feature (ASCII only, so byte edits stay UTF-8).
 const FEATURES: &str = r#"<mujoco model="features">
@@ -20,9 +21,11 @@ const FEATURES: &str = r#"<mujoco model="features">
   </default>
   <worldbody>
     <geom name="floor" type="plane" size="10 10 0.1"/>
+    <site name="post" pos="0.5 0 2"/>
     <body name="torso" pos="0 0 1" quat="1 0 0 0.1">
       <freejoint name="root"/>
       <geom type="sphere" size="0.2"/>
+      <site name="chest" pos="0 0.1 0.15"/>
       <geom type="cylinder" size="0.05 0.1" pos="0.2 0 0" euler="0 90 0"/>
       <body name="thigh" pos="0.1 0 -0.2" childclass="leg">
         <joint name="hip_x" axis="1 0 0"/>
@@ -31,6 +34,7 @@ const FEATURES: &str = r#"<mujoco model="features">
         <body name="shin" pos="0 0.1 -0.4" axisangle="1 0 0 10">
           <joint name="knee" type="slide" axis="0 0 1" range="-0.1 0.1"/>
           <geom class="foot" pos="0 0 -0.3" xyaxes="0 1 0 -1 0 0"/>
+          <site name="heel" pos="-0.05 0 -0.3"/>
           <body name="toe" pos="0 0 -0.35" zaxis="1 0 1">
             <joint name="toe_ball" type="ball" limited="false"/>
             <inertial pos="0 0 0.01" mass="0.5" fullinertia="0.02 0.02 0.03 0.001 0 0.002"/>
@@ -44,9 +48,18 @@ const FEATURES: &str = r#"<mujoco model="features">
       </body>
     </body>
   </worldbody>
+  <tendon>
+    <spatial name="rope" stiffness="10" damping="1" range="0.5 3">
+      <site site="post"/>
+      <site site="chest"/>
+      <site site="heel"/>
+    </spatial>
+    <fixed name="link" springlength="0 0.1"><joint joint="hip_x" coef="1"/><joint joint="knee" coef="-2"/></fixed>
+  </tendon>
   <actuator>
     <motor joint="hip_x" gear="100"/>
     <general joint="knee" gear="50" gainprm="2"/>
+    <motor tendon="rope" gear="20"/>
   </actuator>
 </mujoco>
 "#;
@@ -112,6 +125,12 @@ const ELEMENTS: &[&str] = &[
     "<motor joint=\"toe_ball\"/>",
     "<general joint=\"hip_y\" biastype=\"affine\"/>",
     "<compiler angle=\"radian\"/>",
+    "<site name=\"chest\"/>",
+    "<site site=\"heel\"/>",
+    "<geom geom=\"floor\"/>",
+    "<pulley divisor=\"2\"/>",
+    "<spatial><site site=\"post\"/><site site=\"post\"/></spatial>",
+    "<motor tendon=\"link\"/>",
 ];
 
 /// One edit of the text.
@@ -224,7 +243,16 @@ fn assert_well_formed(m: &Model) -> Result<(), TestCaseError> {
     }
     prop_assert_eq!((q, v), (m.nq, m.nv));
     for a in &m.actuators {
-        prop_assert!(a.dof < m.nv);
+        prop_assert!(a.dof < m.nv && a.tendon.is_none_or(|t| t < m.tendons.len()));
+    }
+    for t in &m.tendons {
+        match &t.path {
+            TendonPath::Fixed(joints) => prop_assert!(joints.iter().all(|j| j.q_index < m.nq && j.dof < m.nv)),
+            TendonPath::Spatial(sites) => {
+                prop_assert!(sites.len() >= 2);
+                prop_assert!(sites.iter().all(|s| s.link.is_none_or(|l| l < m.links.len()) && s.local.iter().all(|x| x.is_finite())));
+            }
+        }
     }
     Ok(())
 }
@@ -234,7 +262,8 @@ fn the_features_file_loads() {
     let m = load_str(FEATURES, "features").unwrap();
     assert_eq!(m.links.len(), 6);
     assert_eq!((m.nq, m.nv), (7 + 2 + 1 + 4 + 1, 6 + 2 + 1 + 3 + 1));
-    assert_eq!(m.actuators.len(), 2);
+    assert_eq!(m.actuators.len(), 3);
+    assert!(matches!(&m.tendons[0].path, TendonPath::Spatial(sites) if sites.len() == 3));
 }
 
 proptest! {
