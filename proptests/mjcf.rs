@@ -106,6 +106,11 @@ const VALUES: &[&str] = &[
     "XYZ",
     "xyq",
     "5 -5",
+    "post",
+    "heel",
+    "rope",
+    "link",
+    "-1 -1",
 ];
 
 /// Whole elements inserted as a new line (well formed, often misplaced).
@@ -243,7 +248,8 @@ fn assert_well_formed(m: &Model) -> Result<(), TestCaseError> {
     }
     prop_assert_eq!((q, v), (m.nq, m.nv));
     for a in &m.actuators {
-        prop_assert!(a.dof < m.nv && a.tendon.is_none_or(|t| t < m.tendons.len()));
+        // A tendon actuator's dof is unused (0 for a spatial tendon, whose model may have no dofs).
+        prop_assert!(a.tendon.map_or(a.dof < m.nv, |t| t < m.tendons.len()));
     }
     for t in &m.tendons {
         match &t.path {

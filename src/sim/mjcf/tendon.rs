@@ -159,6 +159,9 @@ fn spatial_path<'a, 'input>(
         }
         let pos = reader.array::<3>(&el, "pos")?.map_or(Vector3::zeros(), Vector3::from);
         let local = (site.frame * Point3::from(pos)).coords;
+        if !local.iter().all(|x| x.is_finite()) {
+            return Err(reader.src.error_node(site.node, MjcfErrorKind::Invalid("the site's position overflows".into())));
+        }
         path.push(Site { name: sname.value.to_string(), link: site.link, local });
     }
     if path.len() < 2 {

@@ -626,6 +626,10 @@ fn spatial_tendons_are_read_and_checked() {
     assert!(load_dynamics(&twice).unwrap_err().to_string().contains("two sites are named \"w\""));
     let fromto = with(r#"<spatial><site site="w"/><site site="s"/></spatial>"#).replace(r#"name="s" pos="0 0.5 0""#, r#"name="s" type="capsule" size="0.1" fromto="0 0 0 0 1 0""#);
     assert!(load_dynamics(&fromto).unwrap_err().to_string().contains("fromto"));
+    let far = with(r#"<spatial><site site="w"/><site site="s"/></spatial>"#)
+        .replace(r#"<body name="fixedbase" pos="0 0 1">"#, r#"<body name="fixedbase" pos="0 0 1" euler="0 45 0">"#)
+        .replace(r#"name="s" pos="0 0.5 0""#, r#"name="s" pos="1.5e308 0 1.5e308""#);
+    assert!(load_dynamics(&far).unwrap_err().to_string().contains("overflows"));
 }
 
 /// A motor on a fixed tendon drives its joints through the moment arms: with ctrl (0.7, −0.2),
