@@ -9,7 +9,7 @@ use shac::sim::builder::{random_state, random_tree_with, RandomTree};
 use shac::sim::fluid::{add_fluid_forces, add_fluid_forces_vjp, Medium};
 use shac::sim::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, Kinematics, KinematicsBar};
 use shac::sim::tendon::{add_tendon_forces, add_tendon_forces_vjp, Site, Tendon, TendonForcesBar, TendonJoint, TendonPath};
-use shac_oracles::check::{dot_product_test, smooth_direction, standard_normal_vec, DotOptions};
+use shac_oracles::check::{dot_product_test, dot_product_test_random, smooth_direction, standard_normal_vec, DotOptions};
 use shac::sim::model::{JointType, Model};
 use shac::sim::mujoco_coords::{velocity_from_mujoco, velocity_map, velocity_map_inverse, velocity_to_mujoco};
 use shac::sim::probe_dynamics::{dynamics_at, MujocoState};
@@ -123,10 +123,8 @@ fn spatial_tendons_match_mujoco_lengths_and_motors() {
             let what = format!("{} state {k}", file.display());
             let lengths = tendon_lengths(&model, &q);
             assert!(close(&lengths, &numbers(&state["ten_length"]), 1e-12, 0.0), "{what}: lengths {lengths:?}");
-            let mut kin = Kinematics::<f64>::new(&model);
-            forward_kinematics(&model, &q, &mut kin).unwrap();
             let mut tau = vec![0.0; model.nv];
-            shac::sim::joint::actuator_forces(&model, &ctrl, &kin, &mut tau);
+            shac::sim::joint::actuator_forces(&model, &ctrl, &kinematics_at(&model, &q), &mut tau);
             let tau_mj = velocity_map_inverse(&model, &q).unwrap().transpose() * DVector::from_column_slice(&tau);
             let expected = numbers(&state["qfrc_actuator"]);
             assert!(close(tau_mj.as_slice(), &expected, 1e-9, 1.0), "{what}: qfrc_actuator\n  ours   {:?}\n  MuJoCo {expected:?}", tau_mj.as_slice());
@@ -305,8 +303,7 @@ impl shac_oracles::GenericFunction for PassiveFn {
     fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
         let m = &self.model;
         let (q, qd) = x.split_at(m.nq);
-        let mut kin = Kinematics::<T>::new(m);
-        forward_kinematics(m, q, &mut kin).unwrap();
+        let kin = kinematics_at(m, q);
         let mut v = vec![Motion::zero(); m.links.len()];
         body_velocities(m, &kin, qd, &mut v).unwrap();
         let mut tau = vec![T::zero(); m.nv];
@@ -321,8 +318,7 @@ impl PassiveFn {
     fn vjp(&self, x: &[f64], tau_bar: &[f64]) -> Vec<f64> {
         let m = &self.model;
         let (q, qd) = x.split_at(m.nq);
-        let mut kin = Kinematics::<f64>::new(m);
-        forward_kinematics(m, q, &mut kin).unwrap();
+        let kin = kinematics_at(m, q);
         let mut v = vec![Motion::zero(); m.links.len()];
         body_velocities(m, &kin, qd, &mut v).unwrap();
         let mut bar = KinematicsBar::new(m);
@@ -410,11 +406,16 @@ fn passive_model(rng: &mut impl rand::Rng) -> (Model, Vec<f64>) {
     (m, x)
 }
 
+/// The position stage at q.
+fn kinematics_at<T: shac::scalar::Real>(m: &Model, q: &[T]) -> Kinematics<T> {
+    let mut kin = Kinematics::<T>::new(m);
+    forward_kinematics(m, q, &mut kin).unwrap();
+    kin
+}
+
 /// The link poses at q (world frame).
 fn poses(m: &Model, q: &[f64]) -> Vec<shac::spatial::Transform<f64>> {
-    let mut kin = Kinematics::<f64>::new(m);
-    forward_kinematics(m, q, &mut kin).unwrap();
-    kin.pose
+    kinematics_at(m, q).pose
 }
 
 /// Every tendon's length at q.
@@ -509,6 +510,76 @@ fn passive_adjoint_dot_product(model: Model, x: &[f64], rng: &mut impl rand::Rng
     let ybar = standard_normal_vec(rng, f.model.nv);
     dot_product_test(&f, |x, yb| f.vjp(x, yb), x, &u, &ybar, &opts)?;
     Ok(())
+}
+
+/// The actuator stage as one function of (q, u): gear·u on joints and fixed tendons, Jᵀ(gear·u)
+/// along spatial tendons (`sim::joint::actuator_forces`), whose moment arms depend on q.
+struct ActuatorFn {
+    model: Model,
+}
+
+impl shac_oracles::GenericFunction for ActuatorFn {
+    fn input_dim(&self) -> usize {
+        self.model.nq + self.model.actuators.len()
+    }
+    fn output_dim(&self) -> usize {
+        self.model.nv
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let m = &self.model;
+        let (q, ctrl) = x.split_at(m.nq);
+        let kin = kinematics_at(m, q);
+        let mut tau = vec![T::zero(); m.nv];
+        shac::sim::joint::actuator_forces(m, ctrl, &kin, &mut tau);
+        tau
+    }
+}
+
+impl ActuatorFn {
+    /// x̄ = Jᵀτ̄: the stage's adjoint (ū and the moment arms' X̄, S̄), then the position stage's.
+    fn vjp(&self, x: &[f64], tau_bar: &[f64]) -> Vec<f64> {
+        let m = &self.model;
+        let (q, ctrl) = x.split_at(m.nq);
+        let kin = kinematics_at(m, q);
+        let mut bar = KinematicsBar::new(m);
+        let (mut q_bar, mut ctrl_bar) = (vec![0.0; m.nq], vec![0.0; ctrl.len()]);
+        shac::sim::joint::actuator_forces_vjp(m, ctrl, &kin, tau_bar, &mut ctrl_bar, &mut bar.pose, &mut bar.subspace);
+        forward_kinematics_vjp(m, q, &kin, &mut bar, &mut q_bar).unwrap();
+        q_bar.extend(ctrl_bar);
+        q_bar
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    /// Motors on joints, fixed tendons and spatial tendons against their adjoint: the
+    /// dot-product test with both oracles on `passive_model`'s random trees and tendons, every
+    /// tendon pulled by a motor of random gear, plus one joint motor (the stage is smooth while
+    /// consecutive sites stay apart, which the models ensure).
+    #[test]
+    fn tendon_motors_adjoint_dot_product(s in seed()) {
+        let mut rng = seeded_rng(s);
+        let (mut model, x) = passive_model(&mut rng);
+        model.actuators = (0..model.tendons.len())
+            .map(|t| shac::sim::model::Actuator { name: String::new(), dof: 0, gear: rng.random_range(-3.0..3.0), tendon: Some(t) })
+            .collect();
+        if let Some(link) = model.links.iter().find(|l| l.joint.kind.nv() == 1) {
+            model.actuators.push(shac::sim::model::Actuator { name: String::new(), dof: link.joint.v_start, gear: 2.0, tendon: None });
+        }
+        let f = ActuatorFn { model };
+        let mut x = x[..f.model.nq].to_vec();
+        x.extend(standard_normal_vec(&mut rng, f.model.actuators.len()));
+        // Nothing to test where the motors exert no generalised force (up to rounding): no
+        // tendons and no scalar joint, or tendons only between sites on one rigid body (a link
+        // and those welded to it) or the world.
+        let tau: Vec<f64> = shac_oracles::GenericFunction::eval(&f, &x);
+        let pull: f64 = f.model.actuators.iter().zip(&x[f.model.nq..]).map(|(a, u)| (a.gear * u).abs()).sum();
+        if tau.iter().map(|t| t * t).sum::<f64>().sqrt() <= 1e-12 * pull {
+            return Ok(());
+        }
+        dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut rng, &DotOptions::default())?;
+    }
 }
 
 proptest! {
