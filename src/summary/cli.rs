@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use super::{find_runs, plot_tasks, summarise};
 
-/// `shac summarise DIR [--json] [--baseline ALGO] [--out FOLDER]`.
+/// `shac summarise DIR [--json] [--baseline ALGO] [--at-env-steps N] [--out FOLDER]`.
 #[derive(Clone, Debug, clap::Args)]
 pub struct SummariseArgs {
     /// A folder of run folders (any depth).
@@ -15,7 +15,12 @@ pub struct SummariseArgs {
     /// The algo the others are tested against.
     #[arg(long, default_value = "shac")]
     pub baseline: String,
-    /// Where summary.md and the plots go (default DIR/summary).
+    /// Compare at an equal budget: read every run only up to its last epoch with at most N
+    /// training steps (runs cut short lose their final-policy evaluation).
+    #[arg(long, value_name = "N")]
+    pub at_env_steps: Option<u64>,
+    /// Where summary.md and the plots go (default DIR/summary, or DIR/summary-at-<N> with
+    /// `--at-env-steps N`).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// No plots.
@@ -25,9 +30,16 @@ pub struct SummariseArgs {
 
 /// Runs `shac summarise`.
 pub fn main(args: SummariseArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let runs = find_runs(&args.dir)?;
+    let mut runs = find_runs(&args.dir)?;
+    if let Some(n) = args.at_env_steps {
+        runs = runs.into_iter().map(|r| r.cut_at_env_steps(n)).collect();
+    }
     let summary = summarise(&runs, &args.baseline);
-    let out = args.out.unwrap_or_else(|| args.dir.join("summary"));
+    let default_out = match args.at_env_steps {
+        Some(n) => format!("summary-at-{n}"),
+        None => "summary".into(),
+    };
+    let out = args.out.unwrap_or_else(|| args.dir.join(default_out));
     std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
     let table = summary.markdown();
     let md = out.join("summary.md");
@@ -38,7 +50,10 @@ pub fn main(args: SummariseArgs) -> Result<(), Box<dyn std::error::Error>> {
         print!("{table}");
     }
     for dir in &summary.without_reward {
-        eprintln!("left out {}: no episode finished by its last epoch", dir.display());
+        eprintln!(
+            "left out {}: no episode finished by its last epoch",
+            dir.display()
+        );
     }
     if !args.no_plots {
         for p in plot_tasks(&runs, &out)? {
