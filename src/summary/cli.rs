@@ -50,10 +50,7 @@ pub fn main(args: SummariseArgs) -> Result<(), Box<dyn std::error::Error>> {
         print!("{table}");
     }
     for dir in &summary.without_reward {
-        eprintln!(
-            "left out {}: no episode finished by its last epoch",
-            dir.display()
-        );
+        eprintln!("left out {}: no episode finished by its last epoch", dir.display());
     }
     if !args.no_plots {
         for p in plot_tasks(&runs, &out)? {

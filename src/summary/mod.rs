@@ -78,14 +78,8 @@ pub fn read_curve(path: &Path) -> Result<Vec<CurveRow>, String> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
-    let need =
-        |name: &str| col(name).ok_or_else(|| format!("{}: no column `{name}`", path.display()));
-    let (ce, cs, cw, cr) = (
-        need("epoch")?,
-        need("env_steps")?,
-        need("wall_seconds")?,
-        need("episode_reward")?,
-    );
+    let need = |name: &str| col(name).ok_or_else(|| format!("{}: no column `{name}`", path.display()));
+    let (ce, cs, cw, cr) = (need("epoch")?, need("env_steps")?, need("wall_seconds")?, need("episode_reward")?);
     let csim = col("sim_steps");
     let mut out = Vec::new();
     for (i, line) in lines.enumerate() {
@@ -95,9 +89,7 @@ pub fn read_curve(path: &Path) -> Result<Vec<CurveRow>, String> {
         out.push(CurveRow {
             epoch: get(ce).parse().map_err(|_| bad("epoch"))?,
             env_steps: get(cs).parse().map_err(|_| bad("env_steps"))?,
-            sim_steps: csim
-                .map(|c| get(c).parse().map_err(|_| bad("sim_steps")))
-                .transpose()?,
+            sim_steps: csim.map(|c| get(c).parse().map_err(|_| bad("sim_steps"))).transpose()?,
             wall_seconds: get(cw).parse().map_err(|_| bad("wall_seconds"))?,
             episode_reward: match get(cr) {
                 "" => None,
@@ -119,60 +111,35 @@ pub fn find_runs(root: &Path) -> Result<Vec<RunRecord>, String> {
             continue;
         }
         let entries = std::fs::read_dir(&d).map_err(|e| format!("{}: {e}", d.display()))?;
-        stack.extend(
-            entries
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.is_dir()),
-        );
+        stack.extend(entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()));
     }
     dirs.sort();
     if dirs.is_empty() {
-        return Err(format!(
-            "{}: no run folders (config.toml + metrics.csv) in it",
-            root.display()
-        ));
+        return Err(format!("{}: no run folders (config.toml + metrics.csv) in it", root.display()));
     }
     dirs.into_iter().map(read_run).collect()
 }
 
 fn read_run(dir: PathBuf) -> Result<RunRecord, String> {
     let cfg_path = dir.join("config.toml");
-    let text =
-        std::fs::read_to_string(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
-    let head: ConfigHead =
-        toml::from_str(&text).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
+    let text = std::fs::read_to_string(&cfg_path).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
+    let head: ConfigHead = toml::from_str(&text).map_err(|e| format!("{}: {e}", cfg_path.display()))?;
     let rows = read_curve(&dir.join("metrics.csv"))?;
     let eval_path = dir.join(crate::sweep::EVAL_FILE);
     let eval = if eval_path.is_file() {
-        let t = std::fs::read_to_string(&eval_path)
-            .map_err(|e| format!("{}: {e}", eval_path.display()))?;
-        Some(
-            serde_json::from_str::<EvalHead>(&t)
-                .map_err(|e| format!("{}: {e}", eval_path.display()))?
-                .mean_return,
-        )
+        let t = std::fs::read_to_string(&eval_path).map_err(|e| format!("{}: {e}", eval_path.display()))?;
+        Some(serde_json::from_str::<EvalHead>(&t).map_err(|e| format!("{}: {e}", eval_path.display()))?.mean_return)
     } else {
         None
     };
-    Ok(RunRecord {
-        dir,
-        env: head.env,
-        algo: head.algo,
-        seed: head.seed,
-        rows,
-        eval,
-    })
+    Ok(RunRecord { dir, env: head.env, algo: head.algo, seed: head.seed, rows, eval })
 }
 
 impl RunRecord {
     /// The run as it stood at its last epoch with `env_steps ≤ max_env_steps`: later epochs are
     /// dropped, and so is the evaluation if any epoch was (it belongs to the final policy).
     pub fn cut_at_env_steps(mut self, max_env_steps: u64) -> Self {
-        let keep = self
-            .rows
-            .iter()
-            .take_while(|r| r.env_steps <= max_env_steps)
-            .count();
+        let keep = self.rows.iter().take_while(|r| r.env_steps <= max_env_steps).count();
         if keep < self.rows.len() {
             self.rows.truncate(keep);
             self.eval = None;
@@ -195,11 +162,7 @@ pub fn wall_without_pauses(rows: &[CurveRow]) -> f64 {
     let mut sorted = deltas.clone();
     sorted.sort_by(f64::total_cmp);
     let n = sorted.len();
-    let median = if n % 2 == 1 {
-        sorted[n / 2]
-    } else {
-        (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0
-    };
+    let median = if n % 2 == 1 { sorted[n / 2] } else { (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0 };
     deltas.iter_mut().for_each(|d| *d = d.min(5.0 * median));
     deltas.iter().sum()
 }
@@ -221,11 +184,7 @@ impl Spread {
             return None;
         }
         let (mean, std) = mean_std(x);
-        Some(Spread {
-            mean,
-            std,
-            ci95: ci95_half_width(x),
-        })
+        Some(Spread { mean, std, ci95: ci95_half_width(x) })
     }
 }
 
@@ -273,41 +232,22 @@ pub struct Summary {
 }
 
 fn algo_rank(name: &str) -> usize {
-    crate::train::Algo::ALL
-        .iter()
-        .position(|a| a.name() == name)
-        .unwrap_or(usize::MAX)
+    crate::train::Algo::ALL.iter().position(|a| a.name() == name).unwrap_or(usize::MAX)
 }
 
 /// Groups `runs` by task × algo and computes the statistics against `baseline`.
 pub fn summarise(runs: &[RunRecord], baseline: &str) -> Summary {
     let mut by: BTreeMap<(String, usize, String), Vec<&RunRecord>> = BTreeMap::new();
-    for r in runs
-        .iter()
-        .filter(|r| r.rows.last().is_some_and(|l| l.episode_reward.is_some()))
-    {
-        by.entry((r.env.clone(), algo_rank(&r.algo), r.algo.clone()))
-            .or_default()
-            .push(r);
+    for r in runs.iter().filter(|r| r.rows.last().is_some_and(|l| l.episode_reward.is_some())) {
+        by.entry((r.env.clone(), algo_rank(&r.algo), r.algo.clone())).or_default().push(r);
     }
-    let finals = |rs: &[&RunRecord]| -> Vec<f64> {
-        rs.iter()
-            .filter_map(|r| r.rows.last().and_then(|l| l.episode_reward))
-            .collect()
-    };
+    let finals = |rs: &[&RunRecord]| -> Vec<f64> { rs.iter().filter_map(|r| r.rows.last().and_then(|l| l.episode_reward)).collect() };
     let mut groups = Vec::new();
     for ((task, _, algo), mut rs) in by.clone() {
         rs.sort_by_key(|r| r.seed);
         let x = finals(&rs);
-        let base = by
-            .iter()
-            .find(|((t, _, a), _)| *t == task && a == baseline)
-            .map(|(_, b)| finals(b));
-        let vs = |f: fn(&[f64], &[f64]) -> Option<f64>| {
-            base.as_ref()
-                .filter(|_| algo != baseline)
-                .and_then(|b| f(&x, b))
-        };
+        let base = by.iter().find(|((t, _, a), _)| *t == task && a == baseline).map(|(_, b)| finals(b));
+        let vs = |f: fn(&[f64], &[f64]) -> Option<f64>| base.as_ref().filter(|_| algo != baseline).and_then(|b| f(&x, b));
         let evals: Vec<f64> = rs.iter().filter_map(|r| r.eval).collect();
         let n = rs.len() as f64;
         let last = |r: &&RunRecord| r.rows.last().expect("filtered on a last row").clone();
@@ -328,16 +268,9 @@ pub fn summarise(runs: &[RunRecord], baseline: &str) -> Summary {
             algo,
         });
     }
-    let without_reward = runs
-        .iter()
-        .filter(|r| !r.rows.last().is_some_and(|l| l.episode_reward.is_some()))
-        .map(|r| r.dir.clone())
-        .collect();
-    Summary {
-        baseline: baseline.to_string(),
-        groups,
-        without_reward,
-    }
+    let without_reward =
+        runs.iter().filter(|r| !r.rows.last().is_some_and(|l| l.episode_reward.is_some())).map(|r| r.dir.clone()).collect();
+    Summary { baseline: baseline.to_string(), groups, without_reward }
 }
 
 fn steps(x: f64) -> String {
@@ -351,21 +284,11 @@ fn steps(x: f64) -> String {
 }
 
 fn wall(seconds: f64) -> String {
-    if seconds >= 60.0 {
-        format!("{:.1} min", seconds / 60.0)
-    } else {
-        format!("{seconds:.1} s")
-    }
+    if seconds >= 60.0 { format!("{:.1} min", seconds / 60.0) } else { format!("{seconds:.1} s") }
 }
 
 fn p_cell(p: Option<f64>) -> String {
-    p.map_or("–".into(), |p| {
-        if p < 1e-3 {
-            format!("{p:.1e}")
-        } else {
-            format!("{p:.3}")
-        }
-    })
+    p.map_or("–".into(), |p| if p < 1e-3 { format!("{p:.1e}") } else { format!("{p:.3}") })
 }
 
 impl Summary {
@@ -378,13 +301,9 @@ impl Summary {
         s += "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
         for g in &self.groups {
             let r = g.final_reward;
-            let ci = r.ci95.map_or("–".into(), |h| {
-                format!("[{:.0}, {:.0}]", r.mean - h, r.mean + h)
-            });
+            let ci = r.ci95.map_or("–".into(), |h| format!("[{:.0}, {:.0}]", r.mean - h, r.mean + h));
             let per_seed: Vec<String> = g.final_rewards.iter().map(|x| format!("{x:.0}")).collect();
-            let eval = g.eval.map_or("–".into(), |e| {
-                format!("{:.0} ± {:.0} (n={})", e.mean, e.std, g.eval_n)
-            });
+            let eval = g.eval.map_or("–".into(), |e| format!("{:.0} ± {:.0} (n={})", e.mean, e.std, g.eval_n));
             s += &format!(
                 "| {} | {} | {} | {:.0} ± {:.0} | {ci} | {} | {eval} | {} | {} | {} | {} | {} |\n",
                 g.task,
@@ -414,16 +333,8 @@ pub fn plot_tasks(runs: &[RunRecord], out: &Path) -> Result<Vec<PathBuf>, String
     tasks.dedup();
     let mut written = Vec::new();
     for task in tasks {
-        for (axis, suffix) in [
-            (XAxis::EnvSteps, "env_steps"),
-            (XAxis::SimSteps, "sim_steps"),
-            (XAxis::WallSeconds, "wall"),
-        ] {
-            let mut algos: Vec<&str> = runs
-                .iter()
-                .filter(|r| r.env == task)
-                .map(|r| r.algo.as_str())
-                .collect();
+        for (axis, suffix) in [(XAxis::EnvSteps, "env_steps"), (XAxis::SimSteps, "sim_steps"), (XAxis::WallSeconds, "wall")] {
+            let mut algos: Vec<&str> = runs.iter().filter(|r| r.env == task).map(|r| r.algo.as_str()).collect();
             algos.sort_by_key(|a| (algo_rank(a), a.to_string()));
             algos.dedup();
             let groups: Vec<CurveGroup> = algos
@@ -433,10 +344,7 @@ pub fn plot_tasks(runs: &[RunRecord], out: &Path) -> Result<Vec<PathBuf>, String
                     runs: runs
                         .iter()
                         .filter(|r| r.env == task && r.algo == *algo)
-                        .filter(|r| {
-                            axis != XAxis::SimSteps
-                                || r.rows.iter().all(|row| row.sim_steps.is_some())
-                        })
+                        .filter(|r| axis != XAxis::SimSteps || r.rows.iter().all(|row| row.sim_steps.is_some()))
                         .map(|r| {
                             r.rows
                                 .iter()
@@ -472,22 +380,10 @@ mod tests {
     use crate::train::{Algo, TrainConfig};
 
     /// Writes a run folder as `shac train` does: config.toml, metrics.csv, and eval.json.
-    fn write_run(
-        root: &Path,
-        algo: Algo,
-        seed: u64,
-        final_reward: f64,
-        eval: Option<f64>,
-        sim_per_epoch: u64,
-    ) {
+    fn write_run(root: &Path, algo: Algo, seed: u64, final_reward: f64, eval: Option<f64>, sim_per_epoch: u64) {
         let dir = root.join(format!("ant_{}_s{seed}", algo.name()));
         std::fs::create_dir_all(&dir).unwrap();
-        let cfg = TrainConfig {
-            env: "ant".into(),
-            algo,
-            seed,
-            ..TrainConfig::default()
-        };
+        let cfg = TrainConfig { env: "ant".into(), algo, seed, ..TrainConfig::default() };
         std::fs::write(dir.join("config.toml"), toml::to_string(&cfg).unwrap()).unwrap();
         // Three epochs of 2048 steps and 10 s each, the second paused for 100 s.
         let rows: Vec<EpochMetrics> = (0..3)
@@ -502,11 +398,7 @@ mod tests {
             .collect();
         rewrite(&dir, &rows).unwrap();
         if let Some(v) = eval {
-            std::fs::write(
-                dir.join(crate::sweep::EVAL_FILE),
-                format!("{{\"mean_return\":{v},\"std_return\":0.0,\"episodes\":8}}"),
-            )
-            .unwrap();
+            std::fs::write(dir.join(crate::sweep::EVAL_FILE), format!("{{\"mean_return\":{v},\"std_return\":0.0,\"episodes\":8}}")).unwrap();
         }
     }
 
@@ -520,61 +412,30 @@ mod tests {
         let shac = [5936.0, 5315.0, 5824.0, 6028.0, 5889.0];
         let td = [5567.0, 5435.0, 5627.0, 5163.0, 5545.0];
         for (s, (a, b)) in shac.iter().zip(&td).enumerate() {
-            write_run(
-                &root.join("nested"),
-                Algo::Shac,
-                s as u64,
-                *a,
-                Some(a + 100.0),
-                2048,
-            );
-            write_run(
-                &root,
-                Algo::ShacTd,
-                s as u64,
-                *b,
-                (s < 3).then_some(*b),
-                2048 * 2,
-            );
+            write_run(&root.join("nested"), Algo::Shac, s as u64, *a, Some(a + 100.0), 2048);
+            write_run(&root, Algo::ShacTd, s as u64, *b, (s < 3).then_some(*b), 2048 * 2);
         }
         let runs = find_runs(&root).unwrap();
         assert_eq!(runs.len(), 10);
         let summary = summarise(&runs, "shac");
-        let [base, other] = &summary.groups[..] else {
-            panic!("two groups: {:?}", summary.groups)
-        };
-        assert_eq!(
-            (base.algo.as_str(), base.n, other.algo.as_str(), other.n),
-            ("shac", 5, "shac-td", 5)
-        );
+        let [base, other] = &summary.groups[..] else { panic!("two groups: {:?}", summary.groups) };
+        assert_eq!((base.algo.as_str(), base.n, other.algo.as_str(), other.n), ("shac", 5, "shac-td", 5));
         assert_eq!(base.final_rewards, shac);
-        assert!(
-            (base.final_reward.mean - 5798.4).abs() < 1e-9
-                && (base.final_reward.std - 280.2629122805941).abs() < 1e-9
-        );
+        assert!((base.final_reward.mean - 5798.4).abs() < 1e-9 && (base.final_reward.std - 280.2629122805941).abs() < 1e-9);
         assert!((other.final_reward.ci95.unwrap() - 228.21230327879812).abs() < 1e-6);
         assert_eq!((base.welch_p, base.brown_forsythe_p), (None, None));
         assert!((other.welch_p.unwrap() - 0.06348012516019802).abs() < 1e-9);
         assert!((other.brown_forsythe_p.unwrap() - 0.7239011895693632).abs() < 1e-9);
         assert!((base.eval.unwrap().mean - 5898.4).abs() < 1e-9);
         assert_eq!(other.eval_n, 3);
-        assert_eq!(
-            (base.env_steps, base.sim_steps, other.sim_steps),
-            (6144.0, Some(6144.0), Some(12288.0))
-        );
+        assert_eq!((base.env_steps, base.sim_steps, other.sim_steps), (6144.0, Some(6144.0), Some(12288.0)));
         // Epochs of 10, 110 and 10 s: the paused one counts as 5 × the median, 50 s.
-        assert!(
-            (base.wall_seconds - 70.0).abs() < 1e-9,
-            "{}",
-            base.wall_seconds
-        );
+        assert!((base.wall_seconds - 70.0).abs() < 1e-9, "{}", base.wall_seconds);
         let md = summary.markdown();
         assert!(md.contains("| ant | shac-td | 5 | 5467 ± 184 | [5239, 5696] | 5567, 5435, 5627, 5163, 5545 | 5543 ± 98 (n=3) | 6144 | 12.3k | 1.2 min | 0.063 | 0.724 |"), "{md}");
         let pngs = plot_tasks(&runs, &root.join("summary")).unwrap();
         assert_eq!(pngs.len(), 3);
-        assert!(pngs
-            .iter()
-            .all(|p| std::fs::read(p).unwrap()[1..4] == *b"PNG"));
+        assert!(pngs.iter().all(|p| std::fs::read(p).unwrap()[1..4] == *b"PNG"));
         std::fs::remove_dir_all(&root).unwrap();
     }
 
@@ -589,19 +450,10 @@ mod tests {
             wall_seconds: e as f64,
             episode_reward: Some(e as f64),
         };
-        let run = RunRecord {
-            dir: PathBuf::from("r"),
-            env: "ant".into(),
-            algo: "shac".into(),
-            seed: 0,
-            rows: (0..5).map(row).collect(),
-            eval: Some(9.0),
-        };
+        let rows = (0..5).map(row).collect();
+        let run = RunRecord { dir: "r".into(), env: "ant".into(), algo: "shac".into(), seed: 0, rows, eval: Some(9.0) };
         let cut = run.clone().cut_at_env_steps(350);
-        assert_eq!(
-            (cut.rows.len(), cut.rows.last().unwrap().env_steps, cut.eval),
-            (3, 300, None)
-        );
+        assert_eq!((cut.rows.len(), cut.rows.last().unwrap().env_steps, cut.eval), (3, 300, None));
         let whole = run.clone().cut_at_env_steps(500);
         assert_eq!((whole.rows.len(), whole.eval), (5, Some(9.0)));
         assert!(run.cut_at_env_steps(50).rows.is_empty());

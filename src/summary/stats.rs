@@ -8,11 +8,7 @@ use statrs::distribution::{ContinuousCDF, FisherSnedecor, StudentsT};
 pub fn mean_std(x: &[f64]) -> (f64, f64) {
     let n = x.len() as f64;
     let mean = x.iter().sum::<f64>() / n;
-    let var = if x.len() > 1 {
-        x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)
-    } else {
-        0.0
-    };
+    let var = if x.len() > 1 { x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
     (mean, var.sqrt())
 }
 
@@ -44,8 +40,7 @@ pub fn welch_p(x: &[f64], y: &[f64]) -> Option<f64> {
         return None;
     }
     let t = (mx - my) / (vx + vy).sqrt();
-    let df =
-        (vx + vy).powi(2) / (vx * vx / (x.len() as f64 - 1.0) + vy * vy / (y.len() as f64 - 1.0));
+    let df = (vx + vy).powi(2) / (vx * vx / (x.len() as f64 - 1.0) + vy * vy / (y.len() as f64 - 1.0));
     let dist = StudentsT::new(0.0, 1.0, df).ok()?;
     Some(2.0 * (1.0 - dist.cdf(t.abs())))
 }
@@ -55,11 +50,7 @@ fn median(x: &[f64]) -> f64 {
     let mut s = x.to_vec();
     s.sort_by(f64::total_cmp);
     let n = s.len();
-    if n % 2 == 1 {
-        s[n / 2]
-    } else {
-        (s[n / 2 - 1] + s[n / 2]) / 2.0
-    }
+    if n % 2 == 1 { s[n / 2] } else { (s[n / 2 - 1] + s[n / 2]) / 2.0 }
 }
 
 /// The Brown–Forsythe test of equal variances (Brown & Forsythe 1974; Levene's test about the
@@ -72,29 +63,12 @@ pub fn brown_forsythe_p(x: &[f64], y: &[f64]) -> Option<f64> {
     if x.len() < 2 || y.len() < 2 {
         return None;
     }
-    let z: Vec<Vec<f64>> = [x, y]
-        .iter()
-        .map(|g| {
-            let m = median(g);
-            g.iter().map(|v| (v - m).abs()).collect()
-        })
-        .collect();
+    let z: Vec<Vec<f64>> = [x, y].iter().map(|g| { let m = median(g); g.iter().map(|v| (v - m).abs()).collect() }).collect();
     let total = (x.len() + y.len()) as f64;
     let grand = z.iter().flatten().sum::<f64>() / total;
-    let means: Vec<f64> = z
-        .iter()
-        .map(|g| g.iter().sum::<f64>() / g.len() as f64)
-        .collect();
-    let between: f64 = z
-        .iter()
-        .zip(&means)
-        .map(|(g, m)| g.len() as f64 * (m - grand).powi(2))
-        .sum();
-    let within: f64 = z
-        .iter()
-        .zip(&means)
-        .map(|(g, m)| g.iter().map(|v| (v - m).powi(2)).sum::<f64>())
-        .sum();
+    let means: Vec<f64> = z.iter().map(|g| g.iter().sum::<f64>() / g.len() as f64).collect();
+    let between: f64 = z.iter().zip(&means).map(|(g, m)| g.len() as f64 * (m - grand).powi(2)).sum();
+    let within: f64 = z.iter().zip(&means).map(|(g, m)| g.iter().map(|v| (v - m).powi(2)).sum::<f64>()).sum();
     // With two values per group zᵢ₁ = zᵢ₂ exactly, and `within` is rounding: no spread to test.
     let scale: f64 = z.iter().flatten().map(|v| v * v).sum();
     if within <= 1e-12 * scale {
@@ -124,40 +98,14 @@ mod tests {
     #[test]
     fn agrees_with_scipy() {
         let (m, s) = mean_std(&ANT_SHAC);
-        assert!(
-            close(m, 5798.4, 1e-14) && close(s, 280.2629122805941, 1e-13),
-            "{m} {s}"
-        );
-        assert!(close(
-            ci95_half_width(&ANT_SHAC).unwrap(),
-            347.99236821055393,
-            1e-9
-        ));
-        assert!(close(
-            ci95_half_width(&ANT_TD).unwrap(),
-            228.21230327879812,
-            1e-9
-        ));
+        assert!(close(m, 5798.4, 1e-14) && close(s, 280.2629122805941, 1e-13), "{m} {s}");
+        assert!(close(ci95_half_width(&ANT_SHAC).unwrap(), 347.99236821055393, 1e-9));
+        assert!(close(ci95_half_width(&ANT_TD).unwrap(), 228.21230327879812, 1e-9));
         // statrs's incomplete beta is accurate to ~1e-10 relative here; 1e-8 leaves room.
         let cases = [
-            (
-                &ANT_SHAC[..],
-                &ANT_TD[..],
-                0.06348012516019802,
-                0.7239011895693632,
-            ),
-            (
-                &HOP_SHAC[..],
-                &HOP_TD[..],
-                0.6255906908379625,
-                0.6364449787299329,
-            ),
-            (
-                &ANT_SHAC[..],
-                &HOP_SHAC[..],
-                0.06640239553260759,
-                0.09926039483302278,
-            ),
+            (&ANT_SHAC[..], &ANT_TD[..], 0.06348012516019802, 0.7239011895693632),
+            (&HOP_SHAC[..], &HOP_TD[..], 0.6255906908379625, 0.6364449787299329),
+            (&ANT_SHAC[..], &HOP_SHAC[..], 0.06640239553260759, 0.09926039483302278),
         ];
         for (x, y, welch, bf) in cases {
             let (pw, pb) = (welch_p(x, y).unwrap(), brown_forsythe_p(x, y).unwrap());
@@ -172,10 +120,7 @@ mod tests {
         assert_eq!(welch_p(&[1.0, 1.0], &[2.0, 2.0]), None);
         assert_eq!(brown_forsythe_p(&[1.0, 1.0], &[2.0, 2.0]), None);
         // Two seeds per group: |x − median| is half the range for both, no within-group spread.
-        assert_eq!(
-            brown_forsythe_p(&[-2694.3, -2482.1], &[-2675.7, -2483.2]),
-            None
-        );
+        assert_eq!(brown_forsythe_p(&[-2694.3, -2482.1], &[-2675.7, -2483.2]), None);
         assert_eq!(ci95_half_width(&[3.0]), None);
         assert_eq!(mean_std(&[3.0]), (3.0, 0.0));
     }
