@@ -10,7 +10,11 @@ fn run(cmd: &str, args: &[&str]) -> Option<String> {
 
 fn main() {
     let commit = run("git", &["rev-parse", "HEAD"]).unwrap_or_else(|| "unknown".into());
-    let dirty = match run("git", &["status", "--porcelain", "--untracked-files=no"]) {
+    // `--no-optional-locks`: a plain `git status` refreshes the index's stat cache and writes
+    // `.git/index`, which this script watches, so the next build would run it again and
+    // recompile the crate for nothing.
+    let status = ["--no-optional-locks", "status", "--porcelain", "--untracked-files=no"];
+    let dirty = match run("git", &status) {
         Some(s) => (!s.is_empty()).to_string(),
         None => "unknown".into(),
     };
