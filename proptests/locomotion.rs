@@ -177,6 +177,7 @@ use shac::envs::locomotion::planar::Planar;
 use shac::envs::locomotion::torso::{FreeTorso, HeightReward};
 use shac::envs::locomotion::Features;
 use shac::envs::check::StepChain;
+use shac::envs::action::clip_unit;
 use shac::envs::Task;
 use shac::sim::contact::{contact_application_point, contact_regime, point_velocity, ContactRegime};
 use shac::sim::joint::violated_bound;
@@ -190,14 +191,16 @@ const PROPERTY_SUBSTEPS: usize = 2;
 
 /// Where the step is not smooth: per substep start state, every contact point's regime
 /// (`sim::contact`: in contact, approaching, friction capped) and every joint's limit state; and
-/// the piece of the clipped height reward (Hopper, Humanoid) at the step's end state. Actions
-/// stay inside the clip, so the clip adds no kink.
-fn regime_signature(env: &LocomotionEnv, s: &[f64], a: &[f64]) -> Option<(Vec<ContactRegime>, Vec<Option<f64>>, Option<i8>)> {
+/// the piece of the clipped height reward (Hopper, Humanoid) at the step's end state; and each
+/// action's side of the clip to ±1 (`envs::action::clip_unit`). The substeps are those of the
+/// environment's step, driven by the clipped actions.
+fn regime_signature(env: &LocomotionEnv, s: &[f64], a: &[f64]) -> Option<(Vec<ContactRegime>, Vec<Option<f64>>, Option<i8>, Vec<i8>)> {
     let sim = env.simulator();
     let m = sim.model();
     let StateDims { nq, nv, .. } = env.task().dims();
     let st = State { q: s[..nq].to_vec(), qd: s[nq..nq + nv].to_vec() };
-    let u = Inputs { ctrl: a.to_vec(), activations: Vec::new() };
+    let clip_side = a.iter().map(|&x| if x > 1.0 { 1 } else if x < -1.0 { -1 } else { 0 }).collect();
+    let u = Inputs { ctrl: a.iter().map(|&x| clip_unit(x).0).collect(), activations: Vec::new() };
     let mut work = StepWorkspace::new(m);
     let (next, tape) = sim.control_step_taped(&st, &u, &mut work).ok()?;
     let height_piece = match env.task().features() {
@@ -221,7 +224,7 @@ fn regime_signature(env: &LocomotionEnv, s: &[f64], a: &[f64]) -> Option<(Vec<Co
             }
         }
     }
-    Some((contacts, limits, height_piece))
+    Some((contacts, limits, height_piece, clip_side))
 }
 
 /// The lowest contact point's clearance (p_z − offset, m) at configuration q.
@@ -273,7 +276,7 @@ fn check_step(env: &LocomotionEnv, x: &[f64], rng: &mut rand_chacha::ChaCha8Rng)
 /// properties exercise contact.
 fn in_contact(env: &LocomotionEnv, x: &[f64]) -> bool {
     let sd = env.state_dim();
-    regime_signature(env, &x[..sd], &x[sd..]).is_some_and(|(c, _, _)| c.iter().any(|r| r.in_contact))
+    regime_signature(env, &x[..sd], &x[sd..]).is_some_and(|(c, ..)| c.iter().any(|r| r.in_contact))
 }
 
 proptest! {
@@ -350,24 +353,43 @@ proptest! {
     /// step passes the dot-product test (the direction keeps every action on its side of ±1).
     #[test]
     fn clipped_actions_pass_nothing_back(s in seed()) {
-        use rand::RngExt;
-        for task in [Locomotion::Hopper, Locomotion::Ant] {
-            let env = LocomotionEnv::with_substeps(task, PROPERTY_SUBSTEPS).unwrap();
-            let mut rng = seeded_rng(s);
-            let mut x = random_step_input(&env, &mut rng);
-            let (sd, na) = (env.state_dim(), env.act_dim());
-            let clipped: Vec<usize> = (0..na).filter(|j| j % 2 == 0).collect();
-            for &j in &clipped {
-                let m = rng.random_range(1.1..2.0);
-                x[sd + j] = if rng.random::<bool>() { m } else { -m };
-            }
-            let f = StepChain { task: &env, steps: 1 };
-            let yb = standard_normal_vec(&mut rng, f.output_dim());
-            let xbar = f.vjp(&x, &yb);
-            for &j in &clipped {
-                prop_assert_eq!(xbar[sd + j], 0.0, "{:?}: action {} = {} is clipped", task, j, x[sd + j]);
-            }
-            check_step(&env, &x, &mut rng)?;
-        }
+        clipped_actions_case(s)?;
     }
+}
+
+/// The case above that once failed: the regime signature drove its substeps with the unclipped
+/// actions, so it watched other contacts than the step's own and let a stencil cross one (finite
+/// differences at half the true derivative). On the step's own substeps the case sits on a
+/// regime boundary that every direction crosses, and is rejected like the property's other such
+/// cases, not failed.
+#[test]
+fn clipped_actions_signature_follows_the_clipped_step() {
+    match clipped_actions_case(104832) {
+        Ok(()) | Err(TestCaseError::Reject(_)) => {}
+        Err(e) => panic!("{e}"),
+    }
+}
+
+/// One case of `clipped_actions_pass_nothing_back`, from seed `s`.
+fn clipped_actions_case(s: u64) -> Result<(), TestCaseError> {
+    use rand::RngExt;
+    for task in [Locomotion::Hopper, Locomotion::Ant] {
+        let env = LocomotionEnv::with_substeps(task, PROPERTY_SUBSTEPS).unwrap();
+        let mut rng = seeded_rng(s);
+        let mut x = random_step_input(&env, &mut rng);
+        let (sd, na) = (env.state_dim(), env.act_dim());
+        let clipped: Vec<usize> = (0..na).filter(|j| j % 2 == 0).collect();
+        for &j in &clipped {
+            let m = rng.random_range(1.1..2.0);
+            x[sd + j] = if rng.random::<bool>() { m } else { -m };
+        }
+        let f = StepChain { task: &env, steps: 1 };
+        let yb = standard_normal_vec(&mut rng, f.output_dim());
+        let xbar = f.vjp(&x, &yb);
+        for &j in &clipped {
+            prop_assert_eq!(xbar[sd + j], 0.0, "{:?}: action {} = {} is clipped", task, j, x[sd + j]);
+        }
+        check_step(&env, &x, &mut rng)?;
+    }
+    Ok(())
 }

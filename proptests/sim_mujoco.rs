@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
 use rand::RngExt;
 use shac::sim::builder::{random_state, random_tree_with, RandomTree};
-use shac::sim::fluid::{add_fluid_forces, add_fluid_forces_vjp, Medium};
+use shac::sim::fluid::{add_fluid_forces, add_fluid_forces_vjp, drag_regimes, Medium};
 use shac::sim::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp, Kinematics, KinematicsBar};
 use shac::sim::tendon::{add_tendon_forces, add_tendon_forces_vjp, Site, Tendon, TendonForcesBar, TendonJoint, TendonPath};
 use shac_oracles::check::{dot_product_test, dot_product_test_random, smooth_direction, standard_normal_vec, DotOptions};
@@ -429,6 +429,15 @@ fn tendon_regimes(m: &Model, q: &[f64]) -> Vec<i8> {
     m.tendons.iter().zip(tendon_lengths(m, q)).flat_map(|(t, l)| tendon_regime(t, l)).collect()
 }
 
+/// The pieces of the fluid forces' drag laws at state `st` (`sim::fluid::drag_regimes`).
+fn fluid_regimes(m: &Model, st: &shac::sim::state::State<f64>) -> Vec<i8> {
+    let mut kin = Kinematics::new(m);
+    forward_kinematics(m, &st.q, &mut kin).unwrap();
+    let mut cvel = vec![Motion::zero(); m.links.len()];
+    body_velocities(m, &kin, &st.qd, &mut cvel).unwrap();
+    drag_regimes(m, &kin, &cvel)
+}
+
 /// The pieces of a tendon's force law at length `l`: which side of its dead band, and which
 /// limit it violates (each −1, 0 or 1).
 fn tendon_regime(t: &Tendon, l: f64) -> [i8; 2] {
@@ -589,37 +598,51 @@ proptest! {
     /// adjoint feeding the velocity and position stages'): the step's VJP against both oracles,
     /// on random trees in a random medium with random fixed tendons (some pulled by motors, so
     /// the controls' cotangents go through the tendons' moment arms), along directions that keep
-    /// every substep's tendon lengths on one side of their dead bands. FD noise scaled by κ(H)
-    /// as in `sim_step`.
+    /// every substep's tendon lengths on one side of their dead bands and every drag term on one
+    /// side of zero. FD noise scaled by κ(H) as in `sim_step`.
     #[test]
     fn control_step_with_fluid_and_tendons_passes_dot_product_test(s in seed()) {
-        use shac::sim::check::ControlStepFn;
-        use shac::sim::step::{Simulator, StepConfig, StepWorkspace};
-        let mut rng = seeded_rng(s);
-        let (model, mut x) = passive_model(&mut rng);
-        let config = StepConfig { dt: 2.0 / 960.0, substeps: 2, mass_matrix_every: 1, ground: false };
-        let f = ControlStepFn { sim: Simulator::new(&model, config).unwrap() };
-        x.extend(standard_normal_vec(&mut rng, model.actuators.len()));
-        let bands = |z: &[f64]| -> Option<Vec<i8>> {
-            let (st, u) = f.split(z);
-            let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).ok()?;
-            Some(tape.states.iter().flat_map(|st| tendon_regimes(&model, &st.q)).collect())
-        };
-        let (st, u) = f.split(&x);
-        let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).unwrap();
-        let kappa = tape.states.iter().map(|st| {
-            let mut d = shac::sim::dynamics::ForwardDynamics::<f64>::new(&model);
-            let zero = vec![0.0; model.nv];
-            shac::sim::dynamics::forward_dynamics(&model, &st.q, &zero, &zero, &[], shac::sim::dynamics::MassMatrixMode::Refresh, &mut d).unwrap();
-            let e = DMatrix::from_row_slice(model.nv, model.nv, &d.qm).symmetric_eigenvalues();
-            e.max() / e.min()
-        }).fold(1.0, f64::max);
-        let mut opts = DotOptions::default();
-        opts.fd.relative_noise *= kappa;
-        let Some(u_dir) = smooth_direction(&x, bands, &opts, &mut rng, 20) else { return Ok(()) };
-        let ybar = standard_normal_vec(&mut rng, model.nq + model.nv);
-        dot_product_test(&f, |x, yb| f.vjp(x, yb).unwrap(), &x, &u_dir, &ybar, &opts)?;
+        control_step_with_fluid_and_tendons_case(s)?;
     }
+}
+
+/// The case above that once failed: a stencil across a sign change of a link's velocity in the
+/// medium, where the |v|v drag law is only C¹ and the central difference lost its accuracy. The
+/// directions now keep every drag term on one side (`sim::fluid::drag_regimes`).
+#[test]
+fn control_step_dot_product_test_keeps_the_drag_laws_on_one_piece() {
+    control_step_with_fluid_and_tendons_case(491131).unwrap();
+}
+
+/// One case of `control_step_with_fluid_and_tendons_passes_dot_product_test`, from seed `s`.
+fn control_step_with_fluid_and_tendons_case(s: u64) -> Result<(), TestCaseError> {
+    use shac::sim::check::ControlStepFn;
+    use shac::sim::step::{Simulator, StepConfig, StepWorkspace};
+    let mut rng = seeded_rng(s);
+    let (model, mut x) = passive_model(&mut rng);
+    let config = StepConfig { dt: 2.0 / 960.0, substeps: 2, mass_matrix_every: 1, ground: false };
+    let f = ControlStepFn { sim: Simulator::new(&model, config).unwrap() };
+    x.extend(standard_normal_vec(&mut rng, model.actuators.len()));
+    let bands = |z: &[f64]| -> Option<Vec<i8>> {
+        let (st, u) = f.split(z);
+        let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).ok()?;
+        Some(tape.states.iter().flat_map(|st| [tendon_regimes(&model, &st.q), fluid_regimes(&model, st)].concat()).collect())
+    };
+    let (st, u) = f.split(&x);
+    let (_, tape) = f.sim.control_step_taped(&st, &u, &mut StepWorkspace::new(&model)).unwrap();
+    let kappa = tape.states.iter().map(|st| {
+        let mut d = shac::sim::dynamics::ForwardDynamics::<f64>::new(&model);
+        let zero = vec![0.0; model.nv];
+        shac::sim::dynamics::forward_dynamics(&model, &st.q, &zero, &zero, &[], shac::sim::dynamics::MassMatrixMode::Refresh, &mut d).unwrap();
+        let e = DMatrix::from_row_slice(model.nv, model.nv, &d.qm).symmetric_eigenvalues();
+        e.max() / e.min()
+    }).fold(1.0, f64::max);
+    let mut opts = DotOptions::default();
+    opts.fd.relative_noise *= kappa;
+    let Some(u_dir) = smooth_direction(&x, bands, &opts, &mut rng, 20) else { return Ok(()) };
+    let ybar = standard_normal_vec(&mut rng, model.nq + model.nv);
+    dot_product_test(&f, |x, yb| f.vjp(x, yb).unwrap(), &x, &u_dir, &ybar, &opts)?;
+    Ok(())
 }
 
 /// A singular mass matrix names the dof, its joint and its body (a model edited after loading:

@@ -88,13 +88,55 @@ fn v3<T: Real>(v: &Vector3<f64>) -> Vector3<T> {
     v.map(c)
 }
 
-/// The fluid wrench on one link (world frame, about the world origin) at pose X and twist V.
-fn link_wrench<T: Real>(link: &Link, bx: &InertiaBox, medium: &Medium, pose: &Transform<T>, twist: &Motion<T>) -> Force<T> {
+/// A link's motion as the drag laws see it (module docs), at pose X and twist V (world frame).
+struct LocalMotion<T: Real> {
+    /// The COM c (m, world frame).
+    com: Vector3<T>,
+    /// The principal axes R = R_X E (columns, world frame).
+    r: Matrix3<T>,
+    /// The angular velocity ω (rad/s, world frame).
+    w: Vector3<T>,
+    /// The COM's velocity minus the wind, v₀ + ω × c − wind (m/s, world frame).
+    vc: Vector3<T>,
+    /// Rᵀω: the angular velocity in the principal frame, which the torque law acts on.
+    lw: Vector3<T>,
+    /// Rᵀ(v₀ + ω × c − wind): the COM's velocity in the medium, principal frame (force law).
+    lv: Vector3<T>,
+}
+
+fn local_motion<T: Real>(link: &Link, bx: &InertiaBox, medium: &Medium, pose: &Transform<T>, twist: &Motion<T>) -> LocalMotion<T> {
     let com = pose.pos + pose.rot * v3::<T>(&link.inertia.com);
     let r = pose.rot * m3::<T>(&bx.axes);
     let w = twist.ang;
     let vc = twist.lin + w.cross(&com) - v3::<T>(&medium.wind);
     let (lw, lv) = (r.transpose() * w, r.transpose() * vc);
+    LocalMotion { com, r, w, vc, lw, lv }
+}
+
+/// The pieces on which the fluid force is a polynomial in (q, q̇): for every link with an
+/// inertia box, the signs (−1, 0 or 1) of the six principal-frame components of ω and of
+/// v₀ + ω × c − wind, where the |x|x drag terms change law. Across a sign change the force is
+/// only C¹, so a finite-difference oracle keeps its stencil inside one piece. Empty when the
+/// medium is inactive.
+pub fn drag_regimes(model: &Model, kin: &Kinematics<f64>, cvel: &[Motion<f64>]) -> Vec<i8> {
+    let medium = &model.medium;
+    if !medium.is_active() {
+        return Vec::new();
+    }
+    let sign = |x: f64| if x > 0.0 { 1 } else if x < 0.0 { -1 } else { 0 };
+    let mut out = Vec::new();
+    for (i, link) in model.links.iter().enumerate() {
+        if let Some(bx) = inertia_box(link) {
+            let m = local_motion(link, &bx, medium, &kin.pose[i], &cvel[i]);
+            out.extend(m.lw.iter().chain(m.lv.iter()).map(|&x| sign(x)));
+        }
+    }
+    out
+}
+
+/// The fluid wrench on one link (world frame, about the world origin) at pose X and twist V.
+fn link_wrench<T: Real>(link: &Link, bx: &InertiaBox, medium: &Medium, pose: &Transform<T>, twist: &Motion<T>) -> Force<T> {
+    let LocalMotion { com, r, lw, lv, .. } = local_motion(link, bx, medium, pose, twist);
     let (a, k, a2, k2) = coefficients(medium, &bx.sides);
     let lt = Vector3::from_fn(|j, _| -(c::<T>(a[j]) + c::<T>(k[j]) * lw[j].abs()) * lw[j]);
     let lf = Vector3::from_fn(|j, _| -(c::<T>(a2[j]) + c::<T>(k2[j]) * lv[j].abs()) * lv[j]);
@@ -166,11 +208,7 @@ fn link_wrench_vjp(
     twist_bar: &mut Motion<f64>,
 ) {
     let com_local = link.inertia.com;
-    let com = pose.pos + pose.rot * com_local;
-    let r = pose.rot * bx.axes;
-    let w = twist.ang;
-    let vc = twist.lin + w.cross(&com) - medium.wind;
-    let (lw, lv) = (r.transpose() * w, r.transpose() * vc);
+    let LocalMotion { com, r, w, vc, lw, lv } = local_motion(link, bx, medium, pose, twist);
     let (a, k, a2, k2) = coefficients(medium, &bx.sides);
     let lt = Vector3::from_fn(|j, _| -(a[j] + k[j] * lw[j].abs()) * lw[j]);
     let lf = Vector3::from_fn(|j, _| -(a2[j] + k2[j] * lv[j].abs()) * lv[j]);
