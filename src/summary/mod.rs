@@ -4,6 +4,11 @@
 //! and wall time per run; against a baseline algo of the same task: Welch's p on the means and
 //! Brown–Forsythe's p on the variances), a Markdown table and learning curves per task.
 //!
+//! A cell whose runs end at fewer training steps than the baseline's (the seed paper's AoBG runs
+//! stop at its "LIMIT") is tested against the baseline's runs read at the cell's budget, the
+//! smallest final `env_steps` of its runs ([`GroupSummary::baseline_at_env_steps`]; the table
+//! marks those p-values "(at N)").
+//!
 //! The final training reward is the last epoch's `episode_reward`, the mean return of the last
 //! 100 finished training episodes, as the SHAC reference reports it (Xu et al. 2022, §5). The
 //! deterministic evaluation is the run's `eval.json` (`shac eval RUN --json`), when present.
@@ -12,9 +17,8 @@
 //! measured the machine holds the pause in one epoch, which is not the run's cost.
 //!
 //! **At an equal budget** (`--at-env-steps N`, [`RunRecord::cut_at_env_steps`]): every run is
-//! read only up to its last epoch with at most N training steps, so variants that stop early (the
-//! seed paper's AoBG runs stop at its "LIMIT") are compared with the others' learning curves at
-//! the same number of training steps. A run cut short has no deterministic evaluation (its
+//! read only up to its last epoch with at most N training steps, so the whole table (means,
+//! evaluations, plots) stands at the same number of training steps. A run cut short has no deterministic evaluation (its
 //! `eval.json` is of the final policy).
 
 pub mod cli;
@@ -213,6 +217,10 @@ pub struct GroupSummary {
     pub sim_steps: Option<f64>,
     /// Mean wall seconds per run (pauses removed).
     pub wall_seconds: f64,
+    /// The training steps at which the baseline's runs were read for the two tests, when this
+    /// cell's runs end at fewer steps than the baseline's (`None`: every run at its own end).
+    /// A variant that stops early is compared with the baseline at the same budget.
+    pub baseline_at_env_steps: Option<u64>,
     /// Welch's two-sided p on the final rewards' means against the baseline algo.
     pub welch_p: Option<f64>,
     /// Brown–Forsythe's p on their variances against the baseline algo.
@@ -242,15 +250,24 @@ pub fn summarise(runs: &[RunRecord], baseline: &str) -> Summary {
         by.entry((r.env.clone(), algo_rank(&r.algo), r.algo.clone())).or_default().push(r);
     }
     let finals = |rs: &[&RunRecord]| -> Vec<f64> { rs.iter().filter_map(|r| r.rows.last().and_then(|l| l.episode_reward)).collect() };
+    let last = |r: &&RunRecord| r.rows.last().expect("filtered on a last row").clone();
     let mut groups = Vec::new();
     for ((task, _, algo), mut rs) in by.clone() {
         rs.sort_by_key(|r| r.seed);
         let x = finals(&rs);
-        let base = by.iter().find(|((t, _, a), _)| *t == task && a == baseline).map(|(_, b)| finals(b));
-        let vs = |f: fn(&[f64], &[f64]) -> Option<f64>| base.as_ref().filter(|_| algo != baseline).and_then(|b| f(&x, b));
+        let budget = rs.iter().map(|r| last(r).env_steps).min().expect("at least one run");
+        let base_runs = by.iter().find(|((t, _, a), _)| *t == task && a == baseline && algo != baseline).map(|(_, b)| b);
+        let cut_base = base_runs.filter(|b| b.iter().any(|r| last(r).env_steps > budget));
+        let base = match cut_base {
+            Some(b) => {
+                let cut: Vec<RunRecord> = b.iter().map(|r| (*r).clone().cut_at_env_steps(budget)).collect();
+                Some(finals(&cut.iter().collect::<Vec<_>>()))
+            }
+            None => base_runs.map(|b| finals(b)),
+        };
+        let vs = |f: fn(&[f64], &[f64]) -> Option<f64>| base.as_ref().and_then(|b| f(&x, b));
         let evals: Vec<f64> = rs.iter().filter_map(|r| r.eval).collect();
         let n = rs.len() as f64;
-        let last = |r: &&RunRecord| r.rows.last().expect("filtered on a last row").clone();
         let sims: Option<Vec<u64>> = rs.iter().map(|r| last(r).sim_steps).collect();
         groups.push(GroupSummary {
             n: rs.len(),
@@ -261,6 +278,7 @@ pub fn summarise(runs: &[RunRecord], baseline: &str) -> Summary {
             env_steps: rs.iter().map(|r| last(r).env_steps as f64).sum::<f64>() / n,
             sim_steps: sims.map(|s| s.iter().map(|&v| v as f64).sum::<f64>() / n),
             wall_seconds: rs.iter().map(|r| wall_without_pauses(&r.rows)).sum::<f64>() / n,
+            baseline_at_env_steps: cut_base.map(|_| budget),
             welch_p: vs(welch_p),
             brown_forsythe_p: vs(brown_forsythe_p),
             final_rewards: x,
@@ -287,8 +305,12 @@ fn wall(seconds: f64) -> String {
     if seconds >= 60.0 { format!("{:.1} min", seconds / 60.0) } else { format!("{seconds:.1} s") }
 }
 
-fn p_cell(p: Option<f64>) -> String {
-    p.map_or("–".into(), |p| if p < 1e-3 { format!("{p:.1e}") } else { format!("{p:.3}") })
+fn p_cell(p: Option<f64>, baseline_at: Option<u64>) -> String {
+    let p = p.map_or("–".into(), |p| if p < 1e-3 { format!("{p:.1e}") } else { format!("{p:.3}") });
+    match baseline_at {
+        Some(n) => format!("{p} (at {})", steps(n as f64)),
+        None => p,
+    }
 }
 
 impl Summary {
@@ -315,8 +337,8 @@ impl Summary {
                 steps(g.env_steps),
                 g.sim_steps.map_or("–".into(), steps),
                 wall(g.wall_seconds),
-                p_cell(g.welch_p),
-                p_cell(g.brown_forsythe_p),
+                p_cell(g.welch_p, g.baseline_at_env_steps),
+                p_cell(g.brown_forsythe_p, g.baseline_at_env_steps),
             );
         }
         s
@@ -437,6 +459,36 @@ mod tests {
         assert_eq!(pngs.len(), 3);
         assert!(pngs.iter().all(|p| std::fs::read(p).unwrap()[1..4] == *b"PNG"));
         std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    /// A variant that stops early is tested against the baseline read at its own budget: the
+    /// baseline's rewards at that epoch, not at the baseline's end, and the table says so.
+    #[test]
+    fn early_stoppers_are_compared_at_their_budget() {
+        let run = |algo: &str, seed: u64, rewards: &[f64]| RunRecord {
+            dir: format!("{algo}{seed}").into(),
+            env: "ant".into(),
+            algo: algo.into(),
+            seed,
+            rows: rewards
+                .iter()
+                .enumerate()
+                .map(|(e, &r)| CurveRow { epoch: e, env_steps: 100 * (e as u64 + 1), sim_steps: None, wall_seconds: 1.0, episode_reward: Some(r) })
+                .collect(),
+            eval: None,
+        };
+        let at_300 = [10.0, 12.0, 15.0];
+        let early = [1.0, 2.0, 4.0];
+        let mut runs: Vec<RunRecord> = (0..3).map(|s| run("shac", s, &[0.0, 0.0, at_300[s as usize], 99.0, 100.0 + s as f64])).collect();
+        runs.extend((0..3).map(|s| run("aobg-theo", s, &[0.0, 0.0, early[s as usize]])));
+        let summary = summarise(&runs, "shac");
+        let g = summary.groups.iter().find(|g| g.algo == "aobg-theo").unwrap();
+        assert_eq!(g.baseline_at_env_steps, Some(300));
+        assert_eq!(g.welch_p, welch_p(&early, &at_300));
+        assert_eq!(g.brown_forsythe_p, brown_forsythe_p(&early, &at_300));
+        assert!(summary.markdown().contains(&format!("| {} (at 300) |", p_cell(g.welch_p, None))), "{}", summary.markdown());
+        let base = summary.groups.iter().find(|g| g.algo == "shac").unwrap();
+        assert_eq!((base.baseline_at_env_steps, base.final_rewards.clone()), (None, vec![100.0, 101.0, 102.0]));
     }
 
     /// Cutting at a budget keeps the epochs up to it, and drops the final policy's evaluation
