@@ -8,7 +8,10 @@
 #   4. checks the four run folders (finished checkpoint, metrics, eval.json), summarises them,
 #      then submits the same array again: every task resumes a finished run, and the metrics
 #      must stay byte-identical (what makes `#SBATCH --requeue` safe);
-#   5. stops the daemons it started.
+#   5. collects the runs' evidence (scripts/collect-evidence.sh), drops one run's, and emits the
+#      sweep again into a new folder with `--collected`, as on a machine where the run folders
+#      are gone: a 1-task array that re-runs only that run, bit for bit the same;
+#   6. stops the daemons it started.
 # Usage: scripts/slurm-local.sh [WORK_DIR]   (default /tmp/shac-slurm); SHAC=path/to/shac to
 # skip `cargo build --release`. Exit status 0 iff every check passed.
 set -euo pipefail
@@ -123,4 +126,18 @@ sbatch --wait "$work/sweep/sweep.sbatch"
 sha_after="$(cat "$work"/sweep/*/metrics.csv | sha256sum)"
 [ "$sha_before" = "$sha_after" ] || { echo "a resubmitted finished run changed its metrics" >&2; exit 1; }
 echo "ok  resubmission left every run's metrics unchanged"
+
+say "5. on a machine without the run folders: only what the collected results lack runs"
+SHAC="$SHAC" scripts/collect-evidence.sh "$work/sweep" "$work/results"
+rm -r "$work/results/cartpole_shac-td_s1"
+"$SHAC" sweep "$work/spec.toml" --out "$work/sweep2" --collected "$work/results" --emit slurm \
+    --time 00:10:00 --cpus-per-task 1 --partition local
+grep -q -- "--array=0-0" "$work/sweep2/sweep.sbatch" || { echo "expected a 1-task array" >&2; exit 1; }
+sbatch --wait "$work/sweep2/sweep.sbatch"
+left=$(cd "$work/sweep2" && ls -d cartpole_* | tr '\n' ' ')
+[ "$left" = "cartpole_shac-td_s1 " ] || { echo "ran: $left; expected only cartpole_shac-td_s1" >&2; exit 1; }
+cmp <(cut -d, -f1-3,5- "$work/sweep/cartpole_shac-td_s1/metrics.csv") \
+    <(cut -d, -f1-3,5- "$work/sweep2/cartpole_shac-td_s1/metrics.csv") \
+  || { echo "the re-run differs from the first run (wall time aside)" >&2; exit 1; }
+echo "ok  only the uncollected run ran again, bit for bit the same (wall time aside)"
 say "PASSED: a local Slurm ran the 4-task array to completion"

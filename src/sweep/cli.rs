@@ -45,6 +45,11 @@ pub struct SweepArgs {
     /// The shac binary the runs call (default: this one).
     #[arg(long)]
     pub shac: Option<PathBuf>,
+    /// A results folder of collected evidence (`scripts/collect-evidence.sh`): runs whose
+    /// RESULTS/<run>/ holds their config, every epoch's metrics and their eval are left out, so
+    /// a sweep restarted where the run folders are gone redoes only what RESULTS lacks.
+    #[arg(long, value_name = "RESULTS")]
+    pub collected: Option<PathBuf>,
 }
 
 /// Runs `shac sweep`.
@@ -59,6 +64,22 @@ pub fn main(args: SweepArgs) -> Result<(), Box<dyn std::error::Error>> {
         Some(p) => p,
         None => std::env::current_exe()?,
     };
+    let mut runs = spec.runs();
+    if let Some(results) = &args.collected {
+        let mut left = Vec::new();
+        for run in runs {
+            if super::is_collected(&run, results, spec.eval_episodes.is_some())? {
+                println!("skipped  {} (collected in {})", run.name, results.display());
+            } else {
+                left.push(run);
+            }
+        }
+        runs = left;
+    }
+    if runs.is_empty() {
+        println!("nothing to run: every run of {} is collected", args.spec.display());
+        return Ok(());
+    }
     // The spec beside its runs, for the record.
     std::fs::copy(&args.spec, out.join("sweep.toml")).map_err(|e| format!("{}: {e}", out.join("sweep.toml").display()))?;
     match args.emit {
@@ -71,13 +92,13 @@ pub fn main(args: SweepArgs) -> Result<(), Box<dyn std::error::Error>> {
                 shac: shac.display().to_string(),
             };
             let path = out.join("sweep.sbatch");
-            std::fs::write(&path, sbatch_script(&spec, &out, &opts)).map_err(|e| format!("{}: {e}", path.display()))?;
-            println!("wrote {} ({} array tasks); submit with: sbatch {}", path.display(), spec.runs().len(), path.display());
+            std::fs::write(&path, sbatch_script(&spec, &runs, &out, &opts)).map_err(|e| format!("{}: {e}", path.display()))?;
+            println!("wrote {} ({} array tasks); submit with: sbatch {}", path.display(), runs.len(), path.display());
             Ok(())
         }
         None => {
             let opts = LocalOptions { jobs: args.jobs, threads_per_run: args.threads_per_run, shac };
-            let results = run_local(&spec, &out, &opts)?;
+            let results = run_local(&spec, &runs, &out, &opts)?;
             let mut failed = 0;
             for (name, outcome) in &results {
                 match outcome {

@@ -30,11 +30,11 @@ pub struct LocalOptions {
     pub shac: PathBuf,
 }
 
-/// Runs every run of `spec` under `out` that is not finished, `opts.jobs` at a time; each run's
-/// output goes to `out/<run>/train.log`. Returns each run's name and outcome, in spec order.
-pub fn run_local(spec: &SweepSpec, out: &Path, opts: &LocalOptions) -> Result<Vec<(String, Outcome)>, String> {
+/// Runs every one of `runs` (of `spec`) under `out` that is not finished, `opts.jobs` at a time;
+/// each run's output goes to `out/<run>/train.log`. Returns each run's name and outcome, in
+/// order.
+pub fn run_local(spec: &SweepSpec, runs: &[RunSpec], out: &Path, opts: &LocalOptions) -> Result<Vec<(String, Outcome)>, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let runs = spec.runs();
     let queue = Mutex::new(runs.iter().enumerate().collect::<VecDeque<_>>());
     let results = Mutex::new(vec![Outcome::Skipped; runs.len()]);
     std::thread::scope(|scope| {
@@ -47,7 +47,7 @@ pub fn run_local(spec: &SweepSpec, out: &Path, opts: &LocalOptions) -> Result<Ve
         }
     });
     let results = results.into_inner().expect("no worker panics");
-    Ok(runs.into_iter().map(|r| r.name).zip(results).collect())
+    Ok(runs.iter().map(|r| r.name.clone()).zip(results).collect())
 }
 
 /// Brings one run to its end: train or resume unless finished, then evaluate if asked.

@@ -6,7 +6,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use super::spec::{resume_args, SweepSpec};
+use super::spec::{resume_args, RunSpec, SweepSpec};
 use super::EVAL_FILE;
 use crate::train::checkpoint::FILE_NAME as CHECKPOINT;
 
@@ -37,10 +37,9 @@ fn command_line(shac: &str, args: &[String]) -> String {
     std::iter::once(shac.to_string()).chain(args.iter().cloned()).map(|a| shell_quote(&a)).collect::<Vec<_>>().join(" ")
 }
 
-/// The text of `sweep.sbatch` for the runs of `spec` under `out` (an absolute path, so that the
-/// script works from any directory).
-pub fn sbatch_script(spec: &SweepSpec, out: &Path, opts: &SlurmOptions) -> String {
-    let runs = spec.runs();
+/// The text of `sweep.sbatch` for `runs` (of `spec`, at least one) under `out` (an absolute
+/// path, so that the script works from any directory).
+pub fn sbatch_script(spec: &SweepSpec, runs: &[RunSpec], out: &Path, opts: &SlurmOptions) -> String {
     let out_s = out.display().to_string();
     let mut s = String::new();
     let _ = writeln!(s, "#!/bin/bash");
@@ -101,7 +100,7 @@ mod tests {
     fn script_has_one_task_per_run() {
         let spec = SweepSpec::parse("tasks = [\"cartpole\"]\nalgos = [\"shac\", \"shac-td\"]\nseeds = [0, 1]\nepochs = 3\neval_episodes = 2\n", Path::new("s")).unwrap();
         let opts = SlurmOptions { time: "00:10:00".into(), cpus_per_task: 2, partition: Some("debug".into()), max_parallel: Some(2), shac: "/opt/shac".into() };
-        let text = sbatch_script(&spec, Path::new("/data/sw"), &opts);
+        let text = sbatch_script(&spec, &spec.runs(), Path::new("/data/sw"), &opts);
         for line in ["#SBATCH --array=0-3%2", "#SBATCH --time=00:10:00", "#SBATCH --cpus-per-task=2", "#SBATCH --partition=debug", "#SBATCH --requeue"] {
             assert!(text.contains(line), "missing {line}:\n{text}");
         }

@@ -298,7 +298,26 @@ fn override_value(raw: &str) -> toml::Value {
     }
 }
 
+/// The settings that leave a run's results bit for bit unchanged: the audits' cadence and size
+/// (audits never draw from the training streams: `proptests/audit.rs`,
+/// `audits_do_not_change_training`) and the checkpoints' cadence (a resumed run equals an
+/// uninterrupted one: `proptests/runs.rs`).
+pub const BOOKKEEPING_KEYS: [&str; 5] = ["audit_every", "audit_envs", "audit_directions", "save_interval", "checkpoint_minutes"];
+
 impl TrainConfig {
+    /// The first key (alphabetically) in which `self` and `other` differ, leaving out the
+    /// [`BOOKKEEPING_KEYS`]; `None` when the two train the same run.
+    pub fn first_difference_in_results(&self, other: &TrainConfig) -> Option<String> {
+        let table = |c: &TrainConfig| match toml::Value::try_from(c) {
+            Ok(toml::Value::Table(t)) => t,
+            other => panic!("a config serialises to a TOML table, not {other:?}"),
+        };
+        let (a, b) = (table(self), table(other));
+        let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+        keys.sort();
+        keys.into_iter().find(|k| !BOOKKEEPING_KEYS.contains(&k.as_str()) && a.get(*k) != b.get(*k)).cloned()
+    }
+
     /// Reads the TOML file at `path`, applies `overrides` (`key=value` strings, in order) and
     /// validates the result.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
