@@ -431,8 +431,7 @@ fn tendon_regimes(m: &Model, q: &[f64]) -> Vec<i8> {
 
 /// The pieces of the fluid forces' drag laws at state `st` (`sim::fluid::drag_regimes`).
 fn fluid_regimes(m: &Model, st: &shac::sim::state::State<f64>) -> Vec<i8> {
-    let mut kin = Kinematics::new(m);
-    forward_kinematics(m, &st.q, &mut kin).unwrap();
+    let kin = kinematics_at(m, &st.q);
     let mut cvel = vec![Motion::zero(); m.links.len()];
     body_velocities(m, &kin, &st.qd, &mut cvel).unwrap();
     drag_regimes(m, &kin, &cvel)
