@@ -104,11 +104,10 @@ fn bench_model(c: &mut Criterion, label: &str, m: &Model) {
     let kin = &st.kinematics;
     let h = st.qm.clone();
     let mut l = h.clone();
-    let mut work = vec![0; m.nv];
     c.bench_function(&format!("sim stage: tree Cholesky LᵀL [{name}]"), |b| {
         b.iter(|| {
             l.copy_from_slice(black_box(&h));
-            ltl_factor_in_place(&mut l, m.nv, &kin.dof_parent, &mut work).unwrap()
+            ltl_factor_in_place(&mut l, &kin.dof_tree).unwrap()
         })
     });
     c.bench_function(&format!("sim stage: dense Cholesky LLᵀ [{name}]"), |b| {

@@ -5,7 +5,7 @@ use nalgebra::{DMatrix, RealField};
 use proptest::prelude::*;
 use rand::Rng;
 use shac::linalg::cholesky::{
-    factor_in_place, factor_vjp, factor_vjp_scratch_len, ltl_factor_in_place, ltl_solve_in_place, ltl_solve_vjp,
+    factor_in_place, factor_vjp, factor_vjp_scratch_len, ltl_factor_in_place, ltl_solve_in_place, ltl_solve_vjp, TreeSparsity,
     solve_in_place, solve_vjp, solve_vjp_factor, CholeskyError,
 };
 use shac_oracles::check::{dot_product_test_random, standard_normal_vec, DotOptions};
@@ -153,8 +153,13 @@ fn random_tree_spd(rng: &mut impl Rng, n: usize) -> (Vec<Option<usize>>, Vec<f64
     (parent, l, a)
 }
 
+/// The tree 0 ← 1 (two indices, 1's parent 0).
+fn tree_of_two() -> TreeSparsity {
+    TreeSparsity::new(&[None, Some(0)]).unwrap()
+}
+
 /// (A lower, b) ↦ A⁻¹b through the tree factorisation LᵀL.
-struct SolveTree(Vec<Option<usize>>);
+struct SolveTree(TreeSparsity);
 impl GenericFunction for SolveTree {
     fn input_dim(&self) -> usize {
         tri(self.0.len()) + self.0.len()
@@ -165,21 +170,21 @@ impl GenericFunction for SolveTree {
     fn eval<T: RealField + Copy>(&self, x: &[T]) -> Vec<T> {
         let n = self.0.len();
         let mut a = unpack_lower(x, n);
-        ltl_factor_in_place(&mut a, n, &self.0, &mut vec![0; n]).expect("SPD input");
+        ltl_factor_in_place(&mut a, &self.0).expect("SPD input");
         let mut b = x[tri(n)..].to_vec();
-        ltl_solve_in_place(&a, n, &self.0, &mut b).unwrap();
+        ltl_solve_in_place(&a, &self.0, &mut b).unwrap();
         b
     }
 }
 
-fn solve_tree_adjoint(parent: &[Option<usize>], x: &[f64], yb: &[f64]) -> Vec<f64> {
-    let n = parent.len();
+fn solve_tree_adjoint(tree: &TreeSparsity, x: &[f64], yb: &[f64]) -> Vec<f64> {
+    let n = tree.len();
     let mut l = unpack_lower(x, n);
-    ltl_factor_in_place(&mut l, n, parent, &mut vec![0; n]).unwrap();
+    ltl_factor_in_place(&mut l, tree).unwrap();
     let mut sol = x[tri(n)..].to_vec();
-    ltl_solve_in_place(&l, n, parent, &mut sol).unwrap();
+    ltl_solve_in_place(&l, tree, &mut sol).unwrap();
     let (mut bb, mut ab) = (vec![0.0; n], vec![0.0; n * n]);
-    ltl_solve_vjp(&l, n, parent, &sol, yb, &mut bb, &mut ab).unwrap();
+    ltl_solve_vjp(&l, tree, &sol, yb, &mut bb, &mut ab).unwrap();
     let mut out = pack_lower(&ab, n);
     out.extend(bb);
     out
@@ -257,25 +262,31 @@ proptest! {
     }
 
     /// The tree factorisation recovers the structured L exactly (it is unique), its solve agrees
-    /// with the dense one, and its adjoint passes the dot-product test against both oracles.
+    /// with the dense one, its adjoint passes the dot-product test against both oracles, and the
+    /// tree's packed ancestor lists are the parent chains.
     /// Tolerances: O(n·d) rounding on O(1) numbers with cond(A) ≤ ~10², 1e-12 and 1e-11 relative.
     #[test]
     fn tree_factorisation(s in seed(), n in 1usize..=16) {
         let mut rng = seeded_rng(s);
         let (parent, l_true, a) = random_tree_spd(&mut rng, n);
+        let tree = TreeSparsity::new(&parent).unwrap();
         let mut l = a.clone();
-        ltl_factor_in_place(&mut l, n, &parent, &mut vec![0; n]).unwrap();
+        ltl_factor_in_place(&mut l, &tree).unwrap();
         for k in 0..n {
             prop_assert!((l[k * n + k] - l_true[k * n + k]).abs() <= 1e-12 * n as f64);
+            let mut chain = Vec::new();
             let mut i = parent[k];
             while let Some(ii) = i {
                 prop_assert!((l[k * n + ii] - l_true[k * n + ii]).abs() <= 1e-12 * n as f64);
+                chain.push(ii);
                 i = parent[ii];
             }
+            // The packed ancestor list is the parent chain, nearest first.
+            prop_assert_eq!(tree.ancestors(k), &chain[..]);
         }
         let b = standard_normal_vec(&mut rng, n);
         let (mut x_tree, mut x_dense) = (b.clone(), b.clone());
-        ltl_solve_in_place(&l, n, &parent, &mut x_tree).unwrap();
+        ltl_solve_in_place(&l, &tree, &mut x_tree).unwrap();
         let mut ld = a.clone();
         factor_in_place(&mut ld, n).unwrap();
         solve_in_place(&ld, n, &mut x_dense).unwrap();
@@ -285,11 +296,9 @@ proptest! {
         }
         let mut x = pack_lower(&a, n);
         x.extend(b);
-        let f = SolveTree(parent.clone());
-        dot_product_test_random(&f, |x: &[f64], yb: &[f64]| solve_tree_adjoint(&parent, x, yb), &x, &mut rng, &DotOptions::default())?;
-        prop_assert_eq!(
-            ltl_factor_in_place(&mut [1.0; 4], 2, &[None, Some(1)], &mut [0; 2]),
-            Err(CholeskyError::BadParent { index: 1, parent: 1 })
-        );
+        let f = SolveTree(tree.clone());
+        dot_product_test_random(&f, |x: &[f64], yb: &[f64]| solve_tree_adjoint(&tree, x, yb), &x, &mut rng, &DotOptions::default())?;
+        prop_assert_eq!(TreeSparsity::new(&[None, Some(1)]), Err(CholeskyError::BadParent { index: 1, parent: 1 }));
+        prop_assert_eq!(ltl_factor_in_place(&mut [1.0; 5], &tree_of_two()), Err(CholeskyError::DimensionMismatch { expected: 4, found: 5 }));
     }
 }

@@ -42,6 +42,12 @@ pub struct ContactRegime {
     pub friction_capped: bool,
 }
 
+/// Whether a point at height `z` (m) with offset `offset` (m) is in contact: d = δ − z > 0.
+#[inline(always)]
+pub fn in_contact(z: f64, offset: f64) -> bool {
+    offset - z > 0.0
+}
+
 /// The regime of the contact law at world position `p` (m), velocity `v` (m/s), offset `offset`.
 pub fn contact_regime(
     params: &ContactParams,
@@ -53,7 +59,7 @@ pub fn contact_regime(
     let vt2 = v.x * v.x + v.y * v.y;
     let cap = params.mu * params.ke * d;
     ContactRegime {
-        in_contact: d > 0.0,
+        in_contact: in_contact(p.z, offset),
         approaching: v.z < 0.0,
         friction_capped: params.kf * params.kf * vt2 > cap * cap,
     }
@@ -228,12 +234,16 @@ pub fn point_velocity_vjp(twist: &Motion<f64>, p: &Vector3<f64>, v_bar: &Vector3
 /// The contact stage: adds the ground's wrench at every contact point of `model` into
 /// `data.cfrc_ext` (per link, world frame about the world origin; N·m, N). For a point c on
 /// link i, p = X_i·c, the application point p_c = p − n·offset moves with
-/// v = [`point_velocity`](v_i, p_c), and f_ext,i += [`ground_contact_wrench`](p, v). Needs the
-/// position and velocity stages.
+/// v = [`point_velocity`](v_i, p_c), and f_ext,i += [`ground_contact_wrench`](p, v). Points out
+/// of contact ([`in_contact`]) add nothing and are skipped. Needs the position and velocity
+/// stages.
 pub fn contact_wrenches<T: Real>(model: &Model, data: &mut ForwardDynamics<T>) {
     let (pose, twist) = (&data.kinematics.pose, &data.cvel);
     for cp in &model.contacts {
         let p = pose[cp.link].transform_point(&cp.local.map(c));
+        if !in_contact(re(p.z), cp.offset) {
+            continue; // no force, and so no wrench (exactly zero)
+        }
         let v = point_velocity(&twist[cp.link], &contact_application_point(&p, cp.offset));
         let (ang, lin) = ground_contact_wrench(&model.contact, &p, &v, cp.offset);
         data.cfrc_ext[cp.link] += Force::new(ang, lin);
@@ -241,12 +251,16 @@ pub fn contact_wrenches<T: Real>(model: &Model, data: &mut ForwardDynamics<T>) {
 }
 
 /// Adjoint of [`contact_wrenches`]: given f̄_ext in `bar.cfrc_ext`, adds X̄_i into
-/// `bar.kinematics.pose` and v̄_i into `bar.cvel`.
+/// `bar.kinematics.pose` and v̄_i into `bar.cvel`, skipping the points out of contact (their
+/// force is zero on a neighbourhood, so every partial derivative is zero).
 pub fn contact_wrenches_vjp(model: &Model, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
     let (pose, twist) = (&data.kinematics.pose, &data.cvel);
     for cp in &model.contacts {
         let x = &pose[cp.link];
         let p = x.transform_point(&cp.local);
+        if !in_contact(p.z, cp.offset) {
+            continue; // the force and all its partial derivatives are zero here
+        }
         let pc = contact_application_point(&p, cp.offset);
         let v = point_velocity(&twist[cp.link], &pc);
         let fb = &bar.cfrc_ext[cp.link];

@@ -33,6 +33,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::model::{Joint, JointType, Link, Model};
 use super::state::{check_len, StateError};
+use crate::linalg::cholesky::TreeSparsity;
 use crate::scalar::{c, Real};
 use crate::spatial::{skew, Force, Motion, SpatialInertia, Transform};
 
@@ -52,8 +53,12 @@ pub struct Kinematics<T: Real> {
     pub x_pj: Vec<Transform<T>>,
     /// Model constant: each link's inertia about its origin in its frame.
     pub local_inertia: Vec<SpatialInertia<T>>,
-    /// Model constant: [`Model::dof_parents`].
-    pub dof_parent: Vec<Option<usize>>,
+    /// Model constant: whether a link has no mass and no rotational inertia (the intermediate
+    /// links of a body with several joints, `sim::model`). Its world inertia is exactly zero,
+    /// so the stages skip every term that multiplies it.
+    pub massless: Vec<bool>,
+    /// Model constant: the dof tree of [`Model::dof_parents`], the sparsity of H.
+    pub dof_tree: TreeSparsity,
 }
 
 impl<T: Real> Kinematics<T> {
@@ -68,7 +73,8 @@ impl<T: Real> Kinematics<T> {
             inertia: vec![SpatialInertia::zero(); n],
             x_pj: model.links.iter().map(|l| transform_from_isometry(&l.x_pj)).collect(),
             local_inertia: model.links.iter().map(link_inertia_local).collect(),
-            dof_parent: model.dof_parents(),
+            massless: model.links.iter().map(|l| l.inertia.mass == 0.0 && l.inertia.inertia == Matrix3::zeros()).collect(),
+            dof_tree: TreeSparsity::new(&model.dof_parents()).expect("Model::dof_parents puts every parent before its child"),
         }
     }
 }
@@ -143,13 +149,29 @@ pub fn unit_quat_to_rotation_vjp(q: &[f64], rb: &Matrix3<f64>, q_bar: &mut [f64]
 /// X_J(q), the joint transform (the child's link frame in its joint frame); `q` is the joint's
 /// own slice of q (length `kind.nq()`). Revolute: Rodrigues, Rot(a, θ) = 1 + sin θ \[a\]× +
 /// (1 − cos θ)\[a\]×² (Featherstone eq. 2.19 for the pose).
+#[inline(always)]
 pub fn joint_transform<T: Real>(joint: &Joint, q: &[T]) -> Transform<T> {
+    joint_transform_at(joint, q, joint_sin_cos(joint, q))
+}
+
+/// (sin θ, cos θ) of a revolute joint's angle θ = q\[0\], else (0, 1): evaluated once per link
+/// and shared by [`joint_transform_at`] and [`joint_transform_vjp`].
+#[inline(always)]
+fn joint_sin_cos<T: Real>(joint: &Joint, q: &[T]) -> (T, T) {
+    match joint.kind {
+        JointType::Revolute => (q[0].sin(), q[0].cos()),
+        _ => (T::zero(), T::one()),
+    }
+}
+
+/// [`joint_transform`] given the joint's [`joint_sin_cos`].
+#[inline(always)]
+fn joint_transform_at<T: Real>(joint: &Joint, q: &[T], (s, co): (T, T)) -> Transform<T> {
     match joint.kind {
         JointType::Free => Transform::new(unit_quat_to_rotation(&q[3..7]), Vector3::new(q[0], q[1], q[2])),
         JointType::Ball => Transform::new(unit_quat_to_rotation(&q[0..4]), Vector3::zeros()),
         JointType::Revolute => {
             let k = skew(&vec3::<T>(&joint.axis));
-            let (s, co) = (q[0].sin(), q[0].cos());
             Transform::new(Matrix3::identity() + k * s + k * k * (T::one() - co), Vector3::zeros())
         }
         JointType::Prismatic => Transform::new(Matrix3::identity(), vec3::<T>(&joint.axis) * q[0]),
@@ -157,9 +179,11 @@ pub fn joint_transform<T: Real>(joint: &Joint, q: &[T]) -> Transform<T> {
     }
 }
 
-/// Adjoint of [`joint_transform`]: adds ∂⟨X̄, X_J(q)⟩/∂q to `q_bar` (the joint's slice).
-/// Revolute: θ̄ = ⟨R̄, cos θ \[a\]× + sin θ \[a\]×²⟩; prismatic: d̄ = a·p̄.
-pub fn joint_transform_vjp(joint: &Joint, q: &[f64], xb: &Transform<f64>, q_bar: &mut [f64]) {
+/// Adjoint of [`joint_transform`]: adds ∂⟨X̄, X_J(q)⟩/∂q to `q_bar` (the joint's slice), given
+/// the joint's [`joint_sin_cos`] `(s, co)`. Revolute: θ̄ = ⟨R̄, cos θ \[a\]× + sin θ \[a\]×²⟩;
+/// prismatic: d̄ = a·p̄.
+#[inline(always)]
+fn joint_transform_vjp(joint: &Joint, q: &[f64], (s, co): (f64, f64), xb: &Transform<f64>, q_bar: &mut [f64]) {
     match joint.kind {
         JointType::Free => {
             q_bar[0] += xb.pos.x;
@@ -170,7 +194,7 @@ pub fn joint_transform_vjp(joint: &Joint, q: &[f64], xb: &Transform<f64>, q_bar:
         JointType::Ball => unit_quat_to_rotation_vjp(&q[0..4], &xb.rot, &mut q_bar[0..4]),
         JointType::Revolute => {
             let k = skew(&joint.axis);
-            let d = k * q[0].cos() + k * k * q[0].sin();
+            let d = k * co + k * k * s;
             q_bar[0] += xb.rot.component_mul(&d).sum();
         }
         JointType::Prismatic => q_bar[0] += joint.axis.dot(&xb.pos),
@@ -206,7 +230,7 @@ pub fn forward_kinematics<T: Real>(model: &Model, q: &[T], kin: &mut Kinematics<
         for k in 0..j.kind.nv() {
             kin.subspace[j.v_start + k] = anchor.apply_motion(&joint_subspace_local(j, k));
         }
-        kin.inertia[i] = pose.apply_inertia(&kin.local_inertia[i]);
+        kin.inertia[i] = if kin.massless[i] { SpatialInertia::zero() } else { pose.apply_inertia(&kin.local_inertia[i]) };
         kin.anchor[i] = anchor;
         kin.pose[i] = pose;
     }
@@ -257,16 +281,19 @@ pub fn forward_kinematics_vjp(
     for (i, link) in model.links.iter().enumerate().rev() {
         let j = &link.joint;
         let (anchor, pose) = (&kin.anchor[i], &kin.pose[i]);
-        let (inertia_x_bar, _) = pose.apply_inertia_vjp(&kin.local_inertia[i], &bar.inertia[i]);
         let mut pose_bar = bar.pose[i];
-        pose_bar.accumulate(&inertia_x_bar);
+        if !kin.massless[i] {
+            let (inertia_x_bar, _) = pose.apply_inertia_vjp(&kin.local_inertia[i], &bar.inertia[i]);
+            pose_bar.accumulate(&inertia_x_bar);
+        }
         let qj = &q[j.q_start..j.q_start + j.kind.nq()];
-        let (mut anchor_bar, joint_bar) = anchor.compose_vjp(&joint_transform(j, qj), &pose_bar);
+        let sin_cos = joint_sin_cos(j, qj);
+        let (mut anchor_bar, joint_bar) = anchor.compose_vjp(&joint_transform_at(j, qj, sin_cos), &pose_bar);
         for k in 0..j.kind.nv() {
             let (xb, _) = anchor.apply_motion_vjp(&joint_subspace_local(j, k), &bar.subspace[j.v_start + k]);
             anchor_bar.accumulate(&xb);
         }
-        joint_transform_vjp(j, qj, &joint_bar, &mut q_bar[j.q_start..j.q_start + j.kind.nq()]);
+        joint_transform_vjp(j, qj, sin_cos, &joint_bar, &mut q_bar[j.q_start..j.q_start + j.kind.nq()]);
         if let Some(p) = link.parent {
             let (parent_bar, _) = kin.pose[p].compose_vjp(&kin.x_pj[i], &anchor_bar);
             bar.pose[p].accumulate(&parent_bar);

@@ -136,7 +136,9 @@ impl Transform<f64> {
     /// returns (X̄, Ī). With g = R h, S = Ī'_I + Ī'_Iᵀ and t = tr Ī'_I:
     /// ḡ = h̄' − S p + 2t p,  p̄ = −S g + 2t g + m(2t p − S p) + m h̄',
     /// m̄ = m̄' + p·h̄' − (pᵀĪ'_I p − |p|² t),  R̄ = Ī'_I R Iᵀ + Ī'_Iᵀ R I + ḡ hᵀ,
-    /// Ī_I = Rᵀ Ī'_I R,  h̄ = Rᵀ ḡ.
+    /// Ī_I = Rᵀ Ī'_I R,  h̄ = Rᵀ ḡ. Inlined, so that a caller that drops Ī (forward
+    /// kinematics, whose local inertias are constants) does not compute it.
+    #[inline(always)]
     pub fn apply_inertia_vjp(&self, i: &SpatialInertia<f64>, yb: &SpatialInertia<f64>) -> (Transform<f64>, SpatialInertia<f64>) {
         let (r, p, m) = (&self.rot, &self.pos, i.mass);
         let g = r * i.h;

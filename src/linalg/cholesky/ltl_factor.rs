@@ -1,11 +1,11 @@
 //! H = LᵀL for a matrix with branch-induced sparsity, in place, without fill-in.
 
-use super::{check_square, CholeskyError};
+use super::{check_square, CholeskyError, TreeSparsity};
 use crate::scalar::{re, Real};
 
 /// Overwrites the lower triangle of the row-major n×n matrix `a` with L such that A = LᵀL,
 /// for a matrix with **branch-induced sparsity** (Featherstone 2008, §6.5, Table 6.3): with
-/// `parent[k]` = λ(k) < k the parent of index k in a tree (None for a root), A_kl may be nonzero
+/// λ(k) < k the parent of index k in `tree` (None for a root), A_kl may be nonzero
 /// only if one of k, l is an ancestor-or-self of the other. Working from the last row up,
 ///
 /// L_kk = √A_kk,  L_ki = A_ki · (1/L_kk) (i ∈ ancestors of k),  A_ij −= L_ki L_kj (i, j ancestors, j ≤ i),
@@ -13,19 +13,10 @@ use crate::scalar::{re, Real};
 /// touches only the structural entries and creates no fill-in: O(n·d²) for depth d instead of
 /// O(n³/3). The joint-space mass matrix of a kinematic tree has this structure with λ the dof
 /// parent array. Fails with [`CholeskyError::NonPositivePivot`] at the first non-positive pivot
-/// (on the real part, so f64 and dual numbers branch alike). `work` holds
-/// [`ltl_factor_work_len`]`(n)` indices; no allocation.
-pub fn ltl_factor_in_place<T: Real>(
-    a: &mut [T],
-    n: usize,
-    parent: &[Option<usize>],
-    work: &mut [usize],
-) -> Result<(), CholeskyError> {
+/// (on the real part, so f64 and dual numbers branch alike). No allocation.
+pub fn ltl_factor_in_place<T: Real>(a: &mut [T], tree: &TreeSparsity) -> Result<(), CholeskyError> {
+    let n = tree.len();
     check_square(a.len(), n)?;
-    super::check_parents(parent, n)?;
-    if work.len() < n {
-        return Err(CholeskyError::DimensionMismatch { expected: n, found: work.len() });
-    }
     for k in (0..n).rev() {
         let d = a[k * n + k];
         let v = re(d);
@@ -36,15 +27,11 @@ pub fn ltl_factor_in_place<T: Real>(
         a[k * n + k] = lkk;
         let inv = T::one() / lkk;
         // The ancestors of k, nearest first: the ancestors-or-self of anc[p] are anc[p..].
-        let mut depth = 0;
-        let mut i = parent[k];
-        while let Some(ii) = i {
-            work[depth] = ii;
-            depth += 1;
+        let anc = tree.ancestors(k);
+        let depth = anc.len();
+        for &ii in anc {
             a[k * n + ii] *= inv;
-            i = parent[ii];
         }
-        let anc = &work[..depth];
         // anc[p0..] is a run of consecutive indices (chains and multi-dof joints make long
         // runs), so there the update is a contiguous, vectorisable axpy.
         let mut p0 = depth.saturating_sub(1);
@@ -69,9 +56,4 @@ pub fn ltl_factor_in_place<T: Real>(
         }
     }
     Ok(())
-}
-
-/// Scratch (number of usize) that [`ltl_factor_in_place`] needs: n (one ancestor list).
-pub fn ltl_factor_work_len(n: usize) -> usize {
-    n
 }

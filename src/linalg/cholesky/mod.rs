@@ -17,11 +17,13 @@ mod factor;
 mod ltl_factor;
 mod ltl_solve;
 mod solve;
+mod tree;
 
 pub use factor::{factor_in_place, factor_vjp, factor_vjp_scratch_len};
-pub use ltl_factor::{ltl_factor_in_place, ltl_factor_work_len};
+pub use ltl_factor::ltl_factor_in_place;
 pub use ltl_solve::{ltl_solve_in_place, ltl_solve_vjp};
 pub use solve::{solve_in_place, solve_vjp, solve_vjp_factor, solve_vjp_factor_work_len};
+pub use tree::TreeSparsity;
 
 /// Why a factorisation failed.
 #[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
@@ -60,19 +62,6 @@ fn check_vector(len: usize, n: usize) -> Result<(), CholeskyError> {
     } else {
         Err(CholeskyError::DimensionMismatch { expected: n, found: len })
     }
-}
-
-/// Checks a tree parent array: n entries, each parent smaller than its child.
-fn check_parents(parent: &[Option<usize>], n: usize) -> Result<(), CholeskyError> {
-    check_vector(parent.len(), n)?;
-    for (k, p) in parent.iter().enumerate() {
-        if let Some(p) = *p {
-            if p >= k {
-                return Err(CholeskyError::BadParent { index: k, parent: p });
-            }
-        }
-    }
-    Ok(())
 }
 
 /// Checks that `a` holds an n×n matrix.

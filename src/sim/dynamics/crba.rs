@@ -31,12 +31,10 @@ pub fn crb<T: Real>(model: &Model, data: &mut ForwardDynamics<T>) {
         let j = &link.joint;
         for k in j.v_start..j.v_start + j.kind.nv() {
             let f = composite[i].apply(&kin.subspace[k]);
-            let mut l = Some(k);
-            while let Some(ll) = l {
+            for &ll in std::iter::once(&k).chain(kin.dof_tree.ancestors(k)) {
                 let v = kin.subspace[ll].dot(&f);
                 h[k * nv + ll] = v;
                 h[ll * nv + k] = v;
-                l = kin.dof_parent[ll];
             }
             h[k * nv + k] += c(j.armature);
         }
@@ -58,12 +56,10 @@ pub fn crb_vjp(model: &Model, data: &ForwardDynamics<f64>, bar: &mut ForwardDyna
         for k in j.v_start..j.v_start + j.kind.nv() {
             let f = composite[i].apply(&kin.subspace[k]);
             let mut f_bar = Force::zero();
-            let mut l = Some(k);
-            while let Some(ll) = l {
+            for &ll in std::iter::once(&k).chain(kin.dof_tree.ancestors(k)) {
                 let w = h_bar[k * nv + ll];
                 kin_bar.subspace[ll] += f.as_cotangent().scale(w);
                 f_bar += kin.subspace[ll].as_cotangent().scale(w);
-                l = kin.dof_parent[ll];
             }
             let (i_bar, s_bar) = composite[i].apply_vjp(&kin.subspace[k], &f_bar);
             ic_bar += i_bar;

@@ -3,7 +3,6 @@
 //! quantity is the same; all spatial quantities are world-frame about the world origin
 //! (`sim::kinematics`), where MuJoCo's `c*` fields are about each subtree's centre of mass.
 
-use crate::linalg::cholesky::ltl_factor_work_len;
 use crate::scalar::Real;
 use crate::sim::kinematics::{Kinematics, KinematicsBar};
 use crate::sim::model::Model;
@@ -46,8 +45,6 @@ pub struct ForwardDynamics<T: Real> {
     pub qld: Vec<T>,
     /// q̈ (rad/s², m/s²; `qacc`).
     pub qacc: Vec<T>,
-    /// Scratch of the factorisation.
-    pub(super) factor_work: Vec<usize>,
 }
 
 impl<T: Real> ForwardDynamics<T> {
@@ -68,7 +65,6 @@ impl<T: Real> ForwardDynamics<T> {
             qm: vec![T::zero(); nv * nv],
             qld: vec![T::zero(); nv * nv],
             qacc: vec![T::zero(); nv],
-            factor_work: vec![0; ltl_factor_work_len(nv)],
         }
     }
 }

@@ -160,12 +160,12 @@ pub fn acceleration_stage<T: Real>(model: &Model, qd: &[T], mode: MassMatrixMode
     if mode == MassMatrixMode::Refresh {
         crb(model, data);
         data.qld.copy_from_slice(&data.qm);
-        ltl_factor_in_place(&mut data.qld, model.nv, &data.kinematics.dof_parent, &mut data.factor_work).map_err(|e| named_pivot(model, e))?;
+        ltl_factor_in_place(&mut data.qld, &data.kinematics.dof_tree).map_err(|e| named_pivot(model, e))?;
     }
     for k in 0..model.nv {
         data.qacc[k] = data.qfrc_passive[k] + data.qfrc_actuator[k] + data.qfrc_applied[k] - data.qfrc_bias[k];
     }
-    ltl_solve_in_place(&data.qld, model.nv, &data.kinematics.dof_parent, &mut data.qacc)?;
+    ltl_solve_in_place(&data.qld, &data.kinematics.dof_tree, &mut data.qacc)?;
     check_finite("qdd", &data.qacc)
 }
 
@@ -189,7 +189,7 @@ pub fn forward_dynamics_vjp(model: &Model, q: &[f64], qd: &[f64], data: &Forward
 /// the `Refresh` call (sweep the substeps in reverse).
 pub fn acceleration_stage_vjp(model: &Model, qd: &[f64], data: &ForwardDynamics<f64>, mode: MassMatrixMode, bar: &mut ForwardDynamicsBar) -> Result<(), DynamicsError> {
     let nv = model.nv;
-    ltl_solve_vjp(&data.qld, nv, &data.kinematics.dof_parent, &data.qacc, &bar.qacc, &mut bar.qfrc, &mut bar.qm)?;
+    ltl_solve_vjp(&data.qld, &data.kinematics.dof_tree, &data.qacc, &bar.qacc, &mut bar.qfrc, &mut bar.qm)?;
     for k in 0..nv {
         bar.qfrc_bias[k] = -bar.qfrc[k];
     }

@@ -35,9 +35,13 @@ pub fn rne<T: Real>(model: &Model, qd: &[T], data: &mut ForwardDynamics<T>) {
         };
         let v = data.cvel[i];
         let a = ap + v.cross_motion(&vj);
-        let inertia = &kin.inertia[i];
         data.cacc[i] = a;
-        data.cfrc_int[i] = inertia.apply(&a) + v.cross_force(&inertia.apply(&v)) - data.cfrc_ext[i];
+        data.cfrc_int[i] = if kin.massless[i] {
+            Force::zero() - data.cfrc_ext[i]
+        } else {
+            let inertia = &kin.inertia[i];
+            inertia.apply(&a) + v.cross_force(&inertia.apply(&v)) - data.cfrc_ext[i]
+        };
     }
     for (i, link) in model.links.iter().enumerate().rev() {
         let f = data.cfrc_int[i];
@@ -70,9 +74,14 @@ pub fn rne_vjp(model: &Model, qd: &[f64], data: &ForwardDynamics<f64>, bar: &mut
         }
         fb[i] = f;
     }
-    // Link forces, adjoint: f_i = I a + v ×_f (I v) − f_ext.
+    // Link forces, adjoint: f_i = I a + v ×_f (I v) − f_ext (−f_ext alone on a massless link).
     for i in 0..model.links.len() {
         let (v, a, f) = (&data.cvel[i], &data.cacc[i], &fb[i]);
+        if kin.massless[i] {
+            ab[i] = Motion::zero();
+            cfrc_ext[i] += -*f;
+            continue;
+        }
         let inertia = &kin.inertia[i];
         let (i_bar_a, a_bar) = inertia.apply_vjp(a, f);
         let (v_bar_cross, h_bar) = Motion::cross_force_vjp(v, &inertia.apply(v), f);
