@@ -251,15 +251,16 @@ pub fn contact_wrenches<T: Real>(model: &Model, data: &mut ForwardDynamics<T>) {
 }
 
 /// Adjoint of [`contact_wrenches`]: given f̄_ext in `bar.cfrc_ext`, adds X̄_i into
-/// `bar.kinematics.pose` and v̄_i into `bar.cvel`, skipping the points out of contact (their
-/// force is zero on a neighbourhood, so every partial derivative is zero).
+/// `bar.kinematics.pose` and v̄_i into `bar.cvel`, skipping the points out of contact
+/// ([`in_contact`], d ≤ 0): there [`ground_contact_force_vjp`] passes nothing back (d < 0 has
+/// zero force all around; d = 0 takes the same branch as the forward), so skipping them is exact.
 pub fn contact_wrenches_vjp(model: &Model, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
     let (pose, twist) = (&data.kinematics.pose, &data.cvel);
     for cp in &model.contacts {
         let x = &pose[cp.link];
         let p = x.transform_point(&cp.local);
         if !in_contact(p.z, cp.offset) {
-            continue; // the force and all its partial derivatives are zero here
+            continue; // nothing passes back from a point out of contact
         }
         let pc = contact_application_point(&p, cp.offset);
         let v = point_velocity(&twist[cp.link], &pc);
