@@ -8,10 +8,9 @@ use super::CholeskyError;
 /// factorisation and the solves walk these lists instead of chasing parents, so the loads of a
 /// walk do not wait on one another; the order of the arithmetic is the same. A kinematic tree's
 /// mass matrix has this structure with λ the dof parent array (MuJoCo's `dof_parentid`).
-#[derive(Clone, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct TreeSparsity {
-    parent: Vec<Option<usize>>,
-    /// The ancestors of index k are `ancestors[start[k]..start[k + 1]]`.
+    /// The ancestors of index k are `ancestors[start[k]..start[k + 1]]` (n + 1 offsets).
     ancestors: Vec<usize>,
     start: Vec<usize>,
 }
@@ -19,7 +18,7 @@ pub struct TreeSparsity {
 impl TreeSparsity {
     /// The tree of `parent`; [`CholeskyError::BadParent`] if a parent does not precede its child.
     pub fn new(parent: &[Option<usize>]) -> Result<Self, CholeskyError> {
-        let mut tree = TreeSparsity { parent: parent.to_vec(), ancestors: Vec::new(), start: vec![0] };
+        let mut tree = TreeSparsity { ancestors: Vec::new(), start: vec![0] };
         for (k, p) in parent.iter().enumerate() {
             if let Some(p) = *p {
                 if p >= k {
@@ -37,17 +36,12 @@ impl TreeSparsity {
 
     /// The number of indices n.
     pub fn len(&self) -> usize {
-        self.parent.len()
+        self.start.len() - 1
     }
 
     /// Whether the tree has no indices.
     pub fn is_empty(&self) -> bool {
-        self.parent.is_empty()
-    }
-
-    /// λ(k) of every index.
-    pub fn parents(&self) -> &[Option<usize>] {
-        &self.parent
+        self.len() == 0
     }
 
     /// The ancestors of `k`, nearest first (empty for a root).
