@@ -162,6 +162,8 @@ fn stage_vjp(f: &StageFn, x: &[f64], yb: &[f64]) -> Vec<f64> {
                 kb.subspace[k] = Motion::from_slice(&yb[12 * nl + 6 * k..]);
             }
             forward_kinematics_vjp(m, x, &kin, &mut kb, &mut out).unwrap();
+            let zero = KinematicsBar::new(m);
+            assert!(kb.pose == zero.pose && kb.subspace == zero.subspace && kb.inertia == zero.inertia, "forward_kinematics_vjp must leave its cotangents zero");
         }
         Stage::Velocities => {
             let (q, qd) = x.split_at(nq);

@@ -268,7 +268,9 @@ impl KinematicsBar {
 
 /// Adjoint of [`forward_kinematics`]: adds (∂⟨bar, Kinematics(q)⟩/∂q) to `q_bar`, sweeping
 /// the links in reverse. `kin` must be the forward result at `q`. `bar.pose` is used as the
-/// accumulator of the pose cotangents (children add into their parents), so it is consumed.
+/// accumulator of the pose cotangents (children add into their parents). `bar` is consumed:
+/// each entry is read once and left zero, so the next substep's adjoint can accumulate into it
+/// without a separate clear (on an error return it is left as it was).
 pub fn forward_kinematics_vjp(
     model: &Model,
     q: &[f64],
@@ -281,16 +283,18 @@ pub fn forward_kinematics_vjp(
     for (i, link) in model.links.iter().enumerate().rev() {
         let j = &link.joint;
         let (anchor, pose) = (&kin.anchor[i], &kin.pose[i]);
-        let mut pose_bar = bar.pose[i];
+        let mut pose_bar = std::mem::replace(&mut bar.pose[i], Transform::zero_cotangent());
+        let inertia_bar = std::mem::replace(&mut bar.inertia[i], SpatialInertia::zero());
         if !kin.massless[i] {
-            let (inertia_x_bar, _) = pose.apply_inertia_vjp(&kin.local_inertia[i], &bar.inertia[i]);
+            let (inertia_x_bar, _) = pose.apply_inertia_vjp(&kin.local_inertia[i], &inertia_bar);
             pose_bar.accumulate(&inertia_x_bar);
         }
         let qj = &q[j.q_start..j.q_start + j.kind.nq()];
         let sin_cos = joint_sin_cos(j, qj);
         let (mut anchor_bar, joint_bar) = anchor.compose_vjp(&joint_transform_at(j, qj, sin_cos), &pose_bar);
         for k in 0..j.kind.nv() {
-            let (xb, _) = anchor.apply_motion_vjp(&joint_subspace_local(j, k), &bar.subspace[j.v_start + k]);
+            let subspace_bar = std::mem::replace(&mut bar.subspace[j.v_start + k], Motion::zero());
+            let (xb, _) = anchor.apply_motion_vjp(&joint_subspace_local(j, k), &subspace_bar);
             anchor_bar.accumulate(&xb);
         }
         joint_transform_vjp(j, qj, sin_cos, &joint_bar, &mut q_bar[j.q_start..j.q_start + j.kind.nq()]);

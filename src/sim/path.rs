@@ -21,6 +21,10 @@
 //! so the generalised force is τ = −T·Jᵀ with J = ∂L/∂q the path's Jacobian (MuJoCo's
 //! `ten_J`): the virtual work of the pairs is −T·δL.
 //!
+//! Every per-point quantity has an `_into` form that writes into a caller's buffer, so that the
+//! muscle stage, which walks every muscle's path twice per substep, allocates nothing
+//! ([`PathWork`]); the plain forms return fresh vectors for one-off callers.
+//!
 //! A zero-length segment has û = 0 (the reference's `normalize(0) = 0`; MuJoCo's
 //! `mju_normalize3` gives (1, 0, 0) instead); its length has no derivative there, so paths
 //! must keep consecutive points apart.
@@ -60,6 +64,45 @@ fn segment<T: Real>(points: &[Vector3<T>], k: usize) -> (Vector3<T>, T) {
     }
 }
 
+/// `v` emptied and refilled with `n` zero vectors, keeping its capacity.
+fn zeroed<T: Real>(v: &mut Vec<Vector3<T>>, n: usize) {
+    v.clear();
+    v.resize(n, Vector3::zeros());
+}
+
+/// Reusable buffers for one path at a time: its points' world positions P, velocities Ṗ and
+/// forces F (the muscle stage's forward, [`crate::sim::muscle::muscle_wrenches`]).
+#[derive(Clone, Debug)]
+pub struct PathWork<T: Real> {
+    /// P_k (m).
+    pub points: Vec<Vector3<T>>,
+    /// Ṗ_k (m/s).
+    pub velocities: Vec<Vector3<T>>,
+    /// F_k (N).
+    pub forces: Vec<Vector3<T>>,
+}
+
+impl<T: Real> Default for PathWork<T> {
+    fn default() -> Self {
+        PathWork { points: Vec::new(), velocities: Vec::new(), forces: Vec::new() }
+    }
+}
+
+/// Reusable buffers for one path's adjoint: the forward's [`PathWork`] (recomputed from the
+/// taped poses and twists), the point cotangents P̄ and F̄ of the wrenches' adjoint, and the
+/// geometry's (P̄, Ṗ̄).
+#[derive(Clone, Debug, Default)]
+pub struct PathWorkBar {
+    /// The forward's buffers.
+    pub forward: PathWork<f64>,
+    /// P̄ from the point wrenches.
+    pub points_bar: Vec<Vector3<f64>>,
+    /// F̄ from the point wrenches.
+    pub forces_bar: Vec<Vector3<f64>>,
+    /// (P̄, Ṗ̄) from the forces' and length's geometry.
+    pub geometry: PathBar,
+}
+
 /// Whether segment k joins two different links (module docs).
 fn crosses_links<P: PathPoint>(path: &[P], k: usize) -> bool {
     path[k].link() != path[k + 1].link()
@@ -80,7 +123,14 @@ pub fn path_length_and_speed<T: Real>(points: &[Vector3<T>], velocities: &[Vecto
 /// The world-frame force (N) at each point of a path under tension T (N; module docs), given the
 /// points' world positions in path order.
 pub fn path_point_forces<T: Real, P: PathPoint>(path: &[P], points: &[Vector3<T>], tension: T) -> Vec<Vector3<T>> {
-    let mut forces = vec![Vector3::zeros(); points.len()];
+    let mut forces = Vec::new();
+    path_point_forces_into(path, points, tension, &mut forces);
+    forces
+}
+
+/// [`path_point_forces`] into `forces` (refilled, its capacity reused).
+pub fn path_point_forces_into<T: Real, P: PathPoint>(path: &[P], points: &[Vector3<T>], tension: T, forces: &mut Vec<Vector3<T>>) {
+    zeroed(forces, points.len());
     for k in 0..points.len().saturating_sub(1) {
         if crosses_links(path, k) {
             let pull = segment(points, k).0 * tension;
@@ -88,7 +138,6 @@ pub fn path_point_forces<T: Real, P: PathPoint>(path: &[P], points: &[Vector3<T>
             forces[k + 1] -= pull;
         }
     }
-    forces
 }
 
 /// The tension's cotangent from the point forces' F̄ (adjoint of [`path_point_forces`] in T):
@@ -102,7 +151,7 @@ pub fn path_tension_bar<P: PathPoint>(path: &[P], points: &[Vector3<f64>], force
 }
 
 /// The cotangents of a path's point positions and velocities.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct PathBar {
     /// P̄, per point.
     pub points: Vec<Vector3<f64>>,
@@ -110,23 +159,29 @@ pub struct PathBar {
     pub velocities: Vec<Vector3<f64>>,
 }
 
+/// The cotangents the path geometry's adjoint ([`path_point_forces_vjp`]) takes: F̄ per point
+/// and the cotangents L̄, L̇̄ of the length and rate.
+#[derive(Clone, Copy, Debug)]
+pub struct PathCotangents<'a> {
+    /// F̄_k, per point.
+    pub forces: &'a [Vector3<f64>],
+    /// L̄.
+    pub length: f64,
+    /// L̇̄.
+    pub speed: f64,
+}
+
 /// Adjoint of [`path_point_forces`] at tension T and of [`path_length_and_speed`] together,
-/// through the geometry: given F̄ per point and the cotangents L̄ (`length_bar`) and L̇̄
-/// (`speed_bar`) of the length and rate (the tension's dependence on them, which the caller's
-/// force law gives from [`path_tension_bar`]), returns (P̄, Ṗ̄). Per segment
+/// through the geometry: given F̄ per point and the cotangents L̄ and L̇̄ of the length and rate
+/// (`cot`; the tension's dependence on them, which the caller's force law gives from
+/// [`path_tension_bar`]), writes (P̄, Ṗ̄) into `bar` (refilled, its capacity reused). Per segment
 /// ū_k = 𝟙(crossing)·T·(F̄_k − F̄_{k+1}) + L̇̄·ΔṖ_k and ΔP̄_k = L̄·û_k + (I − û_kû_kᵀ)ū_k/|ΔP_k|,
 /// ΔṖ̄_k = L̇̄·û_k, scattered to P_{k+1} (+) and P_k (−).
-pub fn path_point_forces_vjp<P: PathPoint>(
-    path: &[P],
-    points: &[Vector3<f64>],
-    velocities: &[Vector3<f64>],
-    tension: f64,
-    forces_bar: &[Vector3<f64>],
-    length_bar: f64,
-    speed_bar: f64,
-) -> PathBar {
+pub fn path_point_forces_vjp<P: PathPoint>(path: &[P], points: &[Vector3<f64>], velocities: &[Vector3<f64>], tension: f64, cot: PathCotangents, bar: &mut PathBar) {
+    let PathCotangents { forces: forces_bar, length: length_bar, speed: speed_bar } = cot;
     let n = points.len();
-    let mut bar = PathBar { points: vec![Vector3::zeros(); n], velocities: vec![Vector3::zeros(); n] };
+    zeroed(&mut bar.points, n);
+    zeroed(&mut bar.velocities, n);
     for k in 0..n.saturating_sub(1) {
         let (u, l) = segment(points, k);
         if l == 0.0 {
@@ -143,31 +198,39 @@ pub fn path_point_forces_vjp<P: PathPoint>(
         bar.velocities[k + 1] += u * speed_bar;
         bar.velocities[k] -= u * speed_bar;
     }
-    bar
 }
 
 /// World positions P_k = X_{link_k}·local_k (m) of a path's points, from the link poses (world
 /// frame); a world point is at `local`.
 pub fn path_positions<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<T>]) -> Vec<Vector3<T>> {
-    path.iter()
-        .map(|v| match v.link() {
-            Some(link) => pose[link].transform_point(&v.local().map(c)),
-            None => v.local().map(c),
-        })
-        .collect()
+    let mut points = Vec::new();
+    path_positions_into(path, pose, &mut points);
+    points
+}
+
+/// [`path_positions`] into `points` (refilled, its capacity reused).
+pub fn path_positions_into<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<T>], points: &mut Vec<Vector3<T>>) {
+    points.clear();
+    points.extend(path.iter().map(|v| match v.link() {
+        Some(link) => pose[link].transform_point(&v.local().map(c)),
+        None => v.local().map(c),
+    }));
 }
 
 /// World positions ([`path_positions`]) and velocities Ṗ_k = [`point_velocity`] (m/s) of a
 /// path's points, from the link poses and twists (world frame about the world origin); a world
 /// point is at rest.
 pub fn path_points<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<T>], twist: &[Motion<T>]) -> (Vec<Vector3<T>>, Vec<Vector3<T>>) {
-    let points = path_positions(path, pose);
-    let velocities = path
-        .iter()
-        .zip(&points)
-        .map(|(v, p)| v.link().map_or_else(Vector3::zeros, |link| point_velocity(&twist[link], p)))
-        .collect();
-    (points, velocities)
+    let mut work = PathWork::default();
+    path_points_into(path, pose, twist, &mut work);
+    (work.points, work.velocities)
+}
+
+/// [`path_points`] into `work.points` and `work.velocities` (refilled, their capacity reused).
+pub fn path_points_into<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<T>], twist: &[Motion<T>], work: &mut PathWork<T>) {
+    path_positions_into(path, pose, &mut work.points);
+    work.velocities.clear();
+    work.velocities.extend(path.iter().zip(&work.points).map(|(v, p)| v.link().map_or_else(Vector3::zeros, |link| point_velocity(&twist[link], p))));
 }
 
 /// Adjoint of [`path_positions`]: given P̄ per point, adds X̄ into `pose_bar` (world points
@@ -193,15 +256,12 @@ pub fn path_points_vjp<P: PathPoint>(
     pose_bar: &mut [Transform<f64>],
     twist_bar: &mut [Motion<f64>],
 ) {
-    let total: Vec<Vector3<f64>> = path
-        .iter()
-        .enumerate()
-        .map(|(k, via)| match via.link() {
-            Some(link) => points_bar[k] + point_velocity_vjp(&twist[link], &points[k], &velocities_bar[k], &mut twist_bar[link]),
-            None => Vector3::zeros(),
-        })
-        .collect();
-    path_positions_vjp(path, pose, &total, pose_bar);
+    for (k, via) in path.iter().enumerate() {
+        if let Some(link) = via.link() {
+            let total = points_bar[k] + point_velocity_vjp(&twist[link], &points[k], &velocities_bar[k], &mut twist_bar[link]);
+            pose_bar[link].accumulate(&pose[link].transform_point_vjp(via.local(), &total).0);
+        }
+    }
 }
 
 /// Adds each point force F_k at P_k as the spatial force (P_k × F_k, F_k) (N·m, N; world frame
@@ -224,8 +284,22 @@ pub fn add_point_wrenches_vjp<P: PathPoint>(
     forces: &[Vector3<f64>],
     wrenches_bar: &[Force<f64>],
 ) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
-    let mut p_bar = Vec::with_capacity(points.len());
-    let mut f_bar = Vec::with_capacity(points.len());
+    let (mut p_bar, mut f_bar) = (Vec::new(), Vec::new());
+    add_point_wrenches_vjp_into(path, points, forces, wrenches_bar, &mut p_bar, &mut f_bar);
+    (p_bar, f_bar)
+}
+
+/// [`add_point_wrenches_vjp`] into `p_bar` and `f_bar` (refilled, their capacity reused).
+pub fn add_point_wrenches_vjp_into<P: PathPoint>(
+    path: &[P],
+    points: &[Vector3<f64>],
+    forces: &[Vector3<f64>],
+    wrenches_bar: &[Force<f64>],
+    p_bar: &mut Vec<Vector3<f64>>,
+    f_bar: &mut Vec<Vector3<f64>>,
+) {
+    p_bar.clear();
+    f_bar.clear();
     for ((via, p), f) in path.iter().zip(points).zip(forces) {
         let (pb, fbi) = match via.link() {
             Some(link) => {
@@ -237,5 +311,4 @@ pub fn add_point_wrenches_vjp<P: PathPoint>(
         p_bar.push(pb);
         f_bar.push(fbi);
     }
-    (p_bar, f_bar)
 }

@@ -31,7 +31,7 @@ use super::kinematics::{add_link_wrenches, add_link_wrenches_vjp, subtree_wrench
 use super::model::Model;
 use super::path::{
     add_point_wrenches, add_point_wrenches_vjp, path_length_and_speed, path_point_forces, path_point_forces_vjp, path_points,
-    path_points_vjp, path_positions, path_positions_vjp, path_tension_bar, PathPoint,
+    path_points_vjp, path_positions, path_positions_vjp, path_tension_bar, PathBar, PathCotangents, PathPoint,
 };
 use crate::scalar::{c, re, Real};
 use crate::spatial::{Force, Motion, Transform};
@@ -317,7 +317,8 @@ fn pulled_path_vjp(
     let (p_bar, f_bar) = add_point_wrenches_vjp(sites, points, &forces, wrench_bar);
     let force_bar = -path_tension_bar(sites, points, &f_bar);
     let (length_bar, speed_bar) = law(force_bar);
-    let geometry = path_point_forces_vjp(sites, points, velocities, -force, &f_bar, length_bar, speed_bar);
+    let mut geometry = PathBar::default();
+    path_point_forces_vjp(sites, points, velocities, -force, PathCotangents { forces: &f_bar, length: length_bar, speed: speed_bar }, &mut geometry);
     let points_bar = p_bar.iter().zip(&geometry.points).map(|(a, b)| a + b).collect();
     (force_bar, points_bar, geometry.velocities)
 }

@@ -6,6 +6,7 @@
 use crate::scalar::Real;
 use crate::sim::kinematics::{Kinematics, KinematicsBar};
 use crate::sim::model::Model;
+use crate::sim::path::{PathWork, PathWorkBar};
 use crate::spatial::{Force, Motion, SpatialInertia};
 
 /// The data of one substep's stages. Allocated once per model with [`ForwardDynamics::new`];
@@ -45,6 +46,9 @@ pub struct ForwardDynamics<T: Real> {
     pub qld: Vec<T>,
     /// q̈ (rad/s², m/s²; `qacc`).
     pub qacc: Vec<T>,
+    /// Scratch of the muscle stage: one via-point path at a time (MuJoCo keeps such scratch
+    /// in `mjData`'s arena), so that the stage allocates nothing.
+    pub path_work: PathWork<T>,
 }
 
 impl<T: Real> ForwardDynamics<T> {
@@ -65,6 +69,7 @@ impl<T: Real> ForwardDynamics<T> {
             qm: vec![T::zero(); nv * nv],
             qld: vec![T::zero(); nv * nv],
             qacc: vec![T::zero(); nv],
+            path_work: PathWork::default(),
         }
     }
 }
@@ -103,6 +108,8 @@ pub struct ForwardDynamicsBar {
     pub cfrc_int: Vec<Force<f64>>,
     /// CRBA adjoint scratch: Ī^c per link.
     pub crb: Vec<SpatialInertia<f64>>,
+    /// Muscle adjoint scratch: one via-point path at a time.
+    pub path_work: PathWorkBar,
 }
 
 impl ForwardDynamicsBar {
@@ -122,6 +129,7 @@ impl ForwardDynamicsBar {
             cacc: vec![Motion::zero(); n],
             cfrc_int: vec![Force::zero(); n],
             crb: vec![SpatialInertia::zero(); n],
+            path_work: PathWorkBar::default(),
         }
     }
 

@@ -215,6 +215,5 @@ pub fn velocity_stage_vjp(model: &Model, qd: &[f64], data: &ForwardDynamics<f64>
 /// consumer's cotangents, S̄ and Ī) into q̄, and leaves `bar.kinematics` zero.
 pub fn position_stage_vjp(model: &Model, q: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) -> Result<(), DynamicsError> {
     forward_kinematics_vjp(model, q, &data.kinematics, &mut bar.kinematics, &mut bar.q)?;
-    bar.kinematics.clear();
     check_finite("q_bar", &bar.q)
 }

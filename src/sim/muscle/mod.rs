@@ -20,13 +20,14 @@ mod wrench;
 pub use hill::{ActivationDynamics, ForceCurves, HillMuscle, MuscleParamError};
 pub use linear::LinearMuscle;
 pub use wrench::{muscle_wrenches, muscle_wrenches_vjp};
+pub use crate::sim::path::{PathWork, PathWorkBar};
 
 use nalgebra::Vector3;
 
 use crate::scalar::Real;
 use crate::sim::model::ViaPoint;
 pub use crate::sim::path::path_length_and_speed;
-use crate::sim::path::{path_point_forces, path_point_forces_vjp, path_tension_bar};
+use crate::sim::path::{path_point_forces_into, path_point_forces_vjp, path_tension_bar, PathBar, PathCotangents};
 
 /// A muscle model: the tension of the muscle–tendon unit and its activation dynamics.
 pub trait MuscleModel {
@@ -70,10 +71,25 @@ pub fn muscle_point_forces<T: Real, M: MuscleModel>(
     velocities: &[Vector3<T>],
     activation: T,
 ) -> Vec<Vector3<T>> {
+    let mut forces = Vec::new();
+    muscle_point_forces_into(model, path, points, velocities, activation, &mut forces);
+    forces
+}
+
+/// [`muscle_point_forces`] into `forces` (refilled, its capacity reused: the muscle stage's
+/// allocation-free form).
+pub fn muscle_point_forces_into<T: Real, M: MuscleModel>(
+    model: &M,
+    path: &[ViaPoint],
+    points: &[Vector3<T>],
+    velocities: &[Vector3<T>],
+    activation: T,
+    forces: &mut Vec<Vector3<T>>,
+) {
     assert_eq!(path.len(), points.len(), "muscle_point_forces: one position per via point");
     let (length, speed) = path_length_and_speed(points, velocities);
     let tension = model.tension(length, speed, activation);
-    path_point_forces(path, points, tension)
+    path_point_forces_into(path, points, tension, forces);
 }
 
 /// The cotangents of a muscle's inputs.
@@ -100,11 +116,27 @@ pub fn muscle_point_forces_vjp<M: MuscleModel>(
     activation: f64,
     forces_bar: &[Vector3<f64>],
 ) -> MuscleInputsBar {
+    let mut bar = PathBar::default();
+    let activation = muscle_point_forces_vjp_into(model, path, points, velocities, activation, forces_bar, &mut bar);
+    MuscleInputsBar { points: bar.points, velocities: bar.velocities, activation }
+}
+
+/// [`muscle_point_forces_vjp`] with (P̄, Ṗ̄) written into `bar` (refilled, its capacity reused);
+/// returns ā.
+pub fn muscle_point_forces_vjp_into<M: MuscleModel>(
+    model: &M,
+    path: &[ViaPoint],
+    points: &[Vector3<f64>],
+    velocities: &[Vector3<f64>],
+    activation: f64,
+    forces_bar: &[Vector3<f64>],
+    bar: &mut PathBar,
+) -> f64 {
     let (length, speed) = path_length_and_speed(points, velocities);
     let tension = model.tension(length, speed, activation);
     let tension_bar = path_tension_bar(path, points, forces_bar);
     let (length_bar, speed_bar, activation_bar) =
         model.tension_vjp(length, speed, activation, tension_bar);
-    let bar = path_point_forces_vjp(path, points, velocities, tension, forces_bar, length_bar, speed_bar);
-    MuscleInputsBar { points: bar.points, velocities: bar.velocities, activation: activation_bar }
+    path_point_forces_vjp(path, points, velocities, tension, PathCotangents { forces: forces_bar, length: length_bar, speed: speed_bar }, bar);
+    activation_bar
 }
