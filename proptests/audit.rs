@@ -240,3 +240,65 @@ fn tampering_is_detected() {
     assert_eq!(out.status.code(), Some(1));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The logistic map z ↦ r·z·(1 − z), r = 3.9 (chaotic), iterated `steps` times from
+/// z₀ = x₀: a scalar whose derivative, late in the orbit, moves far more under 1-ulp
+/// perturbations of x than its own magnitude times 1e-9, like a late-training window.
+struct Logistic {
+    steps: usize,
+}
+
+impl shac_oracles::GenericFunction for Logistic {
+    fn input_dim(&self) -> usize {
+        1
+    }
+    fn output_dim(&self) -> usize {
+        1
+    }
+    fn eval<T: nalgebra::RealField + Copy>(&self, x: &[T]) -> Vec<T> {
+        let r: T = nalgebra::convert(3.9);
+        let mut z = x[0];
+        for _ in 0..self.steps {
+            z = r * z * (T::one() - z);
+        }
+        vec![z]
+    }
+}
+
+impl Logistic {
+    /// The gradient by a hand-written reverse sweep whose primal rounds differently from the
+    /// generic forward (r·z − r·z², as the training path's networks round differently from
+    /// the generic forward): dz_N/dz₀ = Π r(1 − 2 z_k).
+    fn gradient(&self, x: &[f64]) -> Vec<f64> {
+        let (r, mut z, mut d) = (3.9, x[0], 1.0);
+        for _ in 0..self.steps {
+            d *= r * (1.0 - 2.0 * z);
+            z = r * z - r * z * z;
+        }
+        vec![d]
+    }
+}
+
+#[test]
+fn the_rounding_floor_separates_chaos_from_a_wrong_adjoint() {
+    use shac::train::audit::{audit_options, check_direction};
+    let (x, u) = ([0.61], [1.0]);
+    let opts = audit_options();
+    // A short orbit is well conditioned: the exact tolerance alone decides, and a gradient
+    // wrong by 1e-6 (relative) fails.
+    let short = Logistic { steps: 3 };
+    let ok = check_direction(&short, &short.gradient(&x), &x, &u, &opts).expect("a right adjoint passes");
+    assert_eq!(ok.rounding_floor, 0.0, "the floor is only measured beyond the exact tolerance");
+    let wrong: Vec<f64> = short.gradient(&x).iter().map(|g| g * (1.0 + 1e-6)).collect();
+    let bad = check_direction(&short, &wrong, &x, &u, &opts).expect_err("a wrong adjoint fails");
+    assert!(bad.rounding_floor < 1e-3 * (bad.adjoint - bad.dual).abs(), "a well-conditioned floor is far below the error: {bad:?}");
+    // A long orbit: the right adjoint of a differently rounded primal parts from the dual
+    // numbers beyond the exact tolerance, within the rounding floor; a gradient wrong by
+    // a few times the floor still fails.
+    let long = Logistic { steps: 40 };
+    let chaotic = check_direction(&long, &long.gradient(&x), &x, &u, &opts).expect("a right adjoint passes within the floor");
+    assert!(chaotic.rel_err_dual > opts.exact_rel, "the orbit must be chaotic enough to need the floor: {chaotic:?}");
+    assert!(chaotic.rounding_floor > 0.0);
+    let wrong = vec![long.gradient(&x)[0] + 10.0 * chaotic.rounding_floor];
+    check_direction(&long, &wrong, &x, &u, &opts).expect_err("a wrong adjoint fails above the floor");
+}

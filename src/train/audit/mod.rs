@@ -12,10 +12,18 @@
 //! 3. central finite differences with the oracle's own error estimate.
 //!
 //! The dot-product harness of `shac_oracles::check` compares them. Adjoint against dual is a
-//! code check: both are exact derivatives that differ only by rounding, so a disagreement beyond
-//! the harness's tolerance (`DotOptions::exact_rel` relative to the magnitude
-//! Σ|ȳᵢ|·|(J·u)ᵢ| + Σ|x̄ⱼ|·|uⱼ|) is a bug; the run stops and writes a failure file that
-//! `shac check --replay` re-runs alone. Adjoint against FD is a measurement: over a long window
+//! code check: both are exact derivatives that differ only by rounding. Usually that rounding is
+//! within the harness's tolerance (`DotOptions::exact_rel` relative to the magnitude
+//! Σ|ȳᵢ|·|(J·u)ᵢ| + Σ|x̄ⱼ|·|uⱼ|). But the two are derivatives along two primal trajectories
+//! that round differently (the training path's GEMM networks against the generic forward on
+//! dual numbers), and late in training a window can be so chaotic that its derivative moves
+//! far more than that tolerance when the parameters move by one unit in the last place. So a
+//! disagreement beyond the tolerance is measured against the window's **rounding floor**
+//! ([`rounding_floor`]): the largest change of the dual numbers' J·u under
+//! [`FLOOR_PERTURBATIONS`] random 1-ulp perturbations of the parameters. Only a disagreement
+//! beyond tolerance + floor is a bug; the run then stops and writes a failure file that
+//! `shac check --replay` re-runs alone. The floor is logged, so an audit that could resolve
+//! less than usual is visible (README, "Audited runs", has a measured case). Adjoint against FD is a measurement: over a long window
 //! through contact the exact gradient of the sampled loss and the finite difference part ways
 //! (Suh et al. 2022, "Do differentiable simulators give better policy gradients?", §3), and how
 //! far they part is logged.
@@ -92,6 +100,10 @@ pub struct DirectionCheck {
     pub rel_err_dual: f64,
     /// |adjoint − fd| / magnitude.
     pub rel_err_fd: f64,
+    /// The window's [`rounding_floor`], measured only when |adjoint − dual| exceeds the exact
+    /// tolerance (0 otherwise).
+    #[serde(default)]
+    pub rounding_floor: f64,
 }
 
 impl DirectionCheck {
@@ -105,19 +117,46 @@ impl DirectionCheck {
             magnitude: r.magnitude,
             rel_err_dual: rel((r.adjoint - r.dual).abs()),
             rel_err_fd: rel((r.adjoint - r.fd).abs()),
+            rounding_floor: 0.0,
         }
     }
 }
 
-/// Runs the harness on one direction; `Err` only when the adjoint disagrees with the dual
-/// numbers (FD disagreement is a measurement).
+/// How many perturbations [`rounding_floor`] takes.
+pub const FLOOR_PERTURBATIONS: u64 = 2;
+
+/// The rounding floor of the dual numbers' directional derivative d = ⟨ȳ, J(x)·u⟩ with ȳ = 1
+/// (a scalar `f`): max over m of |d(x ⊙ (1 + ε ξ_m)) − d(x)|, ε = `f64::EPSILON` (one unit in
+/// the last place, relative), ξ_m ∈ {−1, +1}ⁿ drawn from a fixed stream m. It is how far rounding
+/// alone can move d on this window: a disagreement below it cannot be told from rounding.
+pub fn rounding_floor<F: GenericFunction>(f: &F, x: &[f64], u: &[f64], dual: f64) -> f64 {
+    use rand::RngExt;
+    const SEED: u64 = 0x0f10_0a0d_1700_0002;
+    (0..FLOOR_PERTURBATIONS)
+        .map(|m| {
+            let mut rng = ChaCha8Rng::seed_from_u64(SEED);
+            rng.set_stream(m);
+            let perturbed: Vec<f64> = x.iter().map(|&xj| xj * if rng.random::<bool>() { 1.0 + f64::EPSILON } else { 1.0 - f64::EPSILON }).collect();
+            (shac_oracles::dual::jvp(f, &perturbed, u).1[0] - dual).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Runs the harness on one direction of a scalar `f`; `Err` only when the adjoint disagrees
+/// with the dual numbers by more than the exact tolerance plus the window's
+/// [`rounding_floor`] (FD disagreement is a measurement).
 pub fn check_direction<F: GenericFunction>(f: &F, gradient: &[f64], x: &[f64], u: &[f64], opts: &DotOptions) -> Result<DirectionCheck, DirectionCheck> {
     let vjp = |_: &[f64], yb: &[f64]| gradient.iter().map(|g| g * yb[0]).collect();
     match dot_product_test(f, vjp, x, u, &[1.0], opts) {
         Ok(r) => Ok(DirectionCheck::from_report(&r)),
         Err(e) => {
-            let r = DirectionCheck::from_report(e.report.as_ref().expect("a length-checked test has its numbers"));
-            if e.kind == FailureKind::AdjointVsDual { Err(r) } else { Ok(r) }
+            let report = e.report.as_ref().expect("a length-checked test has its numbers");
+            let mut r = DirectionCheck::from_report(report);
+            if e.kind != FailureKind::AdjointVsDual {
+                return Ok(r);
+            }
+            r.rounding_floor = rounding_floor(f, x, u, r.dual);
+            if (r.adjoint - r.dual).abs() <= report.exact_tol + r.rounding_floor { Ok(r) } else { Err(r) }
         }
     }
 }
@@ -160,6 +199,9 @@ pub struct AuditRecord {
     pub rel_err_fd: f64,
     /// The tolerance of `rel_err_dual` (the harness's `exact_rel`).
     pub tolerance: f64,
+    /// Each direction's [`rounding_floor`] (0 where the exact tolerance held).
+    #[serde(default)]
+    pub rounding_floor: Vec<f64>,
     /// The critic's minibatch gradient.
     pub critic: CriticAudit,
     /// Every actor direction and the critic within tolerance.
@@ -272,6 +314,7 @@ pub fn audit_epoch<K: Task>(input: &AuditInput<'_, K>) -> Result<AuditRecord, Bo
         rel_err_dual: worst(|c| c.rel_err_dual),
         rel_err_fd: worst(|c| c.rel_err_fd),
         tolerance: opts.exact_rel,
+        rounding_floor: all().map(|c| c.rounding_floor).collect(),
         passed: critic_passed && checks.iter().all(Result::is_ok),
         critic: CriticAudit { batch: critic.targets.len(), check: critic_check.unwrap_or_else(|e| e), passed: critic_passed },
         seconds: start.elapsed().as_secs_f64(),
@@ -279,32 +322,33 @@ pub fn audit_epoch<K: Task>(input: &AuditInput<'_, K>) -> Result<AuditRecord, Bo
     if record.passed {
         return Ok(record);
     }
-    let worst = describe_worst(&record);
+    let failed: Vec<usize> = checks.iter().enumerate().filter(|(_, c)| c.is_err()).map(|(k, _)| k).collect();
+    let worst = describe_worst(&record, &failed);
     let failure = AuditFailure { record, config: cfg.clone(), window, directions, gradient, critic };
     Err(Box::new(AuditError { epoch: input.epoch, task: input.task.name().to_string(), worst, file: None, failure: Box::new(failure) }))
 }
 
-/// The worst case of a failed record, in words.
-fn describe_worst(r: &AuditRecord) -> String {
-    let k = (0..r.directions).max_by(|&a, &b| (r.adjoint[a] - r.dual[a]).abs().total_cmp(&(r.adjoint[b] - r.dual[b]).abs()));
-    let actor = k.filter(|&k| (r.adjoint[k] - r.dual[k]).abs() > 0.0).map(|k| {
+/// The worst case of a failed record, in words; `failed` are the actor directions that failed.
+fn describe_worst(r: &AuditRecord, failed: &[usize]) -> String {
+    let gap = |k: usize| (r.adjoint[k] - r.dual[k]).abs();
+    let actor = failed.iter().copied().max_by(|&a, &b| gap(a).total_cmp(&gap(b))).map(|k| {
         format!(
-            "actor direction {k} of {} on environments {:?}: adjoint {:+.9e}, dual {:+.9e}, relative error {:.2e} > tolerance {:.0e}",
-            r.directions, r.envs, r.adjoint[k], r.dual[k], r.rel_err_dual, r.tolerance
+            "actor direction {k} of {} on environments {:?}: adjoint {:+.9e}, dual {:+.9e}, relative error {:.2e} > tolerance {:.0e}, and |adjoint − dual| = {:.2e} above the window's rounding floor {:.2e}",
+            r.directions, r.envs, r.adjoint[k], r.dual[k], r.rel_err_dual, r.tolerance, gap(k), r.rounding_floor.get(k).copied().unwrap_or(0.0)
         )
     });
     let c = &r.critic;
     let critic = (!c.passed).then(|| {
         format!(
-            "critic minibatch of {} rows: adjoint {:+.9e}, dual {:+.9e}, relative error {:.2e} > tolerance {:.0e}",
-            c.batch, c.check.adjoint, c.check.dual, c.check.rel_err_dual, r.tolerance
+            "critic minibatch of {} rows: adjoint {:+.9e}, dual {:+.9e}, relative error {:.2e} > tolerance {:.0e}, and above the rounding floor {:.2e}",
+            c.batch, c.check.adjoint, c.check.dual, c.check.rel_err_dual, r.tolerance, c.check.rounding_floor
         )
     });
-    match (r.rel_err_dual > r.tolerance, actor, critic) {
-        (true, Some(a), Some(c)) => format!("{a}; {c}"),
-        (true, Some(a), None) => a,
-        (_, _, Some(c)) => c,
-        (_, a, None) => a.unwrap_or_else(|| "no direction disagrees (inconsistent record)".into()),
+    match (actor, critic) {
+        (Some(a), Some(c)) => format!("{a}; {c}"),
+        (Some(a), None) => a,
+        (None, Some(c)) => c,
+        (None, None) => "no direction disagrees (inconsistent record)".into(),
     }
 }
 

@@ -1,13 +1,15 @@
 //! `shac check --replay FILE`: re-runs the failed audit of an `audit_failure_<epoch>.json`
 //! alone, with the harness's full report (the per-coordinate drill-down of
-//! `shac_oracles::check`), against the recorded training-path gradient.
+//! `shac_oracles::check`), against the recorded training-path gradient. A disagreement beyond
+//! the exact tolerance is weighed against the window's rounding floor, as the in-run audit
+//! weighs it ([`super::rounding_floor`]).
 
 use std::fmt::Write as _;
 use std::path::Path;
 
 use shac_oracles::check::{dot_product_test, DotOptions};
 
-use super::AuditFailure;
+use super::{rounding_floor, AuditFailure};
 use crate::envs::registry::{self, TaskVisitor};
 use crate::envs::scene::Scene;
 use crate::train::window_check::WindowLoss;
@@ -47,20 +49,23 @@ impl TaskVisitor for Rerun<'_> {
         let vjp = |_: &[f64], yb: &[f64]| f.gradient.iter().map(|g| g * yb[0]).collect::<Vec<f64>>();
         for (k, u) in f.directions.iter().enumerate() {
             let outcome = dot_product_test(&loss, vjp, theta, u, &[1.0], &self.opts);
-            passed &= report(&mut text, &format!("actor direction {k}"), outcome);
+            passed &= report(&mut text, &format!("actor direction {k}"), outcome, |dual| rounding_floor(&loss, theta, u, dual));
         }
         let c = &f.critic;
         if !c.gradient.is_empty() {
             let vjp = |_: &[f64], yb: &[f64]| c.gradient.iter().map(|g| g * yb[0]).collect::<Vec<f64>>();
             let outcome = dot_product_test(c, vjp, c.critic.params(), &c.direction, &[1.0], &self.opts);
-            passed &= report(&mut text, &format!("critic minibatch ({} rows)", c.targets.len()), outcome);
+            let floor = |dual| rounding_floor(c, c.critic.params(), &c.direction, dual);
+            passed &= report(&mut text, &format!("critic minibatch ({} rows)", c.targets.len()), outcome, floor);
         }
         Replay { text, passed }
     }
 }
 
-/// Appends one check's outcome; returns whether the adjoint agreed with the dual numbers.
-fn report(text: &mut String, what: &str, outcome: Result<shac_oracles::check::DotProductReport, shac_oracles::check::CheckFailure>) -> bool {
+/// Appends one check's outcome; returns whether the adjoint agreed with the dual numbers
+/// within the exact tolerance plus the rounding floor that `floor(dual)` measures (only for a
+/// disagreement beyond the exact tolerance).
+fn report(text: &mut String, what: &str, outcome: Result<shac_oracles::check::DotProductReport, shac_oracles::check::CheckFailure>, floor: impl FnOnce(f64) -> f64) -> bool {
     use shac_oracles::check::FailureKind;
     match outcome {
         Ok(r) => {
@@ -72,8 +77,20 @@ fn report(text: &mut String, what: &str, outcome: Result<shac_oracles::check::Do
             true
         }
         Err(e) => {
-            let _ = writeln!(text, "FAIL  {what}\n{e}");
-            false
+            let Some(r) = e.report.as_ref().filter(|_| e.kind == FailureKind::AdjointVsDual) else {
+                let _ = writeln!(text, "FAIL  {what}\n{e}");
+                return false;
+            };
+            let (gap, floor) = ((r.adjoint - r.dual).abs(), floor(r.dual));
+            let within = gap <= r.exact_tol + floor;
+            let verdict = if within { "ok   " } else { "FAIL " };
+            let _ = writeln!(
+                text,
+                "{verdict} {what}: |adjoint − dual| = {gap:.3e} is above the exact tolerance {:.3e} but {} the window's rounding floor {floor:.3e} (how far 1-ulp perturbations of the parameters move the dual numbers)\n{e}",
+                r.exact_tol,
+                if within { "within" } else { "above" }
+            );
+            within
         }
     }
 }

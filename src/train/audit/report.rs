@@ -59,6 +59,9 @@ pub struct RunAudit {
     pub tolerance: Option<f64>,
     /// Epochs whose audit failed.
     pub failures: Vec<usize>,
+    /// Epochs whose actor check passed beyond the exact tolerance, within the window's rounding
+    /// floor (`train::audit::rounding_floor`).
+    pub within_floor: Vec<usize>,
     /// The integrity checks.
     pub checks: Vec<Check>,
     /// Every check holds and every audit passed.
@@ -191,6 +194,7 @@ pub fn audit_run(dir: &Path) -> RunAudit {
         worst_rel_err_fd: worst(&recs, |r| r.rel_err_fd),
         worst_critic_rel_err_dual: worst(&recs, |r| r.critic.check.rel_err_dual),
         tolerance: recs.first().map(|r| r.tolerance),
+        within_floor: recs.iter().filter(|r| r.passed && r.rel_err_dual > r.tolerance).map(|r| r.epoch).collect(),
         failures,
         checks,
         passed,
@@ -222,6 +226,9 @@ pub fn summary(a: &RunAudit) -> String {
     let tol = a.tolerance.map_or("–".into(), |t| format!("{t:.0e}"));
     let _ = writeln!(s, "  audits: {}   failures: {}", a.audits, if a.failures.is_empty() { "none".into() } else { format!("epochs {:?}", a.failures) });
     let _ = writeln!(s, "  worst rel_err_dual  {}   (tolerance {tol})", fmt_worst(&a.worst_rel_err_dual));
+    if !a.within_floor.is_empty() {
+        let _ = writeln!(s, "  beyond the tolerance but within the window's rounding floor: epochs {:?}", a.within_floor);
+    }
     let _ = writeln!(s, "  worst rel_err_fd    {}   (a measurement)", fmt_worst(&a.worst_rel_err_fd));
     let _ = writeln!(s, "  worst critic rel_err_dual {}", fmt_worst(&a.worst_critic_rel_err_dual));
     let _ = writeln!(s, "  {}", if a.passed { "PASSED" } else { "FAILED" });
