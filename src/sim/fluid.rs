@@ -190,23 +190,15 @@ pub fn add_fluid_forces_vjp(
     let wrench_bar = add_link_wrenches_vjp(model, kin, &subtree, qfrc_bar, subspace_bar);
     for (i, link) in model.links.iter().enumerate() {
         if let Some(bx) = &boxes[i] {
-            link_wrench_vjp(link, bx, medium, &kin.pose[i], &cvel[i], &wrench_bar[i], &mut pose_bar[i], &mut cvel_bar[i]);
+            let (x_bar, v_bar) = link_wrench_vjp(link, bx, medium, &kin.pose[i], &cvel[i], &wrench_bar[i]);
+            pose_bar[i].accumulate(&x_bar);
+            cvel_bar[i] += v_bar;
         }
     }
 }
 
-/// Adjoint of [`link_wrench`]: adds X̄ and V̄ for the wrench cotangent F̄.
-#[allow(clippy::too_many_arguments)]
-fn link_wrench_vjp(
-    link: &Link,
-    bx: &InertiaBox,
-    medium: &Medium,
-    pose: &Transform<f64>,
-    twist: &Motion<f64>,
-    fb: &Force<f64>,
-    pose_bar: &mut Transform<f64>,
-    twist_bar: &mut Motion<f64>,
-) {
+/// Adjoint of [`link_wrench`]: returns (X̄, V̄) for the wrench cotangent F̄.
+fn link_wrench_vjp(link: &Link, bx: &InertiaBox, medium: &Medium, pose: &Transform<f64>, twist: &Motion<f64>, fb: &Force<f64>) -> (Transform<f64>, Motion<f64>) {
     let com_local = link.inertia.com;
     let LocalMotion { com, r, w, vc, lw, lv } = local_motion(link, bx, medium, pose, twist);
     let (a, k, a2, k2) = coefficients(medium, &bx.sides);
@@ -227,11 +219,9 @@ fn link_wrench_vjp(
     let mut w_bar = r * lw_bar;
     let u_bar = r * lv_bar;
     r_bar += w * lw_bar.transpose() + vc * lv_bar.transpose();
-    twist_bar.lin += u_bar;
     w_bar += com.cross(&u_bar);
     com_bar += u_bar.cross(&w);
-    twist_bar.ang += w_bar;
     // c = p + R_l com_local, R = R_l E.
-    pose_bar.pos += com_bar;
-    pose_bar.rot += com_bar * com_local.transpose() + r_bar * bx.axes.transpose();
+    let pose_bar = Transform { rot: com_bar * com_local.transpose() + r_bar * bx.axes.transpose(), pos: com_bar };
+    (pose_bar, Motion { ang: w_bar, lin: u_bar })
 }

@@ -243,22 +243,20 @@ pub fn path_positions_vjp<P: PathPoint>(path: &[P], pose: &[Transform<f64>], poi
     }
 }
 
-/// Adjoint of [`path_points`]: given P̄ and Ṗ̄ per point, adds X̄ into `pose_bar` and v̄ into
-/// `twist_bar` (world points have none).
-#[allow(clippy::too_many_arguments)]
+/// Adjoint of [`path_points`]: given P̄ and Ṗ̄ per point (`bar`), adds X̄ into `pose_bar` and
+/// v̄ into `twist_bar` (world points have none).
 pub fn path_points_vjp<P: PathPoint>(
     path: &[P],
     pose: &[Transform<f64>],
     twist: &[Motion<f64>],
     points: &[Vector3<f64>],
-    points_bar: &[Vector3<f64>],
-    velocities_bar: &[Vector3<f64>],
+    bar: &PathBar,
     pose_bar: &mut [Transform<f64>],
     twist_bar: &mut [Motion<f64>],
 ) {
     for (k, via) in path.iter().enumerate() {
         if let Some(link) = via.link() {
-            let total = points_bar[k] + point_velocity_vjp(&twist[link], &points[k], &velocities_bar[k], &mut twist_bar[link]);
+            let total = bar.points[k] + point_velocity_vjp(&twist[link], &points[k], &bar.velocities[k], &mut twist_bar[link]);
             pose_bar[link].accumulate(&pose[link].transform_point_vjp(via.local(), &total).0);
         }
     }

@@ -228,8 +228,8 @@ pub fn add_tendon_forces_vjp(model: &Model, q: &[f64], kin: &Kinematics<f64>, cv
     for ((t, sites, points, velocities, length), (_, f)) in geometry.iter().zip(&pulls) {
         let (dl, dv) = t.force_derivatives(*length);
         let law = |force_bar: f64| (dl * force_bar, dv * force_bar);
-        let (_, points_bar, velocities_bar) = pulled_path_vjp(sites, points, velocities, *f, &wrench_bar, law);
-        path_points_vjp(sites, &kin.pose, cvel, points, &points_bar, &velocities_bar, bar.pose, bar.cvel);
+        let (_, geometry) = pulled_path_vjp(sites, points, velocities, *f, &wrench_bar, law);
+        path_points_vjp(sites, &kin.pose, cvel, points, &geometry, bar.pose, bar.cvel);
     }
 }
 
@@ -293,8 +293,8 @@ pub fn add_spatial_pulls_vjp(
             TendonPath::Spatial(sites) => {
                 let points = path_positions(sites, &kin.pose);
                 let still = vec![Vector3::zeros(); points.len()];
-                let (force_bar, points_bar, _) = pulled_path_vjp(sites, &points, &still, f, &wrench_bar, |_| (0.0, 0.0));
-                path_positions_vjp(sites, &kin.pose, &points_bar, pose_bar);
+                let (force_bar, geometry) = pulled_path_vjp(sites, &points, &still, f, &wrench_bar, |_| (0.0, 0.0));
+                path_positions_vjp(sites, &kin.pose, &geometry.points, pose_bar);
                 force_bar
             }
         })
@@ -312,13 +312,16 @@ fn pulled_path_vjp(
     force: f64,
     wrench_bar: &[Force<f64>],
     law: impl FnOnce(f64) -> (f64, f64),
-) -> (f64, Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+) -> (f64, PathBar) {
     let forces = path_point_forces(sites, points, -force);
     let (p_bar, f_bar) = add_point_wrenches_vjp(sites, points, &forces, wrench_bar);
     let force_bar = -path_tension_bar(sites, points, &f_bar);
     let (length_bar, speed_bar) = law(force_bar);
     let mut geometry = PathBar::default();
     path_point_forces_vjp(sites, points, velocities, -force, PathCotangents { forces: &f_bar, length: length_bar, speed: speed_bar }, &mut geometry);
-    let points_bar = p_bar.iter().zip(&geometry.points).map(|(a, b)| a + b).collect();
-    (force_bar, points_bar, geometry.velocities)
+    // P̄ = the wrenches' share + the geometry's.
+    for (total, from_wrench) in geometry.points.iter_mut().zip(&p_bar) {
+        *total += from_wrench;
+    }
+    (force_bar, geometry)
 }

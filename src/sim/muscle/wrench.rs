@@ -45,6 +45,6 @@ pub fn muscle_wrenches_vjp<M: MuscleModel>(
         for (total, from_wrench) in w.geometry.points.iter_mut().zip(&w.points_bar) {
             *total += from_wrench;
         }
-        path_points_vjp(path, pose, twist, &fwd.points, &w.geometry.points, &w.geometry.velocities, &mut kinematics_bar.pose, cvel_bar);
+        path_points_vjp(path, pose, twist, &fwd.points, &w.geometry, &mut kinematics_bar.pose, cvel_bar);
     }
 }
