@@ -408,7 +408,7 @@ proptest! {
         let eig = hm.clone().symmetric_eigenvalues();
         prop_assert!(eig.min() > 0.0, "H not positive definite: eigenvalues {eig:?}");
         let mut v = vec![Motion::zero(); m.links.len()];
-        body_velocities(&m, &kin, &st.qd, &mut v).unwrap();
+        body_velocities(&m, kin, &st.qd, &mut v).unwrap();
         let ke: f64 = (0..m.links.len()).map(|i| 0.5 * v[i].dot(&kin.inertia[i].apply(&v[i]))).sum();
         let mut arm = vec![0.0; nv];
         for l in &m.links {

@@ -128,7 +128,7 @@ fn own_model_muscle_forces_at_qpos0() {
 fn reference_lower_body_force_range() {
     let Some(model) = reference_lower_body() else { return };
     assert_eq!(observation_dim(model.nq, model.nv), 53);
-    let f = max_forces(&model);
+    let f = max_forces(model);
     let (lo, hi) = f.iter().fold((f64::INFINITY, 0.0f64), |(l, h), &x| (l.min(x), h.max(x)));
     // F_max = 0.36·f0 from 16.2 to 645 N (the files' f0 from 45 to 1793 N), mean 131 N, each
     // rounded, so ±0.5 N (±1 N on the mean).

@@ -287,7 +287,7 @@ pub fn summarise(runs: &[RunRecord], baseline: &str) -> Summary {
         });
     }
     let without_reward =
-        runs.iter().filter(|r| !r.rows.last().is_some_and(|l| l.episode_reward.is_some())).map(|r| r.dir.clone()).collect();
+        runs.iter().filter(|r| r.rows.last().is_none_or(|l| l.episode_reward.is_none())).map(|r| r.dir.clone()).collect();
     Summary { baseline: baseline.to_string(), groups, without_reward }
 }
 

@@ -282,7 +282,7 @@ fn nn_field(prefix: &str) -> impl Fn(NnError) -> StateError + '_ {
     move |e| match e {
         NnError::StateLength { what, expected, found } => StateError::Shape { field: format!("{prefix}.{what}"), expected, found },
         NnError::BadEntry { what, index, value, reason } => {
-            StateError::BadValue { field: format!("{prefix}.{what}[{index}]"), value: value.to_string(), reason: format!("{reason}") }
+            StateError::BadValue { field: format!("{prefix}.{what}[{index}]"), value: value.to_string(), reason: reason.to_string() }
         }
         e => invalid(prefix, e.to_string()),
     }

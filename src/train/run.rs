@@ -421,7 +421,7 @@ mod tests {
         let mut nobs = vec![0.0; env.task().obs_dim()];
         loop {
             state.learner.obs_rms.normalize(&env.observations(), &mut nobs);
-            let out = env.step(&state.learner.actor.forward(&nobs, None, &mut tape).to_vec());
+            let out = env.step(state.learner.actor.forward(&nobs, None, &mut tape));
             total += out.rewards[0];
             steps += 1;
             if out.done(0) {

@@ -36,7 +36,8 @@ pub fn plot_audit(records: &[AuditRecord], title: &str, out: &Path) -> Result<()
         .label_style(("sans-serif", 16))
         .draw()
         .map_err(|e| err(&e))?;
-    let series: [(&str, RGBColor, fn(&AuditRecord) -> f64); 3] = [
+    type Series = (&'static str, RGBColor, fn(&AuditRecord) -> f64);
+    let series: [Series; 3] = [
         ("actor: adjoint vs dual", BLUE, |r| r.rel_err_dual),
         ("actor: adjoint vs finite difference", RED, |r| r.rel_err_fd),
         ("critic: adjoint vs dual", GREEN, |r| r.critic.check.rel_err_dual),
