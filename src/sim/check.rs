@@ -14,6 +14,7 @@ use super::contact::{ground_contact_force, ground_contact_force_vjp};
 use super::dynamics::{forward_dynamics, forward_dynamics_vjp, DynamicsError, ForwardDynamics, ForwardDynamicsBar, MassMatrixMode};
 use super::integrate::{integrate_ball, integrate_ball_vjp, vector_at};
 use super::joint::{quaternion_at, scalar_joint_force, scalar_joint_force_vjp};
+use super::path::PathBar;
 use super::model::{Actuator, ContactParams, Joint, JointType, Model, ViaPoint};
 use super::muscle::{muscle_point_forces, muscle_point_forces_vjp, path_length_and_speed, HillMuscle, LinearMuscle, MuscleModel};
 use super::state::{check_len, State};
@@ -227,9 +228,10 @@ impl<M: MuscleModel> MuscleForcesCheck<M> {
     pub fn vjp(&self, x: &[f64], ybar: &[f64]) -> Vec<f64> {
         let n = self.path.len();
         let (p, v) = (vectors_of(&x[..3 * n]), vectors_of(&x[3 * n..6 * n]));
-        let bar = muscle_point_forces_vjp(&self.model, &self.path, &p, &v, x[6 * n], &vectors_of(ybar));
+        let mut bar = PathBar::default();
+        let activation_bar = muscle_point_forces_vjp(&self.model, &self.path, &p, &v, x[6 * n], &vectors_of(ybar), &mut bar);
         let mut out: Vec<f64> = bar.points.iter().chain(&bar.velocities).flat_map(|f| [f.x, f.y, f.z]).collect();
-        out.push(bar.activation);
+        out.push(activation_bar);
         out
     }
 }

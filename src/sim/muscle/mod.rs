@@ -64,13 +64,7 @@ pub trait MuscleModel {
 
 /// The world-frame force (N) at each via point of one muscle (module docs), given the via points'
 /// world positions and velocities, in path order, and the activation.
-pub fn muscle_point_forces<T: Real, M: MuscleModel>(
-    model: &M,
-    path: &[ViaPoint],
-    points: &[Vector3<T>],
-    velocities: &[Vector3<T>],
-    activation: T,
-) -> Vec<Vector3<T>> {
+pub fn muscle_point_forces<T: Real, M: MuscleModel>(model: &M, path: &[ViaPoint], points: &[Vector3<T>], velocities: &[Vector3<T>], activation: T) -> Vec<Vector3<T>> {
     let mut forces = Vec::new();
     muscle_point_forces_into(model, path, points, velocities, activation, &mut forces);
     forces
@@ -92,38 +86,13 @@ pub fn muscle_point_forces_into<T: Real, M: MuscleModel>(
     path_point_forces_into(path, points, tension, forces);
 }
 
-/// The cotangents of a muscle's inputs.
-#[derive(Clone, Debug, PartialEq)]
-pub struct MuscleInputsBar {
-    /// P̄, per via point.
-    pub points: Vec<Vector3<f64>>,
-    /// Ṗ̄, per via point.
-    pub velocities: Vec<Vector3<f64>>,
-    /// ā.
-    pub activation: f64,
-}
-
-/// Adjoint of [`muscle_point_forces`]: given F̄ per via point, returns (P̄, Ṗ̄, ā).
+/// Adjoint of [`muscle_point_forces`]: given F̄ per via point, writes (P̄, Ṗ̄) into `bar`
+/// (refilled, its capacity reused) and returns ā.
 ///
 /// T̄ = Σ_{crossing k} û_k·(F̄_k − F̄_{k+1}); (L̄, L̇̄, ā) from the model's tension adjoint; then per
 /// segment ū_k = 𝟙(crossing)·T·(F̄_k − F̄_{k+1}) + L̇̄·ΔṖ_k and
 /// ΔP̄_k = L̄·û_k + (I − û_kû_kᵀ)ū_k/|ΔP_k|, ΔṖ̄_k = L̇̄·û_k, scattered to P_{k+1} (+) and P_k (−).
 pub fn muscle_point_forces_vjp<M: MuscleModel>(
-    model: &M,
-    path: &[ViaPoint],
-    points: &[Vector3<f64>],
-    velocities: &[Vector3<f64>],
-    activation: f64,
-    forces_bar: &[Vector3<f64>],
-) -> MuscleInputsBar {
-    let mut bar = PathBar::default();
-    let activation = muscle_point_forces_vjp_into(model, path, points, velocities, activation, forces_bar, &mut bar);
-    MuscleInputsBar { points: bar.points, velocities: bar.velocities, activation }
-}
-
-/// [`muscle_point_forces_vjp`] with (P̄, Ṗ̄) written into `bar` (refilled, its capacity reused);
-/// returns ā.
-pub fn muscle_point_forces_vjp_into<M: MuscleModel>(
     model: &M,
     path: &[ViaPoint],
     points: &[Vector3<f64>],

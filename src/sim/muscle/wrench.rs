@@ -1,6 +1,6 @@
 //! The muscle stage of a substep: every muscle's via-point forces as wrenches on their links.
 
-use super::{muscle_point_forces_into, muscle_point_forces_vjp_into, MuscleModel};
+use super::{muscle_point_forces_into, muscle_point_forces_vjp, MuscleModel};
 use crate::scalar::Real;
 use crate::sim::dynamics::{ForwardDynamics, ForwardDynamicsBar};
 use crate::sim::model::Model;
@@ -40,7 +40,7 @@ pub fn muscle_wrenches_vjp<M: MuscleModel>(
         path_points_into(path, pose, twist, fwd);
         muscle_point_forces_into(tension, path, &fwd.points, &fwd.velocities, a, &mut fwd.forces);
         add_point_wrenches_vjp_into(path, &fwd.points, &fwd.forces, cfrc_ext, &mut w.points_bar, &mut w.forces_bar);
-        activations_bar[m] += muscle_point_forces_vjp_into(tension, path, &fwd.points, &fwd.velocities, a, &w.forces_bar, &mut w.geometry);
+        activations_bar[m] += muscle_point_forces_vjp(tension, path, &fwd.points, &fwd.velocities, a, &w.forces_bar, &mut w.geometry);
         // P̄ = the wrenches' share + the geometry's.
         for (total, from_wrench) in w.geometry.points.iter_mut().zip(&w.points_bar) {
             *total += from_wrench;
