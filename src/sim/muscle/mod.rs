@@ -70,8 +70,29 @@ pub fn muscle_point_forces<T: Real, M: MuscleModel>(model: &M, path: &[ViaPoint]
     forces
 }
 
+/// A muscle's tension T(L, L̇, a) (N) with the path length L (m), its rate L̇ (m/s) and the
+/// activation a it was computed from: what the forces' adjoint needs of the forward.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TensionAt<T> {
+    /// L (m).
+    pub length: T,
+    /// L̇ (m/s).
+    pub speed: T,
+    /// a.
+    pub activation: T,
+    /// T (N).
+    pub tension: T,
+}
+
+/// The tension of `model` along a path with these via points' positions and velocities
+/// ([`path_length_and_speed`], then [`MuscleModel::tension`]).
+pub fn muscle_tension_at<T: Real, M: MuscleModel>(model: &M, points: &[Vector3<T>], velocities: &[Vector3<T>], activation: T) -> TensionAt<T> {
+    let (length, speed) = path_length_and_speed(points, velocities);
+    TensionAt { length, speed, activation, tension: model.tension(length, speed, activation) }
+}
+
 /// [`muscle_point_forces`] into `forces` (refilled, its capacity reused: the muscle stage's
-/// allocation-free form).
+/// allocation-free form); returns the tension and its inputs, for the adjoint.
 pub fn muscle_point_forces_into<T: Real, M: MuscleModel>(
     model: &M,
     path: &[ViaPoint],
@@ -79,15 +100,16 @@ pub fn muscle_point_forces_into<T: Real, M: MuscleModel>(
     velocities: &[Vector3<T>],
     activation: T,
     forces: &mut Vec<Vector3<T>>,
-) {
+) -> TensionAt<T> {
     assert_eq!(path.len(), points.len(), "muscle_point_forces: one position per via point");
-    let (length, speed) = path_length_and_speed(points, velocities);
-    let tension = model.tension(length, speed, activation);
-    path_point_forces_into(path, points, tension, forces);
+    let at = muscle_tension_at(model, points, velocities, activation);
+    path_point_forces_into(path, points, at.tension, forces);
+    at
 }
 
-/// Adjoint of [`muscle_point_forces`]: given F̄ per via point, writes (P̄, Ṗ̄) into `bar`
-/// (refilled, its capacity reused) and returns ā.
+/// Adjoint of [`muscle_point_forces`] at the forward's tension `at`
+/// ([`muscle_tension_at`]): given F̄ per via point, writes (P̄, Ṗ̄) into `bar` (refilled, its
+/// capacity reused) and returns ā.
 ///
 /// T̄ = Σ_{crossing k} û_k·(F̄_k − F̄_{k+1}); (L̄, L̇̄, ā) from the model's tension adjoint; then per
 /// segment ū_k = 𝟙(crossing)·T·(F̄_k − F̄_{k+1}) + L̇̄·ΔṖ_k and
@@ -97,15 +119,12 @@ pub fn muscle_point_forces_vjp<M: MuscleModel>(
     path: &[ViaPoint],
     points: &[Vector3<f64>],
     velocities: &[Vector3<f64>],
-    activation: f64,
+    at: TensionAt<f64>,
     forces_bar: &[Vector3<f64>],
     bar: &mut PathBar,
 ) -> f64 {
-    let (length, speed) = path_length_and_speed(points, velocities);
-    let tension = model.tension(length, speed, activation);
     let tension_bar = path_tension_bar(path, points, forces_bar);
-    let (length_bar, speed_bar, activation_bar) =
-        model.tension_vjp(length, speed, activation, tension_bar);
-    path_point_forces_vjp(path, points, velocities, tension, PathCotangents { forces: forces_bar, length: length_bar, speed: speed_bar }, bar);
+    let (length_bar, speed_bar, activation_bar) = model.tension_vjp(at.length, at.speed, at.activation, tension_bar);
+    path_point_forces_vjp(path, points, velocities, at.tension, PathCotangents { forces: forces_bar, length: length_bar, speed: speed_bar }, bar);
     activation_bar
 }

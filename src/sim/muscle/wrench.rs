@@ -38,9 +38,9 @@ pub fn muscle_wrenches_vjp<M: MuscleModel>(
         let path = &muscle.path;
         let fwd = &mut w.forward;
         path_points_into(path, pose, twist, fwd);
-        muscle_point_forces_into(tension, path, &fwd.points, &fwd.velocities, a, &mut fwd.forces);
+        let at = muscle_point_forces_into(tension, path, &fwd.points, &fwd.velocities, a, &mut fwd.forces);
         add_point_wrenches_vjp_into(path, &fwd.points, &fwd.forces, cfrc_ext, &mut w.points_bar, &mut w.forces_bar);
-        activations_bar[m] += muscle_point_forces_vjp(tension, path, &fwd.points, &fwd.velocities, a, &w.forces_bar, &mut w.geometry);
+        activations_bar[m] += muscle_point_forces_vjp(tension, path, &fwd.points, &fwd.velocities, at, &w.forces_bar, &mut w.geometry);
         // P̄ = the wrenches' share + the geometry's.
         for (total, from_wrench) in w.geometry.points.iter_mut().zip(&w.points_bar) {
             *total += from_wrench;
