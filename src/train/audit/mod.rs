@@ -23,10 +23,11 @@
 //! [`FLOOR_PERTURBATIONS`] random 1-ulp perturbations of the parameters. Only a disagreement
 //! beyond tolerance + floor is a bug; the run then stops and writes a failure file that
 //! `shac check --replay` re-runs alone. The floor is logged, so an audit that could resolve
-//! less than usual is visible (README, "Audited runs", has a measured case). Adjoint against FD is a measurement: over a long window
-//! through contact the exact gradient of the sampled loss and the finite difference part ways
-//! (Suh et al. 2022, "Do differentiable simulators give better policy gradients?", §3), and how
-//! far they part is logged.
+//! less than usual is visible (README, "Audited runs", has a measured case).
+//!
+//! Adjoint against FD is a measurement: over a long window through contact the exact gradient
+//! of the sampled loss and the finite difference part ways (Suh et al. 2022, "Do differentiable
+//! simulators give better policy gradients?", §3), and how far they part is logged.
 //!
 //! **Critic.** The first minibatch gradient of the epoch's critic fit
 //! ([`super::critic_fit::minibatch_gradient`], at the critic's parameters before the fit)
@@ -142,6 +143,12 @@ pub fn rounding_floor<F: GenericFunction>(f: &F, x: &[f64], u: &[f64], dual: f64
         .fold(0.0, f64::max)
 }
 
+/// Whether the adjoint of `report` agrees with the dual numbers within the exact tolerance plus
+/// the window's rounding floor `floor` (the audit's rule, shared by `shac check --replay`).
+pub fn within_floor(report: &DotProductReport, floor: f64) -> bool {
+    (report.adjoint - report.dual).abs() <= report.exact_tol + floor
+}
+
 /// Runs the harness on one direction of a scalar `f`; `Err` only when the adjoint disagrees
 /// with the dual numbers by more than the exact tolerance plus the window's
 /// [`rounding_floor`] (FD disagreement is a measurement).
@@ -156,7 +163,7 @@ pub fn check_direction<F: GenericFunction>(f: &F, gradient: &[f64], x: &[f64], u
                 return Ok(r);
             }
             r.rounding_floor = rounding_floor(f, x, u, r.dual);
-            if (r.adjoint - r.dual).abs() <= report.exact_tol + r.rounding_floor { Ok(r) } else { Err(r) }
+            if within_floor(report, r.rounding_floor) { Ok(r) } else { Err(r) }
         }
     }
 }

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use shac_oracles::check::{dot_product_test, DotOptions};
 
-use super::{rounding_floor, AuditFailure};
+use super::{rounding_floor, within_floor, AuditFailure};
 use crate::envs::registry::{self, TaskVisitor};
 use crate::envs::scene::Scene;
 use crate::train::window_check::WindowLoss;
@@ -82,7 +82,7 @@ fn report(text: &mut String, what: &str, outcome: Result<shac_oracles::check::Do
                 return false;
             };
             let (gap, floor) = ((r.adjoint - r.dual).abs(), floor(r.dual));
-            let within = gap <= r.exact_tol + floor;
+            let within = within_floor(r, floor);
             let verdict = if within { "ok   " } else { "FAIL " };
             let _ = writeln!(
                 text,
