@@ -242,8 +242,8 @@ impl StageTape {
         }
     }
 
-    /// Copies substep `i`'s intermediates, and those of its factor group `g`, into `d`.
-    fn restore(&self, i: usize, g: usize, d: &mut ForwardDynamics<f64>) {
+    /// Copies substep `i`'s intermediates into `d`.
+    fn restore(&self, i: usize, d: &mut ForwardDynamics<f64>) {
         let (n, nv) = (d.cvel.len(), d.qacc.len());
         let (links, dofs) = (i * n..(i + 1) * n, i * nv..(i + 1) * nv);
         let k = &mut d.kinematics;
@@ -255,6 +255,12 @@ impl StageTape {
         d.cacc.copy_from_slice(&self.cacc[links.clone()]);
         d.cfrc_int.copy_from_slice(&self.cfrc_int[links]);
         d.qacc.copy_from_slice(&self.qacc[dofs]);
+    }
+
+    /// Copies factor group `g`'s composite inertias and factor into `d` (once per group: the
+    /// reverse sweep only reads them).
+    fn restore_group(&self, g: usize, d: &mut ForwardDynamics<f64>) {
+        let (n, nv) = (d.cvel.len(), d.qacc.len());
         d.crb.copy_from_slice(&self.crb[g * n..(g + 1) * n]);
         d.qld.copy_from_slice(&self.qld[g * nv * nv..(g + 1) * nv * nv]);
     }
@@ -502,8 +508,14 @@ impl<M: MuscleModel> Simulator<M> {
         tape.inputs.check(&self.model)?;
         let mut cot = (next_state_bar.clone(), Inputs { ctrl: vec![0.0; tape.inputs.ctrl.len()], activations: vec![0.0; tape.inputs.activations.len()] });
         work.bar.clear();
+        let mut group = None;
         for i in (0..cfg.substeps).rev() {
-            tape.stages.restore(i, i / cfg.mass_matrix_every, &mut work.data);
+            let g = i / cfg.mass_matrix_every;
+            if group != Some(g) {
+                tape.stages.restore_group(g, &mut work.data);
+                group = Some(g);
+            }
+            tape.stages.restore(i, &mut work.data);
             self.substep_vjp(tape, i, &work.data, &mut work.bar, &mut cot)?;
         }
         Ok(cot)
