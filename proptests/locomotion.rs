@@ -189,12 +189,16 @@ use shac_oracles::check::{dot_product_test, smooth_direction, standard_normal_ve
 /// 48 substeps are covered by `full_substep_steps_pass_dot_product_test` below.
 const PROPERTY_SUBSTEPS: usize = 2;
 
+/// Where a step is not smooth ([`regime_signature`]): contact regimes, limit states, the height
+/// reward's piece and the actions' clip sides.
+type RegimeSignature = (Vec<ContactRegime>, Vec<Option<f64>>, Option<i8>, Vec<i8>);
+
 /// Where the step is not smooth: per substep start state, every contact point's regime
 /// (`sim::contact`: in contact, approaching, friction capped) and every joint's limit state; and
 /// the piece of the clipped height reward (Hopper, Humanoid) at the step's end state; and each
 /// action's side of the clip to ±1 (`envs::action::clip_unit`). The substeps are those of the
 /// environment's step, driven by the clipped actions.
-fn regime_signature(env: &LocomotionEnv, s: &[f64], a: &[f64]) -> Option<(Vec<ContactRegime>, Vec<Option<f64>>, Option<i8>, Vec<i8>)> {
+fn regime_signature(env: &LocomotionEnv, s: &[f64], a: &[f64]) -> Option<RegimeSignature> {
     let sim = env.simulator();
     let m = sim.model();
     let StateDims { nq, nv, .. } = env.task().dims();

@@ -9,7 +9,7 @@
 //! | joint | MuJoCo `qvel` | ours q̇ | qvel = T(q)·q̇ |
 //! |---|---|---|---|
 //! | ball | ω in the child frame | ω in the parent-joint frame | ω_c = Rᵀω |
-//! | free | (ṗ world, ω body) | (ω, v₀) world twist, v₀ at the origin | ṗ = v₀ − [p]×ω, ω_b = Rᵀω |
+//! | free | (ṗ world, ω body) | (ω, v₀) world twist, v₀ at the origin | ṗ = v₀ − \[p\]×ω, ω_b = Rᵀω |
 //!
 //! R = R(quat/‖quat‖), p the free joint's position (for a free joint below the root, both in its
 //! anchor frame, which MuJoCo never has). T is block-diagonal over joints. With qvel = T q̇ the
@@ -17,7 +17,7 @@
 //!
 //! H_mj = T⁻ᵀ H T⁻¹,  c_mj = T⁻ᵀ c − H_mj·(Ṫq̇),  qacc = T q̈ + Ṫq̇,
 //!
-//! where Ṫq̇ = (ω × ṗ, 0) for a free joint and 0 otherwise (d(Rᵀ)/dt·ω = −[ω_b]×ω_b = 0).
+//! where Ṫq̇ = (ω × ṗ, 0) for a free joint and 0 otherwise (d(Rᵀ)/dt·ω = −\[ω_b\]×ω_b = 0).
 
 use nalgebra::{DMatrix, DVector, Matrix3, Quaternion, UnitQuaternion, Vector3};
 
@@ -52,7 +52,7 @@ pub fn velocity_map(model: &Model, q: &[f64]) -> Result<DMatrix<f64>, StateError
     Ok(t)
 }
 
-/// T(q)⁻¹ (nv × nv), in closed form: ball ω = R ω_c; free ω = R ω_b, v₀ = ṗ + [p]×ω.
+/// T(q)⁻¹ (nv × nv), in closed form: ball ω = R ω_c; free ω = R ω_b, v₀ = ṗ + \[p\]×ω.
 pub fn velocity_map_inverse(model: &Model, q: &[f64]) -> Result<DMatrix<f64>, StateError> {
     check_len("qpos", model.nq, q.len())?;
     let mut t = DMatrix::identity(model.nv, model.nv);

@@ -19,7 +19,7 @@ pub struct SummariseArgs {
     /// training steps (runs cut short lose their final-policy evaluation).
     #[arg(long, value_name = "N")]
     pub at_env_steps: Option<u64>,
-    /// Where summary.md and the plots go (default DIR/summary, or DIR/summary-at-<N> with
+    /// Where summary.md and the plots go (default DIR/summary, or `DIR/summary-at-<N>` with
     /// `--at-env-steps N`).
     #[arg(long)]
     pub out: Option<PathBuf>,

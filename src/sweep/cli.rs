@@ -18,7 +18,7 @@ pub enum Emit {
 pub struct SweepArgs {
     /// The sweep spec (tasks, algos, seeds, set, task_set, epochs, eval_episodes).
     pub spec: PathBuf,
-    /// The sweep folder; each run is DIR/<task>_<algo>_s<seed>/.
+    /// The sweep folder; each run is `DIR/<task>_<algo>_s<seed>/`.
     #[arg(long)]
     pub out: PathBuf,
     /// Runs at a time (local).
@@ -46,7 +46,7 @@ pub struct SweepArgs {
     #[arg(long)]
     pub shac: Option<PathBuf>,
     /// A results folder of collected evidence (`scripts/collect-evidence.sh`): runs whose
-    /// RESULTS/<run>/ holds their config, every epoch's metrics and their eval are left out, so
+    /// `RESULTS/<run>/` holds their config, every epoch's metrics and their eval are left out, so
     /// a sweep restarted where the run folders are gone redoes only what RESULTS lacks.
     #[arg(long, value_name = "RESULTS")]
     pub collected: Option<PathBuf>,

@@ -147,7 +147,7 @@ fn weighted_square<T: Real>(w: &[f64], v: &[T]) -> T {
     w.iter().zip(v).fold(T::zero(), |acc, (wi, vi)| acc + c::<T>(*wi) * *vi * *vi)
 }
 
-/// [`LinearQuadratic::as_function`]: inputs [K (m·n), w (H·m)], output [V].
+/// [`LinearQuadratic::as_function`]: inputs \[K (m·n), w (H·m)\], output \[V\].
 pub struct LqrFunction<'a> {
     lqr: &'a LinearQuadratic,
     x0: Vec<f64>,

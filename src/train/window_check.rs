@@ -168,7 +168,7 @@ pub struct WindowCheck {
 }
 
 impl WindowCheck {
-    /// N = 3 environments, h = 5 steps, actor [6, 5], critic [6], a warmed-up normaliser;
+    /// N = 3 environments, h = 5 steps, actor \[6, 5\], critic \[6\], a warmed-up normaliser;
     /// environments 0 and 1 time out inside the window (at steps 1 and 3), so the reset cut and
     /// the time-out bootstrap are exercised. The loss is α·L₀ + (1−α)·L_λ.
     pub fn new(seed: u64, alpha: f64) -> Self {

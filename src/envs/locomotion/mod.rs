@@ -9,7 +9,7 @@
 //!   derivation of the reference's y-up features in our z-up world;
 //! - [`start`]: the start states and their randomisation;
 //! - [`check`]: observation + reward as one function for the oracles, and `shac check`'s checks;
-//! - [`env`]: each task as a [`Task`](crate::envs::Task) over the simulator's control step.
+//! - [`env`](mod@env): each task as a [`Task`](crate::envs::Task) over the simulator's control step.
 //!
 //! Observation and reward are functions of (q, q̇, a): q, q̇ after the step, a the clipped action
 //! of the step (the reference's `self.actions`, which the observation shows as "previous

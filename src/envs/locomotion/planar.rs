@@ -15,7 +15,7 @@ use crate::scalar::{c, Real};
 /// 1 − pitch²/angle_scale² (`envs/hopper.py`, `calculateReward`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Posture {
-    /// The height term of q[1] (m).
+    /// The height term of `q[1]` (m).
     pub height: ClippedHeight,
     /// The pitch scale (rad): π/6, the reference's `termination_angle`.
     pub angle_scale: f64,

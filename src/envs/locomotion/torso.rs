@@ -10,7 +10,7 @@
 //! vector part), which commutes with rotating the vector part, rotate(C u C⁻¹, C v) = C·rotate(u, v)
 //! for any (even non-unit) u. Hence, for the raw stored torso quaternion q = (w, x, y, z):
 //!
-//! - **height** y_ref = our z = q[2];
+//! - **height** y_ref = our z = `q[2]`;
 //! - **up_vec** rotate(q_ref ⊗ start_rot⁻¹, e_y)·e_y = rotate(C q C⁻¹, C e_z)·C e_z
 //!   = rotate(q, e_z)·e_z = 2w² − 1 + 2z² (the torso z axis' height component);
 //! - **heading** rotate(q_ref ⊗ start_rot⁻¹, e_x)·t_ref = rotate(q, e_x)·t, with
