@@ -222,44 +222,19 @@ pub fn forward_kinematics<T: Real>(model: &Model, q: &[T], kin: &mut Kinematics<
     check_len("q", model.nq, q.len())?;
     for (i, link) in model.links.iter().enumerate() {
         let j = &link.joint;
-        let anchor = link_anchor(model, i, kin);
+        let anchor = match link.parent {
+            Some(p) => kin.pose[p].compose(&kin.x_pj[i]),
+            None => kin.x_pj[i],
+        };
         let pose = anchor.compose(&joint_transform(j, &q[j.q_start..j.q_start + j.kind.nq()]));
-        set_link_frames(model, i, anchor, pose, kin);
+        for k in 0..j.kind.nv() {
+            kin.subspace[j.v_start + k] = anchor.apply_motion(&joint_subspace_local(j, k));
+        }
+        kin.inertia[i] = if kin.massless[i] { SpatialInertia::zero() } else { pose.apply_inertia(&kin.local_inertia[i]) };
+        kin.anchor[i] = anchor;
+        kin.pose[i] = pose;
     }
     Ok(())
-}
-
-/// X_a = X_parent · x_pj of link `i` (x_pj for a root), from the parent's pose in `kin`.
-#[inline(always)]
-fn link_anchor<T: Real>(model: &Model, i: usize, kin: &Kinematics<T>) -> Transform<T> {
-    match model.links[i].parent {
-        Some(p) => kin.pose[p].compose(&kin.x_pj[i]),
-        None => kin.x_pj[i],
-    }
-}
-
-/// Writes link `i`'s anchor X_a and pose X_i, and what follows from them: its motion-subspace
-/// columns S = X_a·s_local and world inertia I_i = X_i·I_local (zero for a massless link).
-#[inline(always)]
-fn set_link_frames<T: Real>(model: &Model, i: usize, anchor: Transform<T>, pose: Transform<T>, kin: &mut Kinematics<T>) {
-    let j = &model.links[i].joint;
-    for k in 0..j.kind.nv() {
-        kin.subspace[j.v_start + k] = anchor.apply_motion(&joint_subspace_local(j, k));
-    }
-    kin.inertia[i] = if kin.massless[i] { SpatialInertia::zero() } else { pose.apply_inertia(&kin.local_inertia[i]) };
-    kin.anchor[i] = anchor;
-    kin.pose[i] = pose;
-}
-
-/// The position stage rebuilt from its poses alone: given X_i of every link in `kin.pose`,
-/// writes the anchors, motion subspaces and world inertias exactly as [`forward_kinematics`]
-/// computed them (the same operations on the same poses, so bit for bit), without the joint
-/// transforms. The reverse sweep's tape keeps only the poses and calls this.
-pub fn frames_from_poses(model: &Model, kin: &mut Kinematics<f64>) {
-    for i in 0..model.links.len() {
-        let anchor = link_anchor(model, i, kin);
-        set_link_frames(model, i, anchor, kin.pose[i], kin);
-    }
 }
 
 /// Cotangents of the [`Kinematics`] outputs (same layout), for [`forward_kinematics_vjp`].

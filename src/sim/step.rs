@@ -41,7 +41,6 @@ use super::dynamics::{
 use super::integrate::{integrate_joints, integrate_joints_vjp};
 use super::joint::{actuator_forces, actuator_forces_vjp};
 use super::model::Model;
-use super::kinematics::frames_from_poses;
 use super::muscle::{muscle_wrenches, muscle_wrenches_vjp, LinearMuscle, MuscleModel};
 use super::passive::{passive_forces, passive_forces_vjp};
 use super::state::{check_len, State, StateError};
@@ -187,15 +186,16 @@ pub struct Tape {
 }
 
 /// What the reverse sweep reads of each substep's [`ForwardDynamics`], kept by the forward so
-/// that the sweep need not recompute it: per substep the link poses (the rest of the position
-/// stage, anchors, S and world inertias, is rebuilt from them by
-/// [`frames_from_poses`], without the joint transforms), the twists, RNEA's accelerations and
-/// joint forces, and q̈; per group of substeps sharing a factor, the composite inertias and the
-/// factor. Flat arrays, substep-major. Size per substep: (12 + 3·6)·links + nv numbers; per
-/// group 13·links + nv².
+/// that the sweep need not recompute it: per substep the position stage (anchors, poses, S,
+/// world inertias), the twists, RNEA's accelerations and joint forces, and q̈; per group of
+/// substeps sharing a factor, the composite inertias and the factor. Flat arrays, substep-major.
+/// Size per substep: (12 + 12 + 13 + 3·6)·links + 7·nv numbers; per group 13·links + nv².
 #[derive(Clone, Debug, Default, PartialEq)]
 struct StageTape {
+    anchor: Vec<Transform<f64>>,
     pose: Vec<Transform<f64>>,
+    subspace: Vec<Motion<f64>>,
+    inertia: Vec<SpatialInertia<f64>>,
     cvel: Vec<Motion<f64>>,
     cacc: Vec<Motion<f64>>,
     cfrc_int: Vec<Force<f64>>,
@@ -213,7 +213,10 @@ impl StageTape {
             v.clear();
             v.reserve_exact(len);
         }
+        empty(&mut self.anchor, n * substeps);
         empty(&mut self.pose, n * substeps);
+        empty(&mut self.subspace, nv * substeps);
+        empty(&mut self.inertia, n * substeps);
         empty(&mut self.cvel, n * substeps);
         empty(&mut self.cacc, n * substeps);
         empty(&mut self.cfrc_int, n * substeps);
@@ -224,7 +227,11 @@ impl StageTape {
 
     /// Appends one substep's intermediates (and, if it formed H, its group's).
     fn push(&mut self, d: &ForwardDynamics<f64>, mode: MassMatrixMode) {
-        self.pose.extend_from_slice(&d.kinematics.pose);
+        let k = &d.kinematics;
+        self.anchor.extend_from_slice(&k.anchor);
+        self.pose.extend_from_slice(&k.pose);
+        self.subspace.extend_from_slice(&k.subspace);
+        self.inertia.extend_from_slice(&k.inertia);
         self.cvel.extend_from_slice(&d.cvel);
         self.cacc.extend_from_slice(&d.cacc);
         self.cfrc_int.extend_from_slice(&d.cfrc_int);
@@ -235,12 +242,15 @@ impl StageTape {
         }
     }
 
-    /// Copies substep `i`'s intermediates into `d`, rebuilding the position stage from the poses.
-    fn restore(&self, model: &Model, i: usize, d: &mut ForwardDynamics<f64>) {
+    /// Copies substep `i`'s intermediates into `d`.
+    fn restore(&self, i: usize, d: &mut ForwardDynamics<f64>) {
         let (n, nv) = (d.cvel.len(), d.qacc.len());
         let (links, dofs) = (i * n..(i + 1) * n, i * nv..(i + 1) * nv);
-        d.kinematics.pose.copy_from_slice(&self.pose[links.clone()]);
-        frames_from_poses(model, &mut d.kinematics);
+        let k = &mut d.kinematics;
+        k.anchor.copy_from_slice(&self.anchor[links.clone()]);
+        k.pose.copy_from_slice(&self.pose[links.clone()]);
+        k.subspace.copy_from_slice(&self.subspace[dofs.clone()]);
+        k.inertia.copy_from_slice(&self.inertia[links.clone()]);
         d.cvel.copy_from_slice(&self.cvel[links.clone()]);
         d.cacc.copy_from_slice(&self.cacc[links.clone()]);
         d.cfrc_int.copy_from_slice(&self.cfrc_int[links]);
@@ -505,7 +515,7 @@ impl<M: MuscleModel> Simulator<M> {
                 tape.stages.restore_group(g, &mut work.data);
                 group = Some(g);
             }
-            tape.stages.restore(&self.model, i, &mut work.data);
+            tape.stages.restore(i, &mut work.data);
             self.substep_vjp(tape, i, &work.data, &mut work.bar, &mut cot)?;
         }
         Ok(cot)
