@@ -4,17 +4,64 @@
 //! `num_dual::Dual64` the same code yields exact directional derivatives, which is how the
 //! dual-number oracle checks the hand-written adjoints. num-dual's types implement nalgebra's
 //! `RealField`, so `Real` is simply `RealField + Copy`.
+//!
+//! Code without value branches is written once more generally, as `fn f<T: Lane>(…)`: a
+//! [`Lane`] is any of those scalars or [`F64x4`], four f64 lanes in SIMD registers (simba's
+//! `WideF64x4` on `wide::f64x4`), which run four environments through the same instructions.
+//! Each lane sees exactly the IEEE operations the f64 instantiation performs, in the same order
+//! (Rust never contracts a·b + c into an FMA), so lane i of an `F64x4` result is bitwise the f64
+//! result on lane i's inputs. A value branch becomes a select ([`select_zero`]); a scalar
+//! model function with branches runs lane by lane ([`per_lane`]).
 
-use nalgebra::RealField;
+use nalgebra::{RealField, SimdRealField};
 
 /// A real scalar: `f64`, or a dual number carrying derivatives.
 pub trait Real: RealField + Copy {}
 
 impl<T: RealField + Copy> Real for T {}
 
+/// A scalar of branch-free code: a [`Real`] (one lane) or [`F64x4`] (four f64 lanes). Its
+/// lanes are `Real`s.
+pub trait Lane: SimdRealField<Element: Real> + Copy {}
+
+impl<T: SimdRealField<Element: Real> + Copy> Lane for T {}
+
+/// Four f64 lanes (four environments at once).
+pub type F64x4 = simba::simd::WideF64x4;
+
+/// The lanes of an [`F64x4`] as an array.
+#[inline(always)]
+pub fn lanes(x: F64x4) -> [f64; 4] {
+    x.0.to_array()
+}
+
+/// An [`F64x4`] from four lanes.
+#[inline(always)]
+pub fn from_lanes(x: [f64; 4]) -> F64x4 {
+    simba::simd::WideF64x4(x.into())
+}
+
+/// `value` where `zero_if` is false, zero where it is true, lane by lane (for f64 and dual
+/// numbers the branch `if zero_if { 0 } else { value }`).
+#[inline(always)]
+pub fn select_zero<T: Lane>(zero_if: T::SimdBool, value: T) -> T {
+    T::zero().select(zero_if, value)
+}
+
+/// f applied to each lane of (a, b, c): for a one-lane scalar simply f(a, b, c). For model
+/// functions with value branches (a muscle's force law) inside lane code.
+#[inline(always)]
+pub fn per_lane<T: Lane>(a: T, b: T, c: T, f: impl Fn(T::Element, T::Element, T::Element) -> T::Element) -> T {
+    let mut out = a;
+    for i in 0..T::LANES {
+        out.replace(i, f(a.extract(i), b.extract(i), c.extract(i)));
+    }
+    out
+}
+
 /// The constant `x` as a `T` (exact for `f64` and for the real part of a dual number).
 #[inline(always)]
-pub fn c<T: Real>(x: f64) -> T {
+pub fn c<T: Lane>(x: f64) -> T {
     nalgebra::convert(x)
 }
 

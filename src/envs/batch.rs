@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::rng::{env_rng, RngSnapshot};
-use super::task::Task;
+use super::task::{Task, LANES};
 
 /// A state, observation or reward beyond this magnitude counts as an explosion.
 pub const EXPLOSION_LIMIT: f64 = 1e6;
@@ -128,61 +128,76 @@ impl<K: Task> BatchedEnv<K> {
     /// are reset inside the step; the time-out sets `truncated`. Episodes continue across calls.
     pub fn step(&mut self, actions: &[f64]) -> StepOutput {
         let mut untaped = vec![(); self.num_envs()];
-        self.step_with(actions, &mut untaped, |task, state, action, _| task.dynamics(state, action))
+        self.step_with(actions, &mut untaped, |task, states, actions, _| states.iter().zip(actions).map(|(s, a)| task.dynamics(s, a)).collect())
     }
 
     /// [`BatchedEnv::step`], also writing each environment's step tape
     /// ([`Task::dynamics_taped_into`]) into `tapes` (resized to N; the tapes it already holds
-    /// are refilled in place) for the reverse sweep.
+    /// are refilled in place) for the reverse sweep. Environments step [`LANES`] at a time
+    /// ([`Task::dynamics_taped_into_lanes`]).
     pub fn step_taped(&mut self, actions: &[f64], tapes: &mut Vec<K::Tape>) -> StepOutput {
         tapes.resize_with(self.num_envs(), K::Tape::default);
-        self.step_with(actions, tapes, |task, state, action, tape| task.dynamics_taped_into(state, action, tape))
+        self.step_with(actions, tapes, |task, states, actions, tapes| task.dynamics_taped_into_lanes(states, actions, tapes))
     }
 
+    /// One control step of every environment, in groups of up to [`LANES`] environments, each
+    /// group advanced by `advance(task, states, actions, tapes)` and the groups run in parallel.
     fn step_with<P: Send>(
         &mut self,
         actions: &[f64],
         tapes: &mut [P],
-        advance: impl Fn(&K, &[f64], &[f64], &mut P) -> Vec<f64> + Sync,
+        advance: impl Fn(&K, &[&[f64]], &[&[f64]], &mut [&mut P]) -> Vec<Vec<f64>> + Sync,
     ) -> StepOutput {
         let (task, sd, ad) = (&self.task, self.task.state_dim(), self.task.act_dim());
         assert_eq!(actions.len(), self.num_envs() * ad, "actions must be N × act_dim");
         let stochastic = self.stochastic_init;
-        let results: Vec<EnvStep> = self
+        let groups: Vec<Vec<EnvStep>> = self
             .states
-            .par_chunks_mut(sd)
-            .zip(self.progress.par_iter_mut())
-            .zip(self.rngs.par_iter_mut())
-            .zip(actions.par_chunks(ad))
-            .zip(tapes.par_iter_mut())
-            .map(|((((state, progress), rng), action), tape)| {
-                let next = advance(task, state, action, tape);
-                let obs = task.observation(&next);
-                let reward = task.reward(&next, action);
-                let invalid = exploded(&next) || exploded(&obs) || exploded(&[reward]);
-                *progress += 1;
-                let terminated = invalid || task.terminated(&next);
-                let truncated = !terminated && *progress >= task.episode_length();
-                state.copy_from_slice(&next);
-                let obs_after = if terminated || truncated {
-                    state.copy_from_slice(&task.initial_state(rng, stochastic));
-                    *progress = 0;
-                    task.observation(state)
-                } else {
-                    obs.clone()
+            .par_chunks_mut(sd * LANES)
+            .zip(self.progress.par_chunks_mut(LANES))
+            .zip(self.rngs.par_chunks_mut(LANES))
+            .zip(actions.par_chunks(ad * LANES))
+            .zip(tapes.par_chunks_mut(LANES))
+            .map(|((((states, progress), rngs), actions), tapes)| {
+                let nexts = {
+                    let (state_refs, action_refs): (Vec<&[f64]>, Vec<&[f64]>) = (states.chunks(sd).collect(), actions.chunks(ad).collect());
+                    advance(task, &state_refs, &action_refs, &mut tapes.iter_mut().collect::<Vec<_>>())
                 };
-                EnvStep {
-                    obs: obs_after,
-                    obs_before_reset: obs,
-                    reward: if invalid { 0.0 } else { reward },
-                    terminated,
-                    truncated,
-                    invalid,
-                }
+                states
+                    .chunks_mut(sd)
+                    .zip(progress)
+                    .zip(rngs)
+                    .zip(actions.chunks(ad))
+                    .zip(nexts)
+                    .map(|((((state, progress), rng), action), next)| {
+                        let obs = task.observation(&next);
+                        let reward = task.reward(&next, action);
+                        let invalid = exploded(&next) || exploded(&obs) || exploded(&[reward]);
+                        *progress += 1;
+                        let terminated = invalid || task.terminated(&next);
+                        let truncated = !terminated && *progress >= task.episode_length();
+                        state.copy_from_slice(&next);
+                        let obs_after = if terminated || truncated {
+                            state.copy_from_slice(&task.initial_state(rng, stochastic));
+                            *progress = 0;
+                            task.observation(state)
+                        } else {
+                            obs.clone()
+                        };
+                        EnvStep {
+                            obs: obs_after,
+                            obs_before_reset: obs,
+                            reward: if invalid { 0.0 } else { reward },
+                            terminated,
+                            truncated,
+                            invalid,
+                        }
+                    })
+                    .collect()
             })
             .collect();
         let mut out = StepOutput::default();
-        for r in results {
+        for r in groups.into_iter().flatten() {
             out.obs.extend(r.obs);
             out.obs_before_reset.extend(r.obs_before_reset);
             out.rewards.push(r.reward);

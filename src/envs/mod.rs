@@ -25,4 +25,4 @@ pub mod task;
 
 pub use batch::{BatchSnapshot, BatchedEnv, StepOutput};
 pub use cartpole::CartPole;
-pub use task::{StepCotangents, Task};
+pub use task::{StepCotangents, StepVjpJob, Task, LANES};

@@ -32,7 +32,7 @@ use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
 use super::action::clip_unit;
-use super::task::{StepCotangents, Task};
+use super::task::{StepCotangents, StepVjpJob, Task};
 use crate::scalar::{c, Real};
 use crate::sim::joint::with_reference_limit_damping_all;
 use crate::sim::kinematics::{forward_kinematics, unit_quat_to_rotation, unit_quat_to_rotation_vjp, Kinematics};
@@ -334,6 +334,43 @@ impl<M: MuscleModel + Send + Sync> SnuHumanoid<M> {
         let activations: &[T] = if M::ACTIVATION_STATE { &inputs.activations } else { &[] };
         [next.q.as_slice(), &next.qd, activations].concat()
     }
+
+    /// The first half of [`Task::step_vjp_taped`], up to the control step: reward → (ō, ᾱ),
+    /// observation → (q̄', q̇̄') added to s̄'. Returns (q̄', q̇̄') and ᾱ so far.
+    fn vjp_to_step(&self, job: &StepVjpJob<'_, <Self as Task>::Tape>, next: &State<f64>) -> (State<f64>, Vec<f64>) {
+        let excitations = muscle_activations(job.action);
+        let obs = observation(&next.q, &next.qd, &self.start);
+        let (obs_from_reward, act_bar) = reward_vjp(&obs, &excitations, job.reward_bar);
+        let obs_total: Vec<f64> = job.obs_bar.iter().zip(&obs_from_reward).map(|(a, b)| a + b).collect();
+        let (mut q_bar, mut qd_bar) = observation_vjp(&next.q, &next.qd, &self.start, &obs_total);
+        let (nq_bar, nqd_bar, _) = self.split(job.next_state_bar);
+        q_bar.iter_mut().zip(nq_bar).for_each(|(a, b)| *a += b);
+        qd_bar.iter_mut().zip(nqd_bar).for_each(|(a, b)| *a += b);
+        (State { q: q_bar, qd: qd_bar }, act_bar)
+    }
+
+    /// The second half of [`Task::step_vjp_taped`], after the control step's VJP gave (s̄, ā'):
+    /// the activation dynamics → (ᾱ, ā), then the excitation map.
+    fn vjp_from_step(&self, job: &StepVjpJob<'_, <Self as Task>::Tape>, state_bar: State<f64>, mut inputs_bar: Inputs<f64>, mut act_bar: Vec<f64>) -> StepCotangents {
+        let excitations = muscle_activations(job.action);
+        let (_, _, na_bar) = self.split(job.next_state_bar);
+        // ā' of the activations the step ran with: from the step, and from the next state.
+        inputs_bar.activations.iter_mut().zip(na_bar).for_each(|(a, b)| *a += b);
+        let (_, _, activations) = self.split(job.state);
+        let mut activations_bar = vec![0.0; activations.len()];
+        for (m, muscle) in self.sim.muscles().iter().enumerate() {
+            let last = activations.get(m).copied().unwrap_or(0.0);
+            let (u_bar, a_bar) = muscle.next_activation_vjp(excitations[m], last, DT, inputs_bar.activations[m]);
+            act_bar[m] += u_bar;
+            if let Some(slot) = activations_bar.get_mut(m) {
+                *slot = a_bar;
+            }
+        }
+        StepCotangents {
+            state: [state_bar.q, state_bar.qd, activations_bar].concat(),
+            action: muscle_activations_vjp(job.action, &act_bar),
+        }
+    }
 }
 
 impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
@@ -392,16 +429,28 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
     }
 
     fn dynamics_taped_into(&self, state: &[f64], action: &[f64], tape: &mut Self::Tape) -> Vec<f64> {
-        let (start, inputs) = self.step_inputs(state, action);
-        let mut taped = tape.take().map_or_else(StepTape::default, |(_, t)| t);
-        match self.sim.control_step_taped_into_pooled(&start, &inputs, &mut taped) {
-            Ok(next) => {
-                let out = self.next_state(&next, &inputs);
-                *tape = Some((next, taped));
-                out
-            }
-            Err(_) => vec![f64::NAN; state.len()],
-        }
+        self.dynamics_taped_into_lanes(&[state], &[action], &mut [tape]).remove(0)
+    }
+
+    /// The environments' control steps in lockstep, the muscle stage in SIMD lanes
+    /// ([`Simulator::control_steps_taped_into`]).
+    fn dynamics_taped_into_lanes(&self, states: &[&[f64]], actions: &[&[f64]], tapes: &mut [&mut Self::Tape]) -> Vec<Vec<f64>> {
+        let starts: Vec<(State<f64>, Inputs<f64>)> = states.iter().zip(actions).map(|(s, a)| self.step_inputs(s, a)).collect();
+        let mut taped: Vec<StepTape> = tapes.iter_mut().map(|t| t.take().map_or_else(StepTape::default, |(_, t)| t)).collect();
+        let results = self.sim.control_steps_taped_into(&starts.iter().map(|(s, u)| (s, u)).collect::<Vec<_>>(), &mut taped.iter_mut().collect::<Vec<_>>());
+        results
+            .into_iter()
+            .zip(taped)
+            .zip(tapes.iter_mut().zip(&starts))
+            .map(|((result, taped), (tape, (start, inputs)))| match result {
+                Ok(next) => {
+                    let out = self.next_state(&next, inputs);
+                    **tape = Some((next, taped));
+                    out
+                }
+                Err(_) => vec![f64::NAN; start.q.len() + start.qd.len() + self.activation_states()],
+            })
+            .collect()
     }
 
     /// Reverse of one step: reward → (ō, ᾱ), observation → (q̄', q̇̄') added to s̄', the control
@@ -416,31 +465,24 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
         obs_bar: &[f64],
         reward_bar: f64,
     ) -> Option<StepCotangents> {
-        let (next, tape) = tape.as_ref()?;
-        let excitations = muscle_activations(action);
-        let obs = observation(&next.q, &next.qd, &self.start);
-        let (obs_from_reward, mut act_bar) = reward_vjp(&obs, &excitations, reward_bar);
-        let obs_total: Vec<f64> = obs_bar.iter().zip(&obs_from_reward).map(|(a, b)| a + b).collect();
-        let (mut q_bar, mut qd_bar) = observation_vjp(&next.q, &next.qd, &self.start, &obs_total);
-        let (nq_bar, nqd_bar, na_bar) = self.split(next_state_bar);
-        q_bar.iter_mut().zip(nq_bar).for_each(|(a, b)| *a += b);
-        qd_bar.iter_mut().zip(nqd_bar).for_each(|(a, b)| *a += b);
-        let (state_bar, mut inputs_bar) = self.sim.control_step_vjp_pooled(tape, &State { q: q_bar, qd: qd_bar }).ok()?;
-        // ā' of the activations the step ran with: from the step, and from the next state.
-        inputs_bar.activations.iter_mut().zip(na_bar).for_each(|(a, b)| *a += b);
-        let (_, _, activations) = self.split(state);
-        let mut activations_bar = vec![0.0; activations.len()];
-        for (m, muscle) in self.sim.muscles().iter().enumerate() {
-            let last = activations.get(m).copied().unwrap_or(0.0);
-            let (u_bar, a_bar) = muscle.next_activation_vjp(excitations[m], last, DT, inputs_bar.activations[m]);
-            act_bar[m] += u_bar;
-            if let Some(slot) = activations_bar.get_mut(m) {
-                *slot = a_bar;
-            }
-        }
-        Some(StepCotangents {
-            state: [state_bar.q, state_bar.qd, activations_bar].concat(),
-            action: muscle_activations_vjp(action, &act_bar),
-        })
+        self.step_vjp_taped_lanes(&[StepVjpJob { tape, state, action, next_state_bar, obs_bar, reward_bar }]).remove(0)
+    }
+
+    /// The environments' reverse steps, the control steps' VJPs in lockstep
+    /// ([`Simulator::control_steps_vjp`]).
+    fn step_vjp_taped_lanes(&self, jobs: &[StepVjpJob<'_, Self::Tape>]) -> Vec<Option<StepCotangents>> {
+        let taped: Vec<_> = jobs.iter().filter_map(|j| j.tape.as_ref().map(|(next, tape)| (j, next, tape))).collect();
+        let into_sim: Vec<(State<f64>, Vec<f64>)> = taped.iter().map(|(j, next, _)| self.vjp_to_step(j, next)).collect();
+        let (tapes, bars): (Vec<&StepTape>, Vec<&State<f64>>) = taped.iter().zip(&into_sim).map(|((_, _, t), (b, _))| (*t, b)).unzip();
+        let mut from_sim = if tapes.is_empty() { Vec::new() } else { self.sim.control_steps_vjp(&tapes, &bars) }.into_iter();
+        let mut act_bars = into_sim.into_iter().map(|(_, a)| a);
+        jobs.iter()
+            .map(|j| {
+                j.tape.as_ref()?;
+                let (result, act_bar) = (from_sim.next()?, act_bars.next()?);
+                let (state_bar, inputs_bar) = result.ok()?;
+                Some(self.vjp_from_step(j, state_bar, inputs_bar, act_bar))
+            })
+            .collect()
     }
 }

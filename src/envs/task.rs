@@ -8,6 +8,25 @@
 use rand_chacha::ChaCha8Rng;
 
 use crate::scalar::Real;
+pub use crate::sim::step::LANES;
+
+/// The arguments of one environment's [`Task::step_vjp_taped`], for
+/// [`Task::step_vjp_taped_lanes`].
+#[derive(Clone, Copy, Debug)]
+pub struct StepVjpJob<'a, P> {
+    /// The step's tape.
+    pub tape: &'a P,
+    /// sₜ.
+    pub state: &'a [f64],
+    /// aₜ.
+    pub action: &'a [f64],
+    /// s̄ₜ₊₁.
+    pub next_state_bar: &'a [f64],
+    /// ōₜ₊₁.
+    pub obs_bar: &'a [f64],
+    /// r̄ₜ.
+    pub reward_bar: f64,
+}
 
 /// The cotangents a step's reverse returns: of the previous state and of the action.
 #[derive(Clone, Debug, PartialEq)]
@@ -79,6 +98,18 @@ pub trait Task: Send + Sync {
         obs_bar: &[f64],
         reward_bar: f64,
     ) -> Option<StepCotangents>;
+    /// [`Task::dynamics_taped_into`] for up to [`LANES`] environments at once, environment i
+    /// from `states[i]` under `actions[i]` into `tapes[i]`; the same numbers as one by one. A task
+    /// whose simulator batches environments in SIMD lanes overrides it; the default steps them
+    /// one by one.
+    fn dynamics_taped_into_lanes(&self, states: &[&[f64]], actions: &[&[f64]], tapes: &mut [&mut Self::Tape]) -> Vec<Vec<f64>> {
+        states.iter().zip(actions).zip(tapes.iter_mut()).map(|((s, a), t)| self.dynamics_taped_into(s, a, t)).collect()
+    }
+    /// [`Task::step_vjp_taped`] for up to [`LANES`] environments at once, one per job; the same
+    /// numbers as one by one (the default).
+    fn step_vjp_taped_lanes(&self, jobs: &[StepVjpJob<'_, Self::Tape>]) -> Vec<Option<StepCotangents>> {
+        jobs.iter().map(|j| self.step_vjp_taped(j.tape, j.state, j.action, j.next_state_bar, j.obs_bar, j.reward_bar)).collect()
+    }
     /// [`Task::step_vjp_taped`] after re-running the forward for its tape.
     fn step_vjp(
         &self,

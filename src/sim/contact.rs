@@ -26,7 +26,7 @@
 
 use nalgebra::Vector3;
 
-use crate::scalar::{c, re, Real};
+use crate::scalar::{Lane, c, re, Real};
 use crate::sim::dynamics::{ForwardDynamics, ForwardDynamicsBar};
 use crate::sim::model::{ContactParams, ContactPoint, Link, Model, ShapeKind};
 use crate::spatial::{Force, Motion};
@@ -139,17 +139,17 @@ pub fn ground_contact_force_vjp(
 /// The spatial force (torque about the world origin, force) = (p×F, F) of a force F (N) acting
 /// at world point p (m): N·m and N, angular first (Featherstone 2008 §2.9). Used for
 /// contact and muscle forces alike.
-pub fn point_force_wrench<T: Real>(p: &Vector3<T>, force: &Vector3<T>) -> (Vector3<T>, Vector3<T>) {
+pub fn point_force_wrench<T: Lane>(p: &Vector3<T>, force: &Vector3<T>) -> (Vector3<T>, Vector3<T>) {
     (p.cross(force), *force)
 }
 
 /// Adjoint of [`point_force_wrench`]: given (τ̄, F̄), returns (p̄, F̄_in) = (F×τ̄, τ̄×p + F̄).
-pub fn point_force_wrench_vjp(
-    p: &Vector3<f64>,
-    force: &Vector3<f64>,
-    torque_bar: &Vector3<f64>,
-    force_bar: &Vector3<f64>,
-) -> (Vector3<f64>, Vector3<f64>) {
+pub fn point_force_wrench_vjp<T: Lane>(
+    p: &Vector3<T>,
+    force: &Vector3<T>,
+    torque_bar: &Vector3<T>,
+    force_bar: &Vector3<T>,
+) -> (Vector3<T>, Vector3<T>) {
     (force.cross(torque_bar), torque_bar.cross(p) + force_bar)
 }
 
@@ -218,14 +218,14 @@ pub fn contact_points(links: &[Link]) -> Vec<ContactPoint> {
 /// The velocity (m/s) of the material point at world position p of a body with world twist
 /// (ω, v₀) about the world origin: v₀ + ω × p (Featherstone 2008 §2.8).
 #[inline(always)]
-pub fn point_velocity<T: Real>(twist: &Motion<T>, p: &Vector3<T>) -> Vector3<T> {
+pub fn point_velocity<T: Lane>(twist: &Motion<T>, p: &Vector3<T>) -> Vector3<T> {
     twist.lin + twist.ang.cross(p)
 }
 
 /// Adjoint of [`point_velocity`]: given v̄, adds (ω̄ += p × v̄, v̄₀ += v̄) to `twist_bar` and
 /// returns p̄ = v̄ × ω.
 #[inline(always)]
-pub fn point_velocity_vjp(twist: &Motion<f64>, p: &Vector3<f64>, v_bar: &Vector3<f64>, twist_bar: &mut Motion<f64>) -> Vector3<f64> {
+pub fn point_velocity_vjp<T: Lane>(twist: &Motion<T>, p: &Vector3<T>, v_bar: &Vector3<T>, twist_bar: &mut Motion<T>) -> Vector3<T> {
     twist_bar.ang += p.cross(v_bar);
     twist_bar.lin += v_bar;
     v_bar.cross(&twist.ang)

@@ -31,7 +31,7 @@
 
 use nalgebra::Vector3;
 
-use crate::scalar::{c, re, Real};
+use crate::scalar::{c, select_zero, Lane};
 use crate::sim::contact::{point_force_wrench, point_force_wrench_vjp, point_velocity, point_velocity_vjp};
 use crate::sim::model::ViaPoint;
 use crate::spatial::{Force, Motion, Transform};
@@ -53,19 +53,18 @@ impl PathPoint for ViaPoint {
     }
 }
 
-/// Segment k of a path: its unit direction û_k (zero for a zero-length segment) and length.
-fn segment<T: Real>(points: &[Vector3<T>], k: usize) -> (Vector3<T>, T) {
+/// Segment k of a path: its unit direction û_k (zero for a zero-length segment, lane by lane)
+/// and length.
+#[inline(always)]
+fn segment<T: Lane>(points: &[Vector3<T>], k: usize) -> (Vector3<T>, T) {
     let delta = points[k + 1] - points[k];
     let length = delta.norm();
-    if re(length) == 0.0 {
-        (Vector3::zeros(), length)
-    } else {
-        (delta / length, length)
-    }
+    let degenerate = length.simd_eq(T::zero());
+    ((delta / length).map(|x| select_zero(degenerate, x)), length)
 }
 
 /// `v` emptied and refilled with `n` zero vectors, keeping its capacity.
-fn zeroed<T: Real>(v: &mut Vec<Vector3<T>>, n: usize) {
+fn zeroed<T: Lane>(v: &mut Vec<Vector3<T>>, n: usize) {
     v.clear();
     v.resize(n, Vector3::zeros());
 }
@@ -73,7 +72,7 @@ fn zeroed<T: Real>(v: &mut Vec<Vector3<T>>, n: usize) {
 /// Reusable buffers for one path at a time: its points' world positions P, velocities Ṗ and
 /// forces F (the muscle stage's forward, [`crate::sim::muscle::muscle_wrenches`]).
 #[derive(Clone, Debug)]
-pub struct PathWork<T: Real> {
+pub struct PathWork<T: Lane> {
     /// P_k (m).
     pub points: Vec<Vector3<T>>,
     /// Ṗ_k (m/s).
@@ -82,7 +81,7 @@ pub struct PathWork<T: Real> {
     pub forces: Vec<Vector3<T>>,
 }
 
-impl<T: Real> Default for PathWork<T> {
+impl<T: Lane> Default for PathWork<T> {
     fn default() -> Self {
         PathWork { points: Vec::new(), velocities: Vec::new(), forces: Vec::new() }
     }
@@ -91,16 +90,22 @@ impl<T: Real> Default for PathWork<T> {
 /// Reusable buffers for one path's adjoint: the forward's [`PathWork`] (recomputed from the
 /// taped poses and twists), the point cotangents P̄ and F̄ of the wrenches' adjoint, and the
 /// geometry's (P̄, Ṗ̄).
-#[derive(Clone, Debug, Default)]
-pub struct PathWorkBar {
+#[derive(Clone, Debug)]
+pub struct PathWorkBar<T: Lane = f64> {
     /// The forward's buffers.
-    pub forward: PathWork<f64>,
+    pub forward: PathWork<T>,
     /// P̄ from the point wrenches.
-    pub points_bar: Vec<Vector3<f64>>,
+    pub points_bar: Vec<Vector3<T>>,
     /// F̄ from the point wrenches.
-    pub forces_bar: Vec<Vector3<f64>>,
+    pub forces_bar: Vec<Vector3<T>>,
     /// (P̄, Ṗ̄) from the forces' and length's geometry.
-    pub geometry: PathBar,
+    pub geometry: PathBar<T>,
+}
+
+impl<T: Lane> Default for PathWorkBar<T> {
+    fn default() -> Self {
+        PathWorkBar { forward: PathWork::default(), points_bar: Vec::new(), forces_bar: Vec::new(), geometry: PathBar::default() }
+    }
 }
 
 /// Whether segment k joins two different links (module docs).
@@ -109,7 +114,7 @@ fn crosses_links<P: PathPoint>(path: &[P], k: usize) -> bool {
 }
 
 /// The path length L = Σ|P_{k+1} − P_k| (m) and its rate L̇ = Σ û_k·(Ṗ_{k+1} − Ṗ_k) (m/s).
-pub fn path_length_and_speed<T: Real>(points: &[Vector3<T>], velocities: &[Vector3<T>]) -> (T, T) {
+pub fn path_length_and_speed<T: Lane>(points: &[Vector3<T>], velocities: &[Vector3<T>]) -> (T, T) {
     assert_eq!(points.len(), velocities.len(), "path_length_and_speed: one velocity per via point");
     let (mut length, mut speed) = (T::zero(), T::zero());
     for k in 0..points.len().saturating_sub(1) {
@@ -122,14 +127,14 @@ pub fn path_length_and_speed<T: Real>(points: &[Vector3<T>], velocities: &[Vecto
 
 /// The world-frame force (N) at each point of a path under tension T (N; module docs), given the
 /// points' world positions in path order.
-pub fn path_point_forces<T: Real, P: PathPoint>(path: &[P], points: &[Vector3<T>], tension: T) -> Vec<Vector3<T>> {
+pub fn path_point_forces<T: Lane, P: PathPoint>(path: &[P], points: &[Vector3<T>], tension: T) -> Vec<Vector3<T>> {
     let mut forces = Vec::new();
     path_point_forces_into(path, points, tension, &mut forces);
     forces
 }
 
 /// [`path_point_forces`] into `forces` (refilled, its capacity reused).
-pub fn path_point_forces_into<T: Real, P: PathPoint>(path: &[P], points: &[Vector3<T>], tension: T, forces: &mut Vec<Vector3<T>>) {
+pub fn path_point_forces_into<T: Lane, P: PathPoint>(path: &[P], points: &[Vector3<T>], tension: T, forces: &mut Vec<Vector3<T>>) {
     zeroed(forces, points.len());
     for k in 0..points.len().saturating_sub(1) {
         if crosses_links(path, k) {
@@ -142,8 +147,8 @@ pub fn path_point_forces_into<T: Real, P: PathPoint>(path: &[P], points: &[Vecto
 
 /// The tension's cotangent from the point forces' F̄ (adjoint of [`path_point_forces`] in T):
 /// T̄ = Σ_{crossing k} û_k·(F̄_k − F̄_{k+1}).
-pub fn path_tension_bar<P: PathPoint>(path: &[P], points: &[Vector3<f64>], forces_bar: &[Vector3<f64>]) -> f64 {
-    let mut tension_bar = 0.0;
+pub fn path_tension_bar<T: Lane, P: PathPoint>(path: &[P], points: &[Vector3<T>], forces_bar: &[Vector3<T>]) -> T {
+    let mut tension_bar = T::zero();
     for k in (0..points.len().saturating_sub(1)).filter(|&k| crosses_links(path, k)) {
         tension_bar += segment(points, k).0.dot(&(forces_bar[k] - forces_bar[k + 1]));
     }
@@ -151,24 +156,30 @@ pub fn path_tension_bar<P: PathPoint>(path: &[P], points: &[Vector3<f64>], force
 }
 
 /// The cotangents of a path's point positions and velocities.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct PathBar {
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathBar<T: Lane = f64> {
     /// P̄, per point.
-    pub points: Vec<Vector3<f64>>,
+    pub points: Vec<Vector3<T>>,
     /// Ṗ̄, per point.
-    pub velocities: Vec<Vector3<f64>>,
+    pub velocities: Vec<Vector3<T>>,
+}
+
+impl<T: Lane> Default for PathBar<T> {
+    fn default() -> Self {
+        PathBar { points: Vec::new(), velocities: Vec::new() }
+    }
 }
 
 /// The cotangents the path geometry's adjoint ([`path_point_forces_vjp`]) takes: F̄ per point
 /// and the cotangents L̄, L̇̄ of the length and rate.
 #[derive(Clone, Copy, Debug)]
-pub struct PathCotangents<'a> {
+pub struct PathCotangents<'a, T: Lane = f64> {
     /// F̄_k, per point.
-    pub forces: &'a [Vector3<f64>],
+    pub forces: &'a [Vector3<T>],
     /// L̄.
-    pub length: f64,
+    pub length: T,
     /// L̇̄.
-    pub speed: f64,
+    pub speed: T,
 }
 
 /// Adjoint of [`path_point_forces`] at tension T and of [`path_length_and_speed`] together,
@@ -176,23 +187,22 @@ pub struct PathCotangents<'a> {
 /// (`cot`; the tension's dependence on them, which the caller's force law gives from
 /// [`path_tension_bar`]), writes (P̄, Ṗ̄) into `bar` (refilled, its capacity reused). Per segment
 /// ū_k = 𝟙(crossing)·T·(F̄_k − F̄_{k+1}) + L̇̄·ΔṖ_k and ΔP̄_k = L̄·û_k + (I − û_kû_kᵀ)ū_k/|ΔP_k|,
-/// ΔṖ̄_k = L̇̄·û_k, scattered to P_{k+1} (+) and P_k (−).
-pub fn path_point_forces_vjp<P: PathPoint>(path: &[P], points: &[Vector3<f64>], velocities: &[Vector3<f64>], tension: f64, cot: PathCotangents, bar: &mut PathBar) {
+/// ΔṖ̄_k = L̇̄·û_k, scattered to P_{k+1} (+) and P_k (−). A zero-length segment passes nothing
+/// to its points' positions (lane by lane).
+pub fn path_point_forces_vjp<T: Lane, P: PathPoint>(path: &[P], points: &[Vector3<T>], velocities: &[Vector3<T>], tension: T, cot: PathCotangents<T>, bar: &mut PathBar<T>) {
     let PathCotangents { forces: forces_bar, length: length_bar, speed: speed_bar } = cot;
     let n = points.len();
     zeroed(&mut bar.points, n);
     zeroed(&mut bar.velocities, n);
     for k in 0..n.saturating_sub(1) {
         let (u, l) = segment(points, k);
-        if l == 0.0 {
-            continue;
-        }
+        let degenerate = l.simd_eq(T::zero());
         let relative_velocity = velocities[k + 1] - velocities[k];
         let mut u_bar = relative_velocity * speed_bar;
         if crosses_links(path, k) {
             u_bar += (forces_bar[k] - forces_bar[k + 1]) * tension;
         }
-        let delta_bar = u * length_bar + (u_bar - u * u.dot(&u_bar)) / l;
+        let delta_bar = (u * length_bar + (u_bar - u * u.dot(&u_bar)) / l).map(|x| select_zero(degenerate, x));
         bar.points[k + 1] += delta_bar;
         bar.points[k] -= delta_bar;
         bar.velocities[k + 1] += u * speed_bar;
@@ -202,14 +212,14 @@ pub fn path_point_forces_vjp<P: PathPoint>(path: &[P], points: &[Vector3<f64>], 
 
 /// World positions P_k = X_{link_k}·local_k (m) of a path's points, from the link poses (world
 /// frame); a world point is at `local`.
-pub fn path_positions<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<T>]) -> Vec<Vector3<T>> {
+pub fn path_positions<T: Lane, P: PathPoint>(path: &[P], pose: &[Transform<T>]) -> Vec<Vector3<T>> {
     let mut points = Vec::new();
     path_positions_into(path, pose, &mut points);
     points
 }
 
 /// [`path_positions`] into `points` (refilled, its capacity reused).
-pub fn path_positions_into<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<T>], points: &mut Vec<Vector3<T>>) {
+pub fn path_positions_into<T: Lane, P: PathPoint>(path: &[P], pose: &[Transform<T>], points: &mut Vec<Vector3<T>>) {
     points.clear();
     points.extend(path.iter().map(|v| match v.link() {
         Some(link) => pose[link].transform_point(&v.local().map(c)),
@@ -220,14 +230,14 @@ pub fn path_positions_into<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<
 /// World positions ([`path_positions`]) and velocities Ṗ_k = [`point_velocity`] (m/s) of a
 /// path's points, from the link poses and twists (world frame about the world origin); a world
 /// point is at rest.
-pub fn path_points<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<T>], twist: &[Motion<T>]) -> (Vec<Vector3<T>>, Vec<Vector3<T>>) {
+pub fn path_points<T: Lane, P: PathPoint>(path: &[P], pose: &[Transform<T>], twist: &[Motion<T>]) -> (Vec<Vector3<T>>, Vec<Vector3<T>>) {
     let mut work = PathWork::default();
     path_points_into(path, pose, twist, &mut work);
     (work.points, work.velocities)
 }
 
 /// [`path_points`] into `work.points` and `work.velocities` (refilled, their capacity reused).
-pub fn path_points_into<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<T>], twist: &[Motion<T>], work: &mut PathWork<T>) {
+pub fn path_points_into<T: Lane, P: PathPoint>(path: &[P], pose: &[Transform<T>], twist: &[Motion<T>], work: &mut PathWork<T>) {
     path_positions_into(path, pose, &mut work.points);
     work.velocities.clear();
     work.velocities.extend(path.iter().zip(&work.points).map(|(v, p)| v.link().map_or_else(Vector3::zeros, |link| point_velocity(&twist[link], p))));
@@ -235,29 +245,29 @@ pub fn path_points_into<T: Real, P: PathPoint>(path: &[P], pose: &[Transform<T>]
 
 /// Adjoint of [`path_positions`]: given P̄ per point, adds X̄ into `pose_bar` (world points
 /// have none).
-pub fn path_positions_vjp<P: PathPoint>(path: &[P], pose: &[Transform<f64>], points_bar: &[Vector3<f64>], pose_bar: &mut [Transform<f64>]) {
+pub fn path_positions_vjp<T: Lane, P: PathPoint>(path: &[P], pose: &[Transform<T>], points_bar: &[Vector3<T>], pose_bar: &mut [Transform<T>]) {
     for (via, pb) in path.iter().zip(points_bar) {
         if let Some(link) = via.link() {
-            pose_bar[link].accumulate(&pose[link].transform_point_vjp(via.local(), pb).0);
+            pose_bar[link].accumulate(&pose[link].transform_point_vjp(&via.local().map(c), pb).0);
         }
     }
 }
 
 /// Adjoint of [`path_points`]: given P̄ and Ṗ̄ per point (`bar`), adds X̄ into `pose_bar` and
 /// v̄ into `twist_bar` (world points have none).
-pub fn path_points_vjp<P: PathPoint>(
+pub fn path_points_vjp<T: Lane, P: PathPoint>(
     path: &[P],
-    pose: &[Transform<f64>],
-    twist: &[Motion<f64>],
-    points: &[Vector3<f64>],
-    bar: &PathBar,
-    pose_bar: &mut [Transform<f64>],
-    twist_bar: &mut [Motion<f64>],
+    pose: &[Transform<T>],
+    twist: &[Motion<T>],
+    points: &[Vector3<T>],
+    bar: &PathBar<T>,
+    pose_bar: &mut [Transform<T>],
+    twist_bar: &mut [Motion<T>],
 ) {
     for (k, via) in path.iter().enumerate() {
         if let Some(link) = via.link() {
             let total = bar.points[k] + point_velocity_vjp(&twist[link], &points[k], &bar.velocities[k], &mut twist_bar[link]);
-            pose_bar[link].accumulate(&pose[link].transform_point_vjp(via.local(), &total).0);
+            pose_bar[link].accumulate(&pose[link].transform_point_vjp(&via.local().map(c), &total).0);
         }
     }
 }
@@ -265,7 +275,7 @@ pub fn path_points_vjp<P: PathPoint>(
 /// Adds each point force F_k at P_k as the spatial force (P_k × F_k, F_k) (N·m, N; world frame
 /// about the world origin) on its link into `wrenches` (per link); world points' forces act on
 /// nothing.
-pub fn add_point_wrenches<T: Real, P: PathPoint>(path: &[P], points: &[Vector3<T>], forces: &[Vector3<T>], wrenches: &mut [Force<T>]) {
+pub fn add_point_wrenches<T: Lane, P: PathPoint>(path: &[P], points: &[Vector3<T>], forces: &[Vector3<T>], wrenches: &mut [Force<T>]) {
     for ((via, p), f) in path.iter().zip(points).zip(forces) {
         if let Some(link) = via.link() {
             let (ang, lin) = point_force_wrench(p, f);
@@ -288,13 +298,13 @@ pub fn add_point_wrenches_vjp<P: PathPoint>(
 }
 
 /// [`add_point_wrenches_vjp`] into `p_bar` and `f_bar` (refilled, their capacity reused).
-pub fn add_point_wrenches_vjp_into<P: PathPoint>(
+pub fn add_point_wrenches_vjp_into<T: Lane, P: PathPoint>(
     path: &[P],
-    points: &[Vector3<f64>],
-    forces: &[Vector3<f64>],
-    wrenches_bar: &[Force<f64>],
-    p_bar: &mut Vec<Vector3<f64>>,
-    f_bar: &mut Vec<Vector3<f64>>,
+    points: &[Vector3<T>],
+    forces: &[Vector3<T>],
+    wrenches_bar: &[Force<T>],
+    p_bar: &mut Vec<Vector3<T>>,
+    f_bar: &mut Vec<Vector3<T>>,
 ) {
     p_bar.clear();
     f_bar.clear();

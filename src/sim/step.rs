@@ -28,6 +28,14 @@
 //! substep that formed H), actuation, passive forces, contact and muscle wrenches, velocity
 //! stage, position stage.
 //!
+//! # Environments in lockstep
+//! [`Simulator::control_steps_taped_into`] and [`Simulator::control_steps_vjp`] take up to
+//! [`LANES`] environments through the same substeps together: every stage runs environment by
+//! environment except the muscle stage and its adjoint, which run once for all of them with one
+//! environment per SIMD lane (`muscle::MuscleLanes`, on `scalar::F64x4`). The lane code is the
+//! scalar code instantiated on the lane type, so each environment's results are bitwise its
+//! results alone (proptests/snu.rs holds them equal).
+//!
 //! Inputs are held constant over the control step: joint actuation `ctrl` (one per actuator,
 //! generalised force gear·u) and muscle activations (one per muscle, the muscle model's input).
 
@@ -41,7 +49,7 @@ use super::dynamics::{
 use super::integrate::{integrate_joints, integrate_joints_vjp};
 use super::joint::{actuator_forces, actuator_forces_vjp};
 use super::model::Model;
-use super::muscle::{muscle_wrenches, muscle_wrenches_vjp, LinearMuscle, MuscleModel};
+use super::muscle::{muscle_wrenches, muscle_wrenches_vjp, LinearMuscle, MuscleLanes, MuscleModel};
 use super::passive::{passive_forces, passive_forces_vjp};
 use super::state::{check_len, State, StateError};
 use crate::scalar::{re, Real};
@@ -204,6 +212,17 @@ struct StageTape {
     qld: Vec<f64>,
 }
 
+impl Tape {
+    /// Keeps substep i's start state and intermediates.
+    fn record(&mut self, i: usize, s: &State<f64>, data: &ForwardDynamics<f64>, mode: MassMatrixMode) {
+        match self.states.get_mut(i) {
+            Some(slot) => slot.clone_from(s),
+            None => self.states.push(s.clone()),
+        }
+        self.stages.push(data, mode);
+    }
+}
+
 impl StageTape {
     /// Empties the tape for a control step of `substeps` substeps and `groups` factor groups
     /// of `model`, keeping (and if need be growing, once) its buffers.
@@ -330,6 +349,7 @@ pub struct Simulator<M: MuscleModel = LinearMuscle> {
 struct WorkspacePool {
     forward: Mutex<Vec<StepWorkspace<f64>>>,
     adjoint: Mutex<Vec<AdjointWorkspace>>,
+    lanes: Mutex<Vec<LaneWorkspace>>,
 }
 
 impl Clone for WorkspacePool {
@@ -380,26 +400,41 @@ impl<M: MuscleModel> Simulator<M> {
     /// Stages 1–6 of a substep (module docs) at `state`: afterwards `work.data.qacc` holds q̈
     /// and the other fields the stages' intermediates.
     pub fn substep_dynamics<T: Real>(&self, substep: usize, state: &State<T>, inputs: &Inputs<T>, mode: MassMatrixMode, work: &mut StepWorkspace<T>) -> Result<(), StepError> {
+        self.stages_before_muscles(substep, state, &mut work.data)?;
+        muscle_wrenches(&self.model, &self.muscles, &inputs.activations, &mut work.data);
+        self.stages_after_muscles(substep, state, inputs, mode, &mut work.data)
+    }
+
+    /// Stages 1–4 up to the muscles: positions, velocities, passive forces, contact wrenches.
+    fn stages_before_muscles<T: Real>(&self, substep: usize, state: &State<T>, d: &mut ForwardDynamics<T>) -> Result<(), StepError> {
         let m = &self.model;
         let at = |source| StepError::Dynamics { substep, source };
-        let d = &mut work.data;
         position_stage(m, &state.q, d).map_err(at)?;
         velocity_stage(m, &state.qd, d).map_err(at)?;
         passive_forces(m, &state.q, &state.qd, d);
         d.cfrc_ext.iter_mut().for_each(|f| *f = Force::zero());
         contact_wrenches(m, d);
-        muscle_wrenches(m, &self.muscles, &inputs.activations, d);
-        actuator_forces(m, &inputs.ctrl, &d.kinematics, &mut d.qfrc_actuator);
-        acceleration_stage(m, &state.qd, mode, d).map_err(at)
+        Ok(())
+    }
+
+    /// Stages 5–6 after the muscles: actuation and q̈.
+    fn stages_after_muscles<T: Real>(&self, substep: usize, state: &State<T>, inputs: &Inputs<T>, mode: MassMatrixMode, d: &mut ForwardDynamics<T>) -> Result<(), StepError> {
+        let at = |source| StepError::Dynamics { substep, source };
+        actuator_forces(&self.model, &inputs.ctrl, &d.kinematics, &mut d.qfrc_actuator);
+        acceleration_stage(&self.model, &state.qd, mode, d).map_err(at)
     }
 
     /// One substep (module docs) from `state` into `work`'s next state. Errors name the
     /// substep index.
     fn substep<T: Real>(&self, substep: usize, state: &State<T>, inputs: &Inputs<T>, mode: MassMatrixMode, work: &mut StepWorkspace<T>) -> Result<(), StepError> {
         self.substep_dynamics(substep, state, inputs, mode, work)?;
+        self.integrate(substep, state, &work.data.qacc, &mut work.next)
+    }
+
+    /// Stage 7 of a substep, from `state` with q̈ = `qacc` into `next`.
+    fn integrate<T: Real>(&self, substep: usize, state: &State<T>, qacc: &[T], next: &mut State<T>) -> Result<(), StepError> {
         let h = self.config.substep_dt();
-        let next = &mut work.next;
-        integrate_joints(&self.model, &state.q, &state.qd, &work.data.qacc, h, &mut next.q, &mut next.qd);
+        integrate_joints(&self.model, &state.q, &state.qd, qacc, h, &mut next.q, &mut next.qd);
         check_finite(substep, "q", &next.q)?;
         check_finite(substep, "qd", &next.qd)
     }
@@ -430,18 +465,16 @@ impl<M: MuscleModel> Simulator<M> {
     /// [`Simulator::control_step_taped`] into `tape`, refilled in place (its buffers reused).
     /// On an error the tape holds a partial step and must not be used for a VJP.
     pub fn control_step_taped_into(&self, state: &State<f64>, inputs: &Inputs<f64>, work: &mut StepWorkspace<f64>, tape: &mut Tape) -> Result<State<f64>, StepError> {
+        self.start_tape(inputs, tape);
+        self.control_step_recording(state, inputs, work, |i, s, data, mode| tape.record(i, s, data, mode))
+    }
+
+    /// Empties `tape` for a control step under `inputs` (its buffers kept).
+    fn start_tape(&self, inputs: &Inputs<f64>, tape: &mut Tape) {
         let n = self.config.substeps;
-        let Tape { states, inputs: taped_inputs, stages } = tape;
-        states.truncate(n);
-        stages.clear(&self.model, n, n.div_ceil(self.config.mass_matrix_every));
-        taped_inputs.clone_from(inputs);
-        self.control_step_recording(state, inputs, work, |i, s, data, mode| {
-            match states.get_mut(i) {
-                Some(slot) => slot.clone_from(s),
-                None => states.push(s.clone()),
-            }
-            stages.push(data, mode);
-        })
+        tape.states.truncate(n);
+        tape.stages.clear(&self.model, n, n.div_ceil(self.config.mass_matrix_every));
+        tape.inputs.clone_from(inputs);
     }
 
     /// The control step, calling `record(substep, start state, stages' data, mode)` after each
@@ -469,6 +502,14 @@ impl<M: MuscleModel> Simulator<M> {
     /// (q̄, q̇̄) and adds ū, ā into `cot.1`. `bar.qm` carries H̄ between the substeps of one
     /// factor group (flushed at the substep that formed H).
     fn substep_vjp(&self, tape: &Tape, substep: usize, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, cot: &mut (State<f64>, Inputs<f64>)) -> Result<(), StepError> {
+        self.adjoints_before_muscles(tape, substep, data, bar, cot)?;
+        muscle_wrenches_vjp(&self.model, &self.muscles, &tape.inputs.activations, data, bar, &mut cot.1.activations);
+        self.adjoints_after_muscles(tape, substep, data, bar, &mut cot.0)
+    }
+
+    /// The adjoints of stages 7 down to the contact wrenches (the reverse of
+    /// [`Simulator::stages_after_muscles`], then passive and contact forces).
+    fn adjoints_before_muscles(&self, tape: &Tape, substep: usize, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, cot: &mut (State<f64>, Inputs<f64>)) -> Result<(), StepError> {
         let m = &self.model;
         let (state, inputs, mode) = (&tape.states[substep], &tape.inputs, self.config.mass_matrix_mode(substep));
         let (state_bar, inputs_bar) = cot;
@@ -479,7 +520,15 @@ impl<M: MuscleModel> Simulator<M> {
         actuator_forces_vjp(m, &inputs.ctrl, &data.kinematics, &bar.qfrc, &mut inputs_bar.ctrl, &mut bar.kinematics.pose, &mut bar.kinematics.subspace);
         passive_forces_vjp(m, &state.q, data, bar);
         contact_wrenches_vjp(m, data, bar);
-        muscle_wrenches_vjp(m, &self.muscles, &inputs.activations, data, bar, &mut inputs_bar.activations);
+        Ok(())
+    }
+
+    /// The adjoints of the velocity and position stages, into (q̄, q̇̄) of the substep's start
+    /// state in `state_bar`.
+    fn adjoints_after_muscles(&self, tape: &Tape, substep: usize, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, state_bar: &mut State<f64>) -> Result<(), StepError> {
+        let m = &self.model;
+        let state = &tape.states[substep];
+        let at = |source| StepError::Dynamics { substep, source };
         velocity_stage_vjp(m, &state.qd, data, bar).map_err(at)?;
         position_stage_vjp(m, &state.q, data, bar).map_err(at)?;
         state_bar.q.copy_from_slice(&bar.q);
@@ -502,22 +551,131 @@ impl<M: MuscleModel> Simulator<M> {
     /// (q̄', q̇̄'), returns (q̄, q̇̄) of the start state and (ū, ā) of the inputs.
     /// Restores every substep's intermediates from the tape (module docs); cost ≈ the adjoints.
     pub fn control_step_vjp(&self, tape: &Tape, next_state_bar: &State<f64>, work: &mut AdjointWorkspace) -> Result<(State<f64>, Inputs<f64>), StepError> {
-        let cfg = &self.config;
-        next_state_bar.check(&self.model)?;
-        check_len("tape", cfg.substeps, tape.states.len())?;
-        tape.inputs.check(&self.model)?;
-        let mut cot = (next_state_bar.clone(), Inputs { ctrl: vec![0.0; tape.inputs.ctrl.len()], activations: vec![0.0; tape.inputs.activations.len()] });
+        let mut cot = self.start_vjp(tape, next_state_bar)?;
         work.bar.clear();
-        let mut group = None;
-        for i in (0..cfg.substeps).rev() {
-            let g = i / cfg.mass_matrix_every;
-            if group != Some(g) {
-                tape.stages.restore_group(g, &mut work.data);
-                group = Some(g);
-            }
-            tape.stages.restore(i, &mut work.data);
+        for i in (0..self.config.substeps).rev() {
+            self.restore_substep(tape, i, &mut work.data);
             self.substep_vjp(tape, i, &work.data, &mut work.bar, &mut cot)?;
         }
         Ok(cot)
+    }
+
+    /// Checks a VJP call and returns its starting cotangents: (q̄', q̇̄') and zero (ū, ā).
+    fn start_vjp(&self, tape: &Tape, next_state_bar: &State<f64>) -> Result<(State<f64>, Inputs<f64>), StepError> {
+        next_state_bar.check(&self.model)?;
+        check_len("tape", self.config.substeps, tape.states.len())?;
+        tape.inputs.check(&self.model)?;
+        Ok((next_state_bar.clone(), Inputs { ctrl: vec![0.0; tape.inputs.ctrl.len()], activations: vec![0.0; tape.inputs.activations.len()] }))
+    }
+
+    /// Copies substep i's intermediates from `tape` into `data`, and its factor group's when i is
+    /// the group's last substep (the first the reverse sweep meets).
+    fn restore_substep(&self, tape: &Tape, i: usize, data: &mut ForwardDynamics<f64>) {
+        let k = self.config.mass_matrix_every;
+        if i + 1 == self.config.substeps || (i + 1) % k == 0 {
+            tape.stages.restore_group(i / k, data);
+        }
+        tape.stages.restore(i, data);
+    }
+
+    /// [`Simulator::control_step_taped_into`] for up to [`LANES`] environments at once,
+    /// environment i from `starts[i]` into `tapes[i]`. The stages run environment by
+    /// environment, except the muscle stage, which runs once for all of them in SIMD lanes
+    /// ([`MuscleLanes`]). Each result is bitwise the one `control_step_taped_into` gives for that
+    /// environment alone; a failure stops only its own environment.
+    pub fn control_steps_taped_into(&self, starts: &[(&State<f64>, &Inputs<f64>)], tapes: &mut [&mut Tape]) -> Vec<Result<State<f64>, StepError>> {
+        let n = starts.len();
+        assert!((1..=LANES).contains(&n) && tapes.len() == n, "control_steps_taped_into: 1 to {LANES} environments, one tape each");
+        with_pooled(&self.pool.lanes, LaneWorkspace::default, |lw| {
+            lw.fit(&self.model, n);
+            let mut out: Vec<Result<State<f64>, StepError>> = starts.iter().map(|&(s, u)| self.check_call(s, u).map(|()| s.clone())).collect();
+            for (tape, &(_, inputs)) in tapes.iter_mut().zip(starts) {
+                self.start_tape(inputs, tape);
+            }
+            lw.muscles.set_activations(&starts.iter().map(|(_, u)| &u.activations[..]).collect::<Vec<_>>());
+            for i in 0..self.config.substeps {
+                let mode = self.config.mass_matrix_mode(i);
+                for (r, d) in out.iter_mut().zip(&mut lw.data) {
+                    if let Err(e) = r.as_ref().map_or(Ok(()), |s| self.stages_before_muscles(i, s, d)) {
+                        *r = Err(e);
+                    }
+                }
+                lw.muscles.muscle_wrenches(&self.model, &self.muscles, &mut lw.data);
+                for ((((r, d), next), &(_, inputs)), tape) in out.iter_mut().zip(&mut lw.data).zip(&mut lw.next).zip(starts).zip(tapes.iter_mut()) {
+                    let Ok(s) = r else { continue };
+                    match self.stages_after_muscles(i, s, inputs, mode, d).and_then(|()| self.integrate(i, s, &d.qacc, next)) {
+                        Ok(()) => {
+                            tape.record(i, s, d, mode);
+                            std::mem::swap(s, next);
+                        }
+                        Err(e) => *r = Err(e),
+                    }
+                }
+            }
+            out
+        })
+    }
+
+    /// [`Simulator::control_step_vjp`] for up to [`LANES`] environments at once, environment i
+    /// through `tapes[i]` from (q̄', q̇̄') = `next_state_bars[i]`, the muscle stage's adjoint in
+    /// SIMD lanes as in [`Simulator::control_steps_taped_into`]. Each result is bitwise the one
+    /// `control_step_vjp` gives for that environment alone.
+    pub fn control_steps_vjp(&self, tapes: &[&Tape], next_state_bars: &[&State<f64>]) -> Vec<Result<(State<f64>, Inputs<f64>), StepError>> {
+        let n = tapes.len();
+        assert!((1..=LANES).contains(&n) && next_state_bars.len() == n, "control_steps_vjp: 1 to {LANES} environments, one cotangent each");
+        with_pooled(&self.pool.lanes, LaneWorkspace::default, |lw| {
+            lw.fit(&self.model, n);
+            let mut out: Vec<_> = tapes.iter().zip(next_state_bars).map(|(t, b)| self.start_vjp(t, b)).collect();
+            lw.bar.iter_mut().for_each(ForwardDynamicsBar::clear);
+            lw.muscles.set_activations(&tapes.iter().map(|t| &t.inputs.activations[..]).collect::<Vec<_>>());
+            for i in (0..self.config.substeps).rev() {
+                for (((r, d), bar), tape) in out.iter_mut().zip(&mut lw.data).zip(&mut lw.bar).zip(tapes) {
+                    self.restore_substep(tape, i, d);
+                    if let Err(e) = r.as_mut().map_or(Ok(()), |cot| self.adjoints_before_muscles(tape, i, d, bar, cot)) {
+                        *r = Err(e);
+                    }
+                }
+                lw.muscles.muscle_wrenches_vjp(&self.model, &self.muscles, &lw.data, &mut lw.bar);
+                for (((r, d), bar), tape) in out.iter_mut().zip(&lw.data).zip(&mut lw.bar).zip(tapes) {
+                    if let Err(e) = r.as_mut().map_or(Ok(()), |cot| self.adjoints_after_muscles(tape, i, d, bar, &mut cot.0)) {
+                        *r = Err(e);
+                    }
+                }
+            }
+            for (i, r) in out.iter_mut().enumerate() {
+                if let Ok((_, inputs_bar)) = r {
+                    lw.muscles.activations_bar(i, &mut inputs_bar.activations);
+                }
+            }
+            out
+        })
+    }
+}
+
+/// Environments per lockstep call ([`Simulator::control_steps_taped_into`]): the lanes of an
+/// [`F64x4`](crate::scalar::F64x4).
+pub const LANES: usize = 4;
+
+/// The workspace of the lockstep calls: each environment's stage data, next state and
+/// cotangents, and the muscle lanes.
+#[derive(Debug, Default)]
+struct LaneWorkspace {
+    data: Vec<ForwardDynamics<f64>>,
+    next: Vec<State<f64>>,
+    bar: Vec<ForwardDynamicsBar>,
+    muscles: MuscleLanes,
+}
+
+impl LaneWorkspace {
+    /// Storage for `n` environments of `model` (kept from earlier calls where it exists).
+    fn fit(&mut self, model: &Model, n: usize) {
+        if self.data.len() < n {
+            self.data.resize_with(n, || ForwardDynamics::new(model));
+            self.next.resize_with(n, || State { q: vec![0.0; model.nq], qd: vec![0.0; model.nv] });
+            self.bar.resize_with(n, || ForwardDynamicsBar::new(model));
+        }
+        self.data.truncate(n);
+        self.next.truncate(n);
+        self.bar.truncate(n);
     }
 }

@@ -5,7 +5,7 @@ use std::ops::{Add, AddAssign};
 use nalgebra::{Matrix3, Vector3};
 
 use super::{Force, Motion};
-use crate::scalar::Real;
+use crate::scalar::Lane;
 
 /// A rigid-body inertia about a frame's origin O, in that frame's axes:
 ///
@@ -14,7 +14,7 @@ use crate::scalar::Real;
 /// (Featherstone eq. 2.63), stored as (m, h, I_O) so that massless links (m = 0, h = 0) are
 /// exact. `rot_inertia` is I_O, the rotational inertia about O (kg·m²), symmetric.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SpatialInertia<T: Real> {
+pub struct SpatialInertia<T: Lane> {
     /// m (kg).
     pub mass: T,
     /// h = m·c, the first moment of mass about O (kg·m).
@@ -23,7 +23,7 @@ pub struct SpatialInertia<T: Real> {
     pub rot_inertia: Matrix3<T>,
 }
 
-impl<T: Real> SpatialInertia<T> {
+impl<T: Lane> SpatialInertia<T> {
     /// The zero inertia.
     pub fn zero() -> Self {
         SpatialInertia { mass: T::zero(), h: Vector3::zeros(), rot_inertia: Matrix3::zeros() }
@@ -53,7 +53,7 @@ impl<T: Real> SpatialInertia<T> {
     }
 }
 
-impl<T: Real> Add for SpatialInertia<T> {
+impl<T: Lane> Add for SpatialInertia<T> {
     type Output = Self;
     #[inline(always)]
     fn add(self, o: Self) -> Self {
@@ -61,7 +61,7 @@ impl<T: Real> Add for SpatialInertia<T> {
     }
 }
 
-impl<T: Real> AddAssign for SpatialInertia<T> {
+impl<T: Lane> AddAssign for SpatialInertia<T> {
     #[inline(always)]
     fn add_assign(&mut self, o: Self) {
         self.mass += o.mass;
@@ -110,7 +110,7 @@ impl SpatialInertia<f64> {
     }
 }
 
-impl<T: Real> SpatialInertia<T> {
+impl<T: Lane> SpatialInertia<T> {
     /// From 13 numbers: m, h (3), I_O row-major (9) (the flat layout of the gradient checks).
     pub fn from_flat(x: &[T]) -> Self {
         SpatialInertia { mass: x[0], h: Vector3::new(x[1], x[2], x[3]), rot_inertia: Matrix3::from_row_slice(&x[4..13]) }

@@ -17,6 +17,7 @@
 
 pub mod check;
 mod inertia;
+pub mod lanes;
 mod transform;
 mod vector;
 

@@ -3,21 +3,21 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::{Force, Motion, SpatialInertia};
-use crate::scalar::Real;
+use crate::scalar::Lane;
 
 /// The pose of a frame C in a frame P: a point with coordinates x in C has coordinates
 /// `rot·x + pos` in P. `rot` is the rotation whose columns are C's axes in P, `pos` is C's origin
 /// in P (m). As a Plücker transform this is ᴾX_C (motion) and ᴾX_C* (force): it takes spatial
 /// vectors expressed in C, about C's origin, to P, about P's origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Transform<T: Real> {
+pub struct Transform<T: Lane> {
     /// R: C's axes in P.
     pub rot: Matrix3<T>,
     /// p: C's origin in P (m).
     pub pos: Vector3<T>,
 }
 
-impl<T: Real> Transform<T> {
+impl<T: Lane> Transform<T> {
     /// The identity.
     pub fn identity() -> Self {
         Transform { rot: Matrix3::identity(), pos: Vector3::zeros() }
@@ -126,12 +126,6 @@ impl Transform<f64> {
         )
     }
 
-    /// Adjoint of [`Transform::transform_point`]: given ȳ, returns (X̄, x̄) = ((ȳxᵀ, ȳ), Rᵀȳ).
-    #[inline(always)]
-    pub fn transform_point_vjp(&self, x: &Vector3<f64>, yb: &Vector3<f64>) -> (Transform<f64>, Vector3<f64>) {
-        (Transform { rot: yb * x.transpose(), pos: *yb }, self.rot.transpose() * yb)
-    }
-
     /// Adjoint of [`Transform::apply_inertia`]: given Ī' (any 3×3, not necessarily symmetric),
     /// returns (X̄, Ī). With g = R h, S = Ī'_I + Ī'_Iᵀ and t = tr Ī'_I:
     /// ḡ = h̄' − S p + 2t p,  p̄ = −S g + 2t g + m(2t p − S p) + m h̄',
@@ -158,7 +152,7 @@ impl Transform<f64> {
     }
 }
 
-impl Transform<f64> {
+impl<T: Lane> Transform<T> {
     /// The zero cotangent.
     pub fn zero_cotangent() -> Self {
         Transform { rot: Matrix3::zeros(), pos: Vector3::zeros() }
@@ -166,13 +160,19 @@ impl Transform<f64> {
 
     /// Accumulates another cotangent into this one.
     #[inline(always)]
-    pub fn accumulate(&mut self, o: &Transform<f64>) {
+    pub fn accumulate(&mut self, o: &Transform<T>) {
         self.rot += o.rot;
         self.pos += o.pos;
     }
+
+    /// Adjoint of [`Transform::transform_point`]: given ȳ, returns (X̄, x̄) = ((ȳxᵀ, ȳ), Rᵀȳ).
+    #[inline(always)]
+    pub fn transform_point_vjp(&self, x: &Vector3<T>, yb: &Vector3<T>) -> (Transform<T>, Vector3<T>) {
+        (Transform { rot: yb * x.transpose(), pos: *yb }, self.rot.transpose() * yb)
+    }
 }
 
-impl<T: Real> Transform<T> {
+impl<T: Lane> Transform<T> {
     /// From 12 numbers: R row-major (9), then p (3) (the flat layout of the gradient checks).
     pub fn from_flat(x: &[T]) -> Self {
         Transform::new(Matrix3::from_row_slice(&x[..9]), Vector3::new(x[9], x[10], x[11]))

@@ -4,13 +4,13 @@ use std::ops::{Add, AddAssign, Neg, Sub};
 
 use nalgebra::Vector3;
 
-use crate::scalar::Real;
+use crate::scalar::Lane;
 
 /// A spatial motion vector m = (ω, v), angular first: a twist (rad/s, m/s), a spatial
 /// acceleration, or a joint's motion-subspace column. `lin` is the velocity of the body-fixed
 /// point that coincides with the frame origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Motion<T: Real> {
+pub struct Motion<T: Lane> {
     /// ω, the angular part.
     pub ang: Vector3<T>,
     /// v, the linear part (at the frame origin).
@@ -20,7 +20,7 @@ pub struct Motion<T: Real> {
 /// A spatial force vector f = (n, f), angular first: a wrench (N·m, N) or a momentum; `ang` is
 /// the moment about the frame origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Force<T: Real> {
+pub struct Force<T: Lane> {
     /// n, the moment about the frame origin.
     pub ang: Vector3<T>,
     /// f, the linear force.
@@ -29,7 +29,7 @@ pub struct Force<T: Real> {
 
 macro_rules! six_vector_impls {
     ($t:ident) => {
-        impl<T: Real> $t<T> {
+        impl<T: Lane> $t<T> {
             /// The vector with the given angular and linear parts.
             #[inline(always)]
             pub fn new(ang: Vector3<T>, lin: Vector3<T>) -> Self {
@@ -62,28 +62,28 @@ macro_rules! six_vector_impls {
                 self.ang.dot(&o.ang) + self.lin.dot(&o.lin)
             }
         }
-        impl<T: Real> Add for $t<T> {
+        impl<T: Lane> Add for $t<T> {
             type Output = Self;
             #[inline(always)]
             fn add(self, o: Self) -> Self {
                 $t { ang: self.ang + o.ang, lin: self.lin + o.lin }
             }
         }
-        impl<T: Real> Sub for $t<T> {
+        impl<T: Lane> Sub for $t<T> {
             type Output = Self;
             #[inline(always)]
             fn sub(self, o: Self) -> Self {
                 $t { ang: self.ang - o.ang, lin: self.lin - o.lin }
             }
         }
-        impl<T: Real> Neg for $t<T> {
+        impl<T: Lane> Neg for $t<T> {
             type Output = Self;
             #[inline(always)]
             fn neg(self) -> Self {
                 $t { ang: -self.ang, lin: -self.lin }
             }
         }
-        impl<T: Real> AddAssign for $t<T> {
+        impl<T: Lane> AddAssign for $t<T> {
             #[inline(always)]
             fn add_assign(&mut self, o: Self) {
                 self.ang += o.ang;
@@ -95,7 +95,7 @@ macro_rules! six_vector_impls {
 six_vector_impls!(Motion);
 six_vector_impls!(Force);
 
-impl<T: Real> Motion<T> {
+impl<T: Lane> Motion<T> {
     /// The scalar product m·f = ω·n + v·f (power, W, for a twist and a wrench; Featherstone eq. 2.7).
     #[inline(always)]
     pub fn dot(&self, f: &Force<T>) -> T {
@@ -156,7 +156,7 @@ impl Motion<f64> {
     }
 }
 
-impl<T: Real> Motion<T> {
+impl<T: Lane> Motion<T> {
     /// The same six numbers as a force vector: the cotangent ȳ·m of a force vector f in the
     /// scalar y = m·f.
     #[inline(always)]
@@ -165,7 +165,7 @@ impl<T: Real> Motion<T> {
     }
 }
 
-impl<T: Real> Force<T> {
+impl<T: Lane> Force<T> {
     /// The same six numbers as a motion vector: the cotangent ȳ·f of a motion vector m in the
     /// scalar y = m·f.
     #[inline(always)]

@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use super::phase::PhaseTimes;
-use crate::envs::{BatchedEnv, StepCotangents, Task};
+use crate::envs::{BatchedEnv, StepCotangents, StepVjpJob, Task, LANES};
 use crate::nn::{standard_normal_fill, Actor, ActorTape, ActorWorkspace, Critic, MlpTape, MlpWorkspace, RunningMeanStd};
 
 /// What a window keeps for its loss, its reverse sweep and the critic's dataset.
@@ -213,22 +213,44 @@ pub fn reverse_sweep<K: Task>(
         // cotangents (`StepCotangents::zeros`).
         let actions = rec.actor_tapes[t].action();
         let states = &rec.states[t];
-        let cots: Vec<StepCotangents> = PhaseTimes::time(&mut ws.times.sim_vjp, || (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let (s, a) = (&states[i * sd..(i + 1) * sd], &actions[i * ad..(i + 1) * ad]);
-                let (s_bar, o_bar, r_bar) = (&carry_state[i * sd..(i + 1) * sd], &obs_bar[i * od..(i + 1) * od], d_rewards[i * h + t]);
-                let cotangents = if rec.invalid[t][i] {
-                    None
-                } else {
-                    match rec.tapes.get(t) {
-                        Some(tapes) => task.step_vjp_taped(&tapes[i], s, a, s_bar, o_bar, r_bar),
-                        None => task.step_vjp(s, a, s_bar, o_bar, r_bar),
+        // Environments go LANES at a time through the task's lockstep reverse.
+        let cots: Vec<StepCotangents> = PhaseTimes::time(&mut ws.times.sim_vjp, || {
+            let groups: Vec<Vec<StepCotangents>> = (0..n.div_ceil(LANES))
+                .into_par_iter()
+                .map(|g| {
+                    let envs = g * LANES..((g + 1) * LANES).min(n);
+                    let args = |i: usize| {
+                        let (s, a) = (&states[i * sd..(i + 1) * sd], &actions[i * ad..(i + 1) * ad]);
+                        (s, a, &carry_state[i * sd..(i + 1) * sd], &obs_bar[i * od..(i + 1) * od], d_rewards[i * h + t])
+                    };
+                    let valid: Vec<usize> = envs.clone().filter(|&i| !rec.invalid[t][i]).collect();
+                    let mut reversed = match rec.tapes.get(t) {
+                        Some(tapes) => {
+                            let jobs: Vec<StepVjpJob<'_, K::Tape>> = valid
+                                .iter()
+                                .map(|&i| {
+                                    let (state, action, next_state_bar, obs_bar, reward_bar) = args(i);
+                                    StepVjpJob { tape: &tapes[i], state, action, next_state_bar, obs_bar, reward_bar }
+                                })
+                                .collect();
+                            task.step_vjp_taped_lanes(&jobs)
+                        }
+                        None => valid
+                            .iter()
+                            .map(|&i| {
+                                let (s, a, s_bar, o_bar, r_bar) = args(i);
+                                task.step_vjp(s, a, s_bar, o_bar, r_bar)
+                            })
+                            .collect(),
                     }
-                };
-                cotangents.unwrap_or_else(|| StepCotangents::zeros(sd, ad))
-            })
-            .collect());
+                    .into_iter();
+                    envs.map(|i| if rec.invalid[t][i] { None } else { reversed.next().flatten() })
+                        .map(|c| c.unwrap_or_else(|| StepCotangents::zeros(sd, ad)))
+                        .collect()
+                })
+                .collect();
+            groups.into_iter().flatten().collect()
+        });
         // Policy VJP: āₜ → θ̄ (accumulated) and norm(oₜ)̄.
         let action_bar: Vec<f64> = cots.iter().flat_map(|c| c.action.iter().copied()).collect();
         PhaseTimes::time(&mut ws.times.actor, || {

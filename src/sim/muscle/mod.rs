@@ -19,12 +19,12 @@ mod wrench;
 
 pub use hill::{ActivationDynamics, ForceCurves, HillMuscle, MuscleParamError};
 pub use linear::LinearMuscle;
-pub use wrench::{muscle_wrenches, muscle_wrenches_vjp};
+pub use wrench::{muscle_wrenches, muscle_wrenches_vjp, MuscleLanes};
 pub use crate::sim::path::{PathWork, PathWorkBar};
 
 use nalgebra::Vector3;
 
-use crate::scalar::Real;
+use crate::scalar::{per_lane, Lane, Real};
 use crate::sim::model::ViaPoint;
 pub use crate::sim::path::path_length_and_speed;
 use crate::sim::path::{path_point_forces_into, path_point_forces_vjp, path_tension_bar, PathBar, PathCotangents};
@@ -70,6 +70,26 @@ pub fn muscle_point_forces<T: Real, M: MuscleModel>(model: &M, path: &[ViaPoint]
     forces
 }
 
+/// [`MuscleModel::tension`] lane by lane ([`per_lane`]; for a one-lane scalar, the call itself):
+/// muscle code is shared by f64, dual numbers and [`F64x4`](crate::scalar::F64x4).
+#[inline(always)]
+fn tension_lanes<T: Lane, M: MuscleModel>(model: &M, length: T, speed: T, activation: T) -> T {
+    per_lane(length, speed, activation, |l, s, a| model.tension(l, s, a))
+}
+
+/// [`MuscleModel::tension_vjp`] lane by lane: given T̄, returns (L̄, L̇̄, ā).
+#[inline(always)]
+fn tension_vjp_lanes<T: Lane<Element = f64>, M: MuscleModel>(model: &M, at: &TensionAt<T>, tension_bar: T) -> (T, T, T) {
+    let (mut length_bar, mut speed_bar, mut activation_bar) = (tension_bar, tension_bar, tension_bar);
+    for i in 0..T::LANES {
+        let (l, s, a) = model.tension_vjp(at.length.extract(i), at.speed.extract(i), at.activation.extract(i), tension_bar.extract(i));
+        length_bar.replace(i, l);
+        speed_bar.replace(i, s);
+        activation_bar.replace(i, a);
+    }
+    (length_bar, speed_bar, activation_bar)
+}
+
 /// A muscle's tension T(L, L̇, a) (N) with the path length L (m), its rate L̇ (m/s) and the
 /// activation a it was computed from: what the forces' adjoint needs of the forward.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,14 +106,14 @@ pub struct TensionAt<T> {
 
 /// The tension of `model` along a path with these via points' positions and velocities
 /// ([`path_length_and_speed`], then [`MuscleModel::tension`]).
-pub fn muscle_tension_at<T: Real, M: MuscleModel>(model: &M, points: &[Vector3<T>], velocities: &[Vector3<T>], activation: T) -> TensionAt<T> {
+pub fn muscle_tension_at<T: Lane, M: MuscleModel>(model: &M, points: &[Vector3<T>], velocities: &[Vector3<T>], activation: T) -> TensionAt<T> {
     let (length, speed) = path_length_and_speed(points, velocities);
-    TensionAt { length, speed, activation, tension: model.tension(length, speed, activation) }
+    TensionAt { length, speed, activation, tension: tension_lanes(model, length, speed, activation) }
 }
 
 /// [`muscle_point_forces`] into `forces` (refilled, its capacity reused: the muscle stage's
 /// allocation-free form); returns the tension and its inputs, for the adjoint.
-pub fn muscle_point_forces_into<T: Real, M: MuscleModel>(
+pub fn muscle_point_forces_into<T: Lane, M: MuscleModel>(
     model: &M,
     path: &[ViaPoint],
     points: &[Vector3<T>],
@@ -114,17 +134,17 @@ pub fn muscle_point_forces_into<T: Real, M: MuscleModel>(
 /// T̄ = Σ_{crossing k} û_k·(F̄_k − F̄_{k+1}); (L̄, L̇̄, ā) from the model's tension adjoint; then per
 /// segment ū_k = 𝟙(crossing)·T·(F̄_k − F̄_{k+1}) + L̇̄·ΔṖ_k and
 /// ΔP̄_k = L̄·û_k + (I − û_kû_kᵀ)ū_k/|ΔP_k|, ΔṖ̄_k = L̇̄·û_k, scattered to P_{k+1} (+) and P_k (−).
-pub fn muscle_point_forces_vjp<M: MuscleModel>(
+pub fn muscle_point_forces_vjp<T: Lane<Element = f64>, M: MuscleModel>(
     model: &M,
     path: &[ViaPoint],
-    points: &[Vector3<f64>],
-    velocities: &[Vector3<f64>],
-    at: TensionAt<f64>,
-    forces_bar: &[Vector3<f64>],
-    bar: &mut PathBar,
-) -> f64 {
+    points: &[Vector3<T>],
+    velocities: &[Vector3<T>],
+    at: TensionAt<T>,
+    forces_bar: &[Vector3<T>],
+    bar: &mut PathBar<T>,
+) -> T {
     let tension_bar = path_tension_bar(path, points, forces_bar);
-    let (length_bar, speed_bar, activation_bar) = model.tension_vjp(at.length, at.speed, at.activation, tension_bar);
+    let (length_bar, speed_bar, activation_bar) = tension_vjp_lanes(model, &at, tension_bar);
     path_point_forces_vjp(path, points, velocities, at.tension, PathCotangents { forces: forces_bar, length: length_bar, speed: speed_bar }, bar);
     activation_bar
 }
