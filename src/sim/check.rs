@@ -14,9 +14,9 @@ use super::contact::{ground_contact_force, ground_contact_force_vjp};
 use super::dynamics::{forward_dynamics, forward_dynamics_vjp, DynamicsError, ForwardDynamics, ForwardDynamicsBar, MassMatrixMode};
 use super::integrate::{integrate_ball, integrate_ball_vjp, vector_at};
 use super::joint::{quaternion_at, scalar_joint_force, scalar_joint_force_vjp};
-use super::path::PathBar;
+use super::path::{PathBar, PathWork};
 use super::model::{Actuator, ContactParams, Joint, JointType, Model, ViaPoint};
-use super::muscle::{muscle_point_forces, muscle_point_forces_vjp, muscle_tension_at, path_length_and_speed, HillMuscle, LinearMuscle, MuscleModel};
+use super::muscle::{muscle_point_forces, muscle_point_forces_into, muscle_point_forces_vjp, path_length_and_speed, HillMuscle, LinearMuscle, MuscleModel};
 use super::state::{check_len, State};
 use super::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepError, StepWorkspace};
 use crate::scalar::{c, Real};
@@ -229,8 +229,9 @@ impl<M: MuscleModel> MuscleForcesCheck<M> {
         let n = self.path.len();
         let (p, v) = (vectors_of(&x[..3 * n]), vectors_of(&x[3 * n..6 * n]));
         let mut bar = PathBar::default();
-        let at = muscle_tension_at(&self.model, &p, &v, x[6 * n]);
-        let activation_bar = muscle_point_forces_vjp(&self.model, &self.path, &p, &v, at, &vectors_of(ybar), &mut bar);
+        let mut fwd = PathWork { points: p, velocities: v, ..PathWork::default() };
+        let at = muscle_point_forces_into(&self.model, &self.path, &mut fwd, x[6 * n]);
+        let activation_bar = muscle_point_forces_vjp(&self.model, &self.path, &fwd, at, &vectors_of(ybar), &mut bar);
         let mut out: Vec<f64> = bar.points.iter().chain(&bar.velocities).flat_map(|f| [f.x, f.y, f.z]).collect();
         out.push(activation_bar);
         out

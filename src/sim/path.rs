@@ -53,14 +53,37 @@ impl PathPoint for ViaPoint {
     }
 }
 
-/// Segment k of a path: its unit direction û_k (zero for a zero-length segment, lane by lane)
-/// and length.
+/// Segment k of a path, from P_k to P_{k+1}.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment<T> {
+    /// û_k = (P_{k+1} − P_k)/|P_{k+1} − P_k|, zero for a zero-length segment (lane by lane).
+    pub unit: Vector3<T>,
+    /// |P_{k+1} − P_k| (m).
+    pub length: T,
+}
+
+/// Segment k of the path through `points`.
 #[inline(always)]
-fn segment<T: Lane>(points: &[Vector3<T>], k: usize) -> (Vector3<T>, T) {
+fn segment<T: Lane>(points: &[Vector3<T>], k: usize) -> Segment<T> {
     let delta = points[k + 1] - points[k];
     let length = delta.norm();
     let degenerate = length.simd_eq(T::zero());
-    ((delta / length).map(|x| select_zero(degenerate, x)), length)
+    Segment { unit: (delta / length).map(|x| select_zero(degenerate, x)), length }
+}
+
+/// The segments of the path through `points` into `out` (refilled, its capacity reused): one
+/// square root and three divisions per segment, which the length, the forces and their adjoints
+/// then share.
+pub fn path_segments_into<T: Lane>(points: &[Vector3<T>], out: &mut Vec<Segment<T>>) {
+    out.clear();
+    out.extend((0..points.len().saturating_sub(1)).map(|k| segment(points, k)));
+}
+
+/// [`path_segments_into`] into a fresh vector.
+pub fn path_segments<T: Lane>(points: &[Vector3<T>]) -> Vec<Segment<T>> {
+    let mut out = Vec::new();
+    path_segments_into(points, &mut out);
+    out
 }
 
 /// `v` emptied and refilled with `n` zero vectors, keeping its capacity.
@@ -69,21 +92,23 @@ fn zeroed<T: Lane>(v: &mut Vec<Vector3<T>>, n: usize) {
     v.resize(n, Vector3::zeros());
 }
 
-/// Reusable buffers for one path at a time: its points' world positions P, velocities Ṗ and
-/// forces F (the muscle stage's forward, [`crate::sim::muscle::muscle_wrenches`]).
+/// Reusable buffers for one path at a time: its points' world positions P, velocities Ṗ,
+/// segments and forces F (the muscle stage's forward, [`crate::sim::muscle::muscle_wrenches`]).
 #[derive(Clone, Debug)]
 pub struct PathWork<T: Lane> {
     /// P_k (m).
     pub points: Vec<Vector3<T>>,
     /// Ṗ_k (m/s).
     pub velocities: Vec<Vector3<T>>,
+    /// Segment k, P_k to P_{k+1} ([`path_segments_into`]).
+    pub segments: Vec<Segment<T>>,
     /// F_k (N).
     pub forces: Vec<Vector3<T>>,
 }
 
 impl<T: Lane> Default for PathWork<T> {
     fn default() -> Self {
-        PathWork { points: Vec::new(), velocities: Vec::new(), forces: Vec::new() }
+        PathWork { points: Vec::new(), velocities: Vec::new(), segments: Vec::new(), forces: Vec::new() }
     }
 }
 
@@ -116,11 +141,15 @@ fn crosses_links<P: PathPoint>(path: &[P], k: usize) -> bool {
 /// The path length L = Σ|P_{k+1} − P_k| (m) and its rate L̇ = Σ û_k·(Ṗ_{k+1} − Ṗ_k) (m/s).
 pub fn path_length_and_speed<T: Lane>(points: &[Vector3<T>], velocities: &[Vector3<T>]) -> (T, T) {
     assert_eq!(points.len(), velocities.len(), "path_length_and_speed: one velocity per via point");
+    segments_length_and_speed((0..points.len().saturating_sub(1)).map(|k| segment(points, k)), velocities)
+}
+
+/// [`path_length_and_speed`] from the path's segments, in order.
+pub fn segments_length_and_speed<T: Lane>(segments: impl IntoIterator<Item = Segment<T>>, velocities: &[Vector3<T>]) -> (T, T) {
     let (mut length, mut speed) = (T::zero(), T::zero());
-    for k in 0..points.len().saturating_sub(1) {
-        let (u, l) = segment(points, k);
-        length += l;
-        speed += u.dot(&(velocities[k + 1] - velocities[k]));
+    for (k, s) in segments.into_iter().enumerate() {
+        length += s.length;
+        speed += s.unit.dot(&(velocities[k + 1] - velocities[k]));
     }
     (length, speed)
 }
@@ -129,28 +158,29 @@ pub fn path_length_and_speed<T: Lane>(points: &[Vector3<T>], velocities: &[Vecto
 /// points' world positions in path order.
 pub fn path_point_forces<T: Lane, P: PathPoint>(path: &[P], points: &[Vector3<T>], tension: T) -> Vec<Vector3<T>> {
     let mut forces = Vec::new();
-    path_point_forces_into(path, points, tension, &mut forces);
+    path_point_forces_into(path, &path_segments(points), tension, &mut forces);
     forces
 }
 
-/// [`path_point_forces`] into `forces` (refilled, its capacity reused).
-pub fn path_point_forces_into<T: Lane, P: PathPoint>(path: &[P], points: &[Vector3<T>], tension: T, forces: &mut Vec<Vector3<T>>) {
-    zeroed(forces, points.len());
-    for k in 0..points.len().saturating_sub(1) {
+/// [`path_point_forces`] from the path's segments, into `forces` (refilled, its capacity
+/// reused).
+pub fn path_point_forces_into<T: Lane, P: PathPoint>(path: &[P], segments: &[Segment<T>], tension: T, forces: &mut Vec<Vector3<T>>) {
+    zeroed(forces, path.len());
+    for (k, s) in segments.iter().enumerate() {
         if crosses_links(path, k) {
-            let pull = segment(points, k).0 * tension;
+            let pull = s.unit * tension;
             forces[k] += pull;
             forces[k + 1] -= pull;
         }
     }
 }
 
-/// The tension's cotangent from the point forces' F̄ (adjoint of [`path_point_forces`] in T):
-/// T̄ = Σ_{crossing k} û_k·(F̄_k − F̄_{k+1}).
-pub fn path_tension_bar<T: Lane, P: PathPoint>(path: &[P], points: &[Vector3<T>], forces_bar: &[Vector3<T>]) -> T {
+/// The tension's cotangent from the point forces' F̄ (adjoint of [`path_point_forces`] in T),
+/// from the path's segments: T̄ = Σ_{crossing k} û_k·(F̄_k − F̄_{k+1}).
+pub fn path_tension_bar<T: Lane, P: PathPoint>(path: &[P], segments: &[Segment<T>], forces_bar: &[Vector3<T>]) -> T {
     let mut tension_bar = T::zero();
-    for k in (0..points.len().saturating_sub(1)).filter(|&k| crosses_links(path, k)) {
-        tension_bar += segment(points, k).0.dot(&(forces_bar[k] - forces_bar[k + 1]));
+    for (k, s) in segments.iter().enumerate().filter(|&(k, _)| crosses_links(path, k)) {
+        tension_bar += s.unit.dot(&(forces_bar[k] - forces_bar[k + 1]));
     }
     tension_bar
 }
@@ -188,14 +218,13 @@ pub struct PathCotangents<'a, T: Lane = f64> {
 /// [`path_tension_bar`]), writes (P̄, Ṗ̄) into `bar` (refilled, its capacity reused). Per segment
 /// ū_k = 𝟙(crossing)·T·(F̄_k − F̄_{k+1}) + L̇̄·ΔṖ_k and ΔP̄_k = L̄·û_k + (I − û_kû_kᵀ)ū_k/|ΔP_k|,
 /// ΔṖ̄_k = L̇̄·û_k, scattered to P_{k+1} (+) and P_k (−). A zero-length segment passes nothing
-/// to its points' positions (lane by lane).
-pub fn path_point_forces_vjp<T: Lane, P: PathPoint>(path: &[P], points: &[Vector3<T>], velocities: &[Vector3<T>], tension: T, cot: PathCotangents<T>, bar: &mut PathBar<T>) {
+/// to its points' positions (lane by lane). Takes the path's segments ([`path_segments_into`]).
+pub fn path_point_forces_vjp<T: Lane, P: PathPoint>(path: &[P], segments: &[Segment<T>], velocities: &[Vector3<T>], tension: T, cot: PathCotangents<T>, bar: &mut PathBar<T>) {
     let PathCotangents { forces: forces_bar, length: length_bar, speed: speed_bar } = cot;
-    let n = points.len();
+    let n = path.len();
     zeroed(&mut bar.points, n);
     zeroed(&mut bar.velocities, n);
-    for k in 0..n.saturating_sub(1) {
-        let (u, l) = segment(points, k);
+    for (k, &Segment { unit: u, length: l }) in segments.iter().enumerate() {
         let degenerate = l.simd_eq(T::zero());
         let relative_velocity = velocities[k + 1] - velocities[k];
         let mut u_bar = relative_velocity * speed_bar;

@@ -30,8 +30,8 @@ use nalgebra::Vector3;
 use super::kinematics::{add_link_wrenches, add_link_wrenches_vjp, subtree_wrenches, Kinematics};
 use super::model::Model;
 use super::path::{
-    add_point_wrenches, add_point_wrenches_vjp, path_length_and_speed, path_point_forces, path_point_forces_vjp, path_points,
-    path_points_vjp, path_positions, path_positions_vjp, path_tension_bar, PathBar, PathCotangents, PathPoint,
+    add_point_wrenches, add_point_wrenches_vjp, path_length_and_speed, path_point_forces, path_point_forces_into, path_point_forces_vjp, path_points,
+    path_points_vjp, path_positions, path_positions_vjp, path_segments, path_tension_bar, PathBar, PathCotangents, PathPoint,
 };
 use crate::scalar::{c, re, Real};
 use crate::spatial::{Force, Motion, Transform};
@@ -313,12 +313,14 @@ fn pulled_path_vjp(
     wrench_bar: &[Force<f64>],
     law: impl FnOnce(f64) -> (f64, f64),
 ) -> (f64, PathBar) {
-    let forces = path_point_forces(sites, points, -force);
+    let segments = path_segments(points);
+    let mut forces = Vec::new();
+    path_point_forces_into(sites, &segments, -force, &mut forces);
     let (p_bar, f_bar) = add_point_wrenches_vjp(sites, points, &forces, wrench_bar);
-    let force_bar = -path_tension_bar(sites, points, &f_bar);
+    let force_bar = -path_tension_bar(sites, &segments, &f_bar);
     let (length_bar, speed_bar) = law(force_bar);
     let mut geometry = PathBar::default();
-    path_point_forces_vjp(sites, points, velocities, -force, PathCotangents { forces: &f_bar, length: length_bar, speed: speed_bar }, &mut geometry);
+    path_point_forces_vjp(sites, &segments, velocities, -force, PathCotangents { forces: &f_bar, length: length_bar, speed: speed_bar }, &mut geometry);
     // P̄ = the wrenches' share + the geometry's.
     for (total, from_wrench) in geometry.points.iter_mut().zip(&p_bar) {
         *total += from_wrench;

@@ -27,7 +27,7 @@ use nalgebra::Vector3;
 use crate::scalar::{per_lane, Lane, Real};
 use crate::sim::model::ViaPoint;
 pub use crate::sim::path::path_length_and_speed;
-use crate::sim::path::{path_point_forces_into, path_point_forces_vjp, path_tension_bar, PathBar, PathCotangents};
+use crate::sim::path::{path_point_forces_into, path_point_forces_vjp, path_segments_into, path_tension_bar, segments_length_and_speed, PathBar, PathCotangents, Segment};
 
 /// A muscle model: the tension of the muscle–tendon unit and its activation dynamics.
 pub trait MuscleModel {
@@ -65,9 +65,9 @@ pub trait MuscleModel {
 /// The world-frame force (N) at each via point of one muscle (module docs), given the via points'
 /// world positions and velocities, in path order, and the activation.
 pub fn muscle_point_forces<T: Real, M: MuscleModel>(model: &M, path: &[ViaPoint], points: &[Vector3<T>], velocities: &[Vector3<T>], activation: T) -> Vec<Vector3<T>> {
-    let mut forces = Vec::new();
-    muscle_point_forces_into(model, path, points, velocities, activation, &mut forces);
-    forces
+    let mut work = PathWork { points: points.to_vec(), velocities: velocities.to_vec(), ..PathWork::default() };
+    muscle_point_forces_into(model, path, &mut work, activation);
+    work.forces
 }
 
 /// [`MuscleModel::tension`] lane by lane ([`per_lane`]; for a one-lane scalar, the call itself):
@@ -104,32 +104,27 @@ pub struct TensionAt<T> {
     pub tension: T,
 }
 
-/// The tension of `model` along a path with these via points' positions and velocities
-/// ([`path_length_and_speed`], then [`MuscleModel::tension`]).
-pub fn muscle_tension_at<T: Lane, M: MuscleModel>(model: &M, points: &[Vector3<T>], velocities: &[Vector3<T>], activation: T) -> TensionAt<T> {
-    let (length, speed) = path_length_and_speed(points, velocities);
+/// The tension of `model` along a path with these segments and via-point velocities
+/// ([`segments_length_and_speed`], then [`MuscleModel::tension`]).
+pub fn muscle_tension_at<T: Lane, M: MuscleModel>(model: &M, segments: &[Segment<T>], velocities: &[Vector3<T>], activation: T) -> TensionAt<T> {
+    let (length, speed) = segments_length_and_speed(segments.iter().copied(), velocities);
     TensionAt { length, speed, activation, tension: tension_lanes(model, length, speed, activation) }
 }
 
-/// [`muscle_point_forces`] into `forces` (refilled, its capacity reused: the muscle stage's
-/// allocation-free form); returns the tension and its inputs, for the adjoint.
-pub fn muscle_point_forces_into<T: Lane, M: MuscleModel>(
-    model: &M,
-    path: &[ViaPoint],
-    points: &[Vector3<T>],
-    velocities: &[Vector3<T>],
-    activation: T,
-    forces: &mut Vec<Vector3<T>>,
-) -> TensionAt<T> {
-    assert_eq!(path.len(), points.len(), "muscle_point_forces: one position per via point");
-    let at = muscle_tension_at(model, points, velocities, activation);
-    path_point_forces_into(path, points, at.tension, forces);
+/// [`muscle_point_forces`] from `work.points` and `work.velocities`, into `work.segments` and
+/// `work.forces` (refilled, their capacity reused: the muscle stage's allocation-free form);
+/// returns the tension and its inputs, for the adjoint.
+pub fn muscle_point_forces_into<T: Lane, M: MuscleModel>(model: &M, path: &[ViaPoint], work: &mut PathWork<T>, activation: T) -> TensionAt<T> {
+    assert_eq!(path.len(), work.points.len(), "muscle_point_forces: one position per via point");
+    path_segments_into(&work.points, &mut work.segments);
+    let at = muscle_tension_at(model, &work.segments, &work.velocities, activation);
+    path_point_forces_into(path, &work.segments, at.tension, &mut work.forces);
     at
 }
 
-/// Adjoint of [`muscle_point_forces`] at the forward's tension `at`
-/// ([`muscle_tension_at`]): given F̄ per via point, writes (P̄, Ṗ̄) into `bar` (refilled, its
-/// capacity reused) and returns ā.
+/// Adjoint of [`muscle_point_forces`] at the forward's segments, velocities (`fwd`) and tension
+/// `at` ([`muscle_point_forces_into`]): given F̄ per via point, writes (P̄, Ṗ̄) into `bar`
+/// (refilled, its capacity reused) and returns ā.
 ///
 /// T̄ = Σ_{crossing k} û_k·(F̄_k − F̄_{k+1}); (L̄, L̇̄, ā) from the model's tension adjoint; then per
 /// segment ū_k = 𝟙(crossing)·T·(F̄_k − F̄_{k+1}) + L̇̄·ΔṖ_k and
@@ -137,14 +132,13 @@ pub fn muscle_point_forces_into<T: Lane, M: MuscleModel>(
 pub fn muscle_point_forces_vjp<T: Lane<Element = f64>, M: MuscleModel>(
     model: &M,
     path: &[ViaPoint],
-    points: &[Vector3<T>],
-    velocities: &[Vector3<T>],
+    fwd: &PathWork<T>,
     at: TensionAt<T>,
     forces_bar: &[Vector3<T>],
     bar: &mut PathBar<T>,
 ) -> T {
-    let tension_bar = path_tension_bar(path, points, forces_bar);
+    let tension_bar = path_tension_bar(path, &fwd.segments, forces_bar);
     let (length_bar, speed_bar, activation_bar) = tension_vjp_lanes(model, &at, tension_bar);
-    path_point_forces_vjp(path, points, velocities, at.tension, PathCotangents { forces: forces_bar, length: length_bar, speed: speed_bar }, bar);
+    path_point_forces_vjp(path, &fwd.segments, &fwd.velocities, at.tension, PathCotangents { forces: forces_bar, length: length_bar, speed: speed_bar }, bar);
     activation_bar
 }

@@ -32,7 +32,7 @@ fn add_muscle_wrenches<T: Lane, M: MuscleModel>(
 ) {
     for ((muscle, tension), &a) in model.muscles.iter().zip(models).zip(activations) {
         path_points_into(&muscle.path, pose, twist, work);
-        muscle_point_forces_into(tension, &muscle.path, &work.points, &work.velocities, a, &mut work.forces);
+        muscle_point_forces_into(tension, &muscle.path, work, a);
         add_point_wrenches(&muscle.path, &work.points, &work.forces, cfrc_ext);
     }
 }
@@ -74,9 +74,9 @@ fn add_muscle_wrenches_vjp<T: Lane<Element = f64>, M: MuscleModel>(
         let path = &muscle.path;
         let fwd = &mut w.forward;
         path_points_into(path, pose, twist, fwd);
-        let at = muscle_point_forces_into(tension, path, &fwd.points, &fwd.velocities, a, &mut fwd.forces);
+        let at = muscle_point_forces_into(tension, path, fwd, a);
         add_point_wrenches_vjp_into(path, &fwd.points, &fwd.forces, bar.cfrc_ext, &mut w.points_bar, &mut w.forces_bar);
-        bar.activations[m] += muscle_point_forces_vjp(tension, path, &fwd.points, &fwd.velocities, at, &w.forces_bar, &mut w.geometry);
+        bar.activations[m] += muscle_point_forces_vjp(tension, path, fwd, at, &w.forces_bar, &mut w.geometry);
         // P̄ = the wrenches' share + the geometry's.
         for (total, from_wrench) in w.geometry.points.iter_mut().zip(&w.points_bar) {
             *total += from_wrench;
