@@ -572,7 +572,7 @@ impl<M: MuscleModel> Simulator<M> {
     /// the group's last substep (the first the reverse sweep meets).
     fn restore_substep(&self, tape: &Tape, i: usize, data: &mut ForwardDynamics<f64>) {
         let k = self.config.mass_matrix_every;
-        if i + 1 == self.config.substeps || (i + 1) % k == 0 {
+        if i + 1 == self.config.substeps || (i + 1).is_multiple_of(k) {
             tape.stages.restore_group(i / k, data);
         }
         tape.stages.restore(i, data);
@@ -620,7 +620,7 @@ impl<M: MuscleModel> Simulator<M> {
     /// through `tapes[i]` from (q̄', q̇̄') = `next_state_bars[i]`, the muscle stage's adjoint in
     /// SIMD lanes as in [`Simulator::control_steps_taped_into`]. Each result is bitwise the one
     /// `control_step_vjp` gives for that environment alone.
-    pub fn control_steps_vjp(&self, tapes: &[&Tape], next_state_bars: &[&State<f64>]) -> Vec<Result<(State<f64>, Inputs<f64>), StepError>> {
+    pub fn control_steps_vjp(&self, tapes: &[&Tape], next_state_bars: &[&State<f64>]) -> Vec<Result<StartBar, StepError>> {
         let n = tapes.len();
         assert!((1..=LANES).contains(&n) && next_state_bars.len() == n, "control_steps_vjp: 1 to {LANES} environments, one cotangent each");
         with_pooled(&self.pool.lanes, LaneWorkspace::default, |lw| {
@@ -651,6 +651,9 @@ impl<M: MuscleModel> Simulator<M> {
         })
     }
 }
+
+/// The cotangents of a control step's start: (q̄, q̇̄) of the state and (ū, ā) of the inputs.
+pub type StartBar = (State<f64>, Inputs<f64>);
 
 /// Environments per lockstep call ([`Simulator::control_steps_taped_into`]): the lanes of an
 /// [`F64x4`](crate::scalar::F64x4).
