@@ -13,7 +13,7 @@ pub enum Emit {
     Slurm,
 }
 
-/// `shac sweep SPEC.toml --out DIR [--jobs N | --emit slurm …]`.
+/// `shac sweep SPEC.toml --out DIR [--set KEY=VALUE …] [--jobs N | --emit slurm …]`.
 #[derive(Clone, Debug, clap::Args)]
 pub struct SweepArgs {
     /// The sweep spec (tasks, algos, seeds, set, task_set, epochs, eval_episodes).
@@ -21,6 +21,10 @@ pub struct SweepArgs {
     /// The sweep folder; each run is `DIR/<task>_<algo>_s<seed>/`.
     #[arg(long)]
     pub out: PathBuf,
+    /// A `key=value` override for every run, after the spec's own `set` (repeatable; e.g.
+    /// `--set assets=DIR` for the reference's muscle model).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Runs at a time (local).
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
@@ -54,7 +58,7 @@ pub struct SweepArgs {
 
 /// Runs `shac sweep`.
 pub fn main(args: SweepArgs) -> Result<(), Box<dyn std::error::Error>> {
-    let spec = SweepSpec::load(&args.spec)?;
+    let spec = SweepSpec::load(&args.spec)?.with_overrides(&args.set, &args.spec)?;
     if args.jobs == 0 || args.threads_per_run == 0 || args.cpus_per_task == 0 {
         return Err("--jobs, --threads-per-run and --cpus-per-task must be at least 1".into());
     }
@@ -80,8 +84,16 @@ pub fn main(args: SweepArgs) -> Result<(), Box<dyn std::error::Error>> {
         println!("nothing to run: every run of {} is collected", args.spec.display());
         return Ok(());
     }
-    // The spec beside its runs, for the record.
-    std::fs::copy(&args.spec, out.join("sweep.toml")).map_err(|e| format!("{}: {e}", out.join("sweep.toml").display()))?;
+    // The spec beside its runs, for the record: the file itself, or with `--set` the spec the
+    // runs were made from.
+    let record = out.join("sweep.toml");
+    let written = if args.set.is_empty() {
+        std::fs::copy(&args.spec, &record).map(|_| ())
+    } else {
+        let header = format!("# {} with --set {}\n", args.spec.display(), args.set.join(" --set "));
+        std::fs::write(&record, header + &toml::to_string(&spec)?)
+    };
+    written.map_err(|e| format!("{}: {e}", record.display()))?;
     match args.emit {
         Some(Emit::Slurm) => {
             let opts = SlurmOptions {

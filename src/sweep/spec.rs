@@ -16,14 +16,14 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::envs::registry::TASK_NAMES;
 use crate::train::config::{Algo, TrainConfig};
 use crate::train::presets::preset;
 
 /// A sweep file as written.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SweepSpec {
     /// Task names (`shac train --env`).
@@ -113,11 +113,24 @@ impl SweepSpec {
         if spec.eval_episodes == Some(0) {
             return Err(invalid("`eval_episodes` must be at least 1".into()));
         }
-        // Every run must have a shipped config and a valid configuration before anything runs.
-        for run in spec.runs() {
-            run.config().map_err(|e| invalid(format!("run {}: {e}", run.name)))?;
-        }
+        spec.check_runs(origin)?;
         Ok(spec)
+    }
+
+    /// The spec with `extra` `key=value` overrides (`shac sweep --set`) after its own `set`, for
+    /// every run; checked as [`SweepSpec::parse`] checks a file (`origin` names it in errors).
+    pub fn with_overrides(mut self, extra: &[String], origin: &Path) -> Result<Self, SpecError> {
+        self.set.extend(extra.iter().cloned());
+        self.check_runs(origin)?;
+        Ok(self)
+    }
+
+    /// Every run must have a shipped config and a valid configuration before anything runs.
+    fn check_runs(&self, origin: &Path) -> Result<(), SpecError> {
+        for run in self.runs() {
+            run.config().map_err(|e| SpecError::Invalid { path: origin.into(), message: format!("run {}: {e}", run.name) })?;
+        }
+        Ok(())
     }
 
     /// The runs, task-major then algo then seed, in the file's order.
@@ -212,6 +225,18 @@ ant = ["horizon=16"]
             let err = SweepSpec::parse(&text, Path::new("s.toml")).unwrap_err().to_string();
             assert!(err.starts_with("sweep spec s.toml: ") && err.contains(expected), "{err}");
         }
+    }
+
+    /// `--set` overrides follow the file's own `set` in every run, and a bad one is refused with
+    /// the run and the key.
+    #[test]
+    fn command_line_overrides_follow_the_file() {
+        let spec = SweepSpec::parse(SPEC, Path::new("s.toml")).unwrap();
+        let more = spec.clone().with_overrides(&["horizon=8".into()], Path::new("s.toml")).unwrap();
+        assert_eq!(more.runs()[0].overrides, ["seed=0", "epochs=4", "num_envs=8", "horizon=8"]);
+        assert_eq!(more.runs()[5].overrides, ["seed=3", "epochs=4", "num_envs=8", "horizon=8", "horizon=16"]);
+        let err = spec.with_overrides(&["num_envs=0".into()], Path::new("s.toml")).unwrap_err().to_string();
+        assert!(err.starts_with("sweep spec s.toml: run cartpole_shac_s0: config key `num_envs`"), "{err}");
     }
 
     /// The shipped sweep specs (`configs/sweeps/`) parse, and every run they list has a valid
