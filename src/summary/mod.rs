@@ -325,14 +325,13 @@ impl Summary {
             let r = g.final_reward;
             let ci = r.ci95.map_or("–".into(), |h| format!("[{:.0}, {:.0}]", r.mean - h, r.mean + h));
             let per_seed: Vec<String> = g.final_rewards.iter().map(|x| format!("{x:.0}")).collect();
-            let eval = g.eval.map_or("–".into(), |e| format!("{:.0} ± {:.0} (n={})", e.mean, e.std, g.eval_n));
+            let eval = g.eval.map_or("–".into(), |e| format!("{} (n={})", mean_pm_std(e.mean, e.std, g.eval_n), g.eval_n));
             s += &format!(
-                "| {} | {} | {} | {:.0} ± {:.0} | {ci} | {} | {eval} | {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {ci} | {} | {eval} | {} | {} | {} | {} | {} |\n",
                 g.task,
                 g.algo,
                 g.n,
-                r.mean,
-                r.std,
+                mean_pm_std(r.mean, r.std, g.n),
                 per_seed.join(", "),
                 steps(g.env_steps),
                 g.sim_steps.map_or("–".into(), steps),
@@ -342,6 +341,15 @@ impl Summary {
             );
         }
         s
+    }
+}
+
+/// "mean ± std" over n runs; a single run has no spread, so just its value.
+fn mean_pm_std(mean: f64, std: f64, n: usize) -> String {
+    if n > 1 {
+        format!("{mean:.0} ± {std:.0}")
+    } else {
+        format!("{mean:.0}")
     }
 }
 
@@ -455,6 +463,8 @@ mod tests {
         assert!((base.wall_seconds - 70.0).abs() < 1e-9, "{}", base.wall_seconds);
         let md = summary.markdown();
         assert!(md.contains("| ant | shac-td | 5 | 5467 ± 184 | [5239, 5696] | 5567, 5435, 5627, 5163, 5545 | 5543 ± 98 (n=3) | 6144 | 12.3k | 1.2 min | 0.063 | 0.724 |"), "{md}");
+        // One run has no spread to show.
+        assert_eq!((mean_pm_std(1383.4, 0.0, 1), mean_pm_std(1383.4, 12.6, 2)), ("1383".to_string(), "1383 ± 13".to_string()));
         let pngs = plot_tasks(&runs, &root.join("summary")).unwrap();
         assert_eq!(pngs.len(), 3);
         assert!(pngs.iter().all(|p| std::fs::read(p).unwrap()[1..4] == *b"PNG"));
