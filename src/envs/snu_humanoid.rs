@@ -442,13 +442,13 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
             .into_iter()
             .zip(taped)
             .zip(tapes.iter_mut().zip(&starts))
-            .map(|((result, taped), (tape, (start, inputs)))| match result {
+            .map(|((result, taped), (tape, (_, inputs)))| match result {
                 Ok(next) => {
                     let out = self.next_state(&next, inputs);
                     **tape = Some((next, taped));
                     out
                 }
-                Err(_) => vec![f64::NAN; start.q.len() + start.qd.len() + self.activation_states()],
+                Err(_) => vec![f64::NAN; self.state_dim()],
             })
             .collect()
     }

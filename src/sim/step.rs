@@ -501,7 +501,7 @@ impl<M: MuscleModel> Simulator<M> {
     /// ([`Simulator::substep_dynamics`]): given (q̄', q̇̄') in `cot.0`, replaces it with
     /// (q̄, q̇̄) and adds ū, ā into `cot.1`. `bar.qm` carries H̄ between the substeps of one
     /// factor group (flushed at the substep that formed H).
-    fn substep_vjp(&self, tape: &Tape, substep: usize, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, cot: &mut (State<f64>, Inputs<f64>)) -> Result<(), StepError> {
+    fn substep_vjp(&self, tape: &Tape, substep: usize, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, cot: &mut StartBar) -> Result<(), StepError> {
         self.adjoints_before_muscles(tape, substep, data, bar, cot)?;
         muscle_wrenches_vjp(&self.model, &self.muscles, &tape.inputs.activations, data, bar, &mut cot.1.activations);
         self.adjoints_after_muscles(tape, substep, data, bar, &mut cot.0)
@@ -509,7 +509,7 @@ impl<M: MuscleModel> Simulator<M> {
 
     /// The adjoints of stages 7 down to the contact wrenches (the reverse of
     /// [`Simulator::stages_after_muscles`], then passive and contact forces).
-    fn adjoints_before_muscles(&self, tape: &Tape, substep: usize, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, cot: &mut (State<f64>, Inputs<f64>)) -> Result<(), StepError> {
+    fn adjoints_before_muscles(&self, tape: &Tape, substep: usize, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, cot: &mut StartBar) -> Result<(), StepError> {
         let m = &self.model;
         let (state, inputs, mode) = (&tape.states[substep], &tape.inputs, self.config.mass_matrix_mode(substep));
         let (state_bar, inputs_bar) = cot;
@@ -543,14 +543,14 @@ impl<M: MuscleModel> Simulator<M> {
     }
 
     /// [`Simulator::control_step_vjp`] with a workspace from the simulator's pool.
-    pub fn control_step_vjp_pooled(&self, tape: &Tape, next_state_bar: &State<f64>) -> Result<(State<f64>, Inputs<f64>), StepError> {
+    pub fn control_step_vjp_pooled(&self, tape: &Tape, next_state_bar: &State<f64>) -> Result<StartBar, StepError> {
         with_pooled(&self.pool.adjoint, || AdjointWorkspace::new(&self.model), |work| self.control_step_vjp(tape, next_state_bar, work))
     }
 
     /// Adjoint of [`Simulator::control_step_taped`]: given the cotangent of the next state
     /// (q̄', q̇̄'), returns (q̄, q̇̄) of the start state and (ū, ā) of the inputs.
     /// Restores every substep's intermediates from the tape (module docs); cost ≈ the adjoints.
-    pub fn control_step_vjp(&self, tape: &Tape, next_state_bar: &State<f64>, work: &mut AdjointWorkspace) -> Result<(State<f64>, Inputs<f64>), StepError> {
+    pub fn control_step_vjp(&self, tape: &Tape, next_state_bar: &State<f64>, work: &mut AdjointWorkspace) -> Result<StartBar, StepError> {
         let mut cot = self.start_vjp(tape, next_state_bar)?;
         work.bar.clear();
         for i in (0..self.config.substeps).rev() {
@@ -561,7 +561,7 @@ impl<M: MuscleModel> Simulator<M> {
     }
 
     /// Checks a VJP call and returns its starting cotangents: (q̄', q̇̄') and zero (ū, ā).
-    fn start_vjp(&self, tape: &Tape, next_state_bar: &State<f64>) -> Result<(State<f64>, Inputs<f64>), StepError> {
+    fn start_vjp(&self, tape: &Tape, next_state_bar: &State<f64>) -> Result<StartBar, StepError> {
         next_state_bar.check(&self.model)?;
         check_len("tape", self.config.substeps, tape.states.len())?;
         tape.inputs.check(&self.model)?;
@@ -600,7 +600,7 @@ impl<M: MuscleModel> Simulator<M> {
                         *r = Err(e);
                     }
                 }
-                lw.muscles.muscle_wrenches(&self.model, &self.muscles, &mut lw.data);
+                lw.muscles.muscle_wrenches(&self.model, &self.muscles, &mut lw.data[..n]);
                 for ((((r, d), next), &(_, inputs)), tape) in out.iter_mut().zip(&mut lw.data).zip(&mut lw.next).zip(starts).zip(tapes.iter_mut()) {
                     let Ok(s) = r else { continue };
                     match self.stages_after_muscles(i, s, inputs, mode, d).and_then(|()| self.integrate(i, s, &d.qacc, next)) {
@@ -626,7 +626,7 @@ impl<M: MuscleModel> Simulator<M> {
         with_pooled(&self.pool.lanes, LaneWorkspace::default, |lw| {
             lw.fit(&self.model, n);
             let mut out: Vec<_> = tapes.iter().zip(next_state_bars).map(|(t, b)| self.start_vjp(t, b)).collect();
-            lw.bar.iter_mut().for_each(ForwardDynamicsBar::clear);
+            lw.bar[..n].iter_mut().for_each(ForwardDynamicsBar::clear);
             lw.muscles.set_activations(&tapes.iter().map(|t| &t.inputs.activations[..]).collect::<Vec<_>>());
             for i in (0..self.config.substeps).rev() {
                 for (((r, d), bar), tape) in out.iter_mut().zip(&mut lw.data).zip(&mut lw.bar).zip(tapes) {
@@ -635,7 +635,7 @@ impl<M: MuscleModel> Simulator<M> {
                         *r = Err(e);
                     }
                 }
-                lw.muscles.muscle_wrenches_vjp(&self.model, &self.muscles, &lw.data, &mut lw.bar);
+                lw.muscles.muscle_wrenches_vjp(&self.model, &self.muscles, &lw.data[..n], &mut lw.bar[..n]);
                 for (((r, d), bar), tape) in out.iter_mut().zip(&lw.data).zip(&mut lw.bar).zip(tapes) {
                     if let Err(e) = r.as_mut().map_or(Ok(()), |cot| self.adjoints_after_muscles(tape, i, d, bar, &mut cot.0)) {
                         *r = Err(e);
@@ -670,15 +670,13 @@ struct LaneWorkspace {
 }
 
 impl LaneWorkspace {
-    /// Storage for `n` environments of `model` (kept from earlier calls where it exists).
+    /// Storage for at least `n` environments of `model` (grown once, never shrunk: a call uses
+    /// the first n).
     fn fit(&mut self, model: &Model, n: usize) {
         if self.data.len() < n {
             self.data.resize_with(n, || ForwardDynamics::new(model));
             self.next.resize_with(n, || State { q: vec![0.0; model.nq], qd: vec![0.0; model.nv] });
             self.bar.resize_with(n, || ForwardDynamicsBar::new(model));
         }
-        self.data.truncate(n);
-        self.next.truncate(n);
-        self.bar.truncate(n);
     }
 }
