@@ -35,6 +35,7 @@ mod sim_dynamics;
 mod sim_local;
 mod sim_mujoco;
 mod sim_step;
+mod lanes;
 
 mod mjcf;
 

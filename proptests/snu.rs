@@ -332,18 +332,16 @@ fn hill_muscles_switch() {
     }
 }
 
-/// Environments stepped in lockstep, the muscle stage and its adjoint in SIMD lanes
-/// (`Simulator::control_steps_taped_into`, `control_steps_vjp`), against each environment
-/// stepped alone (`control_step_taped`, `control_step_vjp`): the next states, the tapes and every
-/// cotangent equal bit for bit. Groups of 1 to 4 environments, with the pelvis from 0.05 m below
-/// to 0.3 m above the start height (feet pressed into the ground, touching, or in the air),
-/// random joint angles, rates and activations; with `broken`, environment 0 starts from a NaN
-/// rate, fails alone, and leaves the others' results untouched.
+/// Environments stepped in lockstep, one per SIMD lane, against each stepped alone
+/// (`lanes::check_lanes_bitwise`): groups of 1 to 4 environments, with the pelvis from 0.05 m
+/// below to 0.3 m above the start height (feet pressed into the ground, touching, or in the
+/// air), random joint angles, rates and activations; with `broken`, environment 0 starts from a
+/// NaN rate, fails alone, and leaves the others' results untouched.
 fn check_lanes_bitwise<M: shac::sim::muscle::MuscleModel + Send + Sync>(task: &SnuHumanoid<M>, n: usize, seed: u64, broken: bool) -> Result<(), TestCaseError> {
     use rand::RngExt;
     use shac::envs::Task;
     use shac::sim::state::State;
-    use shac::sim::step::{AdjointWorkspace, Inputs, StepWorkspace, Tape};
+    use shac::sim::step::Inputs;
     let sim = task.simulator();
     let m = sim.model();
     let mut rng = seeded_rng(seed);
@@ -359,28 +357,9 @@ fn check_lanes_bitwise<M: shac::sim::muscle::MuscleModel + Send + Sync>(task: &S
     if broken {
         starts[0].0.qd[0] = f64::NAN;
     }
-    let bars: Vec<State<f64>> = (0..n).map(|_| State { q: (0..m.nq).map(|_| rng.random_range(-1.0..1.0)).collect(), qd: (0..m.nv).map(|_| rng.random_range(-1.0..1.0)).collect() }).collect();
-    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-
-    let mut tapes = vec![Tape::default(); n];
-    let lockstep = sim.control_steps_taped_into(&starts.iter().map(|(s, u)| (s, u)).collect::<Vec<_>>(), &mut tapes.iter_mut().collect::<Vec<_>>());
-    let ok: Vec<usize> = (0..n).filter(|&i| lockstep[i].is_ok()).collect();
-    let reverse = if ok.is_empty() { Vec::new() } else { sim.control_steps_vjp(&ok.iter().map(|&i| &tapes[i]).collect::<Vec<_>>(), &ok.iter().map(|&i| &bars[i]).collect::<Vec<_>>()) };
-    for (i, (s, u)) in starts.iter().enumerate() {
-        let alone = sim.control_step_taped(s, u, &mut StepWorkspace::new(m));
-        prop_assert_eq!(alone.is_ok(), lockstep[i].is_ok(), "environment {} of {}: {:?} alone, {:?} in lockstep", i, n, alone.as_ref().err(), lockstep[i].as_ref().err());
-        let Ok((next, tape)) = alone else { continue };
-        let together = lockstep[i].as_ref().unwrap();
-        prop_assert_eq!(bits(&next.q), bits(&together.q), "q' of environment {} of {}", i, n);
-        prop_assert_eq!(bits(&next.qd), bits(&together.qd), "q̇' of environment {} of {}", i, n);
-        prop_assert!(tape == tapes[i], "the tape of environment {} of {}", i, n);
-        let (state_bar, inputs_bar) = sim.control_step_vjp(&tape, &bars[i], &mut AdjointWorkspace::new(m)).unwrap();
-        let (lane_state_bar, lane_inputs_bar) = reverse[ok.iter().position(|&k| k == i).unwrap()].as_ref().unwrap();
-        prop_assert_eq!(bits(&state_bar.q), bits(&lane_state_bar.q), "q̄ of environment {} of {}", i, n);
-        prop_assert_eq!(bits(&state_bar.qd), bits(&lane_state_bar.qd), "q̇̄ of environment {} of {}", i, n);
-        prop_assert_eq!(bits(&inputs_bar.activations), bits(&lane_inputs_bar.activations), "ā of environment {} of {}", i, n);
-    }
-    prop_assert_eq!(broken, lockstep[0].is_err());
+    let bars = crate::lanes::random_bars(m.nq, m.nv, n, &mut rng);
+    let failed = crate::lanes::check_lanes_bitwise(sim, &starts, &bars)?;
+    prop_assert_eq!(broken, failed[0]);
     Ok(())
 }
 

@@ -13,7 +13,7 @@
 //! result on lane i's inputs. A value branch becomes a select ([`select_zero`]); a scalar
 //! model function with branches runs lane by lane ([`per_lane`]).
 
-use nalgebra::{RealField, SimdRealField};
+use nalgebra::{ComplexField, RealField, SimdRealField};
 
 /// A real scalar: `f64`, or a dual number carrying derivatives.
 pub trait Real: RealField + Copy {}
@@ -57,6 +57,37 @@ pub fn per_lane<T: Lane>(a: T, b: T, c: T, f: impl Fn(T::Element, T::Element, T:
         out.replace(i, f(a.extract(i), b.extract(i), c.extract(i)));
     }
     out
+}
+
+/// f applied to each lane of x: for a one-lane scalar simply f(x). For the functions whose
+/// SIMD forms are not IEEE-exact (sin, cos), so that each lane computes what f64 does.
+#[inline(always)]
+pub fn map_lane<T: Lane>(x: T, f: impl Fn(T::Element) -> T::Element) -> T {
+    let mut out = x;
+    for i in 0..T::LANES {
+        out.replace(i, f(x.extract(i)));
+    }
+    out
+}
+
+/// (sin x, cos x) lane by lane, each lane by f64's (or the dual number's) own sin and cos:
+/// SIMD polynomial forms would not be bitwise f64's.
+#[inline(always)]
+pub fn sin_cos<T: Lane>(x: T) -> (T, T) {
+    (map_lane(x, |v| v.sin()), map_lane(x, |v| v.cos()))
+}
+
+/// The real parts of x's lanes, lane by lane (for the checks and branches that run per
+/// environment: finite, in contact, limit violated).
+#[inline(always)]
+pub fn lane_reals<T: Lane>(x: T) -> impl Iterator<Item = f64> {
+    (0..T::LANES).map(move |i| re(x.extract(i)))
+}
+
+/// For each lane with a non-finite entry in `v` (on the real part): (lane, the index of its first
+/// such entry, that entry's value). In lane order.
+pub fn non_finite_lanes<T: Lane>(v: &[T]) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+    (0..T::LANES).filter_map(move |lane| v.iter().map(|x| re(x.extract(lane))).enumerate().find(|(_, x)| !x.is_finite()).map(|(index, value)| (lane, index, value)))
 }
 
 /// The constant `x` as a `T` (exact for `f64` and for the real part of a dual number).

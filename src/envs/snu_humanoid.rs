@@ -432,7 +432,7 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
         self.dynamics_taped_into_lanes(&[state], &[action], &mut [tape]).remove(0)
     }
 
-    /// The environments' control steps in lockstep, the muscle stage in SIMD lanes
+    /// The environments' control steps in lockstep, one per SIMD lane
     /// ([`Simulator::control_steps_taped_into`]).
     fn dynamics_taped_into_lanes(&self, states: &[&[f64]], actions: &[&[f64]], tapes: &mut [&mut Self::Tape]) -> Vec<Vec<f64>> {
         let starts: Vec<(State<f64>, Inputs<f64>)> = states.iter().zip(actions).map(|(s, a)| self.step_inputs(s, a)).collect();

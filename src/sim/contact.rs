@@ -26,10 +26,11 @@
 
 use nalgebra::Vector3;
 
-use crate::scalar::{Lane, c, re, Real};
+use crate::scalar::{c, re, F64x4, Lane, Real};
 use crate::sim::dynamics::{ForwardDynamics, ForwardDynamicsBar};
 use crate::sim::model::{ContactParams, ContactPoint, Link, Model, ShapeKind};
-use crate::spatial::{Force, Motion};
+use crate::spatial::lanes::Lanes;
+use crate::spatial::{Force, Motion, Transform};
 
 /// Which pieces of the contact law are active at a state (from real parts).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -268,5 +269,53 @@ pub fn contact_wrenches_vjp(model: &Model, data: &ForwardDynamics<f64>, bar: &mu
         let (mut p_bar, v_bar) = ground_contact_wrench_vjp(&model.contact, &p, &v, cp.offset, &fb.ang, &fb.lin);
         p_bar += point_velocity_vjp(&twist[cp.link], &pc, &v_bar, &mut bar.cvel[cp.link]);
         bar.kinematics.pose[cp.link].accumulate(&x.transform_point_vjp(&cp.local, &p_bar).0);
+    }
+}
+
+/// [`contact_wrenches`] for four environments in lanes: each point's world position is found in
+/// lanes, then every lane in contact runs the scalar law on its own numbers and adds its wrench
+/// into its own lane, so each lane is bitwise its environment's [`contact_wrenches`].
+pub fn contact_wrenches_lanes(model: &Model, data: &mut ForwardDynamics<F64x4>) {
+    let (pose, twist) = (&data.kinematics.pose, &data.cvel);
+    for cp in &model.contacts {
+        let p = pose[cp.link].transform_point(&cp.local.map(c));
+        for lane in 0..4 {
+            let p: Vector3<f64> = Lanes::lane(&p, lane);
+            if !in_contact(p.z, cp.offset) {
+                continue;
+            }
+            let v = point_velocity(&Lanes::lane(&twist[cp.link], lane), &contact_application_point(&p, cp.offset));
+            let (ang, lin) = ground_contact_wrench(&model.contact, &p, &v, cp.offset);
+            let f = &mut data.cfrc_ext[cp.link];
+            let mut sum: Force<f64> = Lanes::lane(f, lane);
+            sum += Force::new(ang, lin);
+            Lanes::set_lane(f, lane, &sum);
+        }
+    }
+}
+
+/// [`contact_wrenches_vjp`] for four environments in lanes, lane by lane on each lane's own
+/// numbers as [`contact_wrenches_lanes`].
+pub fn contact_wrenches_vjp_lanes(model: &Model, data: &ForwardDynamics<F64x4>, bar: &mut ForwardDynamicsBar<F64x4>) {
+    let (pose, twist) = (&data.kinematics.pose, &data.cvel);
+    for cp in &model.contacts {
+        for lane in 0..4 {
+            let x: Transform<f64> = Lanes::lane(&pose[cp.link], lane);
+            let p = x.transform_point(&cp.local);
+            if !in_contact(p.z, cp.offset) {
+                continue;
+            }
+            let pc = contact_application_point(&p, cp.offset);
+            let twist = Lanes::lane(&twist[cp.link], lane);
+            let v = point_velocity(&twist, &pc);
+            let fb: Force<f64> = Lanes::lane(&bar.cfrc_ext[cp.link], lane);
+            let (mut p_bar, v_bar) = ground_contact_wrench_vjp(&model.contact, &p, &v, cp.offset, &fb.ang, &fb.lin);
+            let mut twist_bar = Lanes::lane(&bar.cvel[cp.link], lane);
+            p_bar += point_velocity_vjp(&twist, &pc, &v_bar, &mut twist_bar);
+            Lanes::set_lane(&mut bar.cvel[cp.link], lane, &twist_bar);
+            let mut pose_bar: Transform<f64> = Lanes::lane(&bar.kinematics.pose[cp.link], lane);
+            pose_bar.accumulate(&x.transform_point_vjp(&cp.local, &p_bar).0);
+            Lanes::set_lane(&mut bar.kinematics.pose[cp.link], lane, &pose_bar);
+        }
     }
 }

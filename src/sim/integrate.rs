@@ -16,28 +16,28 @@
 
 use nalgebra::{Quaternion, Vector3};
 
-use crate::scalar::{c, Real};
+use crate::scalar::{c, Lane};
 use crate::sim::dynamics::ForwardDynamicsBar;
 use crate::sim::joint::quaternion_at;
 use crate::sim::model::{JointType, Model};
 
 /// One semi-implicit Euler step of a scalar coordinate: q̇' = q̇ + q̈·h, q' = q + q̇'·h.
 /// Returns (q', q̇'). Units: those of q, per second, per second squared; h in seconds.
-pub fn integrate_scalar<T: Real>(q: T, qd: T, qdd: T, h: f64) -> (T, T) {
+pub fn integrate_scalar<T: Lane>(q: T, qd: T, qdd: T, h: f64) -> (T, T) {
     let qd_next = qd + qdd * c(h);
     (q + qd_next * c(h), qd_next)
 }
 
 /// Adjoint of [`integrate_scalar`]: given (q̄', q̇̄'), returns (q̄, q̇̄, q̈̄) =
 /// (q̄', q̇̄' + h·q̄', h·(q̇̄' + h·q̄')).
-pub fn integrate_scalar_vjp(h: f64, q_bar: f64, qd_bar: f64) -> (f64, f64, f64) {
-    let qd_next_bar = qd_bar + h * q_bar;
-    (q_bar, qd_next_bar, h * qd_next_bar)
+pub fn integrate_scalar_vjp<T: Lane>(h: f64, q_bar: T, qd_bar: T) -> (T, T, T) {
+    let qd_next_bar = qd_bar + c::<T>(h) * q_bar;
+    (q_bar, qd_next_bar, c::<T>(h) * qd_next_bar)
 }
 
 /// The rotation step r' = normalise(r + ṙ·h) with ṙ = ½·(0, ω)⊗r, ω (rad/s) in the parent
 /// frame, over h (s). Source: dflex `jcalc_integrate`.
-pub fn integrate_rotation<T: Real>(r: &Quaternion<T>, omega: &Vector3<T>, h: f64) -> Quaternion<T> {
+pub fn integrate_rotation<T: Lane>(r: &Quaternion<T>, omega: &Vector3<T>, h: f64) -> Quaternion<T> {
     let s = r + Quaternion::from_imag(*omega) * r * c::<T>(0.5) * c::<T>(h);
     s / s.norm()
 }
@@ -46,43 +46,43 @@ pub fn integrate_rotation<T: Real>(r: &Quaternion<T>, omega: &Vector3<T>, h: f64
 ///
 /// With s = r + ½h·w⊗r and r' = s/|s|: s̄ = (r̄' − r'(r'·r̄'))/|s|. For a product c = a⊗b,
 /// ā = c̄⊗b* and b̄ = a*⊗c̄, so r̄ = s̄ + ½h·w*⊗s̄ and ω̄ = ½h·Im(s̄⊗r*).
-pub fn integrate_rotation_vjp(r: &Quaternion<f64>, omega: &Vector3<f64>, h: f64, r_next_bar: &Quaternion<f64>) -> (Quaternion<f64>, Vector3<f64>) {
-    let s = r + Quaternion::from_imag(*omega) * r * 0.5 * h;
+pub fn integrate_rotation_vjp<T: Lane>(r: &Quaternion<T>, omega: &Vector3<T>, h: f64, r_next_bar: &Quaternion<T>) -> (Quaternion<T>, Vector3<T>) {
+    let s = r + Quaternion::from_imag(*omega) * r * c::<T>(0.5) * c::<T>(h);
     let norm = s.norm();
     let r_next = s / norm;
     let s_bar = (r_next_bar - r_next * r_next.dot(r_next_bar)) / norm;
-    let half_h = 0.5 * h;
+    let half_h = c::<T>(0.5 * h);
     let (r_extra, w_bar) = (Quaternion::from_imag(-omega) * s_bar, s_bar * r.conjugate());
     (s_bar + r_extra * half_h, w_bar.imag() * half_h)
 }
 
 /// One step of a ball joint: ω' = ω + ω̇·h, r' = [`integrate_rotation`](r, ω', h).
 /// Returns (r', ω').
-pub fn integrate_ball<T: Real>(r: &Quaternion<T>, omega: &Vector3<T>, omega_dot: &Vector3<T>, h: f64) -> (Quaternion<T>, Vector3<T>) {
+pub fn integrate_ball<T: Lane>(r: &Quaternion<T>, omega: &Vector3<T>, omega_dot: &Vector3<T>, h: f64) -> (Quaternion<T>, Vector3<T>) {
     let omega_next = omega + omega_dot * c::<T>(h);
     (integrate_rotation(r, &omega_next, h), omega_next)
 }
 
 /// Adjoint of [`integrate_ball`]: given (r̄', ω̄'), returns (r̄, ω̄, ω̇̄).
-pub fn integrate_ball_vjp(
-    r: &Quaternion<f64>,
-    omega: &Vector3<f64>,
-    omega_dot: &Vector3<f64>,
+pub fn integrate_ball_vjp<T: Lane>(
+    r: &Quaternion<T>,
+    omega: &Vector3<T>,
+    omega_dot: &Vector3<T>,
     h: f64,
-    r_next_bar: &Quaternion<f64>,
-    omega_next_bar: &Vector3<f64>,
-) -> (Quaternion<f64>, Vector3<f64>, Vector3<f64>) {
-    let omega_next = omega + omega_dot * h;
+    r_next_bar: &Quaternion<T>,
+    omega_next_bar: &Vector3<T>,
+) -> (Quaternion<T>, Vector3<T>, Vector3<T>) {
+    let omega_next = omega + omega_dot * c::<T>(h);
     let (r_bar, w_bar) = integrate_rotation_vjp(r, &omega_next, h, r_next_bar);
     let total = omega_next_bar + w_bar;
-    (r_bar, total, total * h)
+    (r_bar, total, total * c::<T>(h))
 }
 
 /// The state of a free joint: world position p (m) of the body origin, rotation r, and the
 /// world twist about the world origin, angular velocity ω (rad/s) and linear velocity v (m/s)
 /// (v the velocity of the body point at the world origin).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FreeState<T: Real> {
+pub struct FreeState<T: Lane> {
     /// Body origin in the world frame.
     pub position: Vector3<T>,
     /// Body-to-world rotation (w, x, y, z).
@@ -96,7 +96,7 @@ pub struct FreeState<T: Real> {
 /// One step of a free joint with angular and linear accelerations (the q̈ of its dofs).
 /// Velocities first (ω' = ω + ω̇h, v' = v + v̇h), then p' = p + (v' + ω'×p)·h and the rotation
 /// step. Source: dflex `jcalc_integrate` (free joint).
-pub fn integrate_free<T: Real>(state: &FreeState<T>, angular_acc: &Vector3<T>, linear_acc: &Vector3<T>, h: f64) -> FreeState<T> {
+pub fn integrate_free<T: Lane>(state: &FreeState<T>, angular_acc: &Vector3<T>, linear_acc: &Vector3<T>, h: f64) -> FreeState<T> {
     let hh = c::<T>(h);
     let angular = state.angular + angular_acc * hh;
     let linear = state.linear + linear_acc * hh;
@@ -112,44 +112,45 @@ pub fn integrate_free<T: Real>(state: &FreeState<T>, angular_acc: &Vector3<T>, l
 /// Adjoint of [`integrate_free`]: given the cotangent of the next state, returns the cotangent of
 /// the state and of (ω̇, v̇) (the step is linear in v̇, so v̇ itself is not needed).
 /// p' = p + (v' + ω'×p)h adds h·(p̄'×ω') to p̄ and h·(p×p̄') to ω̄'.
-pub fn integrate_free_vjp(state: &FreeState<f64>, angular_acc: &Vector3<f64>, h: f64, next_bar: &FreeState<f64>) -> (FreeState<f64>, Vector3<f64>, Vector3<f64>) {
-    let angular = state.angular + angular_acc * h;
+pub fn integrate_free_vjp<T: Lane>(state: &FreeState<T>, angular_acc: &Vector3<T>, h: f64, next_bar: &FreeState<T>) -> (FreeState<T>, Vector3<T>, Vector3<T>) {
+    let hh = c::<T>(h);
+    let angular = state.angular + angular_acc * hh;
     let p_bar_next = next_bar.position;
-    let position_bar = p_bar_next + p_bar_next.cross(&angular) * h;
-    let mut angular_bar = next_bar.angular + state.position.cross(&p_bar_next) * h;
-    let linear_bar = next_bar.linear + p_bar_next * h;
+    let position_bar = p_bar_next + p_bar_next.cross(&angular) * hh;
+    let mut angular_bar = next_bar.angular + state.position.cross(&p_bar_next) * hh;
+    let linear_bar = next_bar.linear + p_bar_next * hh;
     let (rotation_bar, w_bar) = integrate_rotation_vjp(&state.rotation, &angular, h, &next_bar.rotation);
     angular_bar += w_bar;
     let bar = FreeState { position: position_bar, rotation: rotation_bar, angular: angular_bar, linear: linear_bar };
-    (bar, angular_bar * h, linear_bar * h)
+    (bar, angular_bar * hh, linear_bar * hh)
 }
 
 /// The 3-vector at `start` of `x`.
-pub fn vector_at<T: Real>(x: &[T], start: usize) -> Vector3<T> {
+pub fn vector_at<T: Lane>(x: &[T], start: usize) -> Vector3<T> {
     Vector3::new(x[start], x[start + 1], x[start + 2])
 }
 
-fn write_vector<T: Real>(x: &mut [T], start: usize, v: &Vector3<T>) {
+fn write_vector<T: Lane>(x: &mut [T], start: usize, v: &Vector3<T>) {
     x[start..start + 3].copy_from_slice(v.as_slice());
 }
 
-fn add_vector(x: &mut [f64], start: usize, v: &Vector3<f64>) {
+fn add_vector<T: Lane>(x: &mut [T], start: usize, v: &Vector3<T>) {
     for k in 0..3 {
         x[start + k] += v[k];
     }
 }
 
-fn write_quaternion<T: Real>(x: &mut [T], start: usize, r: &Quaternion<T>) {
+fn write_quaternion<T: Lane>(x: &mut [T], start: usize, r: &Quaternion<T>) {
     x[start..start + 4].copy_from_slice(&[r.w, r.i, r.j, r.k]);
 }
 
-fn add_quaternion(x: &mut [f64], start: usize, r: &Quaternion<f64>) {
+fn add_quaternion<T: Lane>(x: &mut [T], start: usize, r: &Quaternion<T>) {
     for (k, v) in [r.w, r.i, r.j, r.k].into_iter().enumerate() {
         x[start + k] += v;
     }
 }
 
-fn free_state_at<T: Real>(q: &[T], qd: &[T], qs: usize, vs: usize) -> FreeState<T> {
+fn free_state_at<T: Lane>(q: &[T], qd: &[T], qs: usize, vs: usize) -> FreeState<T> {
     FreeState { position: vector_at(q, qs), rotation: quaternion_at(q, qs + 3), angular: vector_at(qd, vs), linear: vector_at(qd, vs + 3) }
 }
 
@@ -157,7 +158,7 @@ fn free_state_at<T: Real>(q: &[T], qd: &[T], qs: usize, vs: usize) -> FreeState<
 /// (`q_next`, `qd_next`), with q of length nq, q̇ and q̈ of length nv (module docs for the
 /// layouts). Fixed joints have no coordinates.
 #[track_caller]
-pub fn integrate_joints<T: Real>(model: &Model, q: &[T], qd: &[T], qdd: &[T], h: f64, q_next: &mut [T], qd_next: &mut [T]) {
+pub fn integrate_joints<T: Lane>(model: &Model, q: &[T], qd: &[T], qdd: &[T], h: f64, q_next: &mut [T], qd_next: &mut [T]) {
     assert_eq!((q.len(), qd.len(), qdd.len(), q_next.len(), qd_next.len()), (model.nq, model.nv, model.nv, model.nq, model.nv), "integrate_joints: sizes");
     for link in &model.links {
         let (qs, vs) = (link.joint.q_start, link.joint.v_start);
@@ -184,7 +185,7 @@ pub fn integrate_joints<T: Real>(model: &Model, q: &[T], qd: &[T], qdd: &[T], h:
 
 /// Adjoint of [`integrate_joints`]: given (q̄', q̇̄') = `next_bar`, **adds** q̄ into `bar.q`
 /// and q̇̄ into `bar.qd`, and **sets** q̈̄ in `bar.qacc`.
-pub fn integrate_joints_vjp(model: &Model, q: &[f64], qd: &[f64], qdd: &[f64], h: f64, next_bar: (&[f64], &[f64]), bar: &mut ForwardDynamicsBar) {
+pub fn integrate_joints_vjp<T: Lane>(model: &Model, q: &[T], qd: &[T], qdd: &[T], h: f64, next_bar: (&[T], &[T]), bar: &mut ForwardDynamicsBar<T>) {
     let (q_next_bar, qd_next_bar) = next_bar;
     let ForwardDynamicsBar { q: q_bar, qd: qd_bar, qacc: qdd_bar, .. } = bar;
     for link in &model.links {

@@ -22,7 +22,7 @@
 
 use nalgebra::{Quaternion, Vector3};
 
-use crate::scalar::{c, re, Real};
+use crate::scalar::{c, per_lane, re, Lane, Real};
 use crate::sim::kinematics::Kinematics;
 use crate::sim::model::{Joint, JointType, Model};
 use crate::sim::tendon::{add_spatial_pulls, add_spatial_pulls_vjp, TendonPath};
@@ -54,7 +54,12 @@ pub fn range_violation(range: Option<(f64, f64)>, x: f64) -> Option<f64> {
 ///
 /// Source: dflex `jcalc_tau` (its −Sᵀf term belongs to the dynamics and its actuation to
 /// [`actuator_forces`]), with limit damping only while violated (module docs).
-pub fn scalar_joint_force<T: Real>(joint: &Joint, q: T, qd: T) -> T {
+pub fn scalar_joint_force<T: Lane>(joint: &Joint, q: T, qd: T) -> T {
+    per_lane(q, qd, q, |q, qd, _| scalar_joint_force_at(joint, q, qd))
+}
+
+/// [`scalar_joint_force`] of one lane, where the limit branch is taken.
+fn scalar_joint_force_at<T: Real>(joint: &Joint, q: T, qd: T) -> T {
     let mut tau = -c::<T>(joint.stiffness) * (q - c(joint.target)) - c::<T>(joint.damping) * qd;
     if let Some(bound) = violated_bound(joint, re(q)) {
         tau += c::<T>(joint.limit_ke) * (c::<T>(bound) - q) - c::<T>(joint.limit_kd) * qd;
@@ -63,14 +68,17 @@ pub fn scalar_joint_force<T: Real>(joint: &Joint, q: T, qd: T) -> T {
 }
 
 /// Adjoint of [`scalar_joint_force`]: given τ̄, returns (q̄, q̇̄) =
-/// (−(ke + limit_ke·𝟙(violated))·τ̄, −(kd + limit_kd·𝟙(violated))·τ̄).
-pub fn scalar_joint_force_vjp(joint: &Joint, q: f64, tau_bar: f64) -> (f64, f64) {
-    let (mut ke, mut kd) = (joint.stiffness, joint.damping);
-    if violated_bound(joint, q).is_some() {
-        ke += joint.limit_ke;
-        kd += joint.limit_kd;
-    }
-    (-ke * tau_bar, -kd * tau_bar)
+/// (−(ke + limit_ke·𝟙(violated))·τ̄, −(kd + limit_kd·𝟙(violated))·τ̄), lane by lane.
+pub fn scalar_joint_force_vjp<T: Lane<Element = f64>>(joint: &Joint, q: T, tau_bar: T) -> (T, T) {
+    let gains = |q: f64| {
+        let (mut ke, mut kd) = (joint.stiffness, joint.damping);
+        if violated_bound(joint, q).is_some() {
+            ke += joint.limit_ke;
+            kd += joint.limit_kd;
+        }
+        (ke, kd)
+    };
+    (per_lane(q, tau_bar, q, |q, tb, _| -gains(q).0 * tb), per_lane(q, tau_bar, q, |q, tb, _| -gains(q).1 * tb))
 }
 
 /// The generalised force of a ball joint (N·m, three components along the joint's angular
@@ -82,7 +90,7 @@ pub fn scalar_joint_force_vjp(joint: &Joint, q: f64, tau_bar: f64) -> (f64, f64)
 /// and the child frame. It is the reference's spring, quirk included: r is not sign-normalised,
 /// so for w < 0 (a rotation by φ ∈ (π, 2π)) it unwinds φ back through π to 0, the long way round,
 /// with potential 2·ke·(1 − w) maximal at w = −1.
-pub fn ball_joint_force<T: Real>(
+pub fn ball_joint_force<T: Lane>(
     joint: &Joint,
     r: &Quaternion<T>,
     omega: &Vector3<T>,
@@ -91,12 +99,12 @@ pub fn ball_joint_force<T: Real>(
 }
 
 /// Adjoint of [`ball_joint_force`] (it is linear): r̄ = (0, −ke·τ̄), ω̄ = −kd·τ̄.
-pub fn ball_joint_force_vjp(
+pub fn ball_joint_force_vjp<T: Lane>(
     joint: &Joint,
-    tau_bar: &Vector3<f64>,
-) -> (Quaternion<f64>, Vector3<f64>) {
-    let imag = tau_bar * (-joint.stiffness);
-    (Quaternion::new(0.0, imag.x, imag.y, imag.z), tau_bar * (-joint.damping))
+    tau_bar: &Vector3<T>,
+) -> (Quaternion<T>, Vector3<T>) {
+    let imag = tau_bar * c::<T>(-joint.stiffness);
+    (Quaternion::new(T::zero(), imag.x, imag.y, imag.z), tau_bar * c::<T>(-joint.damping))
 }
 
 /// Every revolute and prismatic joint of `model` as the reference runs it
@@ -126,22 +134,35 @@ pub fn with_reference_limit_damping(joint: &Joint) -> Joint {
 /// the link poses and subspaces `kin` for a spatial one (`tendon::add_spatial_pulls`).
 #[track_caller]
 pub fn actuator_forces<T: Real>(model: &Model, ctrl: &[T], kin: &Kinematics<T>, qfrc_actuator: &mut [T]) {
+    joint_actuator_forces(model, ctrl, qfrc_actuator);
+    let pulls: Vec<_> = spatial_actuators(model).map(|(k, t)| (t, c::<T>(model.actuators[k].gear) * ctrl[k])).collect();
+    if !pulls.is_empty() {
+        add_spatial_pulls(model, kin, &pulls, qfrc_actuator);
+    }
+}
+
+/// The actuators that pull spatial tendons, as (actuator, tendon) in model order.
+pub fn spatial_actuators(model: &Model) -> impl Iterator<Item = (usize, usize)> + '_ {
+    model.actuators.iter().enumerate().filter_map(|(k, a)| a.tendon.filter(|&t| matches!(model.tendons[t].path, TendonPath::Spatial(_))).map(|t| (k, t)))
+}
+
+/// The part of [`actuator_forces`] that needs no poses, on any lane type: `qfrc_actuator` set to
+/// gear·u of the joint actuators and cᵢ·gear·u of the fixed-tendon ones (spatial-tendon
+/// actuators add nothing here).
+#[track_caller]
+pub fn joint_actuator_forces<T: Lane>(model: &Model, ctrl: &[T], qfrc_actuator: &mut [T]) {
     assert_eq!((ctrl.len(), qfrc_actuator.len()), (model.actuators.len(), model.nv), "actuator_forces: one control per actuator, one force per dof");
     qfrc_actuator.iter_mut().for_each(|x| *x = T::zero());
-    let mut pulls = Vec::new();
     for (act, &u) in model.actuators.iter().zip(ctrl) {
-        match act.tendon.map(|t| (t, &model.tendons[t].path)) {
+        match act.tendon.map(|t| &model.tendons[t].path) {
             None => qfrc_actuator[act.dof] += c::<T>(act.gear) * u,
-            Some((_, TendonPath::Fixed(joints))) => {
+            Some(TendonPath::Fixed(joints)) => {
                 for j in joints {
                     qfrc_actuator[j.dof] += c::<T>(j.coef * act.gear) * u;
                 }
             }
-            Some((t, TendonPath::Spatial(_))) => pulls.push((t, c::<T>(act.gear) * u)),
+            Some(TendonPath::Spatial(_)) => {}
         }
-    }
-    if !pulls.is_empty() {
-        add_spatial_pulls(model, kin, &pulls, qfrc_actuator);
     }
 }
 
@@ -159,19 +180,8 @@ pub fn actuator_forces_vjp(
     pose_bar: &mut [Transform<f64>],
     subspace_bar: &mut [Motion<f64>],
 ) {
-    assert_eq!(ctrl_bar.len(), model.actuators.len(), "actuator_forces_vjp: one cotangent per actuator");
-    let mut pulls = Vec::new();
-    let mut pulled = Vec::new();
-    for (k, (a, &u)) in model.actuators.iter().zip(ctrl).enumerate() {
-        match a.tendon.map(|t| (t, &model.tendons[t].path)) {
-            None => ctrl_bar[k] += a.gear * qfrc_bar[a.dof],
-            Some((_, TendonPath::Fixed(joints))) => ctrl_bar[k] += a.gear * joints.iter().map(|j| j.coef * qfrc_bar[j.dof]).sum::<f64>(),
-            Some((t, TendonPath::Spatial(_))) => {
-                pulls.push((t, a.gear * u));
-                pulled.push(k);
-            }
-        }
-    }
+    joint_actuator_forces_vjp(model, qfrc_bar, ctrl_bar);
+    let (pulled, pulls): (Vec<_>, Vec<_>) = spatial_actuators(model).map(|(k, t)| (k, (t, model.actuators[k].gear * ctrl[k]))).unzip();
     if !pulls.is_empty() {
         let force_bar = add_spatial_pulls_vjp(model, kin, &pulls, qfrc_bar, pose_bar, subspace_bar);
         for (k, f_bar) in pulled.into_iter().zip(force_bar) {
@@ -180,15 +190,29 @@ pub fn actuator_forces_vjp(
     }
 }
 
+/// Adjoint of [`joint_actuator_forces`] with τ̄ = `qfrc_bar`: adds ū_a += gear_a·τ̄(dof_a) (a
+/// fixed-tendon actuator: gear_a·Σᵢ cᵢ τ̄(dofᵢ)) into `ctrl_bar`.
+#[track_caller]
+pub fn joint_actuator_forces_vjp<T: Lane>(model: &Model, qfrc_bar: &[T], ctrl_bar: &mut [T]) {
+    assert_eq!(ctrl_bar.len(), model.actuators.len(), "actuator_forces_vjp: one cotangent per actuator");
+    for (k, a) in model.actuators.iter().enumerate() {
+        match a.tendon.map(|t| &model.tendons[t].path) {
+            None => ctrl_bar[k] += c::<T>(a.gear) * qfrc_bar[a.dof],
+            Some(TendonPath::Fixed(joints)) => ctrl_bar[k] += c::<T>(a.gear) * joints.iter().fold(c::<T>(-0.0), |acc, j| acc + c::<T>(j.coef) * qfrc_bar[j.dof]),
+            Some(TendonPath::Spatial(_)) => {}
+        }
+    }
+}
+
 /// The four position coordinates of a ball or free joint's quaternion at `start` in q, ordered
 /// (w, x, y, z) as in MuJoCo.
-pub fn quaternion_at<T: Real>(q: &[T], start: usize) -> Quaternion<T> {
+pub fn quaternion_at<T: Lane>(q: &[T], start: usize) -> Quaternion<T> {
     Quaternion::new(q[start], q[start + 1], q[start + 2], q[start + 3])
 }
 
 /// Every joint's passive force (module docs) added into `qfrc` (nv): revolute and prismatic by
 /// [`scalar_joint_force`], ball by [`ball_joint_force`], free and fixed none.
-pub fn add_joint_forces<T: Real>(model: &Model, q: &[T], qd: &[T], qfrc: &mut [T]) {
+pub fn add_joint_forces<T: Lane>(model: &Model, q: &[T], qd: &[T], qfrc: &mut [T]) {
     for link in &model.links {
         let j = &link.joint;
         let (qs, vs) = (j.q_start, j.v_start);
@@ -208,7 +232,7 @@ pub fn add_joint_forces<T: Real>(model: &Model, q: &[T], qd: &[T], qfrc: &mut [T
 
 /// Adjoint of [`add_joint_forces`]: given τ̄ (nv), adds q̄ (nq) into `q_bar` and q̇̄ (nv) into
 /// `qd_bar`.
-pub fn add_joint_forces_vjp(model: &Model, q: &[f64], qfrc_bar: &[f64], q_bar: &mut [f64], qd_bar: &mut [f64]) {
+pub fn add_joint_forces_vjp<T: Lane<Element = f64>>(model: &Model, q: &[T], qfrc_bar: &[T], q_bar: &mut [T], qd_bar: &mut [T]) {
     for link in &model.links {
         let j = &link.joint;
         let (qs, vs) = (j.q_start, j.v_start);

@@ -34,13 +34,13 @@ use nalgebra::{Matrix3, Vector3};
 use super::model::{Joint, JointType, Link, Model};
 use super::state::{check_len, StateError};
 use crate::linalg::cholesky::TreeSparsity;
-use crate::scalar::{c, Real};
+use crate::scalar::{c, sin_cos, Lane};
 use crate::spatial::{skew, Force, Motion, SpatialInertia, Transform};
 
 /// The position-stage quantities of every link (MuJoCo's `mj_kinematics` + `mj_comPos`), all in
 /// world coordinates about the world origin.
 #[derive(Clone, Debug)]
-pub struct Kinematics<T: Real> {
+pub struct Kinematics<T: Lane> {
     /// X_a = X_parent · x_pj: each link's joint frame in world, before the joint moves.
     pub anchor: Vec<Transform<T>>,
     /// X_i = X_a · X_J(q): each link frame in world.
@@ -61,7 +61,7 @@ pub struct Kinematics<T: Real> {
     pub dof_tree: TreeSparsity,
 }
 
-impl<T: Real> Kinematics<T> {
+impl<T: Lane> Kinematics<T> {
     /// Storage for `model` (identity poses, zero subspace and inertia) with the model's
     /// constants converted once; use it only with this model.
     pub fn new(model: &Model) -> Self {
@@ -79,25 +79,25 @@ impl<T: Real> Kinematics<T> {
     }
 }
 
-fn vec3<T: Real>(v: &Vector3<f64>) -> Vector3<T> {
+fn vec3<T: Lane>(v: &Vector3<f64>) -> Vector3<T> {
     Vector3::new(c(v.x), c(v.y), c(v.z))
 }
 
 /// A constant f64 transform as a `T` transform.
-pub fn transform_from_isometry<T: Real>(x: &nalgebra::Isometry3<f64>) -> Transform<T> {
+pub fn transform_from_isometry<T: Lane>(x: &nalgebra::Isometry3<f64>) -> Transform<T> {
     let r = x.rotation.to_rotation_matrix();
     Transform::new(r.matrix().map(c), vec3(&x.translation.vector))
 }
 
 /// The link's inertia about its own origin in its own frame (from mass, com, I_c).
-pub fn link_inertia_local<T: Real>(link: &Link) -> SpatialInertia<T> {
+pub fn link_inertia_local<T: Lane>(link: &Link) -> SpatialInertia<T> {
     let b = &link.inertia;
     SpatialInertia::from_mass_com_inertia(c(b.mass), &vec3(&b.com), &b.inertia.map(c))
 }
 
 /// R(quat) for quat = (w, x, y, z): the standard polynomial map, exact for unit quaternions
 /// (Featherstone 2008 eq. 4.12 transposed to a pose; MuJoCo `mju_quat2Mat`).
-pub fn quat_to_rotation<T: Real>(q: &[T]) -> Matrix3<T> {
+pub fn quat_to_rotation<T: Lane>(q: &[T]) -> Matrix3<T> {
     let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
     let one = T::one();
     let two = one + one;
@@ -115,32 +115,32 @@ pub fn quat_to_rotation<T: Real>(q: &[T]) -> Matrix3<T> {
 }
 
 /// Adjoint of [`quat_to_rotation`]: adds ∂⟨R̄, R(quat)⟩/∂quat to `q_bar`.
-pub fn quat_to_rotation_vjp(q: &[f64], rb: &Matrix3<f64>, q_bar: &mut [f64]) {
+pub fn quat_to_rotation_vjp<T: Lane>(q: &[T], rb: &Matrix3<T>, q_bar: &mut [T]) {
     let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
     let r = |i: usize, j: usize| rb[(i, j)];
-    q_bar[0] += 2.0 * (-z * r(0, 1) + y * r(0, 2) + z * r(1, 0) - x * r(1, 2) - y * r(2, 0) + x * r(2, 1));
-    q_bar[1] += 2.0 * (y * r(0, 1) + z * r(0, 2) + y * r(1, 0) - w * r(1, 2) + z * r(2, 0) + w * r(2, 1))
-        - 4.0 * x * (r(1, 1) + r(2, 2));
-    q_bar[2] += 2.0 * (x * r(0, 1) + w * r(0, 2) + x * r(1, 0) + z * r(1, 2) - w * r(2, 0) + z * r(2, 1))
-        - 4.0 * y * (r(0, 0) + r(2, 2));
-    q_bar[3] += 2.0 * (-w * r(0, 1) + x * r(0, 2) + w * r(1, 0) + y * r(1, 2) + x * r(2, 0) + y * r(2, 1))
-        - 4.0 * z * (r(0, 0) + r(1, 1));
+    q_bar[0] += c::<T>(2.0) * (-z * r(0, 1) + y * r(0, 2) + z * r(1, 0) - x * r(1, 2) - y * r(2, 0) + x * r(2, 1));
+    q_bar[1] += c::<T>(2.0) * (y * r(0, 1) + z * r(0, 2) + y * r(1, 0) - w * r(1, 2) + z * r(2, 0) + w * r(2, 1))
+        - c::<T>(4.0) * x * (r(1, 1) + r(2, 2));
+    q_bar[2] += c::<T>(2.0) * (x * r(0, 1) + w * r(0, 2) + x * r(1, 0) + z * r(1, 2) - w * r(2, 0) + z * r(2, 1))
+        - c::<T>(4.0) * y * (r(0, 0) + r(2, 2));
+    q_bar[3] += c::<T>(2.0) * (-w * r(0, 1) + x * r(0, 2) + w * r(1, 0) + y * r(1, 2) + x * r(2, 0) + y * r(2, 1))
+        - c::<T>(4.0) * z * (r(0, 0) + r(1, 1));
 }
 
 /// R(quat/‖quat‖): the rotation of the normalised quaternion (w, x, y, z).
-pub fn unit_quat_to_rotation<T: Real>(q: &[T]) -> Matrix3<T> {
-    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+pub fn unit_quat_to_rotation<T: Lane>(q: &[T]) -> Matrix3<T> {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).simd_sqrt();
     quat_to_rotation(&[q[0] / n, q[1] / n, q[2] / n, q[3] / n])
 }
 
 /// Adjoint of [`unit_quat_to_rotation`]: with q̂ = q/‖q‖ and ḡ = ∂⟨R̄, R(q̂)⟩/∂q̂, adds
 /// (ḡ − q̂(q̂·ḡ))/‖q‖ to `q_bar`.
-pub fn unit_quat_to_rotation_vjp(q: &[f64], rb: &Matrix3<f64>, q_bar: &mut [f64]) {
-    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+pub fn unit_quat_to_rotation_vjp<T: Lane>(q: &[T], rb: &Matrix3<T>, q_bar: &mut [T]) {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).simd_sqrt();
     let u = [q[0] / n, q[1] / n, q[2] / n, q[3] / n];
-    let mut g = [0.0; 4];
+    let mut g = [T::zero(); 4];
     quat_to_rotation_vjp(&u, rb, &mut g);
-    let ug: f64 = u.iter().zip(&g).map(|(a, b)| a * b).sum();
+    let ug = u[0] * g[0] + u[1] * g[1] + u[2] * g[2] + u[3] * g[3];
     for k in 0..4 {
         q_bar[k] += (g[k] - u[k] * ug) / n;
     }
@@ -150,23 +150,23 @@ pub fn unit_quat_to_rotation_vjp(q: &[f64], rb: &Matrix3<f64>, q_bar: &mut [f64]
 /// own slice of q (length `kind.nq()`). Revolute: Rodrigues, Rot(a, θ) = 1 + sin θ \[a\]× +
 /// (1 − cos θ)\[a\]×² (Featherstone eq. 2.19 for the pose).
 #[inline(always)]
-pub fn joint_transform<T: Real>(joint: &Joint, q: &[T]) -> Transform<T> {
+pub fn joint_transform<T: Lane>(joint: &Joint, q: &[T]) -> Transform<T> {
     joint_transform_at(joint, q, joint_sin_cos(joint, q))
 }
 
 /// (sin θ, cos θ) of a revolute joint's angle θ = q\[0\], else (0, 1): evaluated once per link
 /// and shared by [`joint_transform_at`] and [`joint_transform_vjp`].
 #[inline(always)]
-fn joint_sin_cos<T: Real>(joint: &Joint, q: &[T]) -> (T, T) {
+fn joint_sin_cos<T: Lane>(joint: &Joint, q: &[T]) -> (T, T) {
     match joint.kind {
-        JointType::Revolute => (q[0].sin(), q[0].cos()),
+        JointType::Revolute => sin_cos(q[0]),
         _ => (T::zero(), T::one()),
     }
 }
 
 /// [`joint_transform`] given the joint's [`joint_sin_cos`].
 #[inline(always)]
-fn joint_transform_at<T: Real>(joint: &Joint, q: &[T], (s, co): (T, T)) -> Transform<T> {
+fn joint_transform_at<T: Lane>(joint: &Joint, q: &[T], (s, co): (T, T)) -> Transform<T> {
     match joint.kind {
         JointType::Free => Transform::new(unit_quat_to_rotation(&q[3..7]), Vector3::new(q[0], q[1], q[2])),
         JointType::Ball => Transform::new(unit_quat_to_rotation(&q[0..4]), Vector3::zeros()),
@@ -183,7 +183,7 @@ fn joint_transform_at<T: Real>(joint: &Joint, q: &[T], (s, co): (T, T)) -> Trans
 /// the joint's [`joint_sin_cos`] `(s, co)`. Revolute: θ̄ = ⟨R̄, cos θ \[a\]× + sin θ \[a\]×²⟩;
 /// prismatic: d̄ = a·p̄.
 #[inline(always)]
-fn joint_transform_vjp(joint: &Joint, q: &[f64], (s, co): (f64, f64), xb: &Transform<f64>, q_bar: &mut [f64]) {
+fn joint_transform_vjp<T: Lane>(joint: &Joint, q: &[T], (s, co): (T, T), xb: &Transform<T>, q_bar: &mut [T]) {
     match joint.kind {
         JointType::Free => {
             q_bar[0] += xb.pos.x;
@@ -193,17 +193,17 @@ fn joint_transform_vjp(joint: &Joint, q: &[f64], (s, co): (f64, f64), xb: &Trans
         }
         JointType::Ball => unit_quat_to_rotation_vjp(&q[0..4], &xb.rot, &mut q_bar[0..4]),
         JointType::Revolute => {
-            let k = skew(&joint.axis);
+            let k = skew(&vec3::<T>(&joint.axis));
             let d = k * co + k * k * s;
             q_bar[0] += xb.rot.component_mul(&d).sum();
         }
-        JointType::Prismatic => q_bar[0] += joint.axis.dot(&xb.pos),
+        JointType::Prismatic => q_bar[0] += vec3::<T>(&joint.axis).dot(&xb.pos),
         JointType::Fixed => {}
     }
 }
 
 /// Column `k` of the joint's motion subspace S_J in the joint frame (see the module table).
-pub fn joint_subspace_local<T: Real>(joint: &Joint, k: usize) -> Motion<T> {
+pub fn joint_subspace_local<T: Lane>(joint: &Joint, k: usize) -> Motion<T> {
     let mut s = [T::zero(); 6];
     match joint.kind {
         JointType::Free => s[k] = T::one(),
@@ -218,7 +218,7 @@ pub fn joint_subspace_local<T: Real>(joint: &Joint, k: usize) -> Motion<T> {
 /// Forward kinematics: for each link in order, X_a = X_parent · x_pj, X_i = X_a · X_J(q_i),
 /// S_i = X_a · S_J, I_i = X_i* · I_local · X_i⁻¹ (world frame; Featherstone 2008 §4.1; dflex `eval_rigid_fk`).
 /// No allocation: writes into `kin`, made by [`Kinematics::new`] for this model.
-pub fn forward_kinematics<T: Real>(model: &Model, q: &[T], kin: &mut Kinematics<T>) -> Result<(), StateError> {
+pub fn forward_kinematics<T: Lane>(model: &Model, q: &[T], kin: &mut Kinematics<T>) -> Result<(), StateError> {
     check_len("q", model.nq, q.len())?;
     for (i, link) in model.links.iter().enumerate() {
         let j = &link.joint;
@@ -239,16 +239,16 @@ pub fn forward_kinematics<T: Real>(model: &Model, q: &[T], kin: &mut Kinematics<
 
 /// Cotangents of the [`Kinematics`] outputs (same layout), for [`forward_kinematics_vjp`].
 #[derive(Clone, Debug)]
-pub struct KinematicsBar {
+pub struct KinematicsBar<T: Lane = f64> {
     /// X̄_i, the cotangent of each link pose (R̄ any 3×3, p̄).
-    pub pose: Vec<Transform<f64>>,
+    pub pose: Vec<Transform<T>>,
     /// S̄, one per dof.
-    pub subspace: Vec<Motion<f64>>,
+    pub subspace: Vec<Motion<T>>,
     /// Ī_i, per link.
-    pub inertia: Vec<SpatialInertia<f64>>,
+    pub inertia: Vec<SpatialInertia<T>>,
 }
 
-impl KinematicsBar {
+impl<T: Lane> KinematicsBar<T> {
     /// Zero cotangents for `model`.
     pub fn new(model: &Model) -> Self {
         KinematicsBar {
@@ -271,12 +271,12 @@ impl KinematicsBar {
 /// accumulator of the pose cotangents (children add into their parents). `bar` is consumed:
 /// each entry is read once and left zero, so the next substep's adjoint can accumulate into it
 /// without a separate clear (on an error return it is left as it was).
-pub fn forward_kinematics_vjp(
+pub fn forward_kinematics_vjp<T: Lane>(
     model: &Model,
-    q: &[f64],
-    kin: &Kinematics<f64>,
-    bar: &mut KinematicsBar,
-    q_bar: &mut [f64],
+    q: &[T],
+    kin: &Kinematics<T>,
+    bar: &mut KinematicsBar<T>,
+    q_bar: &mut [T],
 ) -> Result<(), StateError> {
     check_len("q", model.nq, q.len())?;
     check_len("q_bar", model.nq, q_bar.len())?;
@@ -308,7 +308,7 @@ pub fn forward_kinematics_vjp(
 
 /// The joint's velocity v_J = Σ_k S_k q̇_k over its columns `s` and rates `qd` (world frame).
 #[inline(always)]
-pub fn joint_velocity<T: Real>(s: &[Motion<T>], qd: &[T]) -> Motion<T> {
+pub fn joint_velocity<T: Lane>(s: &[Motion<T>], qd: &[T]) -> Motion<T> {
     let mut v = Motion::zero();
     for (sk, &qk) in s.iter().zip(qd) {
         v += sk.scale(qk);
@@ -318,7 +318,7 @@ pub fn joint_velocity<T: Real>(s: &[Motion<T>], qd: &[T]) -> Motion<T> {
 
 /// Body twists v_i = v_parent + S_i q̇_i (world frame about the world origin; Featherstone
 /// eq. 3.29 in world coordinates; dflex `eval_rigid_id`'s first pass). Writes one twist per link into `v`.
-pub fn body_velocities<T: Real>(model: &Model, kin: &Kinematics<T>, qd: &[T], v: &mut [Motion<T>]) -> Result<(), StateError> {
+pub fn body_velocities<T: Lane>(model: &Model, kin: &Kinematics<T>, qd: &[T], v: &mut [Motion<T>]) -> Result<(), StateError> {
     check_len("qd", model.nv, qd.len())?;
     check_len("velocities", model.links.len(), v.len())?;
     for (i, link) in model.links.iter().enumerate() {
@@ -334,13 +334,13 @@ pub fn body_velocities<T: Real>(model: &Model, kin: &Kinematics<T>, qd: &[T], v:
 
 /// Adjoint of [`body_velocities`]: given v̄ per link (consumed: used as the accumulator that
 /// children add into their parents), adds S̄_k += q̇_k·v̄_i and q̇̄_k += S_k·v̄_i.
-pub fn body_velocities_vjp(
+pub fn body_velocities_vjp<T: Lane>(
     model: &Model,
-    kin: &Kinematics<f64>,
-    qd: &[f64],
-    v_bar: &mut [Motion<f64>],
-    subspace_bar: &mut [Motion<f64>],
-    qd_bar: &mut [f64],
+    kin: &Kinematics<T>,
+    qd: &[T],
+    v_bar: &mut [Motion<T>],
+    subspace_bar: &mut [Motion<T>],
+    qd_bar: &mut [T],
 ) -> Result<(), StateError> {
     check_len("qd", model.nv, qd.len())?;
     check_len("qd_bar", model.nv, qd_bar.len())?;
@@ -358,14 +358,14 @@ pub fn body_velocities_vjp(
 /// Adjoint of [`joint_velocity`] over dofs `start..start + nv`: S̄_k += q̇_k v̄_J,
 /// q̇̄_k += ⟨S_k, v̄_J⟩.
 #[inline(always)]
-pub fn joint_velocity_vjp(
-    subspace: &[Motion<f64>],
-    qd: &[f64],
+pub fn joint_velocity_vjp<T: Lane>(
+    subspace: &[Motion<T>],
+    qd: &[T],
     start: usize,
     nv: usize,
-    vj_bar: &Motion<f64>,
-    subspace_bar: &mut [Motion<f64>],
-    qd_bar: &mut [f64],
+    vj_bar: &Motion<T>,
+    subspace_bar: &mut [Motion<T>],
+    qd_bar: &mut [T],
 ) {
     for k in start..start + nv {
         subspace_bar[k] += vj_bar.scale(qd[k]);
@@ -375,7 +375,7 @@ pub fn joint_velocity_vjp(
 
 /// Sums world-frame wrenches (about the world origin) over subtrees, in place: on return
 /// `wrenches[i]` = Σ over link i and its descendants of their input wrenches.
-pub fn subtree_wrenches<T: Real>(model: &Model, wrenches: &mut [Force<T>]) {
+pub fn subtree_wrenches<T: Lane>(model: &Model, wrenches: &mut [Force<T>]) {
     for (i, link) in model.links.iter().enumerate().rev() {
         if let Some(p) = link.parent {
             let f = wrenches[i];
@@ -389,7 +389,7 @@ pub fn subtree_wrenches<T: Real>(model: &Model, wrenches: &mut [Force<T>]) {
 /// of link i (the transpose of v_i = Σ over ancestors of S q̇, [`body_velocities`]; MuJoCo's
 /// `mj_applyFT` summed over the bodies). `wrenches` is left holding the subtree sums
 /// ([`subtree_wrenches`]).
-pub fn add_link_wrenches<T: Real>(model: &Model, kin: &Kinematics<T>, wrenches: &mut [Force<T>], qfrc: &mut [T]) {
+pub fn add_link_wrenches<T: Lane>(model: &Model, kin: &Kinematics<T>, wrenches: &mut [Force<T>], qfrc: &mut [T]) {
     subtree_wrenches(model, wrenches);
     for (link, f) in model.links.iter().zip(wrenches.iter()) {
         let dofs = link.joint.v_start..link.joint.v_start + link.joint.kind.nv();
@@ -402,13 +402,13 @@ pub fn add_link_wrenches<T: Real>(model: &Model, kin: &Kinematics<T>, wrenches: 
 /// Adjoint of [`add_link_wrenches`] given the forward's subtree sums `subtree` and τ̄ =
 /// `qfrc_bar`: adds S̄_k += τ̄_k·f_sub,i into `subspace_bar` and returns each link's wrench
 /// cotangent f̄_i = Σ over link i and its ancestors of S_k τ̄_k.
-pub fn add_link_wrenches_vjp(
+pub fn add_link_wrenches_vjp<T: Lane>(
     model: &Model,
-    kin: &Kinematics<f64>,
-    subtree: &[Force<f64>],
-    qfrc_bar: &[f64],
-    subspace_bar: &mut [Motion<f64>],
-) -> Vec<Force<f64>> {
+    kin: &Kinematics<T>,
+    subtree: &[Force<T>],
+    qfrc_bar: &[T],
+    subspace_bar: &mut [Motion<T>],
+) -> Vec<Force<T>> {
     let mut wrench_bar = vec![Force::zero(); model.links.len()];
     for (i, link) in model.links.iter().enumerate() {
         let j = &link.joint;

@@ -24,7 +24,7 @@ use super::fluid::{add_fluid_forces, add_fluid_forces_vjp};
 use super::joint::{add_joint_forces, add_joint_forces_vjp};
 use super::tendon::{add_tendon_forces, add_tendon_forces_vjp, TendonForcesBar};
 use super::model::Model;
-use crate::scalar::Real;
+use crate::scalar::{Lane, Real};
 
 /// The passive stage at (q, q̇): zeroes `data.qfrc_passive` and sums every term (module docs)
 /// into it. Needs the position and velocity stages (for terms that read them).
@@ -44,4 +44,24 @@ pub fn passive_forces_vjp(model: &Model, q: &[f64], data: &ForwardDynamics<f64>,
     let tendons_bar = TendonForcesBar { q: &mut q_bar[..], qd: &mut qd_bar[..], pose: &mut kinematics.pose, subspace: &mut kinematics.subspace, cvel: &mut cvel[..] };
     add_tendon_forces_vjp(model, q, &data.kinematics, &data.cvel, qfrc, tendons_bar);
     add_fluid_forces_vjp(model, &data.kinematics, &data.cvel, qfrc, &mut kinematics.pose, &mut kinematics.subspace, cvel);
+}
+
+/// Whether the passive stage of `model` is its joint forces alone (no tendons, no active
+/// medium): then [`joint_passive_forces`] is its passive stage on any lane type.
+pub fn joint_forces_only(model: &Model) -> bool {
+    model.tendons.is_empty() && !model.medium.is_active()
+}
+
+/// [`passive_forces`] of a model whose passive stage is its joint forces alone
+/// ([`joint_forces_only`]), on any lane type: the same operations, lane by lane.
+pub fn joint_passive_forces<T: Lane>(model: &Model, q: &[T], qd: &[T], data: &mut ForwardDynamics<T>) {
+    debug_assert!(joint_forces_only(model));
+    data.qfrc_passive.iter_mut().for_each(|x| *x = T::zero());
+    add_joint_forces(model, q, qd, &mut data.qfrc_passive);
+}
+
+/// Adjoint of [`joint_passive_forces`] ([`passive_forces_vjp`] of such a model).
+pub fn joint_passive_forces_vjp<T: Lane<Element = f64>>(model: &Model, q: &[T], bar: &mut ForwardDynamicsBar<T>) {
+    let ForwardDynamicsBar { qfrc, q: q_bar, qd: qd_bar, .. } = bar;
+    add_joint_forces_vjp(model, q, qfrc, q_bar, qd_bar);
 }

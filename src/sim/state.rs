@@ -8,12 +8,12 @@
 //! - fixed: nothing.
 
 use super::model::Model;
-use crate::scalar::Real;
+use crate::scalar::Lane;
 
 /// q and q̇ of one system. Quaternions in q should be unit (the integrator renormalises);
 /// kinematics normalises them before use, so any nonzero quaternion is a valid input.
 #[derive(Debug, PartialEq)]
-pub struct State<T: Real> {
+pub struct State<T: Lane> {
     /// Generalised coordinates q (length `Model::nq`).
     pub q: Vec<T>,
     /// Generalised velocities q̇ (length `Model::nv`).
@@ -21,7 +21,7 @@ pub struct State<T: Real> {
 }
 
 /// `clone_from` reuses the vectors (the tapes refill their states in place).
-impl<T: Real> Clone for State<T> {
+impl<T: Lane> Clone for State<T> {
     fn clone(&self) -> Self {
         State { q: self.q.clone(), qd: self.qd.clone() }
     }
@@ -38,7 +38,7 @@ impl State<f64> {
     }
 }
 
-impl<T: Real> State<T> {
+impl<T: Lane> State<T> {
     /// Checks the lengths of q and q̇ against the model.
     pub fn check(&self, model: &Model) -> Result<(), StateError> {
         check_len("q", model.nq, self.q.len())?;

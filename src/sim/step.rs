@@ -30,29 +30,33 @@
 //!
 //! # Environments in lockstep
 //! [`Simulator::control_steps_taped_into`] and [`Simulator::control_steps_vjp`] take up to
-//! [`LANES`] environments through the same substeps together: every stage runs environment by
-//! environment except the muscle stage and its adjoint, which run once for all of them with one
-//! environment per SIMD lane (`muscle::MuscleLanes`, on `scalar::F64x4`). The lane code is the
-//! scalar code instantiated on the lane type, so each environment's results are bitwise its
-//! results alone (proptests/snu.rs holds them equal).
+//! [`LANES`] environments through the same substeps together, one environment per SIMD lane of
+//! `scalar::F64x4`: every stage and every adjoint runs once for all of them. The lane code is the
+//! scalar code instantiated on the lane type; the few value branches (contact on or off, joint
+//! limits, a muscle's force law, the checks) run lane by lane on each lane's own numbers. So each
+//! environment's results are bitwise its results alone (proptests/lanes.rs and proptests/snu.rs
+//! hold them equal). A model with tendons or a fluid medium steps its environments one by one.
 //!
 //! Inputs are held constant over the control step: joint actuation `ctrl` (one per actuator,
 //! generalised force gear·u) and muscle activations (one per muscle, the muscle model's input).
 
 use std::sync::Mutex;
 
-use super::contact::{contact_points, contact_wrenches, contact_wrenches_vjp};
+use nalgebra::SimdValue;
+
+use super::contact::{contact_points, contact_wrenches, contact_wrenches_lanes, contact_wrenches_vjp, contact_wrenches_vjp_lanes};
 use super::dynamics::{
-    acceleration_stage, acceleration_stage_vjp, position_stage, position_stage_vjp, velocity_stage, velocity_stage_vjp,
-    DynamicsError, ForwardDynamics, ForwardDynamicsBar, MassMatrixMode,
+    acceleration_stage, acceleration_stage_lanes, acceleration_stage_vjp, acceleration_stage_vjp_lanes, position_stage, position_stage_vjp, velocity_stage,
+    velocity_stage_vjp, DynamicsError, ForwardDynamics, ForwardDynamicsBar, MassMatrixMode,
 };
 use super::integrate::{integrate_joints, integrate_joints_vjp};
-use super::joint::{actuator_forces, actuator_forces_vjp};
+use super::joint::{actuator_forces, actuator_forces_vjp, joint_actuator_forces, joint_actuator_forces_vjp};
 use super::model::Model;
-use super::muscle::{muscle_wrenches, muscle_wrenches_vjp, LinearMuscle, MuscleLanes, MuscleModel};
-use super::passive::{passive_forces, passive_forces_vjp};
+use super::muscle::{muscle_wrenches, muscle_wrenches_vjp, LinearMuscle, MuscleModel};
+use super::passive::{joint_forces_only, joint_passive_forces, joint_passive_forces_vjp, passive_forces, passive_forces_vjp};
 use super::state::{check_len, State, StateError};
-use crate::scalar::{re, Real};
+use crate::scalar::{non_finite_lanes, F64x4, Lane, Real};
+use crate::spatial::lanes::{extend_lane, pack_slices, unpack_lane};
 use crate::spatial::{Force, Motion, SpatialInertia, Transform};
 
 /// The time-stepping parameters (dflex's `integrator.forward(…, sim_dt, substeps,
@@ -136,15 +140,22 @@ pub enum StepError {
 }
 
 fn check_finite<T: Real>(substep: usize, quantity: &'static str, v: &[T]) -> Result<(), StepError> {
-    match v.iter().position(|x| !re(*x).is_finite()) {
+    match non_finite_lanes(v).next() {
         None => Ok(()),
-        Some(index) => Err(StepError::NonFinite { substep, quantity, index, value: re(v[index]) }),
+        Some((_, index, value)) => Err(StepError::NonFinite { substep, quantity, index, value }),
+    }
+}
+
+/// Reports each lane of `v` with a non-finite entry as `fail(lane, NonFinite)`.
+fn check_finite_lanes<T: Lane>(substep: usize, quantity: &'static str, v: &[T], fail: &mut dyn FnMut(usize, StepError)) {
+    for (lane, index, value) in non_finite_lanes(v) {
+        fail(lane, StepError::NonFinite { substep, quantity, index, value });
     }
 }
 
 /// The inputs of one control step, held over its substeps.
 #[derive(Debug, Default, PartialEq)]
-pub struct Inputs<T: Real> {
+pub struct Inputs<T: Lane> {
     /// u, one per actuator (generalised force gear·u on its dof).
     pub ctrl: Vec<T>,
     /// Muscle activations, one per muscle of the model (empty for a model without muscles).
@@ -152,7 +163,7 @@ pub struct Inputs<T: Real> {
 }
 
 /// `clone_from` reuses the vectors (a tape refills its inputs in place).
-impl<T: Real> Clone for Inputs<T> {
+impl<T: Lane> Clone for Inputs<T> {
     fn clone(&self) -> Self {
         Inputs { ctrl: self.ctrl.clone(), activations: self.activations.clone() }
     }
@@ -169,7 +180,7 @@ impl Inputs<f64> {
     }
 }
 
-impl<T: Real> Inputs<T> {
+impl<T: Lane> Inputs<T> {
     /// Checks the lengths against the model.
     pub fn check(&self, model: &Model) -> Result<(), StateError> {
         check_len("ctrl", model.actuators.len(), self.ctrl.len())?;
@@ -221,6 +232,19 @@ impl Tape {
         }
         self.stages.push(data, mode);
     }
+
+    /// Keeps lane `lane` of substep i's start state and intermediates.
+    fn record_lane(&mut self, i: usize, s: &State<F64x4>, data: &ForwardDynamics<F64x4>, lane: usize, mode: MassMatrixMode) {
+        if self.states.len() <= i {
+            self.states.push(State { q: Vec::new(), qd: Vec::new() });
+        }
+        let slot = &mut self.states[i];
+        slot.q.clear();
+        slot.qd.clear();
+        extend_lane(&s.q, lane, &mut slot.q);
+        extend_lane(&s.qd, lane, &mut slot.qd);
+        self.stages.push_lane(data, lane, mode);
+    }
 }
 
 impl StageTape {
@@ -259,6 +283,45 @@ impl StageTape {
             self.crb.extend_from_slice(&d.crb);
             self.qld.extend_from_slice(&d.qld);
         }
+    }
+
+    /// [`StageTape::push`] of lane `lane` of four environments' intermediates.
+    fn push_lane(&mut self, d: &ForwardDynamics<F64x4>, lane: usize, mode: MassMatrixMode) {
+        let k = &d.kinematics;
+        extend_lane(&k.anchor, lane, &mut self.anchor);
+        extend_lane(&k.pose, lane, &mut self.pose);
+        extend_lane(&k.subspace, lane, &mut self.subspace);
+        extend_lane(&k.inertia, lane, &mut self.inertia);
+        extend_lane(&d.cvel, lane, &mut self.cvel);
+        extend_lane(&d.cacc, lane, &mut self.cacc);
+        extend_lane(&d.cfrc_int, lane, &mut self.cfrc_int);
+        extend_lane(&d.qacc, lane, &mut self.qacc);
+        if mode == MassMatrixMode::Refresh {
+            extend_lane(&d.crb, lane, &mut self.crb);
+            extend_lane(&d.qld, lane, &mut self.qld);
+        }
+    }
+
+    /// [`StageTape::restore`] of four tapes, lane l from `tape(l)`.
+    fn restore_lanes<'a>(tape: impl Fn(usize) -> &'a StageTape, i: usize, d: &mut ForwardDynamics<F64x4>) {
+        let (n, nv) = (d.cvel.len(), d.qacc.len());
+        let (links, dofs) = (i * n..(i + 1) * n, i * nv..(i + 1) * nv);
+        let k = &mut d.kinematics;
+        pack_slices(LANES, |l| &tape(l).anchor[links.clone()], &mut k.anchor);
+        pack_slices(LANES, |l| &tape(l).pose[links.clone()], &mut k.pose);
+        pack_slices(LANES, |l| &tape(l).subspace[dofs.clone()], &mut k.subspace);
+        pack_slices(LANES, |l| &tape(l).inertia[links.clone()], &mut k.inertia);
+        pack_slices(LANES, |l| &tape(l).cvel[links.clone()], &mut d.cvel);
+        pack_slices(LANES, |l| &tape(l).cacc[links.clone()], &mut d.cacc);
+        pack_slices(LANES, |l| &tape(l).cfrc_int[links.clone()], &mut d.cfrc_int);
+        pack_slices(LANES, |l| &tape(l).qacc[dofs.clone()], &mut d.qacc);
+    }
+
+    /// [`StageTape::restore_group`] of four tapes, lane l from `tape(l)`.
+    fn restore_group_lanes<'a>(tape: impl Fn(usize) -> &'a StageTape, g: usize, d: &mut ForwardDynamics<F64x4>) {
+        let (n, nv) = (d.cvel.len(), d.qacc.len());
+        pack_slices(LANES, |l| &tape(l).crb[g * n..(g + 1) * n], &mut d.crb);
+        pack_slices(LANES, |l| &tape(l).qld[g * nv * nv..(g + 1) * nv * nv], &mut d.qld);
     }
 
     /// Copies substep `i`'s intermediates into `d`.
@@ -338,6 +401,8 @@ pub struct Simulator<M: MuscleModel = LinearMuscle> {
     model: Model,
     config: StepConfig,
     muscles: Vec<M>,
+    /// Whether the lockstep calls run in lanes ([`joint_forces_only`]: no tendons, no medium).
+    lanes: bool,
     pool: WorkspacePool,
 }
 
@@ -349,7 +414,7 @@ pub struct Simulator<M: MuscleModel = LinearMuscle> {
 struct WorkspacePool {
     forward: Mutex<Vec<StepWorkspace<f64>>>,
     adjoint: Mutex<Vec<AdjointWorkspace>>,
-    lanes: Mutex<Vec<LaneWorkspace>>,
+    lanes: Mutex<Vec<Box<LaneWorkspace>>>,
 }
 
 impl Clone for WorkspacePool {
@@ -379,7 +444,8 @@ impl<M: MuscleModel> Simulator<M> {
     pub fn with_muscles(model: &Model, config: StepConfig, muscles: Vec<M>) -> Result<Self, StepError> {
         config.validate()?;
         check_len("muscle models", model.muscles.len(), muscles.len())?;
-        Ok(Simulator { model: prepare_model(model, config.ground), config, muscles, pool: WorkspacePool::default() })
+        let model = prepare_model(model, config.ground);
+        Ok(Simulator { lanes: joint_forces_only(&model), model, config, muscles, pool: WorkspacePool::default() })
     }
 
     /// The prepared model (with its contact points).
@@ -400,28 +466,16 @@ impl<M: MuscleModel> Simulator<M> {
     /// Stages 1–6 of a substep (module docs) at `state`: afterwards `work.data.qacc` holds q̈
     /// and the other fields the stages' intermediates.
     pub fn substep_dynamics<T: Real>(&self, substep: usize, state: &State<T>, inputs: &Inputs<T>, mode: MassMatrixMode, work: &mut StepWorkspace<T>) -> Result<(), StepError> {
-        self.stages_before_muscles(substep, state, &mut work.data)?;
-        muscle_wrenches(&self.model, &self.muscles, &inputs.activations, &mut work.data);
-        self.stages_after_muscles(substep, state, inputs, mode, &mut work.data)
-    }
-
-    /// Stages 1–4 up to the muscles: positions, velocities, passive forces, contact wrenches.
-    fn stages_before_muscles<T: Real>(&self, substep: usize, state: &State<T>, d: &mut ForwardDynamics<T>) -> Result<(), StepError> {
-        let m = &self.model;
+        let (m, d) = (&self.model, &mut work.data);
         let at = |source| StepError::Dynamics { substep, source };
         position_stage(m, &state.q, d).map_err(at)?;
         velocity_stage(m, &state.qd, d).map_err(at)?;
         passive_forces(m, &state.q, &state.qd, d);
         d.cfrc_ext.iter_mut().for_each(|f| *f = Force::zero());
         contact_wrenches(m, d);
-        Ok(())
-    }
-
-    /// Stages 5–6 after the muscles: actuation and q̈.
-    fn stages_after_muscles<T: Real>(&self, substep: usize, state: &State<T>, inputs: &Inputs<T>, mode: MassMatrixMode, d: &mut ForwardDynamics<T>) -> Result<(), StepError> {
-        let at = |source| StepError::Dynamics { substep, source };
-        actuator_forces(&self.model, &inputs.ctrl, &d.kinematics, &mut d.qfrc_actuator);
-        acceleration_stage(&self.model, &state.qd, mode, d).map_err(at)
+        muscle_wrenches(m, &self.muscles, &inputs.activations, d);
+        actuator_forces(m, &inputs.ctrl, &d.kinematics, &mut d.qfrc_actuator);
+        acceleration_stage(m, &state.qd, mode, d).map_err(at)
     }
 
     /// One substep (module docs) from `state` into `work`'s next state. Errors name the
@@ -502,14 +556,6 @@ impl<M: MuscleModel> Simulator<M> {
     /// (q̄, q̇̄) and adds ū, ā into `cot.1`. `bar.qm` carries H̄ between the substeps of one
     /// factor group (flushed at the substep that formed H).
     fn substep_vjp(&self, tape: &Tape, substep: usize, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, cot: &mut StartBar) -> Result<(), StepError> {
-        self.adjoints_before_muscles(tape, substep, data, bar, cot)?;
-        muscle_wrenches_vjp(&self.model, &self.muscles, &tape.inputs.activations, data, bar, &mut cot.1.activations);
-        self.adjoints_after_muscles(tape, substep, data, bar, &mut cot.0)
-    }
-
-    /// The adjoints of stages 7 down to the contact wrenches (the reverse of
-    /// [`Simulator::stages_after_muscles`], then passive and contact forces).
-    fn adjoints_before_muscles(&self, tape: &Tape, substep: usize, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, cot: &mut StartBar) -> Result<(), StepError> {
         let m = &self.model;
         let (state, inputs, mode) = (&tape.states[substep], &tape.inputs, self.config.mass_matrix_mode(substep));
         let (state_bar, inputs_bar) = cot;
@@ -520,15 +566,7 @@ impl<M: MuscleModel> Simulator<M> {
         actuator_forces_vjp(m, &inputs.ctrl, &data.kinematics, &bar.qfrc, &mut inputs_bar.ctrl, &mut bar.kinematics.pose, &mut bar.kinematics.subspace);
         passive_forces_vjp(m, &state.q, data, bar);
         contact_wrenches_vjp(m, data, bar);
-        Ok(())
-    }
-
-    /// The adjoints of the velocity and position stages, into (q̄, q̇̄) of the substep's start
-    /// state in `state_bar`.
-    fn adjoints_after_muscles(&self, tape: &Tape, substep: usize, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar, state_bar: &mut State<f64>) -> Result<(), StepError> {
-        let m = &self.model;
-        let state = &tape.states[substep];
-        let at = |source| StepError::Dynamics { substep, source };
+        muscle_wrenches_vjp(m, &self.muscles, &inputs.activations, data, bar, &mut inputs_bar.activations);
         velocity_stage_vjp(m, &state.qd, data, bar).map_err(at)?;
         position_stage_vjp(m, &state.q, data, bar).map_err(at)?;
         state_bar.q.copy_from_slice(&bar.q);
@@ -562,10 +600,15 @@ impl<M: MuscleModel> Simulator<M> {
 
     /// Checks a VJP call and returns its starting cotangents: (q̄', q̇̄') and zero (ū, ā).
     fn start_vjp(&self, tape: &Tape, next_state_bar: &State<f64>) -> Result<StartBar, StepError> {
+        self.check_vjp(tape, next_state_bar)?;
+        Ok((next_state_bar.clone(), Inputs { ctrl: vec![0.0; tape.inputs.ctrl.len()], activations: vec![0.0; tape.inputs.activations.len()] }))
+    }
+
+    /// Checks a VJP call's lengths.
+    fn check_vjp(&self, tape: &Tape, next_state_bar: &State<f64>) -> Result<(), StepError> {
         next_state_bar.check(&self.model)?;
         check_len("tape", self.config.substeps, tape.states.len())?;
-        tape.inputs.check(&self.model)?;
-        Ok((next_state_bar.clone(), Inputs { ctrl: vec![0.0; tape.inputs.ctrl.len()], activations: vec![0.0; tape.inputs.activations.len()] }))
+        Ok(tape.inputs.check(&self.model)?)
     }
 
     /// Copies substep i's intermediates from `tape` into `data`, and its factor group's when i is
@@ -579,76 +622,150 @@ impl<M: MuscleModel> Simulator<M> {
     }
 
     /// [`Simulator::control_step_taped_into`] for up to [`LANES`] environments at once,
-    /// environment i from `starts[i]` into `tapes[i]`. The stages run environment by
-    /// environment, except the muscle stage, which runs once for all of them in SIMD lanes
-    /// ([`MuscleLanes`]). Each result is bitwise the one `control_step_taped_into` gives for that
-    /// environment alone; a failure stops only its own environment.
+    /// environment i from `starts[i]` into `tapes[i]`, one environment per lane (module docs).
+    /// Each result is bitwise the one `control_step_taped_into` gives for that environment
+    /// alone; a failure stops only its own environment.
     pub fn control_steps_taped_into(&self, starts: &[(&State<f64>, &Inputs<f64>)], tapes: &mut [&mut Tape]) -> Vec<Result<State<f64>, StepError>> {
         let n = starts.len();
         assert!((1..=LANES).contains(&n) && tapes.len() == n, "control_steps_taped_into: 1 to {LANES} environments, one tape each");
-        with_pooled(&self.pool.lanes, LaneWorkspace::default, |lw| {
-            lw.fit(&self.model, n);
-            let mut out: Vec<Result<State<f64>, StepError>> = starts.iter().map(|&(s, u)| self.check_call(s, u).map(|()| s.clone())).collect();
-            for (tape, &(_, inputs)) in tapes.iter_mut().zip(starts) {
-                self.start_tape(inputs, tape);
-            }
-            lw.muscles.set_activations(&starts.iter().map(|(_, u)| &u.activations[..]).collect::<Vec<_>>());
+        if !self.lanes || n == 1 {
+            return starts.iter().zip(tapes.iter_mut()).map(|(&(s, u), t)| self.control_step_taped_into_pooled(s, u, t)).collect();
+        }
+        for (tape, &(_, inputs)) in tapes.iter_mut().zip(starts) {
+            self.start_tape(inputs, tape);
+        }
+        let mut status: Vec<Result<(), StepError>> = starts.iter().map(|&(s, u)| self.check_call(s, u)).collect();
+        let Some(source) = lane_sources(&status) else {
+            return status.into_iter().map(|r| r.map(|()| unreachable!("no environment passed its checks"))).collect();
+        };
+        with_pooled(&self.pool.lanes, || Box::new(LaneWorkspace::new(&self.model)), |lw| {
+            let start = |l: usize| starts[source[l]];
+            pack_slices(LANES, |l| &start(l).0.q[..], &mut lw.state.q);
+            pack_slices(LANES, |l| &start(l).0.qd[..], &mut lw.state.qd);
+            pack_slices(LANES, |l| &start(l).1.ctrl[..], &mut lw.inputs.ctrl);
+            pack_slices(LANES, |l| &start(l).1.activations[..], &mut lw.inputs.activations);
             for i in 0..self.config.substeps {
                 let mode = self.config.mass_matrix_mode(i);
-                for (r, d) in out.iter_mut().zip(&mut lw.data) {
-                    if let Err(e) = r.as_ref().map_or(Ok(()), |s| self.stages_before_muscles(i, s, d)) {
-                        *r = Err(e);
+                let mut failed: [Option<StepError>; LANES] = Default::default();
+                self.substep_lanes(i, mode, lw, &mut |lane, e| {
+                    failed[lane].get_or_insert(e);
+                });
+                for (e, (r, tape)) in status.iter_mut().zip(tapes.iter_mut()).enumerate() {
+                    if r.is_ok() {
+                        match failed[e].take() {
+                            Some(err) => *r = Err(err),
+                            None => tape.record_lane(i, &lw.state, &lw.data, e, mode),
+                        }
                     }
                 }
-                lw.muscles.muscle_wrenches(&self.model, &self.muscles, &mut lw.data[..n]);
-                for ((((r, d), next), &(_, inputs)), tape) in out.iter_mut().zip(&mut lw.data).zip(&mut lw.next).zip(starts).zip(tapes.iter_mut()) {
-                    let Ok(s) = r else { continue };
-                    match self.stages_after_muscles(i, s, inputs, mode, d).and_then(|()| self.integrate(i, s, &d.qacc, next)) {
-                        Ok(()) => {
-                            tape.record(i, s, d, mode);
-                            std::mem::swap(s, next);
-                        }
-                        Err(e) => *r = Err(e),
-                    }
+                std::mem::swap(&mut lw.state, &mut lw.next);
+                if !refill_failed_lanes(&status, &mut lw.state) {
+                    break;
                 }
             }
-            out
+            let lane_state = |e: usize| {
+                let mut s = State { q: vec![0.0; self.model.nq], qd: vec![0.0; self.model.nv] };
+                unpack_lane(&lw.state.q, e, &mut s.q);
+                unpack_lane(&lw.state.qd, e, &mut s.qd);
+                s
+            };
+            status.into_iter().enumerate().map(|(e, r)| r.map(|()| lane_state(e))).collect()
         })
     }
 
+    /// One substep of four environments in lanes (module docs), from `lw.state` under
+    /// `lw.inputs` into `lw.next`, each lane's failures reported as `fail(lane, error)` (the
+    /// first of a lane is the error [`Simulator::substep`] gives it alone).
+    fn substep_lanes(&self, substep: usize, mode: MassMatrixMode, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
+        let (m, sized) = (&self.model, "the lane workspace is made for the model");
+        let LaneWorkspace { data: d, state: s, next, inputs: u, .. } = lw;
+        position_stage(m, &s.q, d).expect(sized);
+        velocity_stage(m, &s.qd, d).expect(sized);
+        joint_passive_forces(m, &s.q, &s.qd, d);
+        d.cfrc_ext.iter_mut().for_each(|f| *f = Force::zero());
+        contact_wrenches_lanes(m, d);
+        muscle_wrenches(m, &self.muscles, &u.activations, d);
+        joint_actuator_forces(m, &u.ctrl, &mut d.qfrc_actuator);
+        acceleration_stage_lanes(m, &s.qd, mode, d, &mut |lane, source| fail(lane, StepError::Dynamics { substep, source }));
+        integrate_joints(m, &s.q, &s.qd, &d.qacc, self.config.substep_dt(), &mut next.q, &mut next.qd);
+        check_finite_lanes(substep, "q", &next.q, fail);
+        check_finite_lanes(substep, "qd", &next.qd, fail);
+    }
+
     /// [`Simulator::control_step_vjp`] for up to [`LANES`] environments at once, environment i
-    /// through `tapes[i]` from (q̄', q̇̄') = `next_state_bars[i]`, the muscle stage's adjoint in
-    /// SIMD lanes as in [`Simulator::control_steps_taped_into`]. Each result is bitwise the one
+    /// through `tapes[i]` from (q̄', q̇̄') = `next_state_bars[i]`, one environment per lane as in
+    /// [`Simulator::control_steps_taped_into`]. Each result is bitwise the one
     /// `control_step_vjp` gives for that environment alone.
     pub fn control_steps_vjp(&self, tapes: &[&Tape], next_state_bars: &[&State<f64>]) -> Vec<Result<StartBar, StepError>> {
         let n = tapes.len();
         assert!((1..=LANES).contains(&n) && next_state_bars.len() == n, "control_steps_vjp: 1 to {LANES} environments, one cotangent each");
-        with_pooled(&self.pool.lanes, LaneWorkspace::default, |lw| {
-            lw.fit(&self.model, n);
-            let mut out: Vec<_> = tapes.iter().zip(next_state_bars).map(|(t, b)| self.start_vjp(t, b)).collect();
-            lw.bar[..n].iter_mut().for_each(ForwardDynamicsBar::clear);
-            lw.muscles.set_activations(&tapes.iter().map(|t| &t.inputs.activations[..]).collect::<Vec<_>>());
+        if !self.lanes || n == 1 {
+            return tapes.iter().zip(next_state_bars).map(|(t, b)| self.control_step_vjp_pooled(t, b)).collect();
+        }
+        let mut status: Vec<Result<(), StepError>> = tapes.iter().zip(next_state_bars).map(|(t, b)| self.check_vjp(t, b)).collect();
+        let Some(source) = lane_sources(&status) else {
+            return status.into_iter().map(|r| r.map(|()| unreachable!("no environment passed its checks"))).collect();
+        };
+        with_pooled(&self.pool.lanes, || Box::new(LaneWorkspace::new(&self.model)), |lw| {
+            let tape = |l: usize| tapes[source[l]];
+            pack_slices(LANES, |l| &tape(l).inputs.ctrl[..], &mut lw.inputs.ctrl);
+            pack_slices(LANES, |l| &tape(l).inputs.activations[..], &mut lw.inputs.activations);
+            pack_slices(LANES, |l| &next_state_bars[source[l]].q[..], &mut lw.state_bar.q);
+            pack_slices(LANES, |l| &next_state_bars[source[l]].qd[..], &mut lw.state_bar.qd);
+            lw.inputs_bar.ctrl.iter_mut().for_each(|x| *x = nalgebra::zero::<F64x4>());
+            lw.inputs_bar.activations.iter_mut().for_each(|x| *x = nalgebra::zero::<F64x4>());
+            lw.bar.clear();
+            let k = self.config.mass_matrix_every;
             for i in (0..self.config.substeps).rev() {
-                for (((r, d), bar), tape) in out.iter_mut().zip(&mut lw.data).zip(&mut lw.bar).zip(tapes) {
-                    self.restore_substep(tape, i, d);
-                    if let Err(e) = r.as_mut().map_or(Ok(()), |cot| self.adjoints_before_muscles(tape, i, d, bar, cot)) {
-                        *r = Err(e);
-                    }
+                if i + 1 == self.config.substeps || (i + 1).is_multiple_of(k) {
+                    StageTape::restore_group_lanes(|l| &tape(l).stages, i / k, &mut lw.data);
                 }
-                lw.muscles.muscle_wrenches_vjp(&self.model, &self.muscles, &lw.data[..n], &mut lw.bar[..n]);
-                for (((r, d), bar), tape) in out.iter_mut().zip(&lw.data).zip(&mut lw.bar).zip(tapes) {
-                    if let Err(e) = r.as_mut().map_or(Ok(()), |cot| self.adjoints_after_muscles(tape, i, d, bar, &mut cot.0)) {
-                        *r = Err(e);
+                StageTape::restore_lanes(|l| &tape(l).stages, i, &mut lw.data);
+                pack_slices(LANES, |l| &tape(l).states[i].q[..], &mut lw.state.q);
+                pack_slices(LANES, |l| &tape(l).states[i].qd[..], &mut lw.state.qd);
+                let mut failed: [Option<StepError>; LANES] = Default::default();
+                self.substep_vjp_lanes(i, lw, &mut |lane, e| {
+                    failed[lane].get_or_insert(e);
+                });
+                for (r, f) in status.iter_mut().zip(failed) {
+                    if let (Ok(()), Some(err)) = (&r, f) {
+                        *r = Err(err);
                     }
                 }
             }
-            for (i, r) in out.iter_mut().enumerate() {
-                if let Ok((_, inputs_bar)) = r {
-                    lw.muscles.activations_bar(i, &mut inputs_bar.activations);
-                }
-            }
-            out
+            let lane_bar = |e: usize| {
+                let t = tapes[e];
+                let mut cot: StartBar = (State { q: vec![0.0; self.model.nq], qd: vec![0.0; self.model.nv] }, Inputs { ctrl: vec![0.0; t.inputs.ctrl.len()], activations: vec![0.0; t.inputs.activations.len()] });
+                unpack_lane(&lw.state_bar.q, e, &mut cot.0.q);
+                unpack_lane(&lw.state_bar.qd, e, &mut cot.0.qd);
+                unpack_lane(&lw.inputs_bar.ctrl, e, &mut cot.1.ctrl);
+                unpack_lane(&lw.inputs_bar.activations, e, &mut cot.1.activations);
+                cot
+            };
+            status.into_iter().enumerate().map(|(e, r)| r.map(|()| lane_bar(e))).collect()
         })
+    }
+
+    /// The adjoint of [`Simulator::substep_lanes`] at the substep restored into `lw` (its data
+    /// and start state): (q̄', q̇̄') in `lw.state_bar` becomes (q̄, q̇̄), and ū, ā accumulate in
+    /// `lw.inputs_bar`; the stages' adjoints in the order of [`Simulator::substep_vjp`].
+    fn substep_vjp_lanes(&self, substep: usize, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
+        let (m, sized) = (&self.model, "the lane workspace is made for the model");
+        let mode = self.config.mass_matrix_mode(substep);
+        let LaneWorkspace { data: d, state: s, inputs: u, bar, state_bar, inputs_bar, .. } = lw;
+        bar.clear_substep();
+        integrate_joints_vjp(m, &s.q, &s.qd, &d.qacc, self.config.substep_dt(), (&state_bar.q, &state_bar.qd), bar);
+        acceleration_stage_vjp_lanes(m, &s.qd, d, mode, bar, &mut |lane, source| fail(lane, StepError::Dynamics { substep, source }));
+        joint_actuator_forces_vjp(m, &bar.qfrc, &mut inputs_bar.ctrl);
+        joint_passive_forces_vjp(m, &s.q, bar);
+        contact_wrenches_vjp_lanes(m, d, bar);
+        muscle_wrenches_vjp(m, &self.muscles, &u.activations, d, bar, &mut inputs_bar.activations);
+        velocity_stage_vjp(m, &s.qd, d, bar).expect(sized);
+        position_stage_vjp(m, &s.q, d, bar).expect(sized);
+        state_bar.q.copy_from_slice(&bar.q);
+        state_bar.qd.copy_from_slice(&bar.qd);
+        check_finite_lanes(substep, "q_bar", &state_bar.q, fail);
+        check_finite_lanes(substep, "qd_bar", &state_bar.qd, fail);
     }
 }
 
@@ -656,27 +773,60 @@ impl<M: MuscleModel> Simulator<M> {
 pub type StartBar = (State<f64>, Inputs<f64>);
 
 /// Environments per lockstep call ([`Simulator::control_steps_taped_into`]): the lanes of an
-/// [`F64x4`](crate::scalar::F64x4).
+/// [`F64x4`].
 pub const LANES: usize = 4;
 
-/// The workspace of the lockstep calls: each environment's stage data, next state and
-/// cotangents, and the muscle lanes.
-#[derive(Debug, Default)]
+/// The environment each of the [`LANES`] lanes computes, for the environments whose checks
+/// `status` passed: lane l ≥ n repeats the last environment, and a lane whose environment
+/// failed its checks (and so cannot be packed) computes the first that passed. None if none
+/// passed.
+fn lane_sources(status: &[Result<(), StepError>]) -> Option<[usize; LANES]> {
+    let first = status.iter().position(Result::is_ok)?;
+    Some(std::array::from_fn(|l| {
+        let e = l.min(status.len() - 1);
+        if status[e].is_ok() { e } else { first }
+    }))
+}
+
+/// After a substep, gives every lane whose environment has failed the state of the first
+/// environment still running, so that a failed lane computes nothing out of range. False if
+/// none is still running.
+fn refill_failed_lanes(status: &[Result<(), StepError>], state: &mut State<F64x4>) -> bool {
+    let Some(live) = status.iter().position(Result::is_ok) else { return false };
+    for lane in (0..LANES).filter(|&l| status[l.min(status.len() - 1)].is_err()) {
+        for x in state.q.iter_mut().chain(state.qd.iter_mut()) {
+            x.replace(lane, x.extract(live));
+        }
+    }
+    true
+}
+
+/// The lockstep calls' workspace: four environments' stage data, states, inputs and
+/// cotangents, lane l holding environment l.
+#[derive(Debug)]
 struct LaneWorkspace {
-    data: Vec<ForwardDynamics<f64>>,
-    next: Vec<State<f64>>,
-    bar: Vec<ForwardDynamicsBar>,
-    muscles: MuscleLanes,
+    data: ForwardDynamics<F64x4>,
+    state: State<F64x4>,
+    next: State<F64x4>,
+    inputs: Inputs<F64x4>,
+    bar: ForwardDynamicsBar<F64x4>,
+    state_bar: State<F64x4>,
+    inputs_bar: Inputs<F64x4>,
 }
 
 impl LaneWorkspace {
-    /// Storage for at least `n` environments of `model` (grown once, never shrunk: a call uses
-    /// the first n).
-    fn fit(&mut self, model: &Model, n: usize) {
-        if self.data.len() < n {
-            self.data.resize_with(n, || ForwardDynamics::new(model));
-            self.next.resize_with(n, || State { q: vec![0.0; model.nq], qd: vec![0.0; model.nv] });
-            self.bar.resize_with(n, || ForwardDynamicsBar::new(model));
+    /// Storage for `model`.
+    fn new(model: &Model) -> Self {
+        let state = || State { q: vec![nalgebra::zero::<F64x4>(); model.nq], qd: vec![nalgebra::zero::<F64x4>(); model.nv] };
+        let inputs = || Inputs { ctrl: vec![nalgebra::zero::<F64x4>(); model.actuators.len()], activations: vec![nalgebra::zero::<F64x4>(); model.muscles.len()] };
+        LaneWorkspace {
+            data: ForwardDynamics::new(model),
+            state: state(),
+            next: state(),
+            inputs: inputs(),
+            bar: ForwardDynamicsBar::new(model),
+            state_bar: state(),
+            inputs_bar: inputs(),
         }
     }
 }

@@ -5,7 +5,7 @@ use std::ops::{Add, AddAssign};
 use nalgebra::{Matrix3, Vector3};
 
 use super::{Force, Motion};
-use crate::scalar::Lane;
+use crate::scalar::{c, Lane};
 
 /// A rigid-body inertia about a frame's origin O, in that frame's axes:
 ///
@@ -70,20 +70,20 @@ impl<T: Lane> AddAssign for SpatialInertia<T> {
     }
 }
 
-impl SpatialInertia<f64> {
+impl<T: Lane> SpatialInertia<T> {
     /// Adjoint of [`SpatialInertia::from_mass_com_inertia`]: given Ī (any 3×3 Ī_O), returns
     /// (m̄, c̄, Ī_c) with S = Ī_O + Ī_Oᵀ, t = tr Ī_O:
     /// m̄ = c·h̄ + |c|² t − cᵀĪ_O c,  c̄ = m h̄ + m(2t c − S c),  Ī_c = Ī_O.
     pub fn from_mass_com_inertia_vjp(
-        mass: f64,
-        com: &Vector3<f64>,
-        yb: &SpatialInertia<f64>,
-    ) -> (f64, Vector3<f64>, Matrix3<f64>) {
+        mass: T,
+        com: &Vector3<T>,
+        yb: &SpatialInertia<T>,
+    ) -> (T, Vector3<T>, Matrix3<T>) {
         let ib = &yb.rot_inertia;
         let t = ib.trace();
         let s = ib + ib.transpose();
         let mbar = yb.mass + com.dot(&yb.h) + com.dot(com) * t - com.dot(&(ib * com));
-        let cbar = yb.h * mass + (com * (2.0 * t) - s * com) * mass;
+        let cbar = yb.h * mass + (com * (c::<T>(2.0) * t) - s * com) * mass;
         (mbar, cbar, *ib)
     }
 
@@ -91,7 +91,7 @@ impl SpatialInertia<f64> {
     /// Ī_O = n̄ ωᵀ, h̄ = v × n̄ + f̄ × ω, m̄ass = f̄·v,
     /// ω̄ = I_Oᵀ n̄ + h × f̄, v̄ = n̄ × h + m f̄.
     #[inline(always)]
-    pub fn apply_vjp(&self, m: &Motion<f64>, yb: &Force<f64>) -> (SpatialInertia<f64>, Motion<f64>) {
+    pub fn apply_vjp(&self, m: &Motion<T>, yb: &Force<T>) -> (SpatialInertia<T>, Motion<T>) {
         let ibar = SpatialInertia {
             mass: yb.lin.dot(&m.lin),
             h: m.lin.cross(&yb.ang) + yb.lin.cross(&m.ang),
@@ -105,7 +105,7 @@ impl SpatialInertia<f64> {
     }
 
     /// The Euclidean pairing m̄·m + h̄·h + ⟨Ī, I⟩_F of a cotangent with an inertia.
-    pub fn euclid_dot(&self, o: &SpatialInertia<f64>) -> f64 {
+    pub fn euclid_dot(&self, o: &SpatialInertia<T>) -> T {
         self.mass * o.mass + self.h.dot(&o.h) + self.rot_inertia.component_mul(&o.rot_inertia).sum()
     }
 }

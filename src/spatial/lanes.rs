@@ -5,7 +5,7 @@
 
 use nalgebra::{Matrix3, SimdValue, Vector3};
 
-use super::{Force, Motion, Transform};
+use super::{Force, Motion, SpatialInertia, Transform};
 use crate::scalar::{from_lanes, F64x4};
 
 /// A value with a four-lane form.
@@ -17,6 +17,8 @@ pub trait Lanes: Copy {
     fn pack(xs: &[&Self]) -> Self::Packed;
     /// Lane i of `p`.
     fn lane(p: &Self::Packed, i: usize) -> Self;
+    /// Sets lane i of `p` to `x`.
+    fn set_lane(p: &mut Self::Packed, i: usize, x: &Self);
 }
 
 /// The four lanes of component `get` of `xs` (the last value repeated to fill).
@@ -34,6 +36,9 @@ impl Lanes for f64 {
     fn lane(p: &F64x4, i: usize) -> f64 {
         p.extract(i)
     }
+    fn set_lane(p: &mut F64x4, i: usize, x: &f64) {
+        p.replace(i, *x);
+    }
 }
 
 impl Lanes for Vector3<f64> {
@@ -43,6 +48,9 @@ impl Lanes for Vector3<f64> {
     }
     fn lane(p: &Self::Packed, i: usize) -> Self {
         p.map(|x| x.extract(i))
+    }
+    fn set_lane(p: &mut Self::Packed, i: usize, x: &Self) {
+        p.iter_mut().zip(x.iter()).for_each(|(p, x)| p.replace(i, *x));
     }
 }
 
@@ -56,6 +64,29 @@ impl Lanes for Transform<f64> {
     }
     fn lane(p: &Self::Packed, i: usize) -> Self {
         Transform { rot: p.rot.map(|x| x.extract(i)), pos: Lanes::lane(&p.pos, i) }
+    }
+    fn set_lane(p: &mut Self::Packed, i: usize, x: &Self) {
+        p.rot.iter_mut().zip(x.rot.iter()).for_each(|(p, x)| p.replace(i, *x));
+        Lanes::set_lane(&mut p.pos, i, &x.pos);
+    }
+}
+
+impl Lanes for SpatialInertia<f64> {
+    type Packed = SpatialInertia<F64x4>;
+    fn pack(xs: &[&Self]) -> Self::Packed {
+        SpatialInertia {
+            mass: gather(xs, |x| x.mass),
+            h: Vector3::from_fn(|r, _| gather(xs, |x| x.h[r])),
+            rot_inertia: Matrix3::from_fn(|r, c| gather(xs, |x| x.rot_inertia[(r, c)])),
+        }
+    }
+    fn lane(p: &Self::Packed, i: usize) -> Self {
+        SpatialInertia { mass: p.mass.extract(i), h: Lanes::lane(&p.h, i), rot_inertia: p.rot_inertia.map(|x| x.extract(i)) }
+    }
+    fn set_lane(p: &mut Self::Packed, i: usize, x: &Self) {
+        p.mass.replace(i, x.mass);
+        Lanes::set_lane(&mut p.h, i, &x.h);
+        p.rot_inertia.iter_mut().zip(x.rot_inertia.iter()).for_each(|(p, x)| p.replace(i, *x));
     }
 }
 
@@ -71,6 +102,10 @@ macro_rules! six_vector_lanes {
             }
             fn lane(p: &Self::Packed, i: usize) -> Self {
                 $t { ang: Lanes::lane(&p.ang, i), lin: Lanes::lane(&p.lin, i) }
+            }
+            fn set_lane(p: &mut Self::Packed, i: usize, x: &Self) {
+                Lanes::set_lane(&mut p.ang, i, &x.ang);
+                Lanes::set_lane(&mut p.lin, i, &x.lin);
             }
         }
     };
@@ -92,4 +127,9 @@ pub fn unpack_lane<S: Lanes>(packed: &[S::Packed], i: usize, out: &mut [S]) {
     for (dst, p) in out.iter_mut().zip(packed) {
         *dst = S::lane(p, i);
     }
+}
+
+/// Appends lane i of each of `packed` to `out`.
+pub fn extend_lane<S: Lanes>(packed: &[S::Packed], i: usize, out: &mut Vec<S>) {
+    out.extend(packed.iter().map(|p| S::lane(p, i)));
 }

@@ -9,8 +9,8 @@
 //! - The spatial cross products ×ₘ ([`Motion::cross_motion`], `crm`) and ×_f
 //!   ([`Motion::cross_force`], `crf`).
 //!
-//! Every operation is generic over [`Real`] and has a hand-written adjoint
-//! (`*_vjp`) on `f64`. A cotangent of a spatial quantity is held in the same type as the
+//! Every operation and its hand-written adjoint (`*_vjp`) is generic over
+//! [`Lane`](crate::scalar::Lane): f64, dual numbers, or four f64 lanes. A cotangent of a spatial quantity is held in the same type as the
 //! quantity: the pairing is the Euclidean inner product of its components (for a `Transform`,
 //! Σ R̄ᵢⱼRᵢⱼ + p̄·p over the 9 + 3 numbers; for a `SpatialInertia`, m̄m + h̄·h + ⟨Ī, I⟩_F). Each
 //! adjoint returns the cotangents of all its inputs.
@@ -27,11 +27,11 @@ pub use vector::{Force, Motion};
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::scalar::Real;
+use crate::scalar::Lane;
 
 /// \[a\]×, the skew-symmetric matrix with \[a\]×b = a × b.
 #[inline(always)]
-pub fn skew<T: Real>(a: &Vector3<T>) -> Matrix3<T> {
+pub fn skew<T: Lane>(a: &Vector3<T>) -> Matrix3<T> {
     let z = T::zero();
     Matrix3::new(z, -a.z, a.y, a.z, z, -a.x, -a.y, a.x, z)
 }

@@ -3,7 +3,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::{Force, Motion, SpatialInertia};
-use crate::scalar::Lane;
+use crate::scalar::{c, Lane};
 
 /// The pose of a frame C in a frame P: a point with coordinates x in C has coordinates
 /// `rot·x + pos` in P. `rot` is the rotation whose columns are C's axes in P, `pos` is C's origin
@@ -85,11 +85,11 @@ impl<T: Lane> Transform<T> {
     }
 }
 
-impl Transform<f64> {
+impl<T: Lane> Transform<T> {
     /// Adjoint of [`Transform::apply_motion`]: given ȳ, returns (X̄, m̄). With w = Rω:
     /// p̄ = w × ȳ_v, w̄ = ȳ_ω + ȳ_v × p, R̄ = w̄ ωᵀ + ȳ_v vᵀ, m̄ = (Rᵀw̄, Rᵀȳ_v).
     #[inline(always)]
-    pub fn apply_motion_vjp(&self, m: &Motion<f64>, yb: &Motion<f64>) -> (Transform<f64>, Motion<f64>) {
+    pub fn apply_motion_vjp(&self, m: &Motion<T>, yb: &Motion<T>) -> (Transform<T>, Motion<T>) {
         let w = self.rot * m.ang;
         let wb = yb.ang + yb.lin.cross(&self.pos);
         let xb = Transform { rot: wb * m.ang.transpose() + yb.lin * m.lin.transpose(), pos: w.cross(&yb.lin) };
@@ -100,7 +100,7 @@ impl Transform<f64> {
     /// Adjoint of [`Transform::apply_force`]: given ȳ, returns (X̄, f̄). With u = R f:
     /// p̄ = u × ȳ_n, ū = ȳ_f + ȳ_n × p, R̄ = ȳ_n nᵀ + ū fᵀ, f̄ = (Rᵀȳ_n, Rᵀū).
     #[inline(always)]
-    pub fn apply_force_vjp(&self, f: &Force<f64>, yb: &Force<f64>) -> (Transform<f64>, Force<f64>) {
+    pub fn apply_force_vjp(&self, f: &Force<T>, yb: &Force<T>) -> (Transform<T>, Force<T>) {
         let u = self.rot * f.lin;
         let ub = yb.lin + yb.ang.cross(&self.pos);
         let xb = Transform { rot: yb.ang * f.ang.transpose() + ub * f.lin.transpose(), pos: u.cross(&yb.ang) };
@@ -111,14 +111,14 @@ impl Transform<f64> {
     /// Adjoint of [`Transform::inverse`]: given the cotangent (R̄', p̄') of (Rᵀ, −Rᵀp), returns
     /// X̄ = (R̄'ᵀ − p p̄'ᵀ, −R p̄').
     #[inline(always)]
-    pub fn inverse_vjp(&self, yb: &Transform<f64>) -> Transform<f64> {
+    pub fn inverse_vjp(&self, yb: &Transform<T>) -> Transform<T> {
         Transform { rot: yb.rot.transpose() - self.pos * yb.pos.transpose(), pos: -(self.rot * yb.pos) }
     }
 
     /// Adjoint of [`Transform::compose`] y = a ∘ b: given ȳ, returns (ā, b̄) with
     /// R̄_a = R̄ R_bᵀ + p̄ p_bᵀ, p̄_a = p̄, R̄_b = R_aᵀ R̄, p̄_b = R_aᵀ p̄.
     #[inline(always)]
-    pub fn compose_vjp(&self, b: &Transform<f64>, yb: &Transform<f64>) -> (Transform<f64>, Transform<f64>) {
+    pub fn compose_vjp(&self, b: &Transform<T>, yb: &Transform<T>) -> (Transform<T>, Transform<T>) {
         let rt = self.rot.transpose();
         (
             Transform { rot: yb.rot * b.rot.transpose() + yb.pos * b.pos.transpose(), pos: yb.pos },
@@ -133,15 +133,15 @@ impl Transform<f64> {
     /// Ī_I = Rᵀ Ī'_I R,  h̄ = Rᵀ ḡ. Inlined, so that a caller that drops Ī (forward
     /// kinematics, whose local inertias are constants) does not compute it.
     #[inline(always)]
-    pub fn apply_inertia_vjp(&self, i: &SpatialInertia<f64>, yb: &SpatialInertia<f64>) -> (Transform<f64>, SpatialInertia<f64>) {
+    pub fn apply_inertia_vjp(&self, i: &SpatialInertia<T>, yb: &SpatialInertia<T>) -> (Transform<T>, SpatialInertia<T>) {
         let (r, p, m) = (&self.rot, &self.pos, i.mass);
         let g = r * i.h;
         let ib = &yb.rot_inertia;
         let s = ib + ib.transpose();
         let t = ib.trace();
         let sp = s * p;
-        let gbar = yb.h - sp + p * (2.0 * t);
-        let pbar = -(s * g) + g * (2.0 * t) + (p * (2.0 * t) - sp) * m + yb.h * m;
+        let gbar = yb.h - sp + p * (c::<T>(2.0) * t);
+        let pbar = -(s * g) + g * (c::<T>(2.0) * t) + (p * (c::<T>(2.0) * t) - sp) * m + yb.h * m;
         let mbar = yb.mass + p.dot(&yb.h) - (p.dot(&(ib * p)) - p.dot(p) * t);
         let rbar = ib * r * i.rot_inertia.transpose() + ib.transpose() * r * i.rot_inertia + gbar * i.h.transpose();
         let rt = r.transpose();

@@ -123,12 +123,12 @@ impl<T: Lane> Motion<T> {
     }
 }
 
-impl Motion<f64> {
+impl<T: Lane> Motion<T> {
     /// Adjoint of [`Motion::cross_motion`] y = a ×ₘ m: given ȳ, returns (ā, m̄) with
     /// ω̄_a = m_ω×ȳ_ω + m_v×ȳ_v, v̄_a = m_ω×ȳ_v, m̄_ω = ȳ_ω×ω_a + ȳ_v×v_a, m̄_v = ȳ_v×ω_a
     /// (from ⟨x, a×b⟩ = ⟨a, b×x⟩).
     #[inline(always)]
-    pub fn cross_motion_vjp(a: &Motion<f64>, m: &Motion<f64>, yb: &Motion<f64>) -> (Motion<f64>, Motion<f64>) {
+    pub fn cross_motion_vjp(a: &Motion<T>, m: &Motion<T>, yb: &Motion<T>) -> (Motion<T>, Motion<T>) {
         let abar = Motion {
             ang: m.ang.cross(&yb.ang) + m.lin.cross(&yb.lin),
             lin: m.ang.cross(&yb.lin),
@@ -143,7 +143,7 @@ impl Motion<f64> {
     /// Adjoint of [`Motion::cross_force`] y = a ×_f f: given ȳ, returns (ā, f̄) with
     /// ω̄_a = n×ȳ_n + f×ȳ_f, v̄_a = f×ȳ_n, n̄ = ȳ_n×ω_a, f̄ = ȳ_n×v_a + ȳ_f×ω_a.
     #[inline(always)]
-    pub fn cross_force_vjp(a: &Motion<f64>, f: &Force<f64>, yb: &Force<f64>) -> (Motion<f64>, Force<f64>) {
+    pub fn cross_force_vjp(a: &Motion<T>, f: &Force<T>, yb: &Force<T>) -> (Motion<T>, Force<T>) {
         let abar = Motion {
             ang: f.ang.cross(&yb.ang) + f.lin.cross(&yb.lin),
             lin: f.lin.cross(&yb.ang),

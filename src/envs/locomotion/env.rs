@@ -19,7 +19,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::terms::clip_unit;
 use super::{Locomotion, StateDims, DT, EPISODE_LENGTH};
-use crate::envs::task::{StepCotangents, Task};
+use crate::envs::task::{StepCotangents, StepVjpJob, Task};
 use crate::scalar::{c, Real};
 use crate::sim::mjcf::MjcfError;
 use crate::sim::state::State;
@@ -83,6 +83,17 @@ impl LocomotionEnv {
         (State { q: q.to_vec(), qd: qd.to_vec() }, inputs, ac)
     }
 
+    /// The reverse of a step down to its control step: s̄′ = s̄′(state output) + (∂o/∂s′)ᵀ ō +
+    /// r̄ ∂r/∂s′ at the step's end `next` (stored action `ac`), split into the control step's
+    /// (q̄′, q̇̄′) and ā_c.
+    fn vjp_to_step(&self, job: &StepVjpJob<'_, <Self as Task>::Tape>, next: &State<f64>, ac: &[f64]) -> (State<f64>, Vec<f64>) {
+        let (qb, qdb, ab) = self.split(job.next_state_bar);
+        let o = self.task.observation_vjp(&next.q, &next.qd, ac, job.obs_bar);
+        let r = self.task.reward_vjp(&next.q, &next.qd, ac, job.reward_bar);
+        let sum3 = |a: &[f64], b: &[f64], c: &[f64]| a.iter().zip(b).zip(c).map(|((x, y), z)| x + y + z).collect::<Vec<f64>>();
+        (State { q: sum3(qb, &o.q, &r.q), qd: sum3(qdb, &o.qd, &r.qd) }, sum3(ab, &o.action, &r.action))
+    }
+
     /// (a_c, ∂a_c/∂a) elementwise.
     fn clipped<T: Real>(action: &[T]) -> (Vec<T>, Vec<f64>) {
         action.iter().map(|&a| clip_unit(a)).unzip()
@@ -130,16 +141,28 @@ impl Task for LocomotionEnv {
     }
 
     fn dynamics_taped_into(&self, state: &[f64], action: &[f64], tape: &mut Self::Tape) -> Vec<f64> {
-        let (start, inputs, ac) = self.step_inputs(state, action);
-        let mut taped = tape.take().map_or_else(StepTape::default, |(_, t)| t);
-        match self.sim.control_step_taped_into_pooled(&start, &inputs, &mut taped) {
-            Ok(next) => {
-                let out = [next.q.as_slice(), &next.qd, &ac].concat();
-                *tape = Some((next, taped));
-                out
-            }
-            Err(_) => vec![f64::NAN; state.len()],
-        }
+        self.dynamics_taped_into_lanes(&[state], &[action], &mut [tape]).remove(0)
+    }
+
+    /// The environments' control steps in lockstep, one per SIMD lane
+    /// ([`Simulator::control_steps_taped_into`]).
+    fn dynamics_taped_into_lanes(&self, states: &[&[f64]], actions: &[&[f64]], tapes: &mut [&mut Self::Tape]) -> Vec<Vec<f64>> {
+        let starts: Vec<_> = states.iter().zip(actions).map(|(s, a)| self.step_inputs(s, a)).collect();
+        let mut taped: Vec<StepTape> = tapes.iter_mut().map(|t| t.take().map_or_else(StepTape::default, |(_, t)| t)).collect();
+        let results = self.sim.control_steps_taped_into(&starts.iter().map(|(s, u, _)| (s, u)).collect::<Vec<_>>(), &mut taped.iter_mut().collect::<Vec<_>>());
+        results
+            .into_iter()
+            .zip(taped)
+            .zip(tapes.iter_mut().zip(&starts))
+            .map(|((result, taped), (tape, (_, _, ac)))| match result {
+                Ok(next) => {
+                    let out = [next.q.as_slice(), &next.qd, ac].concat();
+                    **tape = Some((next, taped));
+                    out
+                }
+                Err(_) => vec![f64::NAN; self.state_dim()],
+            })
+            .collect()
     }
 
     fn observation<T: Real>(&self, state: &[T]) -> Vec<T> {
@@ -159,26 +182,34 @@ impl Task for LocomotionEnv {
     fn step_vjp_taped(
         &self,
         tape: &Self::Tape,
-        _state: &[f64],
+        state: &[f64],
         action: &[f64],
         next_state_bar: &[f64],
         obs_bar: &[f64],
         reward_bar: f64,
     ) -> Option<StepCotangents> {
-        let (_, dclip) = Self::clipped(action);
-        let (next, tape) = tape.as_ref()?;
-        let ac = &tape.inputs.ctrl;
-        // s̄′ = s̄′(state output) + (∂o/∂s′)ᵀ ō + r̄ ∂r/∂s′, split into (q̄′, q̄̇′, ā_c).
-        let (qb, qdb, ab) = self.split(next_state_bar);
-        let o = self.task.observation_vjp(&next.q, &next.qd, ac, obs_bar);
-        let r = self.task.reward_vjp(&next.q, &next.qd, ac, reward_bar);
-        let sum3 = |a: &[f64], b: &[f64], c: &[f64]| a.iter().zip(b).zip(c).map(|((x, y), z)| x + y + z).collect::<Vec<f64>>();
-        let next_bar = State { q: sum3(qb, &o.q, &r.q), qd: sum3(qdb, &o.qd, &r.qd) };
-        let ac_bar = sum3(ab, &o.action, &r.action);
-        let (state_bar, inputs_bar) = self.sim.control_step_vjp_pooled(tape, &next_bar).ok()?;
-        // a_c is both the actuator input and the stored action; the stored previous action in
-        // s does not influence the step.
-        let action_bar = ac_bar.iter().zip(&inputs_bar.ctrl).zip(&dclip).map(|((x, y), d)| (x + y) * d).collect();
-        Some(StepCotangents { state: [state_bar.q, state_bar.qd, vec![0.0; self.dims.act]].concat(), action: action_bar })
+        self.step_vjp_taped_lanes(&[StepVjpJob { tape, state, action, next_state_bar, obs_bar, reward_bar }]).remove(0)
+    }
+
+    /// The environments' reverse steps, the control steps' VJPs in lockstep
+    /// ([`Simulator::control_steps_vjp`]). None for a failed step.
+    fn step_vjp_taped_lanes(&self, jobs: &[StepVjpJob<'_, Self::Tape>]) -> Vec<Option<StepCotangents>> {
+        let taped: Vec<_> = jobs.iter().filter_map(|j| j.tape.as_ref().map(|(next, tape)| (j, next, tape))).collect();
+        let into_sim: Vec<(State<f64>, Vec<f64>)> = taped.iter().map(|(j, next, tape)| self.vjp_to_step(j, next, &tape.inputs.ctrl)).collect();
+        let (tapes, bars): (Vec<&StepTape>, Vec<&State<f64>>) = taped.iter().zip(&into_sim).map(|((_, _, t), (b, _))| (*t, b)).unzip();
+        let mut from_sim = if tapes.is_empty() { Vec::new() } else { self.sim.control_steps_vjp(&tapes, &bars) }.into_iter();
+        let mut ac_bars = into_sim.into_iter().map(|(_, a)| a);
+        jobs.iter()
+            .map(|j| {
+                j.tape.as_ref()?;
+                let (result, ac_bar) = (from_sim.next()?, ac_bars.next()?);
+                let (state_bar, inputs_bar) = result.ok()?;
+                // a_c is both the actuator input and the stored action; the stored previous
+                // action in s does not influence the step.
+                let (_, dclip) = Self::clipped(j.action);
+                let action = ac_bar.iter().zip(&inputs_bar.ctrl).zip(&dclip).map(|((x, y), d)| (x + y) * d).collect();
+                Some(StepCotangents { state: [state_bar.q, state_bar.qd, vec![0.0; self.dims.act]].concat(), action })
+            })
+            .collect()
     }
 }

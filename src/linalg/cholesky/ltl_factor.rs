@@ -1,7 +1,7 @@
 //! H = LᵀL for a matrix with branch-induced sparsity, in place, without fill-in.
 
 use super::{check_square, CholeskyError, TreeSparsity};
-use crate::scalar::{re, Real};
+use crate::scalar::{lane_reals, Lane, Real};
 
 /// Overwrites the lower triangle of the row-major n×n matrix `a` with L such that A = LᵀL,
 /// for a matrix with **branch-induced sparsity** (Featherstone 2008, §6.5, Table 6.3): with
@@ -15,15 +15,28 @@ use crate::scalar::{re, Real};
 /// parent array. Fails with [`CholeskyError::NonPositivePivot`] at the first non-positive pivot
 /// (on the real part, so f64 and dual numbers branch alike). No allocation.
 pub fn ltl_factor_in_place<T: Real>(a: &mut [T], tree: &TreeSparsity) -> Result<(), CholeskyError> {
+    let mut first = None;
+    ltl_factor_lanes(a, tree, |_, e| {
+        first.get_or_insert(e);
+    })?;
+    first.map_or(Ok(()), Err)
+}
+
+/// [`ltl_factor_in_place`] on any lane type, lane by lane: every non-positive or non-finite
+/// pivot of lane i is reported as `fail(i, NonPositivePivot)` (the first report of a lane is the
+/// error its scalar factorisation returns), and that lane goes on with meaningless values while
+/// the others are unaffected. Errs only for a structural mismatch.
+pub fn ltl_factor_lanes<T: Lane>(a: &mut [T], tree: &TreeSparsity, mut fail: impl FnMut(usize, CholeskyError)) -> Result<(), CholeskyError> {
     let n = tree.len();
     check_square(a.len(), n)?;
     for k in (0..n).rev() {
         let d = a[k * n + k];
-        let v = re(d);
-        if !(v > 0.0 && v.is_finite()) {
-            return Err(CholeskyError::NonPositivePivot { index: k, value: v });
+        for (lane, v) in lane_reals(d).enumerate() {
+            if !(v > 0.0 && v.is_finite()) {
+                fail(lane, CholeskyError::NonPositivePivot { index: k, value: v });
+            }
         }
-        let lkk = d.sqrt();
+        let lkk = d.simd_sqrt();
         a[k * n + k] = lkk;
         let inv = T::one() / lkk;
         // The ancestors of k, nearest first: the ancestors-or-self of anc[p] are anc[p..].

@@ -1,13 +1,13 @@
 //! x = (LᵀL)⁻¹b for a tree-sparse factor, in place, and its adjoint.
 
 use super::{check_square, check_vector, CholeskyError, TreeSparsity};
-use crate::scalar::Real;
+use crate::scalar::Lane;
 
 /// Overwrites b with x = (LᵀL)⁻¹b for L from [`ltl_factor_in_place`](super::ltl_factor_in_place)
 /// over the same `tree` (Featherstone 2008, Table 6.4): Lᵀy = b from the last row up
 /// (y_k = b_k/L_kk, then b_i −= L_ki y_k for the ancestors i of k), then L x = y from the first
 /// row down (x_k = (y_k − Σ_{i ∈ anc(k)} L_ki x_i)/L_kk). O(n·d), no allocation.
-pub fn ltl_solve_in_place<T: Real>(l: &[T], tree: &TreeSparsity, b: &mut [T]) -> Result<(), CholeskyError> {
+pub fn ltl_solve_in_place<T: Lane>(l: &[T], tree: &TreeSparsity, b: &mut [T]) -> Result<(), CholeskyError> {
     let n = tree.len();
     check_square(l.len(), n)?;
     check_vector(b.len(), n)?;
@@ -35,13 +35,13 @@ pub fn ltl_solve_in_place<T: Real>(l: &[T], tree: &TreeSparsity, b: &mut [T]) ->
 /// lower-triangle entries: writes b̄ = A⁻¹x̄ and **adds** Ā_kk −= b̄_k x_k,
 /// Ā_ki −= b̄_k x_i + b̄_i x_k (i an ancestor of k) — the structural entries of −sym(b̄xᵀ) (the
 /// same formula as [`solve_vjp`](super::solve_vjp); the others are not inputs). O(n·d).
-pub fn ltl_solve_vjp(
-    l: &[f64],
+pub fn ltl_solve_vjp<T: Lane>(
+    l: &[T],
     tree: &TreeSparsity,
-    x: &[f64],
-    x_bar: &[f64],
-    b_bar: &mut [f64],
-    a_bar: &mut [f64],
+    x: &[T],
+    x_bar: &[T],
+    b_bar: &mut [T],
+    a_bar: &mut [T],
 ) -> Result<(), CholeskyError> {
     let n = tree.len();
     check_vector(x.len(), n)?;

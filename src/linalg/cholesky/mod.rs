@@ -20,7 +20,7 @@ mod solve;
 mod tree;
 
 pub use factor::{factor_in_place, factor_vjp, factor_vjp_scratch_len};
-pub use ltl_factor::ltl_factor_in_place;
+pub use ltl_factor::{ltl_factor_in_place, ltl_factor_lanes};
 pub use ltl_solve::{ltl_solve_in_place, ltl_solve_vjp};
 pub use solve::{solve_in_place, solve_vjp, solve_vjp_factor, solve_vjp_factor_work_len};
 pub use tree::TreeSparsity;

@@ -3,7 +3,7 @@
 //! and its adjoint.
 
 use super::data::{ForwardDynamics, ForwardDynamicsBar};
-use crate::scalar::{c, Real};
+use crate::scalar::{c, Lane};
 use crate::sim::model::Model;
 use crate::spatial::{Force, SpatialInertia};
 
@@ -15,7 +15,7 @@ use crate::spatial::{Force, SpatialInertia};
 ///
 /// The other entries are zero (branch-induced sparsity), which the tree factorisation uses.
 /// This equals dflex's Jᵀ M J at O(nv·depth) instead of O(n²·nv) cost.
-pub fn crb<T: Real>(model: &Model, data: &mut ForwardDynamics<T>) {
+pub fn crb<T: Lane>(model: &Model, data: &mut ForwardDynamics<T>) {
     let nv = model.nv;
     let kin = &data.kinematics;
     let (composite, h) = (&mut data.crb, &mut data.qm);
@@ -46,7 +46,7 @@ pub fn crb<T: Real>(model: &Model, data: &mut ForwardDynamics<T>) {
 /// and Ī into `bar.kinematics`. For each computed H_kl: S̄_l += H̄_kl F, F̄ += H̄_kl S_l, then
 /// (Ī^c_i, S̄_k) += I^cᵀ-adjoint of F = I^c_i S_k; finally Ī_i = Σ over the ancestors-or-self
 /// of Ī^c. `data` is the forward's (its `crb` as [`crb`] left it).
-pub fn crb_vjp(model: &Model, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
+pub fn crb_vjp<T: Lane>(model: &Model, data: &ForwardDynamics<T>, bar: &mut ForwardDynamicsBar<T>) {
     let nv = model.nv;
     let (kin, composite) = (&data.kinematics, &data.crb);
     let ForwardDynamicsBar { kinematics: kin_bar, qm: h_bar, crb: cb, .. } = bar;

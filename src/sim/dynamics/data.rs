@@ -3,7 +3,7 @@
 //! quantity is the same; all spatial quantities are world-frame about the world origin
 //! (`sim::kinematics`), where MuJoCo's `c*` fields are about each subtree's centre of mass.
 
-use crate::scalar::Real;
+use crate::scalar::Lane;
 use crate::sim::kinematics::{Kinematics, KinematicsBar};
 use crate::sim::model::Model;
 use crate::sim::path::{PathWork, PathWorkBar};
@@ -12,7 +12,7 @@ use crate::spatial::{Force, Motion, SpatialInertia};
 /// The data of one substep's stages. Allocated once per model with [`ForwardDynamics::new`];
 /// every call reuses it. H q̈ = `qfrc_passive` + `qfrc_actuator` + `qfrc_applied` − `qfrc_bias`.
 #[derive(Clone, Debug)]
-pub struct ForwardDynamics<T: Real> {
+pub struct ForwardDynamics<T: Lane> {
     /// Position stage: anchors, link poses (MuJoCo's xpos/xmat), motion subspace S (cdof) and
     /// world inertias (cinert).
     pub kinematics: Kinematics<T>,
@@ -51,7 +51,7 @@ pub struct ForwardDynamics<T: Real> {
     pub path_work: PathWork<T>,
 }
 
-impl<T: Real> ForwardDynamics<T> {
+impl<T: Lane> ForwardDynamics<T> {
     /// Storage for `model`.
     pub fn new(model: &Model) -> Self {
         let (n, nv) = (model.links.len(), model.nv);
@@ -78,54 +78,54 @@ impl<T: Real> ForwardDynamics<T> {
 /// it pairs with. The tree-level adjoints **accumulate** into it; each stage's adjoint consumes
 /// the cotangents of its own outputs (leaving them zero where documented).
 #[derive(Clone, Debug)]
-pub struct ForwardDynamicsBar {
+pub struct ForwardDynamicsBar<T: Lane = f64> {
     /// q̄ (accumulated).
-    pub q: Vec<f64>,
+    pub q: Vec<T>,
     /// q̇̄ (accumulated).
-    pub qd: Vec<f64>,
+    pub qd: Vec<T>,
     /// q̈̄, the input of the acceleration stage's adjoint.
-    pub qacc: Vec<f64>,
+    pub qacc: Vec<T>,
     /// The cotangent of the generalised force τ = `qfrc_passive` + `qfrc_actuator` +
     /// `qfrc_applied` (all three share it: b̄ = H⁻¹q̈̄), set by the acceleration stage's adjoint.
-    pub qfrc: Vec<f64>,
+    pub qfrc: Vec<T>,
     /// f̄_ext per link (accumulated by the acceleration stage's adjoint).
-    pub cfrc_ext: Vec<Force<f64>>,
+    pub cfrc_ext: Vec<Force<T>>,
     /// H̄ (lower triangle) accumulated over the substeps that used the current cached factor;
     /// flushed into q̄ by the adjoint of the substep that formed it.
-    pub qm: Vec<f64>,
+    pub qm: Vec<T>,
     /// Cotangents of the position stage. Other consumers of the poses (contact, muscles,
     /// observations) add theirs into `kinematics.pose` before the position stage's adjoint,
     /// which consumes everything and leaves it zero.
-    pub kinematics: KinematicsBar,
+    pub kinematics: KinematicsBar<T>,
     /// Cotangents of the link twists `cvel`: the acceleration stage's adjoint adds the
     /// dynamics' share, other consumers add theirs, the velocity stage's adjoint consumes them.
-    pub cvel: Vec<Motion<f64>>,
+    pub cvel: Vec<Motion<T>>,
     /// c̄, the input of the RNEA adjoint (−b̄ in the substep).
-    pub qfrc_bias: Vec<f64>,
+    pub qfrc_bias: Vec<T>,
     /// RNEA adjoint scratch: ā per link.
-    pub cacc: Vec<Motion<f64>>,
+    pub cacc: Vec<Motion<T>>,
     /// RNEA adjoint scratch: f̄ per link.
-    pub cfrc_int: Vec<Force<f64>>,
+    pub cfrc_int: Vec<Force<T>>,
     /// CRBA adjoint scratch: Ī^c per link.
-    pub crb: Vec<SpatialInertia<f64>>,
+    pub crb: Vec<SpatialInertia<T>>,
     /// Muscle adjoint scratch: one via-point path at a time.
-    pub path_work: PathWorkBar,
+    pub path_work: PathWorkBar<T>,
 }
 
-impl ForwardDynamicsBar {
+impl<T: Lane> ForwardDynamicsBar<T> {
     /// Zero cotangents for `model`.
     pub fn new(model: &Model) -> Self {
         let (n, nv) = (model.links.len(), model.nv);
         ForwardDynamicsBar {
-            q: vec![0.0; model.nq],
-            qd: vec![0.0; nv],
-            qacc: vec![0.0; nv],
-            qfrc: vec![0.0; nv],
+            q: vec![T::zero(); model.nq],
+            qd: vec![T::zero(); nv],
+            qacc: vec![T::zero(); nv],
+            qfrc: vec![T::zero(); nv],
             cfrc_ext: vec![Force::zero(); n],
-            qm: vec![0.0; nv * nv],
+            qm: vec![T::zero(); nv * nv],
             kinematics: KinematicsBar::new(model),
             cvel: vec![Motion::zero(); n],
-            qfrc_bias: vec![0.0; nv],
+            qfrc_bias: vec![T::zero(); nv],
             cacc: vec![Motion::zero(); n],
             cfrc_int: vec![Force::zero(); n],
             crb: vec![SpatialInertia::zero(); n],
@@ -136,7 +136,7 @@ impl ForwardDynamicsBar {
     /// Resets every cotangent to zero (H̄ included: call it at the start of a reverse sweep).
     pub fn clear(&mut self) {
         self.clear_substep();
-        self.qm.iter_mut().for_each(|x| *x = 0.0);
+        self.qm.iter_mut().for_each(|x| *x = T::zero());
         self.kinematics.clear();
         self.cvel.iter_mut().for_each(|x| *x = Motion::zero());
     }
@@ -145,10 +145,10 @@ impl ForwardDynamicsBar {
     /// across the substeps of one factor group, nor the stage cotangents, which their adjoints
     /// leave zero).
     pub fn clear_substep(&mut self) {
-        self.q.iter_mut().for_each(|x| *x = 0.0);
-        self.qd.iter_mut().for_each(|x| *x = 0.0);
-        self.qacc.iter_mut().for_each(|x| *x = 0.0);
-        self.qfrc.iter_mut().for_each(|x| *x = 0.0);
+        self.q.iter_mut().for_each(|x| *x = T::zero());
+        self.qd.iter_mut().for_each(|x| *x = T::zero());
+        self.qacc.iter_mut().for_each(|x| *x = T::zero());
+        self.qfrc.iter_mut().for_each(|x| *x = T::zero());
         self.cfrc_ext.iter_mut().for_each(|x| *x = Force::zero());
     }
 }

@@ -34,8 +34,8 @@ pub use rnea::{rne, rne_vjp};
 use super::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp};
 use super::model::Model;
 use super::state::{check_len, StateError};
-use crate::linalg::cholesky::{ltl_factor_in_place, ltl_solve_in_place, ltl_solve_vjp, CholeskyError};
-use crate::scalar::{re, Real};
+use crate::linalg::cholesky::{ltl_factor_lanes, ltl_solve_in_place, ltl_solve_vjp, CholeskyError};
+use crate::scalar::{non_finite_lanes, Lane, Real};
 use crate::spatial::{Force, Motion};
 
 /// Why forward dynamics failed.
@@ -73,12 +73,21 @@ pub enum DynamicsError {
     },
 }
 
-/// `Ok` if every entry of `v` is finite (on the real part), else [`DynamicsError::NonFinite`].
-fn check_finite<T: Real>(quantity: &'static str, v: &[T]) -> Result<(), DynamicsError> {
-    match v.iter().position(|x| !re(*x).is_finite()) {
-        None => Ok(()),
-        Some(index) => Err(DynamicsError::NonFinite { quantity, index, value: re(v[index]) }),
+/// Reports through `fail(lane, NonFinite)` each lane with a non-finite entry in `v` (on the real
+/// part), at its first such entry.
+fn check_finite<T: Lane>(quantity: &'static str, v: &[T], fail: &mut dyn FnMut(usize, DynamicsError)) {
+    for (lane, index, value) in non_finite_lanes(v) {
+        fail(lane, DynamicsError::NonFinite { quantity, index, value });
     }
+}
+
+/// Runs a lane stage on a one-lane scalar: its first reported failure as the `Err`.
+fn first_failure(stage: impl FnOnce(&mut dyn FnMut(usize, DynamicsError))) -> Result<(), DynamicsError> {
+    let mut first = None;
+    stage(&mut |_, e| {
+        first.get_or_insert(e);
+    });
+    first.map_or(Ok(()), Err)
 }
 
 /// A failed pivot of H's factorisation as [`DynamicsError::SingularMassMatrix`], naming the dof's
@@ -141,13 +150,13 @@ pub fn forward_dynamics<T: Real>(
 
 /// Position stage: forward kinematics at q into `data.kinematics` (link poses
 /// `data.kinematics.pose`, world frame).
-pub fn position_stage<T: Real>(model: &Model, q: &[T], data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
+pub fn position_stage<T: Lane>(model: &Model, q: &[T], data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
     Ok(forward_kinematics(model, q, &mut data.kinematics)?)
 }
 
 /// Velocity stage: the link twists at (q, q̇) into `data.cvel` (world frame about the world
 /// origin). Needs the position stage.
-pub fn velocity_stage<T: Real>(model: &Model, qd: &[T], data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
+pub fn velocity_stage<T: Lane>(model: &Model, qd: &[T], data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
     Ok(body_velocities(model, &data.kinematics, qd, &mut data.cvel)?)
 }
 
@@ -156,17 +165,25 @@ pub fn velocity_stage<T: Real>(model: &Model, qd: &[T], data: &mut ForwardDynami
 /// the solve q̈ = H⁻¹(τ − c) into `data.qacc`, τ = `qfrc_passive` + `qfrc_actuator` +
 /// `qfrc_applied`. Needs the position and velocity stages and the force stages' fields.
 pub fn acceleration_stage<T: Real>(model: &Model, qd: &[T], mode: MassMatrixMode, data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
+    first_failure(|fail| acceleration_stage_lanes(model, qd, mode, data, fail))
+}
+
+/// [`acceleration_stage`] on any lane type: each lane's failures (a pivot of H that is not
+/// positive, a non-finite q̈) are reported as `fail(lane, error)`, the first of a lane being its
+/// scalar error; the other lanes are unaffected.
+pub fn acceleration_stage_lanes<T: Lane>(model: &Model, qd: &[T], mode: MassMatrixMode, data: &mut ForwardDynamics<T>, fail: &mut dyn FnMut(usize, DynamicsError)) {
     rne(model, qd, data);
     if mode == MassMatrixMode::Refresh {
         crb(model, data);
         data.qld.copy_from_slice(&data.qm);
-        ltl_factor_in_place(&mut data.qld, &data.kinematics.dof_tree).map_err(|e| named_pivot(model, e))?;
+        let structure = ltl_factor_lanes(&mut data.qld, &data.kinematics.dof_tree, |lane, e| fail(lane, named_pivot(model, e)));
+        structure.expect("the workspace is made for the model: H is nv×nv over its dof tree");
     }
     for k in 0..model.nv {
         data.qacc[k] = data.qfrc_passive[k] + data.qfrc_actuator[k] + data.qfrc_applied[k] - data.qfrc_bias[k];
     }
-    ltl_solve_in_place(&data.qld, &data.kinematics.dof_tree, &mut data.qacc)?;
-    check_finite("qdd", &data.qacc)
+    ltl_solve_in_place(&data.qld, &data.kinematics.dof_tree, &mut data.qacc).expect("the workspace is made for the model: q̈ has nv entries");
+    check_finite("qdd", &data.qacc, fail)
 }
 
 /// Adjoint of [`forward_dynamics`] (all three stages) at (q, q̇) with `data` its forward
@@ -178,7 +195,11 @@ pub fn forward_dynamics_vjp(model: &Model, q: &[f64], qd: &[f64], data: &Forward
     check_len("qd", model.nv, qd.len())?;
     acceleration_stage_vjp(model, qd, data, mode, bar)?;
     velocity_stage_vjp(model, qd, data, bar)?;
-    position_stage_vjp(model, q, data, bar)
+    position_stage_vjp(model, q, data, bar)?;
+    first_failure(|fail| {
+        check_finite("qd_bar", &bar.qd, fail);
+        check_finite("q_bar", &bar.q, fail);
+    })
 }
 
 /// Adjoint of [`acceleration_stage`]: given q̈̄ in `bar.qacc`, sets τ̄ = b̄ = H⁻¹q̈̄ in
@@ -188,32 +209,37 @@ pub fn forward_dynamics_vjp(model: &Model, q: &[f64], qd: &[f64], data: &Forward
 /// accumulated H̄ is also pushed through [`crb_vjp`] and cleared; with `Cached`, H̄ waits for
 /// the `Refresh` call (sweep the substeps in reverse).
 pub fn acceleration_stage_vjp(model: &Model, qd: &[f64], data: &ForwardDynamics<f64>, mode: MassMatrixMode, bar: &mut ForwardDynamicsBar) -> Result<(), DynamicsError> {
+    first_failure(|fail| acceleration_stage_vjp_lanes(model, qd, data, mode, bar, fail))
+}
+
+/// [`acceleration_stage_vjp`] on any lane type, each lane's non-finite cotangents reported as
+/// `fail(lane, error)` (as [`acceleration_stage_lanes`]).
+pub fn acceleration_stage_vjp_lanes<T: Lane>(model: &Model, qd: &[T], data: &ForwardDynamics<T>, mode: MassMatrixMode, bar: &mut ForwardDynamicsBar<T>, fail: &mut dyn FnMut(usize, DynamicsError)) {
     let nv = model.nv;
-    ltl_solve_vjp(&data.qld, &data.kinematics.dof_tree, &data.qacc, &bar.qacc, &mut bar.qfrc, &mut bar.qm)?;
+    ltl_solve_vjp(&data.qld, &data.kinematics.dof_tree, &data.qacc, &bar.qacc, &mut bar.qfrc, &mut bar.qm).expect("the workspace is made for the model: H is nv×nv over its dof tree");
     for k in 0..nv {
         bar.qfrc_bias[k] = -bar.qfrc[k];
     }
     rne_vjp(model, qd, data, bar);
     if mode == MassMatrixMode::Refresh {
         crb_vjp(model, data, bar);
-        bar.qm.iter_mut().for_each(|x| *x = 0.0);
+        bar.qm.iter_mut().for_each(|x| *x = T::zero());
     }
-    check_finite("qd_bar", &bar.qd)?;
-    check_finite("tau_bar", &bar.qfrc)
+    check_finite("qd_bar", &bar.qd, fail);
+    check_finite("tau_bar", &bar.qfrc, fail);
 }
 
 /// Adjoint of [`velocity_stage`]: pushes the twist cotangents in `bar.cvel` (from the
 /// acceleration stage's adjoint and any other consumer) into S̄ and q̇̄, and leaves
 /// `bar.cvel` zero.
-pub fn velocity_stage_vjp(model: &Model, qd: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) -> Result<(), DynamicsError> {
+pub fn velocity_stage_vjp<T: Lane>(model: &Model, qd: &[T], data: &ForwardDynamics<T>, bar: &mut ForwardDynamicsBar<T>) -> Result<(), DynamicsError> {
     body_velocities_vjp(model, &data.kinematics, qd, &mut bar.cvel, &mut bar.kinematics.subspace, &mut bar.qd)?;
     bar.cvel.iter_mut().for_each(|x| *x = Motion::zero());
-    check_finite("qd_bar", &bar.qd)
+    Ok(())
 }
 
 /// Adjoint of [`position_stage`]: pushes `bar.kinematics` (poses, including any other
 /// consumer's cotangents, S̄ and Ī) into q̄, and leaves `bar.kinematics` zero.
-pub fn position_stage_vjp(model: &Model, q: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) -> Result<(), DynamicsError> {
-    forward_kinematics_vjp(model, q, &data.kinematics, &mut bar.kinematics, &mut bar.q)?;
-    check_finite("q_bar", &bar.q)
+pub fn position_stage_vjp<T: Lane>(model: &Model, q: &[T], data: &ForwardDynamics<T>, bar: &mut ForwardDynamicsBar<T>) -> Result<(), DynamicsError> {
+    Ok(forward_kinematics_vjp(model, q, &data.kinematics, &mut bar.kinematics, &mut bar.q)?)
 }

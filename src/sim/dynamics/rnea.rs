@@ -3,14 +3,14 @@
 //! and its adjoint.
 
 use super::data::{ForwardDynamics, ForwardDynamicsBar};
-use crate::scalar::{c, Real};
+use crate::scalar::{c, Lane};
 use crate::sim::kinematics::{joint_velocity, joint_velocity_vjp};
 use crate::sim::model::Model;
 use crate::spatial::{Force, Motion};
 
 /// The base acceleration (0, −g) that puts gravity into the Newton–Euler pass (Featherstone
 /// 2008 §5.3): a world frame accelerating upward at −g.
-fn base_acceleration<T: Real>(model: &Model) -> Motion<T> {
+fn base_acceleration<T: Lane>(model: &Model) -> Motion<T> {
     let g = &model.gravity;
     Motion::new(nalgebra::Vector3::zeros(), nalgebra::Vector3::new(c(-g.x), c(-g.y), c(-g.z)))
 }
@@ -23,7 +23,7 @@ fn base_acceleration<T: Real>(model: &Model) -> Motion<T> {
 ///
 /// writing `cacc` (a_i), `cfrc_int` (f_i after the backward pass: the force transmitted across
 /// link i's joint) and `qfrc_bias` = C(q, q̇)q̇ + g(q) − Σ Jᵢᵀ f_ext,i (N, N·m).
-pub fn rne<T: Real>(model: &Model, qd: &[T], data: &mut ForwardDynamics<T>) {
+pub fn rne<T: Lane>(model: &Model, qd: &[T], data: &mut ForwardDynamics<T>) {
     let kin = &data.kinematics;
     let a0 = base_acceleration::<T>(model);
     for (i, link) in model.links.iter().enumerate() {
@@ -58,7 +58,7 @@ pub fn rne<T: Real>(model: &Model, qd: &[T], data: &mut ForwardDynamics<T>) {
 /// into `bar.qd`, f̄_ext,i = −f̄_i into `bar.cfrc_ext` and the twists' cotangents into
 /// `bar.cvel` (pushed through the velocity stage's adjoint with every other consumer's). Sweeps
 /// the backward pass's adjoint root-to-leaves, then the acceleration pass's leaves-to-root.
-pub fn rne_vjp(model: &Model, qd: &[f64], data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
+pub fn rne_vjp<T: Lane>(model: &Model, qd: &[T], data: &ForwardDynamics<T>, bar: &mut ForwardDynamicsBar<T>) {
     let kin = &data.kinematics;
     let ForwardDynamicsBar { kinematics: kin_bar, qd: qd_bar, cfrc_ext, cvel: vb, cacc: ab, cfrc_int: fb, qfrc_bias: bias_bar, .. } = bar;
     // Backward pass, adjoint (parents first): f̄_i = f̄_p + Σ c̄_k S_k, S̄_k += c̄_k f_i.

@@ -19,7 +19,7 @@ mod wrench;
 
 pub use hill::{ActivationDynamics, ForceCurves, HillMuscle, MuscleParamError};
 pub use linear::LinearMuscle;
-pub use wrench::{muscle_wrenches, muscle_wrenches_vjp, MuscleLanes};
+pub use wrench::{muscle_wrenches, muscle_wrenches_vjp};
 pub use crate::sim::path::{PathWork, PathWorkBar};
 
 use nalgebra::Vector3;
