@@ -21,16 +21,17 @@
 //! it is evaluated. No smoothing is needed and the adjoint is exact on both branches. The branch
 //! test compares squares, kf²|v_t|² > (μ·ke·d)², so no square root is taken at v_t = 0.
 //!
-//! All branches (in contact, approaching, capped) are chosen on real parts ([`re`]) so that f64
-//! and dual numbers agree; the force is continuous across each and has kinks there.
+//! All branches (in contact, approaching, capped) are chosen lane by lane on real parts, as
+//! selects ([`ContactLanes`]): f64, dual numbers and four environments in SIMD lanes run the
+//! same code, each lane exactly the arithmetic of its own branch. The force is continuous across
+//! each branch and has kinks there.
 
-use nalgebra::Vector3;
+use nalgebra::{SimdBool, Vector3};
 
-use crate::scalar::{c, re, F64x4, Lane, Real};
+use crate::scalar::{c, select_zero, Lane};
 use crate::sim::dynamics::{ForwardDynamics, ForwardDynamicsBar};
 use crate::sim::model::{ContactParams, ContactPoint, Link, Model, ShapeKind};
-use crate::spatial::lanes::Lanes;
-use crate::spatial::{Force, Motion, Transform};
+use crate::spatial::{Force, Motion};
 
 /// Which pieces of the contact law are active at a state (from real parts).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -43,58 +44,76 @@ pub struct ContactRegime {
     pub friction_capped: bool,
 }
 
-/// Whether a point at height `z` (m) with offset `offset` (m) is in contact: d = δ − z > 0.
+/// Whether a point at height `z` (m) with offset `offset` (m) is in contact: d = δ − z > 0,
+/// lane by lane.
 #[inline(always)]
-pub fn in_contact(z: f64, offset: f64) -> bool {
-    offset - z > 0.0
+pub fn in_contact<T: Lane>(z: T, offset: f64) -> T::SimdBool {
+    (c::<T>(offset) - z).simd_gt(T::zero())
 }
 
-/// The regime of the contact law at world position `p` (m), velocity `v` (m/s), offset `offset`.
+/// The regime of the contact law at world position `p` (m), velocity `v` (m/s), offset `offset`
+/// ([`ContactLanes::at`] on f64).
 pub fn contact_regime(
     params: &ContactParams,
     p: &Vector3<f64>,
     v: &Vector3<f64>,
     offset: f64,
 ) -> ContactRegime {
-    let d = offset - p.z;
-    let vt2 = v.x * v.x + v.y * v.y;
-    let cap = params.mu * params.ke * d;
-    ContactRegime {
-        in_contact: in_contact(p.z, offset),
-        approaching: v.z < 0.0,
-        friction_capped: params.kf * params.kf * vt2 > cap * cap,
+    let r = ContactLanes::at(params, p, v, offset);
+    ContactRegime { in_contact: r.in_contact, approaching: r.approaching, friction_capped: r.friction_capped }
+}
+
+/// The regime of the contact law lane by lane ([`contact_regime`] for every lane at once).
+#[derive(Clone, Copy, Debug)]
+pub struct ContactLanes<B> {
+    /// d > 0.
+    pub in_contact: B,
+    /// v_n < 0.
+    pub approaching: B,
+    /// kf²·|v_t|² > (μ·ke·d)².
+    pub friction_capped: B,
+}
+
+impl<B: SimdBool> ContactLanes<B> {
+    /// The regime at world position `p` (m), velocity `v` (m/s), offset `offset` (m), with the
+    /// same arithmetic as [`contact_regime`].
+    pub fn at<T: Lane<SimdBool = B>>(params: &ContactParams, p: &Vector3<T>, v: &Vector3<T>, offset: f64) -> Self {
+        let d = c::<T>(offset) - p.z;
+        let vt2 = v.x * v.x + v.y * v.y;
+        let cap = c::<T>(params.mu * params.ke) * d;
+        ContactLanes {
+            in_contact: in_contact(p.z, offset),
+            approaching: v.z.simd_lt(T::zero()),
+            friction_capped: (c::<T>(params.kf * params.kf) * vt2).simd_gt(cap * cap),
+        }
     }
 }
 
 /// The point where the contact force acts: p − n·offset (m), the lowest point of a sphere or
 /// capsule cap. Its material velocity is the `v` that [`ground_contact_force`] takes.
-pub fn contact_application_point<T: Real>(p: &Vector3<T>, offset: f64) -> Vector3<T> {
+pub fn contact_application_point<T: Lane>(p: &Vector3<T>, offset: f64) -> Vector3<T> {
     Vector3::new(p.x, p.y, p.z - c::<T>(offset))
 }
 
 /// The ground force (N, world frame) on a body at the contact point of world position `p` (m)
 /// with `offset` (m), where the body's material point at the application point moves with
 /// velocity `v` (m/s). Zero out of contact. See the module docs for the law and its source.
-pub fn ground_contact_force<T: Real>(
+pub fn ground_contact_force<T: Lane>(
     params: &ContactParams,
     p: &Vector3<T>,
     v: &Vector3<T>,
     offset: f64,
 ) -> Vector3<T> {
-    let regime = contact_regime(params, &p.map(re), &v.map(re), offset);
-    if !regime.in_contact {
-        return Vector3::zeros();
-    }
+    let regime = ContactLanes::at(params, p, v, offset);
     let d = c::<T>(offset) - p.z;
     let (ke, kd, kf, mu) =
         (c::<T>(params.ke), c::<T>(params.kd), c::<T>(params.kf), c::<T>(params.mu));
-    let mut normal = ke * d;
-    if regime.approaching {
-        normal -= kd * d * v.z;
-    }
+    let elastic = ke * d;
+    let normal = (elastic - kd * d * v.z).select(regime.approaching, elastic);
     let vt = Vector3::new(v.x, v.y, T::zero());
-    let friction = if regime.friction_capped { vt * (mu * ke * d / vt.norm()) } else { vt * kf };
-    Vector3::new(T::zero(), T::zero(), normal) - friction
+    let capped = vt * (mu * ke * d / vt.norm());
+    let friction = capped.zip_map(&(vt * kf), |a, b| a.select(regime.friction_capped, b));
+    (Vector3::new(T::zero(), T::zero(), normal) - friction).map(|x| select_zero(!regime.in_contact, x))
 }
 
 /// Adjoint of [`ground_contact_force`]: given F̄ (world), returns (p̄, v̄).
@@ -102,39 +121,32 @@ pub fn ground_contact_force<T: Real>(
 /// With d = δ − p_z: ∂(ke·d)/∂p_z = −ke; the damping term −kd·d·v_n gives p̄_z += kd·v_n·F̄_z and
 /// v̄_z −= kd·d·F̄_z; uncapped friction −kf·v_t gives v̄_t −= kf·F̄_t; capped friction
 /// −μ·ke·d·t̂ gives p̄_z += μ·ke·(t̂·F̄_t) and v̄_t −= μ·ke·d·(I − t̂t̂ᵀ)F̄_t/|v_t|.
-pub fn ground_contact_force_vjp(
+pub fn ground_contact_force_vjp<T: Lane>(
     params: &ContactParams,
-    p: &Vector3<f64>,
-    v: &Vector3<f64>,
+    p: &Vector3<T>,
+    v: &Vector3<T>,
     offset: f64,
-    force_bar: &Vector3<f64>,
-) -> (Vector3<f64>, Vector3<f64>) {
-    let regime = contact_regime(params, p, v, offset);
-    let (mut p_bar, mut v_bar) = (Vector3::zeros(), Vector3::zeros());
-    if !regime.in_contact {
-        return (p_bar, v_bar);
-    }
-    let d = offset - p.z;
-    let ContactParams { ke, kd, kf, mu } = *params;
+    force_bar: &Vector3<T>,
+) -> (Vector3<T>, Vector3<T>) {
+    let regime = ContactLanes::at(params, p, v, offset);
+    let zero = T::zero();
+    let d = c::<T>(offset) - p.z;
+    let (ke, kd, kf, mu) = (c::<T>(params.ke), c::<T>(params.kd), c::<T>(params.kf), c::<T>(params.mu));
     // Normal: F_z = ke·d − kd·d·v_z (approaching only).
-    p_bar.z -= ke * force_bar.z;
-    if regime.approaching {
-        p_bar.z += kd * v.z * force_bar.z;
-        v_bar.z -= kd * d * force_bar.z;
-    }
+    let pz = zero - ke * force_bar.z;
+    let pz = (pz + kd * v.z * force_bar.z).select(regime.approaching, pz);
+    let v_bar = Vector3::new(zero, zero, (zero - kd * d * force_bar.z).select(regime.approaching, zero));
     // Friction: F_t = −(…), tangential components only.
-    let fb_t = Vector3::new(force_bar.x, force_bar.y, 0.0);
-    if regime.friction_capped {
-        let vt = Vector3::new(v.x, v.y, 0.0);
-        let speed = vt.norm();
-        let t_hat = vt / speed;
-        let along = t_hat.dot(&fb_t);
-        p_bar.z += mu * ke * along;
-        v_bar -= (fb_t - t_hat * along) * (mu * ke * d / speed);
-    } else {
-        v_bar -= fb_t * kf;
-    }
-    (p_bar, v_bar)
+    let fb_t = Vector3::new(force_bar.x, force_bar.y, zero);
+    let vt = Vector3::new(v.x, v.y, zero);
+    let speed = vt.norm();
+    let t_hat = vt / speed;
+    let along = t_hat.dot(&fb_t);
+    let pz = (pz + mu * ke * along).select(regime.friction_capped, pz);
+    let capped = v_bar - (fb_t - t_hat * along) * (mu * ke * d / speed);
+    let v_bar = capped.zip_map(&(v_bar - fb_t * kf), |a, b| a.select(regime.friction_capped, b));
+    let out = !regime.in_contact;
+    (Vector3::new(zero, zero, select_zero(out, pz)), v_bar.map(|x| select_zero(out, x)))
 }
 
 /// The spatial force (torque about the world origin, force) = (p×F, F) of a force F (N) acting
@@ -157,7 +169,7 @@ pub fn point_force_wrench_vjp<T: Lane>(
 /// The ground's spatial force on the body at one contact point, about the world origin:
 /// (p_c×F, F) with F = [`ground_contact_force`] and p_c = [`contact_application_point`]
 /// (N·m, N; angular first). Inputs as for [`ground_contact_force`].
-pub fn ground_contact_wrench<T: Real>(
+pub fn ground_contact_wrench<T: Lane>(
     params: &ContactParams,
     p: &Vector3<T>,
     v: &Vector3<T>,
@@ -170,14 +182,14 @@ pub fn ground_contact_wrench<T: Real>(
 /// Adjoint of [`ground_contact_wrench`]: given (τ̄, F̄), returns (p̄, v̄), chaining
 /// [`point_force_wrench_vjp`] (p_c̄ = p̄ contribution, since ∂p_c/∂p = I) and
 /// [`ground_contact_force_vjp`].
-pub fn ground_contact_wrench_vjp(
+pub fn ground_contact_wrench_vjp<T: Lane>(
     params: &ContactParams,
-    p: &Vector3<f64>,
-    v: &Vector3<f64>,
+    p: &Vector3<T>,
+    v: &Vector3<T>,
     offset: f64,
-    torque_bar: &Vector3<f64>,
-    force_bar: &Vector3<f64>,
-) -> (Vector3<f64>, Vector3<f64>) {
+    torque_bar: &Vector3<T>,
+    force_bar: &Vector3<T>,
+) -> (Vector3<T>, Vector3<T>) {
     let force = ground_contact_force(params, p, v, offset);
     let pc = contact_application_point(p, offset);
     let (pc_bar, f_bar) = point_force_wrench_vjp(&pc, &force, torque_bar, force_bar);
@@ -235,87 +247,47 @@ pub fn point_velocity_vjp<T: Lane>(twist: &Motion<T>, p: &Vector3<T>, v_bar: &Ve
 /// The contact stage: adds the ground's wrench at every contact point of `model` into
 /// `data.cfrc_ext` (per link, world frame about the world origin; N·m, N). For a point c on
 /// link i, p = X_i·c, the application point p_c = p − n·offset moves with
-/// v = [`point_velocity`](v_i, p_c), and f_ext,i += [`ground_contact_wrench`](p, v). Points out
-/// of contact ([`in_contact`]) add nothing and are skipped. Needs the position and velocity
-/// stages.
-pub fn contact_wrenches<T: Real>(model: &Model, data: &mut ForwardDynamics<T>) {
+/// v = [`point_velocity`](v_i, p_c), and f_ext,i += [`ground_contact_wrench`](p, v). A lane out
+/// of contact ([`in_contact`]) keeps its wrench as it was (no zero is added), and a point out of
+/// contact in every lane is skipped. Needs the position and velocity stages.
+pub fn contact_wrenches<T: Lane>(model: &Model, data: &mut ForwardDynamics<T>) {
     let (pose, twist) = (&data.kinematics.pose, &data.cvel);
     for cp in &model.contacts {
         let p = pose[cp.link].transform_point(&cp.local.map(c));
-        if !in_contact(re(p.z), cp.offset) {
+        let touching = in_contact(p.z, cp.offset);
+        if !touching.any() {
             continue; // no force, and so no wrench (exactly zero)
         }
         let v = point_velocity(&twist[cp.link], &contact_application_point(&p, cp.offset));
         let (ang, lin) = ground_contact_wrench(&model.contact, &p, &v, cp.offset);
-        data.cfrc_ext[cp.link] += Force::new(ang, lin);
+        let f = &mut data.cfrc_ext[cp.link];
+        *f = Force::select(touching, &(*f + Force::new(ang, lin)), f);
     }
 }
 
 /// Adjoint of [`contact_wrenches`]: given f̄_ext in `bar.cfrc_ext`, adds X̄_i into
-/// `bar.kinematics.pose` and v̄_i into `bar.cvel`, skipping the points out of contact
-/// ([`in_contact`], d ≤ 0): there [`ground_contact_force_vjp`] passes nothing back (d < 0 has
-/// zero force all around; d = 0 takes the same branch as the forward), so skipping them is exact.
-pub fn contact_wrenches_vjp(model: &Model, data: &ForwardDynamics<f64>, bar: &mut ForwardDynamicsBar) {
+/// `bar.kinematics.pose` and v̄_i into `bar.cvel`, lane by lane only where the point is in
+/// contact ([`in_contact`], d > 0): elsewhere [`ground_contact_force_vjp`] passes nothing back
+/// (d < 0 has zero force all around; d = 0 takes the same branch as the forward), so leaving
+/// those lanes untouched is exact.
+pub fn contact_wrenches_vjp<T: Lane>(model: &Model, data: &ForwardDynamics<T>, bar: &mut ForwardDynamicsBar<T>) {
     let (pose, twist) = (&data.kinematics.pose, &data.cvel);
     for cp in &model.contacts {
-        let x = &pose[cp.link];
-        let p = x.transform_point(&cp.local);
-        if !in_contact(p.z, cp.offset) {
+        let (x, local) = (&pose[cp.link], cp.local.map(c));
+        let p = x.transform_point(&local);
+        let touching = in_contact(p.z, cp.offset);
+        if !touching.any() {
             continue; // nothing passes back from a point out of contact
         }
         let pc = contact_application_point(&p, cp.offset);
         let v = point_velocity(&twist[cp.link], &pc);
         let fb = &bar.cfrc_ext[cp.link];
         let (mut p_bar, v_bar) = ground_contact_wrench_vjp(&model.contact, &p, &v, cp.offset, &fb.ang, &fb.lin);
-        p_bar += point_velocity_vjp(&twist[cp.link], &pc, &v_bar, &mut bar.cvel[cp.link]);
-        bar.kinematics.pose[cp.link].accumulate(&x.transform_point_vjp(&cp.local, &p_bar).0);
-    }
-}
-
-/// [`contact_wrenches`] for four environments in lanes: each point's world position is found in
-/// lanes, then every lane in contact runs the scalar law on its own numbers and adds its wrench
-/// into its own lane, so each lane is bitwise its environment's [`contact_wrenches`].
-pub fn contact_wrenches_lanes(model: &Model, data: &mut ForwardDynamics<F64x4>) {
-    let (pose, twist) = (&data.kinematics.pose, &data.cvel);
-    for cp in &model.contacts {
-        let p = pose[cp.link].transform_point(&cp.local.map(c));
-        for lane in 0..4 {
-            let p: Vector3<f64> = Lanes::lane(&p, lane);
-            if !in_contact(p.z, cp.offset) {
-                continue;
-            }
-            let v = point_velocity(&Lanes::lane(&twist[cp.link], lane), &contact_application_point(&p, cp.offset));
-            let (ang, lin) = ground_contact_wrench(&model.contact, &p, &v, cp.offset);
-            let f = &mut data.cfrc_ext[cp.link];
-            let mut sum: Force<f64> = Lanes::lane(f, lane);
-            sum += Force::new(ang, lin);
-            Lanes::set_lane(f, lane, &sum);
-        }
-    }
-}
-
-/// [`contact_wrenches_vjp`] for four environments in lanes, lane by lane on each lane's own
-/// numbers as [`contact_wrenches_lanes`].
-pub fn contact_wrenches_vjp_lanes(model: &Model, data: &ForwardDynamics<F64x4>, bar: &mut ForwardDynamicsBar<F64x4>) {
-    let (pose, twist) = (&data.kinematics.pose, &data.cvel);
-    for cp in &model.contacts {
-        for lane in 0..4 {
-            let x: Transform<f64> = Lanes::lane(&pose[cp.link], lane);
-            let p = x.transform_point(&cp.local);
-            if !in_contact(p.z, cp.offset) {
-                continue;
-            }
-            let pc = contact_application_point(&p, cp.offset);
-            let twist = Lanes::lane(&twist[cp.link], lane);
-            let v = point_velocity(&twist, &pc);
-            let fb: Force<f64> = Lanes::lane(&bar.cfrc_ext[cp.link], lane);
-            let (mut p_bar, v_bar) = ground_contact_wrench_vjp(&model.contact, &p, &v, cp.offset, &fb.ang, &fb.lin);
-            let mut twist_bar = Lanes::lane(&bar.cvel[cp.link], lane);
-            p_bar += point_velocity_vjp(&twist, &pc, &v_bar, &mut twist_bar);
-            Lanes::set_lane(&mut bar.cvel[cp.link], lane, &twist_bar);
-            let mut pose_bar: Transform<f64> = Lanes::lane(&bar.kinematics.pose[cp.link], lane);
-            pose_bar.accumulate(&x.transform_point_vjp(&cp.local, &p_bar).0);
-            Lanes::set_lane(&mut bar.kinematics.pose[cp.link], lane, &pose_bar);
-        }
+        let mut twist_bar = bar.cvel[cp.link];
+        p_bar += point_velocity_vjp(&twist[cp.link], &pc, &v_bar, &mut twist_bar);
+        bar.cvel[cp.link] = Motion::select(touching, &twist_bar, &bar.cvel[cp.link]);
+        let mut pose_bar = bar.kinematics.pose[cp.link];
+        pose_bar.accumulate(&x.transform_point_vjp(&local, &p_bar).0);
+        bar.kinematics.pose[cp.link] = pose_bar.select(touching, &bar.kinematics.pose[cp.link]);
     }
 }

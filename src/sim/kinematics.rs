@@ -35,7 +35,7 @@ use super::model::{Joint, JointType, Link, Model};
 use super::state::{check_len, StateError};
 use crate::linalg::cholesky::TreeSparsity;
 use crate::scalar::{c, sin_cos, Lane};
-use crate::spatial::{skew, Force, Motion, SpatialInertia, Transform};
+use crate::spatial::{identity33, skew, zero3, Force, Motion, SpatialInertia, Transform};
 
 /// The position-stage quantities of every link (MuJoCo's `mj_kinematics` + `mj_comPos`), all in
 /// world coordinates about the world origin.
@@ -169,12 +169,12 @@ fn joint_sin_cos<T: Lane>(joint: &Joint, q: &[T]) -> (T, T) {
 fn joint_transform_at<T: Lane>(joint: &Joint, q: &[T], (s, co): (T, T)) -> Transform<T> {
     match joint.kind {
         JointType::Free => Transform::new(unit_quat_to_rotation(&q[3..7]), Vector3::new(q[0], q[1], q[2])),
-        JointType::Ball => Transform::new(unit_quat_to_rotation(&q[0..4]), Vector3::zeros()),
+        JointType::Ball => Transform::new(unit_quat_to_rotation(&q[0..4]), zero3()),
         JointType::Revolute => {
             let k = skew(&vec3::<T>(&joint.axis));
-            Transform::new(Matrix3::identity() + k * s + k * k * (T::one() - co), Vector3::zeros())
+            Transform::new(identity33() + k * s + k * k * (T::one() - co), zero3())
         }
-        JointType::Prismatic => Transform::new(Matrix3::identity(), vec3::<T>(&joint.axis) * q[0]),
+        JointType::Prismatic => Transform::new(identity33(), vec3::<T>(&joint.axis) * q[0]),
         JointType::Fixed => Transform::identity(),
     }
 }

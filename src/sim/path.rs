@@ -34,7 +34,7 @@ use nalgebra::Vector3;
 use crate::scalar::{c, select_zero, Lane};
 use crate::sim::contact::{point_force_wrench, point_force_wrench_vjp, point_velocity, point_velocity_vjp};
 use crate::sim::model::ViaPoint;
-use crate::spatial::{Force, Motion, Transform};
+use crate::spatial::{zero3, Force, Motion, Transform};
 
 /// A point of a path: the link it is fixed on and its position there.
 pub trait PathPoint {
@@ -89,7 +89,7 @@ pub fn path_segments<T: Lane>(points: &[Vector3<T>]) -> Vec<Segment<T>> {
 /// `v` emptied and refilled with `n` zero vectors, keeping its capacity.
 fn zeroed<T: Lane>(v: &mut Vec<Vector3<T>>, n: usize) {
     v.clear();
-    v.resize(n, Vector3::zeros());
+    v.resize(n, zero3());
 }
 
 /// Reusable buffers for one path at a time: its points' world positions P, velocities Ṗ,
@@ -343,7 +343,7 @@ pub fn add_point_wrenches_vjp_into<T: Lane, P: PathPoint>(
                 let fb = &wrenches_bar[link];
                 point_force_wrench_vjp(p, f, &fb.ang, &fb.lin)
             }
-            None => (Vector3::zeros(), Vector3::zeros()),
+            None => (zero3(), zero3()),
         };
         p_bar.push(pb);
         f_bar.push(fbi);

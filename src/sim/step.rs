@@ -19,14 +19,16 @@
 //! 7. semi-implicit Euler: q̇' = q̇ + h q̈, q' = q ⊕ h q̇' (`integrate::integrate_joints`).
 //!
 //! # Tape and reverse sweep
-//! [`Simulator::control_step_taped`] keeps the state at the start of every substep and the
-//! stages' intermediates the adjoints read ([`Tape`]; its `StageTape` gives the size).
-//! [`Simulator::control_step_vjp`] walks the substeps backwards, last substep first: it restores
-//! each substep's intermediates from the tape (no forward is recomputed) and applies the stages'
-//! adjoints in reverse into one [`ForwardDynamicsBar`]:
+//! [`Simulator::control_step_taped`] keeps the state at the start of every substep ([`Tape`]:
+//! (nq + nv)·substeps numbers per control step). [`Simulator::control_step_vjp`] walks the
+//! substeps backwards, last substep first: it recomputes each substep's stages from its taped
+//! start state (for a factor group, its first substep first, which forms H and its factor) and
+//! applies the stages' adjoints in reverse into one [`ForwardDynamicsBar`]:
 //! integrator, acceleration stage (H̄ accumulates over the group and is flushed into q̄ at the
 //! substep that formed H), actuation, passive forces, contact and muscle wrenches, velocity
-//! stage, position stage.
+//! stage, position stage. Recomputing costs one more forward per reverse, but in lanes the
+//! stages are cheaper to recompute than their intermediates are to store and read back
+//! (BENCHMARKS.md, "The whole substep in SIMD lanes").
 //!
 //! # Environments in lockstep
 //! [`Simulator::control_steps_taped_into`] and [`Simulator::control_steps_vjp`] take up to
@@ -44,7 +46,7 @@ use std::sync::Mutex;
 
 use nalgebra::SimdValue;
 
-use super::contact::{contact_points, contact_wrenches, contact_wrenches_lanes, contact_wrenches_vjp, contact_wrenches_vjp_lanes};
+use super::contact::{contact_points, contact_wrenches, contact_wrenches_vjp};
 use super::dynamics::{
     acceleration_stage, acceleration_stage_lanes, acceleration_stage_vjp, acceleration_stage_vjp_lanes, position_stage, position_stage_vjp, velocity_stage,
     velocity_stage_vjp, DynamicsError, ForwardDynamics, ForwardDynamicsBar, MassMatrixMode,
@@ -57,7 +59,7 @@ use super::passive::{joint_forces_only, joint_passive_forces, joint_passive_forc
 use super::state::{check_len, State, StateError};
 use crate::scalar::{non_finite_lanes, F64x4, Lane, Real};
 use crate::spatial::lanes::{extend_lane, pack_slices, unpack_lane};
-use crate::spatial::{Force, Motion, SpatialInertia, Transform};
+use crate::spatial::Force;
 
 /// The time-stepping parameters (dflex's `integrator.forward(…, sim_dt, substeps,
 /// MM_caching_frequency)` and the environment's ground switch; DiffRL's `envs/*.py`).
@@ -189,10 +191,8 @@ impl<T: Lane> Inputs<T> {
 }
 
 /// The states at the start of every substep of one control step, and its inputs: all that the
-/// reverse sweep needs. [`Simulator::control_step_taped_into`] refills a tape in place, reusing
-/// its buffers: a tape that has held one control step of the model allocates nothing more, so
-/// the rollout's tapes (hundreds of MB per epoch) are not fresh memory, page-faulted in again,
-/// every window.
+/// reverse sweep needs (it recomputes the stages from them). [`Simulator::control_step_taped_into`]
+/// refills a tape in place, reusing its buffers.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Tape {
     /// State at the start of substep i, i = 0 … substeps − 1 (index 0 is the control step's
@@ -200,41 +200,19 @@ pub struct Tape {
     pub states: Vec<State<f64>>,
     /// The inputs of the control step.
     pub inputs: Inputs<f64>,
-    /// The stages' intermediates of every substep, for the reverse sweep.
-    stages: StageTape,
-}
-
-/// What the reverse sweep reads of each substep's [`ForwardDynamics`], kept by the forward so
-/// that the sweep need not recompute it: per substep the position stage (anchors, poses, S,
-/// world inertias), the twists, RNEA's accelerations and joint forces, and q̈; per group of
-/// substeps sharing a factor, the composite inertias and the factor. Flat arrays, substep-major.
-/// Size per substep: (12 + 12 + 13 + 3·6)·links + 7·nv numbers; per group 13·links + nv².
-#[derive(Clone, Debug, Default, PartialEq)]
-struct StageTape {
-    anchor: Vec<Transform<f64>>,
-    pose: Vec<Transform<f64>>,
-    subspace: Vec<Motion<f64>>,
-    inertia: Vec<SpatialInertia<f64>>,
-    cvel: Vec<Motion<f64>>,
-    cacc: Vec<Motion<f64>>,
-    cfrc_int: Vec<Force<f64>>,
-    qacc: Vec<f64>,
-    crb: Vec<SpatialInertia<f64>>,
-    qld: Vec<f64>,
 }
 
 impl Tape {
-    /// Keeps substep i's start state and intermediates.
-    fn record(&mut self, i: usize, s: &State<f64>, data: &ForwardDynamics<f64>, mode: MassMatrixMode) {
+    /// Keeps substep i's start state.
+    fn record(&mut self, i: usize, s: &State<f64>) {
         match self.states.get_mut(i) {
             Some(slot) => slot.clone_from(s),
             None => self.states.push(s.clone()),
         }
-        self.stages.push(data, mode);
     }
 
-    /// Keeps lane `lane` of substep i's start state and intermediates.
-    fn record_lane(&mut self, i: usize, s: &State<F64x4>, data: &ForwardDynamics<F64x4>, lane: usize, mode: MassMatrixMode) {
+    /// Keeps lane `lane` of substep i's start state.
+    fn record_lane(&mut self, i: usize, s: &State<F64x4>, lane: usize) {
         if self.states.len() <= i {
             self.states.push(State { q: Vec::new(), qd: Vec::new() });
         }
@@ -243,108 +221,6 @@ impl Tape {
         slot.qd.clear();
         extend_lane(&s.q, lane, &mut slot.q);
         extend_lane(&s.qd, lane, &mut slot.qd);
-        self.stages.push_lane(data, lane, mode);
-    }
-}
-
-impl StageTape {
-    /// Empties the tape for a control step of `substeps` substeps and `groups` factor groups
-    /// of `model`, keeping (and if need be growing, once) its buffers.
-    fn clear(&mut self, model: &Model, substeps: usize, groups: usize) {
-        let (n, nv) = (model.links.len(), model.nv);
-        fn empty<T>(v: &mut Vec<T>, len: usize) {
-            v.clear();
-            v.reserve_exact(len);
-        }
-        empty(&mut self.anchor, n * substeps);
-        empty(&mut self.pose, n * substeps);
-        empty(&mut self.subspace, nv * substeps);
-        empty(&mut self.inertia, n * substeps);
-        empty(&mut self.cvel, n * substeps);
-        empty(&mut self.cacc, n * substeps);
-        empty(&mut self.cfrc_int, n * substeps);
-        empty(&mut self.qacc, nv * substeps);
-        empty(&mut self.crb, n * groups);
-        empty(&mut self.qld, nv * nv * groups);
-    }
-
-    /// Appends one substep's intermediates (and, if it formed H, its group's).
-    fn push(&mut self, d: &ForwardDynamics<f64>, mode: MassMatrixMode) {
-        let k = &d.kinematics;
-        self.anchor.extend_from_slice(&k.anchor);
-        self.pose.extend_from_slice(&k.pose);
-        self.subspace.extend_from_slice(&k.subspace);
-        self.inertia.extend_from_slice(&k.inertia);
-        self.cvel.extend_from_slice(&d.cvel);
-        self.cacc.extend_from_slice(&d.cacc);
-        self.cfrc_int.extend_from_slice(&d.cfrc_int);
-        self.qacc.extend_from_slice(&d.qacc);
-        if mode == MassMatrixMode::Refresh {
-            self.crb.extend_from_slice(&d.crb);
-            self.qld.extend_from_slice(&d.qld);
-        }
-    }
-
-    /// [`StageTape::push`] of lane `lane` of four environments' intermediates.
-    fn push_lane(&mut self, d: &ForwardDynamics<F64x4>, lane: usize, mode: MassMatrixMode) {
-        let k = &d.kinematics;
-        extend_lane(&k.anchor, lane, &mut self.anchor);
-        extend_lane(&k.pose, lane, &mut self.pose);
-        extend_lane(&k.subspace, lane, &mut self.subspace);
-        extend_lane(&k.inertia, lane, &mut self.inertia);
-        extend_lane(&d.cvel, lane, &mut self.cvel);
-        extend_lane(&d.cacc, lane, &mut self.cacc);
-        extend_lane(&d.cfrc_int, lane, &mut self.cfrc_int);
-        extend_lane(&d.qacc, lane, &mut self.qacc);
-        if mode == MassMatrixMode::Refresh {
-            extend_lane(&d.crb, lane, &mut self.crb);
-            extend_lane(&d.qld, lane, &mut self.qld);
-        }
-    }
-
-    /// [`StageTape::restore`] of four tapes, lane l from `tape(l)`.
-    fn restore_lanes<'a>(tape: impl Fn(usize) -> &'a StageTape, i: usize, d: &mut ForwardDynamics<F64x4>) {
-        let (n, nv) = (d.cvel.len(), d.qacc.len());
-        let (links, dofs) = (i * n..(i + 1) * n, i * nv..(i + 1) * nv);
-        let k = &mut d.kinematics;
-        pack_slices(LANES, |l| &tape(l).anchor[links.clone()], &mut k.anchor);
-        pack_slices(LANES, |l| &tape(l).pose[links.clone()], &mut k.pose);
-        pack_slices(LANES, |l| &tape(l).subspace[dofs.clone()], &mut k.subspace);
-        pack_slices(LANES, |l| &tape(l).inertia[links.clone()], &mut k.inertia);
-        pack_slices(LANES, |l| &tape(l).cvel[links.clone()], &mut d.cvel);
-        pack_slices(LANES, |l| &tape(l).cacc[links.clone()], &mut d.cacc);
-        pack_slices(LANES, |l| &tape(l).cfrc_int[links.clone()], &mut d.cfrc_int);
-        pack_slices(LANES, |l| &tape(l).qacc[dofs.clone()], &mut d.qacc);
-    }
-
-    /// [`StageTape::restore_group`] of four tapes, lane l from `tape(l)`.
-    fn restore_group_lanes<'a>(tape: impl Fn(usize) -> &'a StageTape, g: usize, d: &mut ForwardDynamics<F64x4>) {
-        let (n, nv) = (d.cvel.len(), d.qacc.len());
-        pack_slices(LANES, |l| &tape(l).crb[g * n..(g + 1) * n], &mut d.crb);
-        pack_slices(LANES, |l| &tape(l).qld[g * nv * nv..(g + 1) * nv * nv], &mut d.qld);
-    }
-
-    /// Copies substep `i`'s intermediates into `d`.
-    fn restore(&self, i: usize, d: &mut ForwardDynamics<f64>) {
-        let (n, nv) = (d.cvel.len(), d.qacc.len());
-        let (links, dofs) = (i * n..(i + 1) * n, i * nv..(i + 1) * nv);
-        let k = &mut d.kinematics;
-        k.anchor.copy_from_slice(&self.anchor[links.clone()]);
-        k.pose.copy_from_slice(&self.pose[links.clone()]);
-        k.subspace.copy_from_slice(&self.subspace[dofs.clone()]);
-        k.inertia.copy_from_slice(&self.inertia[links.clone()]);
-        d.cvel.copy_from_slice(&self.cvel[links.clone()]);
-        d.cacc.copy_from_slice(&self.cacc[links.clone()]);
-        d.cfrc_int.copy_from_slice(&self.cfrc_int[links]);
-        d.qacc.copy_from_slice(&self.qacc[dofs]);
-    }
-
-    /// Copies factor group `g`'s composite inertias and factor into `d` (once per group: the
-    /// reverse sweep only reads them).
-    fn restore_group(&self, g: usize, d: &mut ForwardDynamics<f64>) {
-        let (n, nv) = (d.cvel.len(), d.qacc.len());
-        d.crb.copy_from_slice(&self.crb[g * n..(g + 1) * n]);
-        d.qld.copy_from_slice(&self.qld[g * nv * nv..(g + 1) * nv * nv]);
     }
 }
 
@@ -379,18 +255,17 @@ impl<T: Real> StepWorkspace<T> {
     }
 }
 
-/// The reverse sweep's workspace: the current substep's data (restored from the tape) and the
-/// cotangents.
+/// The reverse sweep's workspace: the current substep's recomputed stages and the cotangents.
 #[derive(Clone, Debug)]
 pub struct AdjointWorkspace {
-    data: ForwardDynamics<f64>,
+    step: StepWorkspace<f64>,
     bar: ForwardDynamicsBar,
 }
 
 impl AdjointWorkspace {
     /// Storage for `model`.
     pub fn new(model: &Model) -> Self {
-        AdjointWorkspace { data: ForwardDynamics::new(model), bar: ForwardDynamicsBar::new(model) }
+        AdjointWorkspace { step: StepWorkspace::new(model), bar: ForwardDynamicsBar::new(model) }
     }
 }
 
@@ -505,7 +380,7 @@ impl<M: MuscleModel> Simulator<M> {
     /// One control step of `config.substeps` substeps from `state` under `inputs`, generic over
     /// the scalar (so the dual-number oracle runs this very code). Returns the next state.
     pub fn control_step<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>) -> Result<State<T>, StepError> {
-        self.control_step_recording(state, inputs, work, |_, _, _, _| ())
+        self.control_step_recording(state, inputs, work, |_, _| ())
     }
 
     /// [`Simulator::control_step`] on f64, keeping the [`Tape`] for
@@ -520,38 +395,30 @@ impl<M: MuscleModel> Simulator<M> {
     /// On an error the tape holds a partial step and must not be used for a VJP.
     pub fn control_step_taped_into(&self, state: &State<f64>, inputs: &Inputs<f64>, work: &mut StepWorkspace<f64>, tape: &mut Tape) -> Result<State<f64>, StepError> {
         self.start_tape(inputs, tape);
-        self.control_step_recording(state, inputs, work, |i, s, data, mode| tape.record(i, s, data, mode))
+        self.control_step_recording(state, inputs, work, |i, s| tape.record(i, s))
     }
 
     /// Empties `tape` for a control step under `inputs` (its buffers kept).
     fn start_tape(&self, inputs: &Inputs<f64>, tape: &mut Tape) {
         let n = self.config.substeps;
         tape.states.truncate(n);
-        tape.stages.clear(&self.model, n, n.div_ceil(self.config.mass_matrix_every));
         tape.inputs.clone_from(inputs);
     }
 
-    /// The control step, calling `record(substep, start state, stages' data, mode)` after each
-    /// substep.
-    fn control_step_recording<T: Real>(
-        &self,
-        state: &State<T>,
-        inputs: &Inputs<T>,
-        work: &mut StepWorkspace<T>,
-        mut record: impl FnMut(usize, &State<T>, &ForwardDynamics<T>, MassMatrixMode),
-    ) -> Result<State<T>, StepError> {
+    /// The control step, calling `record(substep, start state)` after each substep.
+    fn control_step_recording<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>, mut record: impl FnMut(usize, &State<T>)) -> Result<State<T>, StepError> {
         self.check_call(state, inputs)?;
         let mut s = state.clone();
         for i in 0..self.config.substeps {
             let mode = self.config.mass_matrix_mode(i);
             self.substep(i, &s, inputs, mode, work)?;
-            record(i, &s, &work.data, mode);
+            record(i, &s);
             std::mem::swap(&mut s, &mut work.next);
         }
         Ok(s)
     }
 
-    /// Adjoint of substep `substep` of `tape`, whose stages were just run into `data`
+    /// Adjoint of substep `substep` of `tape`, whose stages were just recomputed into `data`
     /// ([`Simulator::substep_dynamics`]): given (q̄', q̇̄') in `cot.0`, replaces it with
     /// (q̄, q̇̄) and adds ū, ā into `cot.1`. `bar.qm` carries H̄ between the substeps of one
     /// factor group (flushed at the substep that formed H).
@@ -587,15 +454,30 @@ impl<M: MuscleModel> Simulator<M> {
 
     /// Adjoint of [`Simulator::control_step_taped`]: given the cotangent of the next state
     /// (q̄', q̇̄'), returns (q̄, q̇̄) of the start state and (ū, ā) of the inputs.
-    /// Restores every substep's intermediates from the tape (module docs); cost ≈ the adjoints.
+    /// Recomputes every substep's stages from the tape (module docs); cost ≈ a forward and the
+    /// adjoints.
     pub fn control_step_vjp(&self, tape: &Tape, next_state_bar: &State<f64>, work: &mut AdjointWorkspace) -> Result<StartBar, StepError> {
         let mut cot = self.start_vjp(tape, next_state_bar)?;
         work.bar.clear();
         for i in (0..self.config.substeps).rev() {
-            self.restore_substep(tape, i, &mut work.data);
-            self.substep_vjp(tape, i, &work.data, &mut work.bar, &mut cot)?;
+            for (j, mode) in self.recompute_before_adjoint(i) {
+                self.substep_dynamics(j, &tape.states[j], &tape.inputs, mode, &mut work.step)?;
+            }
+            self.substep_vjp(tape, i, &work.step.data, &mut work.bar, &mut cot)?;
         }
         Ok(cot)
+    }
+
+    /// The substeps whose stages the reverse sweep recomputes, in order, before the adjoint of
+    /// substep i: at the last substep of a factor group (the first the sweep meets) the group's
+    /// first substep, which forms H and its factor, then i itself (once, if they coincide); the
+    /// factor then stays in the workspace for the group's other substeps.
+    fn recompute_before_adjoint(&self, i: usize) -> impl Iterator<Item = (usize, MassMatrixMode)> {
+        let k = self.config.mass_matrix_every;
+        let first = i - i % k;
+        let group_end = i + 1 == self.config.substeps || (i + 1).is_multiple_of(k);
+        let factor = (group_end && first != i).then_some((first, MassMatrixMode::Refresh));
+        factor.into_iter().chain(std::iter::once((i, self.config.mass_matrix_mode(i))))
     }
 
     /// Checks a VJP call and returns its starting cotangents: (q̄', q̇̄') and zero (ū, ā).
@@ -609,16 +491,6 @@ impl<M: MuscleModel> Simulator<M> {
         next_state_bar.check(&self.model)?;
         check_len("tape", self.config.substeps, tape.states.len())?;
         Ok(tape.inputs.check(&self.model)?)
-    }
-
-    /// Copies substep i's intermediates from `tape` into `data`, and its factor group's when i is
-    /// the group's last substep (the first the reverse sweep meets).
-    fn restore_substep(&self, tape: &Tape, i: usize, data: &mut ForwardDynamics<f64>) {
-        let k = self.config.mass_matrix_every;
-        if i + 1 == self.config.substeps || (i + 1).is_multiple_of(k) {
-            tape.stages.restore_group(i / k, data);
-        }
-        tape.stages.restore(i, data);
     }
 
     /// [`Simulator::control_step_taped_into`] for up to [`LANES`] environments at once,
@@ -654,7 +526,7 @@ impl<M: MuscleModel> Simulator<M> {
                     if r.is_ok() {
                         match failed[e].take() {
                             Some(err) => *r = Err(err),
-                            None => tape.record_lane(i, &lw.state, &lw.data, e, mode),
+                            None => tape.record_lane(i, &lw.state, e),
                         }
                     }
                 }
@@ -677,19 +549,26 @@ impl<M: MuscleModel> Simulator<M> {
     /// `lw.inputs` into `lw.next`, each lane's failures reported as `fail(lane, error)` (the
     /// first of a lane is the error [`Simulator::substep`] gives it alone).
     fn substep_lanes(&self, substep: usize, mode: MassMatrixMode, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
+        self.substep_dynamics_lanes(substep, mode, lw, fail);
+        let LaneWorkspace { data: d, state: s, next, .. } = lw;
+        integrate_joints(&self.model, &s.q, &s.qd, &d.qacc, self.config.substep_dt(), &mut next.q, &mut next.qd);
+        check_finite_lanes(substep, "q", &next.q, fail);
+        check_finite_lanes(substep, "qd", &next.qd, fail);
+    }
+
+    /// Stages 1–6 of a substep of four environments in lanes ([`Simulator::substep_dynamics`]),
+    /// at `lw.state` under `lw.inputs` into `lw.data`.
+    fn substep_dynamics_lanes(&self, substep: usize, mode: MassMatrixMode, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
         let (m, sized) = (&self.model, "the lane workspace is made for the model");
-        let LaneWorkspace { data: d, state: s, next, inputs: u, .. } = lw;
+        let LaneWorkspace { data: d, state: s, inputs: u, .. } = lw;
         position_stage(m, &s.q, d).expect(sized);
         velocity_stage(m, &s.qd, d).expect(sized);
         joint_passive_forces(m, &s.q, &s.qd, d);
         d.cfrc_ext.iter_mut().for_each(|f| *f = Force::zero());
-        contact_wrenches_lanes(m, d);
+        contact_wrenches(m, d);
         muscle_wrenches(m, &self.muscles, &u.activations, d);
         joint_actuator_forces(m, &u.ctrl, &mut d.qfrc_actuator);
         acceleration_stage_lanes(m, &s.qd, mode, d, &mut |lane, source| fail(lane, StepError::Dynamics { substep, source }));
-        integrate_joints(m, &s.q, &s.qd, &d.qacc, self.config.substep_dt(), &mut next.q, &mut next.qd);
-        check_finite_lanes(substep, "q", &next.q, fail);
-        check_finite_lanes(substep, "qd", &next.qd, fail);
     }
 
     /// [`Simulator::control_step_vjp`] for up to [`LANES`] environments at once, environment i
@@ -715,18 +594,17 @@ impl<M: MuscleModel> Simulator<M> {
             lw.inputs_bar.ctrl.iter_mut().for_each(|x| *x = nalgebra::zero::<F64x4>());
             lw.inputs_bar.activations.iter_mut().for_each(|x| *x = nalgebra::zero::<F64x4>());
             lw.bar.clear();
-            let k = self.config.mass_matrix_every;
             for i in (0..self.config.substeps).rev() {
-                if i + 1 == self.config.substeps || (i + 1).is_multiple_of(k) {
-                    StageTape::restore_group_lanes(|l| &tape(l).stages, i / k, &mut lw.data);
-                }
-                StageTape::restore_lanes(|l| &tape(l).stages, i, &mut lw.data);
-                pack_slices(LANES, |l| &tape(l).states[i].q[..], &mut lw.state.q);
-                pack_slices(LANES, |l| &tape(l).states[i].qd[..], &mut lw.state.qd);
                 let mut failed: [Option<StepError>; LANES] = Default::default();
-                self.substep_vjp_lanes(i, lw, &mut |lane, e| {
+                let mut fail = |lane: usize, e| {
                     failed[lane].get_or_insert(e);
-                });
+                };
+                for (j, mode) in self.recompute_before_adjoint(i) {
+                    pack_slices(LANES, |l| &tape(l).states[j].q[..], &mut lw.state.q);
+                    pack_slices(LANES, |l| &tape(l).states[j].qd[..], &mut lw.state.qd);
+                    self.substep_dynamics_lanes(j, mode, lw, &mut fail);
+                }
+                self.substep_vjp_lanes(i, lw, &mut fail);
                 for (r, f) in status.iter_mut().zip(failed) {
                     if let (Ok(()), Some(err)) = (&r, f) {
                         *r = Err(err);
@@ -746,7 +624,7 @@ impl<M: MuscleModel> Simulator<M> {
         })
     }
 
-    /// The adjoint of [`Simulator::substep_lanes`] at the substep restored into `lw` (its data
+    /// The adjoint of [`Simulator::substep_lanes`] at the substep recomputed into `lw` (its data
     /// and start state): (q̄', q̇̄') in `lw.state_bar` becomes (q̄, q̇̄), and ū, ā accumulate in
     /// `lw.inputs_bar`; the stages' adjoints in the order of [`Simulator::substep_vjp`].
     fn substep_vjp_lanes(&self, substep: usize, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
@@ -758,7 +636,7 @@ impl<M: MuscleModel> Simulator<M> {
         acceleration_stage_vjp_lanes(m, &s.qd, d, mode, bar, &mut |lane, source| fail(lane, StepError::Dynamics { substep, source }));
         joint_actuator_forces_vjp(m, &bar.qfrc, &mut inputs_bar.ctrl);
         joint_passive_forces_vjp(m, &s.q, bar);
-        contact_wrenches_vjp_lanes(m, d, bar);
+        contact_wrenches_vjp(m, d, bar);
         muscle_wrenches_vjp(m, &self.muscles, &u.activations, d, bar, &mut inputs_bar.activations);
         velocity_stage_vjp(m, &s.qd, d, bar).expect(sized);
         position_stage_vjp(m, &s.q, d, bar).expect(sized);

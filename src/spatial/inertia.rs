@@ -4,7 +4,7 @@ use std::ops::{Add, AddAssign};
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{Force, Motion};
+use super::{zero3, zero33, Force, Motion};
 use crate::scalar::{c, Lane};
 
 /// A rigid-body inertia about a frame's origin O, in that frame's axes:
@@ -26,7 +26,7 @@ pub struct SpatialInertia<T: Lane> {
 impl<T: Lane> SpatialInertia<T> {
     /// The zero inertia.
     pub fn zero() -> Self {
-        SpatialInertia { mass: T::zero(), h: Vector3::zeros(), rot_inertia: Matrix3::zeros() }
+        SpatialInertia { mass: T::zero(), h: zero3(), rot_inertia: zero33() }
     }
 
     /// From mass m (kg), centre of mass c (m) and rotational inertia I_c about c (kg·m²):

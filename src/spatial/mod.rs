@@ -29,6 +29,27 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::scalar::Lane;
 
+/// The zero 3-vector, built element by element (nalgebra's `zeros` goes through an iterator
+/// that the compiler does not flatten for SIMD lane types).
+#[inline(always)]
+pub fn zero3<T: Lane>() -> Vector3<T> {
+    Vector3::new(T::zero(), T::zero(), T::zero())
+}
+
+/// The zero 3×3 matrix, element by element (see [`zero3`]).
+#[inline(always)]
+pub fn zero33<T: Lane>() -> Matrix3<T> {
+    let z = T::zero();
+    Matrix3::new(z, z, z, z, z, z, z, z, z)
+}
+
+/// The 3×3 identity, element by element (see [`zero3`]).
+#[inline(always)]
+pub fn identity33<T: Lane>() -> Matrix3<T> {
+    let (z, o) = (T::zero(), T::one());
+    Matrix3::new(o, z, z, z, o, z, z, z, o)
+}
+
 /// \[a\]×, the skew-symmetric matrix with \[a\]×b = a × b.
 #[inline(always)]
 pub fn skew<T: Lane>(a: &Vector3<T>) -> Matrix3<T> {

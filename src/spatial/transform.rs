@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{Force, Motion, SpatialInertia};
+use super::{identity33, zero3, zero33, Force, Motion, SpatialInertia};
 use crate::scalar::{c, Lane};
 
 /// The pose of a frame C in a frame P: a point with coordinates x in C has coordinates
@@ -20,7 +20,7 @@ pub struct Transform<T: Lane> {
 impl<T: Lane> Transform<T> {
     /// The identity.
     pub fn identity() -> Self {
-        Transform { rot: Matrix3::identity(), pos: Vector3::zeros() }
+        Transform { rot: identity33(), pos: zero3() }
     }
 
     /// From rotation and translation.
@@ -155,7 +155,13 @@ impl<T: Lane> Transform<T> {
 impl<T: Lane> Transform<T> {
     /// The zero cotangent.
     pub fn zero_cotangent() -> Self {
-        Transform { rot: Matrix3::zeros(), pos: Vector3::zeros() }
+        Transform { rot: zero33(), pos: zero3() }
+    }
+
+    /// `self` in the lanes where `cond` holds, `other` in the others.
+    #[inline(always)]
+    pub fn select(&self, cond: T::SimdBool, other: &Transform<T>) -> Self {
+        Transform { rot: self.rot.zip_map(&other.rot, |x, y| x.select(cond, y)), pos: self.pos.zip_map(&other.pos, |x, y| x.select(cond, y)) }
     }
 
     /// Accumulates another cotangent into this one.

@@ -4,6 +4,7 @@ use std::ops::{Add, AddAssign, Neg, Sub};
 
 use nalgebra::Vector3;
 
+use super::zero3;
 use crate::scalar::Lane;
 
 /// A spatial motion vector m = (ω, v), angular first: a twist (rad/s, m/s), a spatial
@@ -38,7 +39,7 @@ macro_rules! six_vector_impls {
             /// The zero vector.
             #[inline(always)]
             pub fn zero() -> Self {
-                $t { ang: Vector3::zeros(), lin: Vector3::zeros() }
+                $t { ang: zero3(), lin: zero3() }
             }
             /// From six components (angular first).
             pub fn from_slice(s: &[T]) -> Self {
@@ -56,6 +57,12 @@ macro_rules! six_vector_impls {
             pub fn scale(&self, s: T) -> Self {
                 $t { ang: self.ang * s, lin: self.lin * s }
             }
+            /// `a` in the lanes where `cond` holds, `b` in the others.
+            #[inline(always)]
+            pub fn select(cond: T::SimdBool, a: &Self, b: &Self) -> Self {
+                $t { ang: a.ang.zip_map(&b.ang, |x, y| x.select(cond, y)), lin: a.lin.zip_map(&b.lin, |x, y| x.select(cond, y)) }
+            }
+
             /// The Euclidean inner product of the six components (for cotangent pairings).
             #[inline(always)]
             pub fn euclid_dot(&self, o: &Self) -> T {

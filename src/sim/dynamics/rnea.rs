@@ -6,13 +6,13 @@ use super::data::{ForwardDynamics, ForwardDynamicsBar};
 use crate::scalar::{c, Lane};
 use crate::sim::kinematics::{joint_velocity, joint_velocity_vjp};
 use crate::sim::model::Model;
-use crate::spatial::{Force, Motion};
+use crate::spatial::{zero3, Force, Motion};
 
 /// The base acceleration (0, −g) that puts gravity into the Newton–Euler pass (Featherstone
 /// 2008 §5.3): a world frame accelerating upward at −g.
 fn base_acceleration<T: Lane>(model: &Model) -> Motion<T> {
     let g = &model.gravity;
-    Motion::new(nalgebra::Vector3::zeros(), nalgebra::Vector3::new(c(-g.x), c(-g.y), c(-g.z)))
+    Motion::new(zero3(), nalgebra::Vector3::new(c(-g.x), c(-g.y), c(-g.z)))
 }
 
 /// RNEA with q̈ = 0 over the position and velocity stages' data (`kinematics`, `cvel`) and the
