@@ -49,6 +49,9 @@ pub struct Kinematics<T: Lane> {
     pub subspace: Vec<Motion<T>>,
     /// I_i: each link's spatial inertia, world frame about the world origin.
     pub inertia: Vec<SpatialInertia<T>>,
+    /// (sin θ, cos θ) of each link's revolute joint angle, (0, 1) for the other joints (read
+    /// again by the adjoint).
+    pub sin_cos: Vec<(T, T)>,
     /// Model constant: x_pj of each link as a transform.
     pub x_pj: Vec<Transform<T>>,
     /// Model constant: each link's inertia about its origin in its frame.
@@ -71,6 +74,7 @@ impl<T: Lane> Kinematics<T> {
             pose: vec![Transform::identity(); n],
             subspace: vec![Motion::zero(); model.nv],
             inertia: vec![SpatialInertia::zero(); n],
+            sin_cos: vec![(T::zero(), T::one()); n],
             x_pj: model.links.iter().map(|l| transform_from_isometry(&l.x_pj)).collect(),
             local_inertia: model.links.iter().map(link_inertia_local).collect(),
             massless: model.links.iter().map(|l| l.inertia.mass == 0.0 && l.inertia.inertia == Matrix3::zeros()).collect(),
@@ -146,16 +150,9 @@ pub fn unit_quat_to_rotation_vjp<T: Lane>(q: &[T], rb: &Matrix3<T>, q_bar: &mut 
     }
 }
 
-/// X_J(q), the joint transform (the child's link frame in its joint frame); `q` is the joint's
-/// own slice of q (length `kind.nq()`). Revolute: Rodrigues, Rot(a, θ) = 1 + sin θ \[a\]× +
-/// (1 − cos θ)\[a\]×² (Featherstone eq. 2.19 for the pose).
-#[inline(always)]
-pub fn joint_transform<T: Lane>(joint: &Joint, q: &[T]) -> Transform<T> {
-    joint_transform_at(joint, q, joint_sin_cos(joint, q))
-}
-
 /// (sin θ, cos θ) of a revolute joint's angle θ = q\[0\], else (0, 1): evaluated once per link
-/// and shared by [`joint_transform_at`] and [`joint_transform_vjp`].
+/// by the forward ([`Kinematics::sin_cos`]) and shared by [`joint_transform_at`] and
+/// [`joint_transform_vjp`].
 #[inline(always)]
 fn joint_sin_cos<T: Lane>(joint: &Joint, q: &[T]) -> (T, T) {
     match joint.kind {
@@ -164,7 +161,10 @@ fn joint_sin_cos<T: Lane>(joint: &Joint, q: &[T]) -> (T, T) {
     }
 }
 
-/// [`joint_transform`] given the joint's [`joint_sin_cos`].
+/// X_J(q), the joint transform (the child's link frame in its joint frame), given the joint's
+/// [`joint_sin_cos`]; `q` is the joint's own slice of q (length `kind.nq()`). Revolute:
+/// Rodrigues, Rot(a, θ) = 1 + sin θ \[a\]× + (1 − cos θ)\[a\]×² (Featherstone eq. 2.19 for
+/// the pose).
 #[inline(always)]
 fn joint_transform_at<T: Lane>(joint: &Joint, q: &[T], (s, co): (T, T)) -> Transform<T> {
     match joint.kind {
@@ -179,7 +179,7 @@ fn joint_transform_at<T: Lane>(joint: &Joint, q: &[T], (s, co): (T, T)) -> Trans
     }
 }
 
-/// Adjoint of [`joint_transform`]: adds ∂⟨X̄, X_J(q)⟩/∂q to `q_bar` (the joint's slice), given
+/// Adjoint of [`joint_transform_at`]: adds ∂⟨X̄, X_J(q)⟩/∂q to `q_bar` (the joint's slice), given
 /// the joint's [`joint_sin_cos`] `(s, co)`. Revolute: θ̄ = ⟨R̄, cos θ \[a\]× + sin θ \[a\]×²⟩;
 /// prismatic: d̄ = a·p̄.
 #[inline(always)]
@@ -226,13 +226,16 @@ pub fn forward_kinematics<T: Lane>(model: &Model, q: &[T], kin: &mut Kinematics<
             Some(p) => kin.pose[p].compose(&kin.x_pj[i]),
             None => kin.x_pj[i],
         };
-        let pose = anchor.compose(&joint_transform(j, &q[j.q_start..j.q_start + j.kind.nq()]));
+        let qj = &q[j.q_start..j.q_start + j.kind.nq()];
+        let sin_cos = joint_sin_cos(j, qj);
+        let pose = anchor.compose(&joint_transform_at(j, qj, sin_cos));
         for k in 0..j.kind.nv() {
             kin.subspace[j.v_start + k] = anchor.apply_motion(&joint_subspace_local(j, k));
         }
         kin.inertia[i] = if kin.massless[i] { SpatialInertia::zero() } else { pose.apply_inertia(&kin.local_inertia[i]) };
         kin.anchor[i] = anchor;
         kin.pose[i] = pose;
+        kin.sin_cos[i] = sin_cos;
     }
     Ok(())
 }
@@ -289,8 +292,7 @@ pub fn forward_kinematics_vjp<T: Lane>(
             let (inertia_x_bar, _) = pose.apply_inertia_vjp(&kin.local_inertia[i], &inertia_bar);
             pose_bar.accumulate(&inertia_x_bar);
         }
-        let qj = &q[j.q_start..j.q_start + j.kind.nq()];
-        let sin_cos = joint_sin_cos(j, qj);
+        let (qj, sin_cos) = (&q[j.q_start..j.q_start + j.kind.nq()], kin.sin_cos[i]);
         let (mut anchor_bar, joint_bar) = anchor.compose_vjp(&joint_transform_at(j, qj, sin_cos), &pose_bar);
         for k in 0..j.kind.nv() {
             let subspace_bar = std::mem::replace(&mut bar.subspace[j.v_start + k], Motion::zero());
