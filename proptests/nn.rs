@@ -450,6 +450,34 @@ proptest! {
         prop_assert!((dual - adjoint).abs() <= tol, "dual {dual:e} vs adjoint {adjoint:e} (tol {tol:e})");
     }
 
+    /// The fused sweep `Mlp::forward_vjp` is bitwise `forward`, the cotangent of every row, then
+    /// `vjp` (several chunks, a last partial one, a per-row cotangent that reads the row index).
+    #[test]
+    fn mlp_forward_vjp_is_forward_then_vjp((n_in, hidden, n_out) in widths(), batch in 1usize..=(2 * CHUNK_ROWS + 9), s in seed()) {
+        let mlp = Mlp::new(n_in, &hidden, n_out).unwrap();
+        let mut rng = rng_from(s);
+        let params = random_mlp_params(&mlp, &mut rng);
+        let x = standard_normal_vec(&mut rng, batch * n_in);
+        let weight = standard_normal_vec(&mut rng, batch * n_out);
+        let cotangent = |first: usize, y: &[f64], y_bar: &mut [f64]| {
+            for ((yb, y), w) in y_bar.iter_mut().zip(y).zip(&weight[first * n_out..]) {
+                *yb = w * y;
+            }
+        };
+        let (mut tape, mut ws) = (MlpTape::new(), MlpWorkspace::new());
+        let y = mlp.forward(&params, &x, &mut tape).to_vec();
+        let mut y_bar = vec![0.0; y.len()];
+        cotangent(0, &y, &mut y_bar);
+        let mut separate = vec![0.0; mlp.num_params()];
+        mlp.vjp(&params, &tape, &y_bar, None, &mut separate, &mut ws);
+        let mut fused = vec![0.0; mlp.num_params()];
+        let mut fused_tape = MlpTape::new();
+        let y_fused = mlp.forward_vjp(&params, &x, &mut fused_tape, cotangent, &mut fused, &mut MlpWorkspace::new());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        prop_assert_eq!(bits(y_fused), bits(&y));
+        prop_assert_eq!(bits(&fused), bits(&separate));
+    }
+
     /// The fast forward (faer GEMM, chunked) equals the generic forward on f64 to rounding.
     /// Per block the GEMM and the loop differ by ≤ 2γ_{n+1}·Σ|w||x| ≈ 1e-14 of the output
     /// scale (see `linear_gemm_equals_generic`); LayerNorm multiplies a perturbation by at most

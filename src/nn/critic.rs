@@ -106,6 +106,22 @@ impl Critic {
         self.mlp.forward(&self.params, obs, tape)
     }
 
+    /// The forward pass and the adjoint in one sweep ([`Mlp::forward_vjp`]): V(obs) for a batch,
+    /// the cotangent V̄ of each chunk of rows from `cotangent(first_row, V, V̄)`, and φ̄ += (∂V/∂φ)ᵀV̄.
+    /// Returns V (B values), which lives in the tape.
+    #[track_caller]
+    pub fn forward_vjp<'t>(
+        &self,
+        obs: &[f64],
+        tape: &'t mut MlpTape,
+        cotangent: impl Fn(usize, &[f64], &mut [f64]) + Sync,
+        params_bar: &mut [f64],
+        ws: &mut MlpWorkspace,
+    ) -> &'t [f64] {
+        self.mlp
+            .forward_vjp(&self.params, obs, tape, cotangent, params_bar, ws)
+    }
+
     /// The adjoint for the cotangent V̄ (B values): writes obs̄ when asked and ADDS φ̄.
     #[track_caller]
     pub fn vjp(

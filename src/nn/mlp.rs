@@ -22,7 +22,8 @@
 //! A batch is row-major, B rows of `input_dim` entries. The fast path [`Mlp::forward`] records
 //! the activations the adjoint needs in an [`MlpTape`]; [`Mlp::vjp`] walks it backwards using an
 //! [`MlpWorkspace`]. Both grow on first use with a given batch size and are then reused without
-//! allocating.
+//! allocating. When each row's cotangent follows from that row's output alone (the critic's
+//! MSE), [`Mlp::forward_vjp`] runs both in one sweep, chunk by chunk, with the same result.
 //!
 //! # Determinism
 //! The batch is cut into chunks of [`CHUNK_ROWS`] rows whatever the thread count; chunks run in
@@ -304,11 +305,50 @@ impl Mlp {
                 .zip(y_bars)
                 .for_each(|((c, s), yb)| self.vjp_chunk(params, c, yb, None, s)),
         }
-        for scratch in &ws.chunks[..tape.chunks.len()] {
-            for (acc, p) in params_bar.iter_mut().zip(&scratch.params_bar) {
-                *acc += p;
-            }
-        }
+        ws.add_chunk_gradients(tape.chunks.len(), params_bar);
+    }
+
+    /// The forward pass and the adjoint in one sweep, for a cotangent that each row's output
+    /// determines alone (a per-sample loss): per chunk of rows, y = MLP_θ(x) as in
+    /// [`Mlp::forward`], then ȳ = `cotangent(first_row, y, ȳ)` on the chunk's rows (`first_row`
+    /// is the index of its first row in the batch), then θ̄ += (∂y/∂θ)ᵀȳ as in [`Mlp::vjp`]
+    /// (without x̄). The chunks, their operations and the chunk-order sum of θ̄ are those of
+    /// `forward`, the cotangent of every row, then `vjp`, so the result is bitwise the same; but
+    /// the batch forks once instead of twice, and a chunk's activations are still in cache when
+    /// its adjoint reads them. Returns y (B×output), which lives in the tape.
+    #[track_caller]
+    pub fn forward_vjp<'t>(
+        &self,
+        params: &[f64],
+        x: &[f64],
+        tape: &'t mut MlpTape,
+        cotangent: impl Fn(usize, &[f64], &mut [f64]) + Sync,
+        params_bar: &mut [f64],
+        ws: &mut MlpWorkspace,
+    ) -> &'t [f64] {
+        let batch = self.check(params.len(), x.len());
+        assert_eq!(
+            params_bar.len(),
+            self.num_params,
+            "Mlp::forward_vjp: params_bar has the wrong length"
+        );
+        tape.prepare(self, batch);
+        ws.prepare(self, tape.chunks.len());
+        ws.y_bar.resize(tape.output.len(), 0.0);
+        let (n_in, n_out) = (self.input_dim(), self.output_dim());
+        tape.chunks
+            .par_iter_mut()
+            .zip(x.par_chunks(CHUNK_ROWS * n_in))
+            .zip(tape.output.par_chunks_mut(CHUNK_ROWS * n_out))
+            .zip(ws.chunks.par_iter_mut().zip(ws.y_bar.par_chunks_mut(CHUNK_ROWS * n_out)))
+            .enumerate()
+            .for_each(|(c, (((chunk, x), y), (s, y_bar)))| {
+                self.forward_chunk(params, chunk, x, y);
+                cotangent(c * CHUNK_ROWS, y, y_bar);
+                self.vjp_chunk(params, chunk, y_bar, None, s);
+            });
+        ws.add_chunk_gradients(tape.chunks.len(), params_bar);
+        &tape.output
     }
 
     fn vjp_chunk(
@@ -482,10 +522,11 @@ struct ChunkScratch {
 }
 
 /// Scratch space of [`Mlp::vjp`]: per chunk, two cotangent buffers and the chunk's partial
-/// parameter gradient. Reused across calls.
+/// parameter gradient; and the output cotangent ȳ of [`Mlp::forward_vjp`]. Reused across calls.
 #[derive(Clone, Debug, Default)]
 pub struct MlpWorkspace {
     chunks: Vec<ChunkScratch>,
+    y_bar: Vec<f64>,
 }
 
 impl MlpWorkspace {
@@ -502,6 +543,14 @@ impl MlpWorkspace {
             s.grad_a.resize(buf, 0.0);
             s.grad_b.resize(buf, 0.0);
             s.params_bar.resize(mlp.num_params, 0.0);
+        }
+    }
+    /// θ̄ += Σ_c θ̄_c over the first `n_chunks` chunks' partial gradients, in chunk order.
+    fn add_chunk_gradients(&self, n_chunks: usize, params_bar: &mut [f64]) {
+        for scratch in &self.chunks[..n_chunks] {
+            for (acc, p) in params_bar.iter_mut().zip(&scratch.params_bar) {
+                *acc += p;
+            }
         }
     }
 }

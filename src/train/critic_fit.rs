@@ -51,13 +51,16 @@ pub fn minibatch_gradient(
     tape: &mut MlpTape,
     ws: &mut MlpWorkspace,
 ) -> f64 {
+    assert_eq!(inputs.len(), targets.len() * critic.obs_dim(), "minibatch_gradient: one target per input row");
     let m = targets.len() as f64;
-    let v = critic.forward(inputs, tape);
-    let resid: Vec<f64> = v.iter().zip(targets).map(|(v, y)| v - y).collect();
-    let value_bar: Vec<f64> = resid.iter().map(|r| 2.0 * r / m).collect();
+    let value_bar = |first: usize, v: &[f64], v_bar: &mut [f64]| {
+        for ((vb, v), y) in v_bar.iter_mut().zip(v).zip(&targets[first..]) {
+            *vb = 2.0 * (v - y) / m;
+        }
+    };
     grad.fill(0.0);
-    critic.vjp(tape, &value_bar, None, grad, ws);
-    resid.iter().map(|r| r * r).sum::<f64>() / m
+    let v = critic.forward_vjp(inputs, tape, value_bar, grad, ws);
+    v.iter().zip(targets).map(|(v, y)| (v - y) * (v - y)).sum::<f64>() / m
 }
 
 /// The critic's dataset of one window, time-major (row t·N + i): the inputs norm(oₜ) of
