@@ -91,12 +91,11 @@ pub fn layer_norm_vjp(
     let inv_n = 1.0 / width as f64;
     let rows = x_hat.chunks_exact(width).zip(y_bar.chunks_exact(width));
     for ((xh, yb), (xb, r)) in rows.zip(x_bar.chunks_exact_mut(width).zip(rstd)) {
-        for (((gb, bb), y), x) in gain_bar.iter_mut().zip(bias_bar.iter_mut()).zip(yb).zip(xh) {
+        // ḡ, β̄ and d = ȳ ⊙ g in one sweep of the row; d is formed in x̄ (overwritten below).
+        let params_bar = gain_bar.iter_mut().zip(bias_bar.iter_mut());
+        for ((((gb, bb), d), y), (x, g)) in params_bar.zip(xb.iter_mut()).zip(yb).zip(xh.iter().zip(gain)) {
             *gb += y * x;
             *bb += y;
-        }
-        // d = ȳ ⊙ g, formed in x̄ (overwritten below) to reuse the row.
-        for ((d, y), g) in xb.iter_mut().zip(yb).zip(gain) {
             *d = y * g;
         }
         let mean_d = sum_by(xb, |d| d) * inv_n;
