@@ -19,7 +19,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use shac::sim::mjcf::BuiltinModel;
 use shac::sim::model::ContactParams;
 use shac::sim::state::State;
-use shac::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepWorkspace};
+use shac::sim::step::{AdjointWorkspace, Inputs, Simulator, StepConfig, StepWorkspace, Tape, LANES};
 
 struct Case {
     name: &'static str,
@@ -60,6 +60,21 @@ fn forward_vjp(c: &Case, work: &mut StepWorkspace<f64>, adj: &mut AdjointWorkspa
 }
 
 /// Median over 7 rounds of the time per call (ns).
+/// [`LANES`] copies of the case's start stepped in lockstep, one per SIMD lane (the rollout's
+/// path), into `tapes`.
+fn forward_lanes(c: &Case, tapes: &mut [Tape]) -> usize {
+    let inputs = Inputs::zeros(c.sim.model());
+    let starts = vec![(&c.start, &inputs); LANES];
+    c.sim.control_steps_taped_into(&starts, &mut tapes.iter_mut().collect::<Vec<_>>()).into_iter().filter(Result::is_ok).count()
+}
+
+/// [`forward_lanes`] and the reverse of all four in lockstep (the reverse sweep's path).
+fn forward_vjp_lanes(c: &Case, tapes: &mut [Tape]) -> usize {
+    forward_lanes(c, tapes);
+    let bar = c.start.clone();
+    c.sim.control_steps_vjp(&tapes.iter().collect::<Vec<_>>(), &[&bar; LANES]).into_iter().filter(Result::is_ok).count()
+}
+
 fn median_ns(iterations: usize, mut f: impl FnMut()) -> f64 {
     let mut rounds: Vec<f64> = (0..7)
         .map(|_| {
@@ -100,6 +115,20 @@ fn ratios(c: &Case) {
     let both = median_ns(100, || {
         black_box(forward_vjp(c, &mut work, &mut adj));
     }) / n;
+    let mut tapes = vec![Tape::default(); LANES];
+    let per_env = n * LANES as f64;
+    let lanes_fwd = median_ns(100, || {
+        black_box(forward_lanes(c, &mut tapes));
+    }) / per_env;
+    let lanes_both = median_ns(50, || {
+        black_box(forward_vjp_lanes(c, &mut tapes));
+    }) / per_env;
+    println!(
+        "{}: {LANES} environments in SIMD lanes, per environment and substep: forward {lanes_fwd:.0} ns, forward+VJP {lanes_both:.0} ns, (forward+VJP)/forward = {:.2}; lane forward / scalar forward = {:.2}",
+        c.name,
+        lanes_both / lanes_fwd,
+        lanes_fwd / fwd
+    );
     let mj = mujoco_ns(c);
     let mj_text = mj.map_or("MuJoCo not available (pip install mujoco==4.0.1)".to_string(), |m| format!("MuJoCo mj_step {m:.0} ns, forward/MuJoCo = {:.2}", fwd / m));
     println!(

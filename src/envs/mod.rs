@@ -17,6 +17,7 @@ pub mod batch;
 pub mod cartpole;
 pub mod check;
 pub mod locomotion;
+pub mod lockstep;
 pub mod registry;
 pub mod rng;
 pub mod scene;

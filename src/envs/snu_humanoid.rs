@@ -32,6 +32,7 @@ use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 
 use super::action::clip_unit;
+use super::lockstep;
 use super::task::{StepCotangents, StepVjpJob, Task};
 use crate::scalar::{c, Real};
 use crate::sim::joint::with_reference_limit_damping_all;
@@ -435,22 +436,8 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
     /// The environments' control steps in lockstep, one per SIMD lane
     /// ([`Simulator::control_steps_taped_into`]).
     fn dynamics_taped_into_lanes(&self, states: &[&[f64]], actions: &[&[f64]], tapes: &mut [&mut Self::Tape]) -> Vec<Vec<f64>> {
-        let starts: Vec<(State<f64>, Inputs<f64>)> = states.iter().zip(actions).map(|(s, a)| self.step_inputs(s, a)).collect();
-        let mut taped: Vec<StepTape> = tapes.iter_mut().map(|t| t.take().map_or_else(StepTape::default, |(_, t)| t)).collect();
-        let results = self.sim.control_steps_taped_into(&starts.iter().map(|(s, u)| (s, u)).collect::<Vec<_>>(), &mut taped.iter_mut().collect::<Vec<_>>());
-        results
-            .into_iter()
-            .zip(taped)
-            .zip(tapes.iter_mut().zip(&starts))
-            .map(|((result, taped), (tape, (_, inputs)))| match result {
-                Ok(next) => {
-                    let out = self.next_state(&next, inputs);
-                    **tape = Some((next, taped));
-                    out
-                }
-                Err(_) => vec![f64::NAN; self.state_dim()],
-            })
-            .collect()
+        let starts: Vec<_> = states.iter().zip(actions).map(|(s, a)| self.step_inputs(s, a)).map(|(s, u)| (s, u, ())).collect();
+        lockstep::dynamics(&self.sim, &starts, tapes, self.state_dim(), |next, (_, inputs, ())| self.next_state(next, inputs))
     }
 
     /// Reverse of one step: reward → (ō, ᾱ), observation → (q̄', q̇̄') added to s̄', the control
@@ -471,18 +458,6 @@ impl<M: MuscleModel + Send + Sync> Task for SnuHumanoid<M> {
     /// The environments' reverse steps, the control steps' VJPs in lockstep
     /// ([`Simulator::control_steps_vjp`]).
     fn step_vjp_taped_lanes(&self, jobs: &[StepVjpJob<'_, Self::Tape>]) -> Vec<Option<StepCotangents>> {
-        let taped: Vec<_> = jobs.iter().filter_map(|j| j.tape.as_ref().map(|(next, tape)| (j, next, tape))).collect();
-        let into_sim: Vec<(State<f64>, Vec<f64>)> = taped.iter().map(|(j, next, _)| self.vjp_to_step(j, next)).collect();
-        let (tapes, bars): (Vec<&StepTape>, Vec<&State<f64>>) = taped.iter().zip(&into_sim).map(|((_, _, t), (b, _))| (*t, b)).unzip();
-        let mut from_sim = if tapes.is_empty() { Vec::new() } else { self.sim.control_steps_vjp(&tapes, &bars) }.into_iter();
-        let mut act_bars = into_sim.into_iter().map(|(_, a)| a);
-        jobs.iter()
-            .map(|j| {
-                j.tape.as_ref()?;
-                let (result, act_bar) = (from_sim.next()?, act_bars.next()?);
-                let (state_bar, inputs_bar) = result.ok()?;
-                Some(self.vjp_from_step(j, state_bar, inputs_bar, act_bar))
-            })
-            .collect()
+        lockstep::vjp(&self.sim, jobs, |j, next, _| self.vjp_to_step(j, next), |j, (state_bar, inputs_bar), act_bar| self.vjp_from_step(j, state_bar, inputs_bar, act_bar))
     }
 }

@@ -112,13 +112,10 @@ impl<T: Lane> Default for PathWork<T> {
     }
 }
 
-/// Reusable buffers for one path's adjoint: the forward's [`PathWork`] (recomputed from the
-/// taped poses and twists), the point cotangents P̄ and F̄ of the wrenches' adjoint, and the
-/// geometry's (P̄, Ṗ̄).
+/// Reusable buffers for one path's adjoint: the point cotangents P̄ and F̄ of the wrenches'
+/// adjoint, and the geometry's (P̄, Ṗ̄).
 #[derive(Clone, Debug)]
 pub struct PathWorkBar<T: Lane = f64> {
-    /// The forward's buffers.
-    pub forward: PathWork<T>,
     /// P̄ from the point wrenches.
     pub points_bar: Vec<Vector3<T>>,
     /// F̄ from the point wrenches.
@@ -129,7 +126,7 @@ pub struct PathWorkBar<T: Lane = f64> {
 
 impl<T: Lane> Default for PathWorkBar<T> {
     fn default() -> Self {
-        PathWorkBar { forward: PathWork::default(), points_bar: Vec::new(), forces_bar: Vec::new(), geometry: PathBar::default() }
+        PathWorkBar { points_bar: Vec::new(), forces_bar: Vec::new(), geometry: PathBar::default() }
     }
 }
 

@@ -289,7 +289,7 @@ pub struct Simulator<M: MuscleModel = LinearMuscle> {
 struct WorkspacePool {
     forward: Mutex<Vec<StepWorkspace<f64>>>,
     adjoint: Mutex<Vec<AdjointWorkspace>>,
-    lanes: Mutex<Vec<Box<LaneWorkspace>>>,
+    lanes: Mutex<Vec<LaneWorkspace>>,
 }
 
 impl Clone for WorkspacePool {
@@ -433,7 +433,7 @@ impl<M: MuscleModel> Simulator<M> {
         actuator_forces_vjp(m, &inputs.ctrl, &data.kinematics, &bar.qfrc, &mut inputs_bar.ctrl, &mut bar.kinematics.pose, &mut bar.kinematics.subspace);
         passive_forces_vjp(m, &state.q, data, bar);
         contact_wrenches_vjp(m, data, bar);
-        muscle_wrenches_vjp(m, &self.muscles, &inputs.activations, data, bar, &mut inputs_bar.activations);
+        muscle_wrenches_vjp(m, &self.muscles, data, bar, &mut inputs_bar.activations);
         velocity_stage_vjp(m, &state.qd, data, bar).map_err(at)?;
         position_stage_vjp(m, &state.q, data, bar).map_err(at)?;
         state_bar.q.copy_from_slice(&bar.q);
@@ -510,7 +510,7 @@ impl<M: MuscleModel> Simulator<M> {
         let Some(source) = lane_sources(&status) else {
             return status.into_iter().map(|r| r.map(|()| unreachable!("no environment passed its checks"))).collect();
         };
-        with_pooled(&self.pool.lanes, || Box::new(LaneWorkspace::new(&self.model)), |lw| {
+        with_pooled(&self.pool.lanes, || LaneWorkspace::new(&self.model), |lw| {
             let start = |l: usize| starts[source[l]];
             pack_slices(LANES, |l| &start(l).0.q[..], &mut lw.state.q);
             pack_slices(LANES, |l| &start(l).0.qd[..], &mut lw.state.qd);
@@ -585,7 +585,7 @@ impl<M: MuscleModel> Simulator<M> {
         let Some(source) = lane_sources(&status) else {
             return status.into_iter().map(|r| r.map(|()| unreachable!("no environment passed its checks"))).collect();
         };
-        with_pooled(&self.pool.lanes, || Box::new(LaneWorkspace::new(&self.model)), |lw| {
+        with_pooled(&self.pool.lanes, || LaneWorkspace::new(&self.model), |lw| {
             let tape = |l: usize| tapes[source[l]];
             pack_slices(LANES, |l| &tape(l).inputs.ctrl[..], &mut lw.inputs.ctrl);
             pack_slices(LANES, |l| &tape(l).inputs.activations[..], &mut lw.inputs.activations);
@@ -630,14 +630,14 @@ impl<M: MuscleModel> Simulator<M> {
     fn substep_vjp_lanes(&self, substep: usize, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
         let (m, sized) = (&self.model, "the lane workspace is made for the model");
         let mode = self.config.mass_matrix_mode(substep);
-        let LaneWorkspace { data: d, state: s, inputs: u, bar, state_bar, inputs_bar, .. } = lw;
+        let LaneWorkspace { data: d, state: s, bar, state_bar, inputs_bar, .. } = lw;
         bar.clear_substep();
         integrate_joints_vjp(m, &s.q, &s.qd, &d.qacc, self.config.substep_dt(), (&state_bar.q, &state_bar.qd), bar);
         acceleration_stage_vjp_lanes(m, &s.qd, d, mode, bar, &mut |lane, source| fail(lane, StepError::Dynamics { substep, source }));
         joint_actuator_forces_vjp(m, &bar.qfrc, &mut inputs_bar.ctrl);
         joint_passive_forces_vjp(m, &s.q, bar);
         contact_wrenches_vjp(m, d, bar);
-        muscle_wrenches_vjp(m, &self.muscles, &u.activations, d, bar, &mut inputs_bar.activations);
+        muscle_wrenches_vjp(m, &self.muscles, d, bar, &mut inputs_bar.activations);
         velocity_stage_vjp(m, &s.qd, d, bar).expect(sized);
         position_stage_vjp(m, &s.q, d, bar).expect(sized);
         state_bar.q.copy_from_slice(&bar.q);

@@ -19,6 +19,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::terms::clip_unit;
 use super::{Locomotion, StateDims, DT, EPISODE_LENGTH};
+use crate::envs::lockstep;
 use crate::envs::task::{StepCotangents, StepVjpJob, Task};
 use crate::scalar::{c, Real};
 use crate::sim::mjcf::MjcfError;
@@ -148,21 +149,7 @@ impl Task for LocomotionEnv {
     /// ([`Simulator::control_steps_taped_into`]).
     fn dynamics_taped_into_lanes(&self, states: &[&[f64]], actions: &[&[f64]], tapes: &mut [&mut Self::Tape]) -> Vec<Vec<f64>> {
         let starts: Vec<_> = states.iter().zip(actions).map(|(s, a)| self.step_inputs(s, a)).collect();
-        let mut taped: Vec<StepTape> = tapes.iter_mut().map(|t| t.take().map_or_else(StepTape::default, |(_, t)| t)).collect();
-        let results = self.sim.control_steps_taped_into(&starts.iter().map(|(s, u, _)| (s, u)).collect::<Vec<_>>(), &mut taped.iter_mut().collect::<Vec<_>>());
-        results
-            .into_iter()
-            .zip(taped)
-            .zip(tapes.iter_mut().zip(&starts))
-            .map(|((result, taped), (tape, (_, _, ac)))| match result {
-                Ok(next) => {
-                    let out = [next.q.as_slice(), &next.qd, ac].concat();
-                    **tape = Some((next, taped));
-                    out
-                }
-                Err(_) => vec![f64::NAN; self.state_dim()],
-            })
-            .collect()
+        lockstep::dynamics(&self.sim, &starts, tapes, self.state_dim(), |next, (_, _, ac)| [next.q.as_slice(), &next.qd, ac].concat())
     }
 
     fn observation<T: Real>(&self, state: &[T]) -> Vec<T> {
@@ -194,22 +181,12 @@ impl Task for LocomotionEnv {
     /// The environments' reverse steps, the control steps' VJPs in lockstep
     /// ([`Simulator::control_steps_vjp`]). None for a failed step.
     fn step_vjp_taped_lanes(&self, jobs: &[StepVjpJob<'_, Self::Tape>]) -> Vec<Option<StepCotangents>> {
-        let taped: Vec<_> = jobs.iter().filter_map(|j| j.tape.as_ref().map(|(next, tape)| (j, next, tape))).collect();
-        let into_sim: Vec<(State<f64>, Vec<f64>)> = taped.iter().map(|(j, next, tape)| self.vjp_to_step(j, next, &tape.inputs.ctrl)).collect();
-        let (tapes, bars): (Vec<&StepTape>, Vec<&State<f64>>) = taped.iter().zip(&into_sim).map(|((_, _, t), (b, _))| (*t, b)).unzip();
-        let mut from_sim = if tapes.is_empty() { Vec::new() } else { self.sim.control_steps_vjp(&tapes, &bars) }.into_iter();
-        let mut ac_bars = into_sim.into_iter().map(|(_, a)| a);
-        jobs.iter()
-            .map(|j| {
-                j.tape.as_ref()?;
-                let (result, ac_bar) = (from_sim.next()?, ac_bars.next()?);
-                let (state_bar, inputs_bar) = result.ok()?;
-                // a_c is both the actuator input and the stored action; the stored previous
-                // action in s does not influence the step.
-                let (_, dclip) = Self::clipped(j.action);
-                let action = ac_bar.iter().zip(&inputs_bar.ctrl).zip(&dclip).map(|((x, y), d)| (x + y) * d).collect();
-                Some(StepCotangents { state: [state_bar.q, state_bar.qd, vec![0.0; self.dims.act]].concat(), action })
-            })
-            .collect()
+        lockstep::vjp(&self.sim, jobs, |j, next, tape| self.vjp_to_step(j, next, &tape.inputs.ctrl), |j, (state_bar, inputs_bar), ac_bar| {
+            // a_c is both the actuator input and the stored action; the stored previous action
+            // in s does not influence the step.
+            let (_, dclip) = Self::clipped(j.action);
+            let action = ac_bar.iter().zip(&inputs_bar.ctrl).zip(&dclip).map(|((x, y), d)| (x + y) * d).collect();
+            StepCotangents { state: [state_bar.q, state_bar.qd, vec![0.0; self.dims.act]].concat(), action }
+        })
     }
 }

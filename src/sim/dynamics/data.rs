@@ -6,6 +6,7 @@
 use crate::scalar::Lane;
 use crate::sim::kinematics::{Kinematics, KinematicsBar};
 use crate::sim::model::Model;
+use crate::sim::muscle::TensionAt;
 use crate::sim::path::{PathWork, PathWorkBar};
 use crate::spatial::{Force, Motion, SpatialInertia};
 
@@ -46,9 +47,12 @@ pub struct ForwardDynamics<T: Lane> {
     pub qld: Vec<T>,
     /// q̈ (rad/s², m/s²; `qacc`).
     pub qacc: Vec<T>,
-    /// Scratch of the muscle stage: one via-point path at a time (MuJoCo keeps such scratch
-    /// in `mjData`'s arena), so that the stage allocates nothing.
-    pub path_work: PathWork<T>,
+    /// The muscle stage's work per muscle: its via points' positions and velocities, segments
+    /// and point forces (MuJoCo keeps such scratch in `mjData`'s arena). Kept for the stage's
+    /// adjoint, and reused from call to call.
+    pub muscle_paths: Vec<PathWork<T>>,
+    /// The muscle stage's length, speed, activation and tension per muscle, for its adjoint.
+    pub muscle_tensions: Vec<TensionAt<T>>,
 }
 
 impl<T: Lane> ForwardDynamics<T> {
@@ -69,7 +73,8 @@ impl<T: Lane> ForwardDynamics<T> {
             qm: vec![T::zero(); nv * nv],
             qld: vec![T::zero(); nv * nv],
             qacc: vec![T::zero(); nv],
-            path_work: PathWork::default(),
+            muscle_paths: Vec::new(),
+            muscle_tensions: Vec::new(),
         }
     }
 }
@@ -108,7 +113,7 @@ pub struct ForwardDynamicsBar<T: Lane = f64> {
     pub cfrc_int: Vec<Force<T>>,
     /// CRBA adjoint scratch: Ī^c per link.
     pub crb: Vec<SpatialInertia<T>>,
-    /// Muscle adjoint scratch: one via-point path at a time.
+    /// Muscle adjoint scratch: one via-point path's cotangents at a time.
     pub path_work: PathWorkBar<T>,
 }
 
