@@ -220,14 +220,25 @@ pub fn joint_subspace_local<T: Lane>(joint: &Joint, k: usize) -> Motion<T> {
 /// No allocation: writes into `kin`, made by [`Kinematics::new`] for this model.
 pub fn forward_kinematics<T: Lane>(model: &Model, q: &[T], kin: &mut Kinematics<T>) -> Result<(), StateError> {
     check_len("q", model.nq, q.len())?;
+    for (link, sc) in model.links.iter().zip(&mut kin.sin_cos) {
+        let j = &link.joint;
+        *sc = joint_sin_cos(j, &q[j.q_start..j.q_start + j.kind.nq()]);
+    }
+    forward_kinematics_at(model, q, kin)
+}
+
+/// [`forward_kinematics`] with each revolute joint's (sin θ, cos θ) already in `kin.sin_cos`
+/// (as the forward at the same q left them, e.g. from a tape): the same results without the
+/// sines and cosines.
+pub fn forward_kinematics_at<T: Lane>(model: &Model, q: &[T], kin: &mut Kinematics<T>) -> Result<(), StateError> {
+    check_len("q", model.nq, q.len())?;
     for (i, link) in model.links.iter().enumerate() {
         let j = &link.joint;
         let anchor = match link.parent {
             Some(p) => kin.pose[p].compose(&kin.x_pj[i]),
             None => kin.x_pj[i],
         };
-        let qj = &q[j.q_start..j.q_start + j.kind.nq()];
-        let sin_cos = joint_sin_cos(j, qj);
+        let (qj, sin_cos) = (&q[j.q_start..j.q_start + j.kind.nq()], kin.sin_cos[i]);
         let pose = anchor.compose(&joint_transform_at(j, qj, sin_cos));
         for k in 0..j.kind.nv() {
             kin.subspace[j.v_start + k] = anchor.apply_motion(&joint_subspace_local(j, k));
@@ -235,7 +246,6 @@ pub fn forward_kinematics<T: Lane>(model: &Model, q: &[T], kin: &mut Kinematics<
         kin.inertia[i] = if kin.massless[i] { SpatialInertia::zero() } else { pose.apply_inertia(&kin.local_inertia[i]) };
         kin.anchor[i] = anchor;
         kin.pose[i] = pose;
-        kin.sin_cos[i] = sin_cos;
     }
     Ok(())
 }

@@ -48,7 +48,7 @@ use nalgebra::SimdValue;
 
 use super::contact::{contact_points, contact_wrenches, contact_wrenches_vjp};
 use super::dynamics::{
-    acceleration_stage, acceleration_stage_lanes, acceleration_stage_vjp, acceleration_stage_vjp_lanes, position_stage, position_stage_vjp, velocity_stage,
+    acceleration_stage, acceleration_stage_lanes, acceleration_stage_vjp, acceleration_stage_vjp_lanes, position_stage, position_stage_at, position_stage_vjp, velocity_stage,
     velocity_stage_vjp, DynamicsError, ForwardDynamics, ForwardDynamicsBar, MassMatrixMode,
 };
 use super::integrate::{integrate_joints, integrate_joints_vjp};
@@ -190,29 +190,33 @@ impl<T: Lane> Inputs<T> {
     }
 }
 
-/// The states at the start of every substep of one control step, and its inputs: all that the
-/// reverse sweep needs (it recomputes the stages from them). [`Simulator::control_step_taped_into`]
-/// refills a tape in place, reusing its buffers.
+/// The states at the start of every substep of one control step, their joints' sines and
+/// cosines, and the inputs: all that the reverse sweep needs (it recomputes the stages from
+/// them). [`Simulator::control_step_taped_into`] refills a tape in place, reusing its buffers.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Tape {
     /// State at the start of substep i, i = 0 … substeps − 1 (index 0 is the control step's
     /// start state).
     pub states: Vec<State<f64>>,
+    /// Each link's (sin θ, cos θ) at the start of each substep (`Kinematics::sin_cos`),
+    /// substep-major: the reverse's recompute in lanes reads them instead of calling libm again.
+    sin_cos: Vec<(f64, f64)>,
     /// The inputs of the control step.
     pub inputs: Inputs<f64>,
 }
 
 impl Tape {
-    /// Keeps substep i's start state.
-    fn record(&mut self, i: usize, s: &State<f64>) {
+    /// Keeps substep i's start state and its joints' (sin θ, cos θ).
+    fn record(&mut self, i: usize, s: &State<f64>, sin_cos: &[(f64, f64)]) {
         match self.states.get_mut(i) {
             Some(slot) => slot.clone_from(s),
             None => self.states.push(s.clone()),
         }
+        self.sin_cos.extend_from_slice(sin_cos);
     }
 
-    /// Keeps lane `lane` of substep i's start state.
-    fn record_lane(&mut self, i: usize, s: &State<F64x4>, lane: usize) {
+    /// Keeps lane `lane` of substep i's start state and its joints' (sin θ, cos θ).
+    fn record_lane(&mut self, i: usize, s: &State<F64x4>, sin_cos: &[(F64x4, F64x4)], lane: usize) {
         if self.states.len() <= i {
             self.states.push(State { q: Vec::new(), qd: Vec::new() });
         }
@@ -221,6 +225,12 @@ impl Tape {
         slot.qd.clear();
         extend_lane(&s.q, lane, &mut slot.q);
         extend_lane(&s.qd, lane, &mut slot.qd);
+        extend_lane(sin_cos, lane, &mut self.sin_cos);
+    }
+
+    /// Substep i's (sin θ, cos θ) per link, for a model of `links` links.
+    fn sin_cos(&self, i: usize, links: usize) -> &[(f64, f64)] {
+        &self.sin_cos[i * links..(i + 1) * links]
     }
 }
 
@@ -380,7 +390,7 @@ impl<M: MuscleModel> Simulator<M> {
     /// One control step of `config.substeps` substeps from `state` under `inputs`, generic over
     /// the scalar (so the dual-number oracle runs this very code). Returns the next state.
     pub fn control_step<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>) -> Result<State<T>, StepError> {
-        self.control_step_recording(state, inputs, work, |_, _| ())
+        self.control_step_recording(state, inputs, work, |_, _, _| ())
     }
 
     /// [`Simulator::control_step`] on f64, keeping the [`Tape`] for
@@ -395,24 +405,25 @@ impl<M: MuscleModel> Simulator<M> {
     /// On an error the tape holds a partial step and must not be used for a VJP.
     pub fn control_step_taped_into(&self, state: &State<f64>, inputs: &Inputs<f64>, work: &mut StepWorkspace<f64>, tape: &mut Tape) -> Result<State<f64>, StepError> {
         self.start_tape(inputs, tape);
-        self.control_step_recording(state, inputs, work, |i, s| tape.record(i, s))
+        self.control_step_recording(state, inputs, work, |i, s, sin_cos| tape.record(i, s, sin_cos))
     }
 
     /// Empties `tape` for a control step under `inputs` (its buffers kept).
     fn start_tape(&self, inputs: &Inputs<f64>, tape: &mut Tape) {
         let n = self.config.substeps;
         tape.states.truncate(n);
+        tape.sin_cos.clear();
         tape.inputs.clone_from(inputs);
     }
 
     /// The control step, calling `record(substep, start state)` after each substep.
-    fn control_step_recording<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>, mut record: impl FnMut(usize, &State<T>)) -> Result<State<T>, StepError> {
+    fn control_step_recording<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>, mut record: impl FnMut(usize, &State<T>, &[(T, T)])) -> Result<State<T>, StepError> {
         self.check_call(state, inputs)?;
         let mut s = state.clone();
         for i in 0..self.config.substeps {
             let mode = self.config.mass_matrix_mode(i);
             self.substep(i, &s, inputs, mode, work)?;
-            record(i, &s);
+            record(i, &s, &work.data.kinematics.sin_cos);
             std::mem::swap(&mut s, &mut work.next);
         }
         Ok(s)
@@ -490,6 +501,7 @@ impl<M: MuscleModel> Simulator<M> {
     fn check_vjp(&self, tape: &Tape, next_state_bar: &State<f64>) -> Result<(), StepError> {
         next_state_bar.check(&self.model)?;
         check_len("tape", self.config.substeps, tape.states.len())?;
+        check_len("tape's sines and cosines", self.config.substeps * self.model.links.len(), tape.sin_cos.len())?;
         Ok(tape.inputs.check(&self.model)?)
     }
 
@@ -526,7 +538,7 @@ impl<M: MuscleModel> Simulator<M> {
                     if r.is_ok() {
                         match failed[e].take() {
                             Some(err) => *r = Err(err),
-                            None => tape.record_lane(i, &lw.state, e),
+                            None => tape.record_lane(i, &lw.state, &lw.data.kinematics.sin_cos, e),
                         }
                     }
                 }
@@ -549,7 +561,7 @@ impl<M: MuscleModel> Simulator<M> {
     /// `lw.inputs` into `lw.next`, each lane's failures reported as `fail(lane, error)` (the
     /// first of a lane is the error [`Simulator::substep`] gives it alone).
     fn substep_lanes(&self, substep: usize, mode: MassMatrixMode, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
-        self.substep_dynamics_lanes(substep, mode, lw, fail);
+        self.substep_dynamics_lanes(substep, mode, Trig::Compute, lw, fail);
         let LaneWorkspace { data: d, state: s, next, .. } = lw;
         integrate_joints(&self.model, &s.q, &s.qd, &d.qacc, self.config.substep_dt(), &mut next.q, &mut next.qd);
         check_finite_lanes(substep, "q", &next.q, fail);
@@ -557,11 +569,16 @@ impl<M: MuscleModel> Simulator<M> {
     }
 
     /// Stages 1–6 of a substep of four environments in lanes ([`Simulator::substep_dynamics`]),
-    /// at `lw.state` under `lw.inputs` into `lw.data`.
-    fn substep_dynamics_lanes(&self, substep: usize, mode: MassMatrixMode, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
+    /// at `lw.state` under `lw.inputs` into `lw.data`; with [`Trig::Given`], the joints' sines
+    /// and cosines are those already in `lw.data.kinematics.sin_cos`.
+    fn substep_dynamics_lanes(&self, substep: usize, mode: MassMatrixMode, trig: Trig, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
         let (m, sized) = (&self.model, "the lane workspace is made for the model");
         let LaneWorkspace { data: d, state: s, inputs: u, .. } = lw;
-        position_stage(m, &s.q, d).expect(sized);
+        match trig {
+            Trig::Compute => position_stage(m, &s.q, d),
+            Trig::Given => position_stage_at(m, &s.q, d),
+        }
+        .expect(sized);
         velocity_stage(m, &s.qd, d).expect(sized);
         joint_passive_forces(m, &s.q, &s.qd, d);
         d.cfrc_ext.iter_mut().for_each(|f| *f = Force::zero());
@@ -602,7 +619,8 @@ impl<M: MuscleModel> Simulator<M> {
                 for (j, mode) in self.recompute_before_adjoint(i) {
                     pack_slices(LANES, |l| &tape(l).states[j].q[..], &mut lw.state.q);
                     pack_slices(LANES, |l| &tape(l).states[j].qd[..], &mut lw.state.qd);
-                    self.substep_dynamics_lanes(j, mode, lw, &mut fail);
+                    pack_slices(LANES, |l| tape(l).sin_cos(j, self.model.links.len()), &mut lw.data.kinematics.sin_cos);
+                    self.substep_dynamics_lanes(j, mode, Trig::Given, lw, &mut fail);
                 }
                 self.substep_vjp_lanes(i, lw, &mut fail);
                 for (r, f) in status.iter_mut().zip(failed) {
@@ -645,6 +663,15 @@ impl<M: MuscleModel> Simulator<M> {
         check_finite_lanes(substep, "q_bar", &state_bar.q, fail);
         check_finite_lanes(substep, "qd_bar", &state_bar.qd, fail);
     }
+}
+
+/// Where a lane substep's position stage takes its joints' (sin θ, cos θ) from.
+#[derive(Clone, Copy, Debug)]
+enum Trig {
+    /// Computed from q, lane by lane through libm.
+    Compute,
+    /// Already in the workspace's `Kinematics::sin_cos` (packed from the tapes).
+    Given,
 }
 
 /// The cotangents of a control step's start: (q̄, q̇̄) of the state and (ū, ā) of the inputs.

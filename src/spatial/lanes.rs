@@ -90,6 +90,20 @@ impl Lanes for SpatialInertia<f64> {
     }
 }
 
+impl Lanes for (f64, f64) {
+    type Packed = (F64x4, F64x4);
+    fn pack(xs: &[&Self]) -> Self::Packed {
+        (gather(xs, |x| x.0), gather(xs, |x| x.1))
+    }
+    fn lane(p: &Self::Packed, i: usize) -> Self {
+        (p.0.extract(i), p.1.extract(i))
+    }
+    fn set_lane(p: &mut Self::Packed, i: usize, x: &Self) {
+        p.0.replace(i, x.0);
+        p.1.replace(i, x.1);
+    }
+}
+
 macro_rules! six_vector_lanes {
     ($t:ident) => {
         impl Lanes for $t<f64> {

@@ -31,7 +31,7 @@ pub use crba::{crb, crb_vjp};
 pub use data::{ForwardDynamics, ForwardDynamicsBar};
 pub use rnea::{rne, rne_vjp};
 
-use super::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_vjp};
+use super::kinematics::{body_velocities, body_velocities_vjp, forward_kinematics, forward_kinematics_at, forward_kinematics_vjp};
 use super::model::Model;
 use super::state::{check_len, StateError};
 use crate::linalg::cholesky::{ltl_factor_lanes, ltl_solve_in_place, ltl_solve_vjp, CholeskyError};
@@ -152,6 +152,12 @@ pub fn forward_dynamics<T: Real>(
 /// `data.kinematics.pose`, world frame).
 pub fn position_stage<T: Lane>(model: &Model, q: &[T], data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
     Ok(forward_kinematics(model, q, &mut data.kinematics)?)
+}
+
+/// [`position_stage`] with the joints' (sin θ, cos θ) already in `data.kinematics.sin_cos`
+/// ([`forward_kinematics_at`]).
+pub fn position_stage_at<T: Lane>(model: &Model, q: &[T], data: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
+    Ok(forward_kinematics_at(model, q, &mut data.kinematics)?)
 }
 
 /// Velocity stage: the link twists at (q, q̇) into `data.cvel` (world frame about the world
