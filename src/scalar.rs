@@ -29,12 +29,6 @@ impl<T: SimdRealField<Element: Real> + Copy> Lane for T {}
 /// Four f64 lanes (four environments at once).
 pub type F64x4 = simba::simd::WideF64x4;
 
-/// The lanes of an [`F64x4`] as an array.
-#[inline(always)]
-pub fn lanes(x: F64x4) -> [f64; 4] {
-    x.0.to_array()
-}
-
 /// An [`F64x4`] from four lanes.
 #[inline(always)]
 pub fn from_lanes(x: [f64; 4]) -> F64x4 {

@@ -1,11 +1,10 @@
-//! Up to four values of a spatial type side by side in [`F64x4`] lanes: the packing between the
-//! per-environment (f64) data and a lane-batched stage that runs four environments at once.
-//! Packing and unpacking only move numbers, so lane i of a packed result is bitwise the value it
-//! came from.
+//! Values side by side in [`F64x4`] lanes: the packing between the per-environment (f64) states,
+//! inputs and tapes and the lane-batched substep that runs four environments at once. Packing
+//! and unpacking only move numbers, so lane i of a packed result is bitwise the value it came
+//! from.
 
-use nalgebra::{Matrix3, SimdValue, Vector3};
+use nalgebra::SimdValue;
 
-use super::{Force, Motion, SpatialInertia, Transform};
 use crate::scalar::{from_lanes, F64x4};
 
 /// A value with a four-lane form.
@@ -17,8 +16,6 @@ pub trait Lanes: Copy {
     fn pack(xs: &[&Self]) -> Self::Packed;
     /// Lane i of `p`.
     fn lane(p: &Self::Packed, i: usize) -> Self;
-    /// Sets lane i of `p` to `x`.
-    fn set_lane(p: &mut Self::Packed, i: usize, x: &Self);
 }
 
 /// The four lanes of component `get` of `xs` (the last value repeated to fill).
@@ -36,60 +33,9 @@ impl Lanes for f64 {
     fn lane(p: &F64x4, i: usize) -> f64 {
         p.extract(i)
     }
-    fn set_lane(p: &mut F64x4, i: usize, x: &f64) {
-        p.replace(i, *x);
-    }
 }
 
-impl Lanes for Vector3<f64> {
-    type Packed = Vector3<F64x4>;
-    fn pack(xs: &[&Self]) -> Self::Packed {
-        Vector3::from_fn(|r, _| gather(xs, |x| x[r]))
-    }
-    fn lane(p: &Self::Packed, i: usize) -> Self {
-        p.map(|x| x.extract(i))
-    }
-    fn set_lane(p: &mut Self::Packed, i: usize, x: &Self) {
-        p.iter_mut().zip(x.iter()).for_each(|(p, x)| p.replace(i, *x));
-    }
-}
-
-impl Lanes for Transform<f64> {
-    type Packed = Transform<F64x4>;
-    fn pack(xs: &[&Self]) -> Self::Packed {
-        Transform {
-            rot: Matrix3::from_fn(|r, c| gather(xs, |x| x.rot[(r, c)])),
-            pos: Vector3::from_fn(|r, _| gather(xs, |x| x.pos[r])),
-        }
-    }
-    fn lane(p: &Self::Packed, i: usize) -> Self {
-        Transform { rot: p.rot.map(|x| x.extract(i)), pos: Lanes::lane(&p.pos, i) }
-    }
-    fn set_lane(p: &mut Self::Packed, i: usize, x: &Self) {
-        p.rot.iter_mut().zip(x.rot.iter()).for_each(|(p, x)| p.replace(i, *x));
-        Lanes::set_lane(&mut p.pos, i, &x.pos);
-    }
-}
-
-impl Lanes for SpatialInertia<f64> {
-    type Packed = SpatialInertia<F64x4>;
-    fn pack(xs: &[&Self]) -> Self::Packed {
-        SpatialInertia {
-            mass: gather(xs, |x| x.mass),
-            h: Vector3::from_fn(|r, _| gather(xs, |x| x.h[r])),
-            rot_inertia: Matrix3::from_fn(|r, c| gather(xs, |x| x.rot_inertia[(r, c)])),
-        }
-    }
-    fn lane(p: &Self::Packed, i: usize) -> Self {
-        SpatialInertia { mass: p.mass.extract(i), h: Lanes::lane(&p.h, i), rot_inertia: p.rot_inertia.map(|x| x.extract(i)) }
-    }
-    fn set_lane(p: &mut Self::Packed, i: usize, x: &Self) {
-        p.mass.replace(i, x.mass);
-        Lanes::set_lane(&mut p.h, i, &x.h);
-        p.rot_inertia.iter_mut().zip(x.rot_inertia.iter()).for_each(|(p, x)| p.replace(i, *x));
-    }
-}
-
+/// A joint's (sin θ, cos θ).
 impl Lanes for (f64, f64) {
     type Packed = (F64x4, F64x4);
     fn pack(xs: &[&Self]) -> Self::Packed {
@@ -98,35 +44,7 @@ impl Lanes for (f64, f64) {
     fn lane(p: &Self::Packed, i: usize) -> Self {
         (p.0.extract(i), p.1.extract(i))
     }
-    fn set_lane(p: &mut Self::Packed, i: usize, x: &Self) {
-        p.0.replace(i, x.0);
-        p.1.replace(i, x.1);
-    }
 }
-
-macro_rules! six_vector_lanes {
-    ($t:ident) => {
-        impl Lanes for $t<f64> {
-            type Packed = $t<F64x4>;
-            fn pack(xs: &[&Self]) -> Self::Packed {
-                $t {
-                    ang: Vector3::from_fn(|r, _| gather(xs, |x| x.ang[r])),
-                    lin: Vector3::from_fn(|r, _| gather(xs, |x| x.lin[r])),
-                }
-            }
-            fn lane(p: &Self::Packed, i: usize) -> Self {
-                $t { ang: Lanes::lane(&p.ang, i), lin: Lanes::lane(&p.lin, i) }
-            }
-            fn set_lane(p: &mut Self::Packed, i: usize, x: &Self) {
-                Lanes::set_lane(&mut p.ang, i, &x.ang);
-                Lanes::set_lane(&mut p.lin, i, &x.lin);
-            }
-        }
-    };
-}
-
-six_vector_lanes!(Motion);
-six_vector_lanes!(Force);
 
 /// Packs element k of the slice `xs(i)` of each environment i < n (all of one length) into
 /// `out[k]` (refilled, its capacity reused).
