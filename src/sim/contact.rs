@@ -31,7 +31,7 @@ use nalgebra::{SimdBool, Vector3};
 use crate::scalar::{c, select_zero, Lane};
 use crate::sim::dynamics::{ForwardDynamics, ForwardDynamicsBar};
 use crate::sim::model::{ContactParams, ContactPoint, Link, Model, ShapeKind};
-use crate::spatial::{Force, Motion};
+use crate::spatial::{Force, Motion, Transform};
 
 /// Which pieces of the contact law are active at a state (from real parts).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -288,6 +288,6 @@ pub fn contact_wrenches_vjp<T: Lane>(model: &Model, data: &ForwardDynamics<T>, b
         bar.cvel[cp.link] = Motion::select(touching, &twist_bar, &bar.cvel[cp.link]);
         let mut pose_bar = bar.kinematics.pose[cp.link];
         pose_bar.accumulate(&x.transform_point_vjp(&local, &p_bar).0);
-        bar.kinematics.pose[cp.link] = pose_bar.select(touching, &bar.kinematics.pose[cp.link]);
+        bar.kinematics.pose[cp.link] = Transform::select(touching, &pose_bar, &bar.kinematics.pose[cp.link]);
     }
 }

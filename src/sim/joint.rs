@@ -22,7 +22,7 @@
 
 use nalgebra::{Quaternion, Vector3};
 
-use crate::scalar::{c, per_lane, re, Lane, Real};
+use crate::scalar::{c, re, Lane, Real};
 use crate::sim::kinematics::Kinematics;
 use crate::sim::model::{Joint, JointType, Model};
 use crate::sim::tendon::{add_spatial_pulls, add_spatial_pulls_vjp, TendonPath};
@@ -55,7 +55,11 @@ pub fn range_violation(range: Option<(f64, f64)>, x: f64) -> Option<f64> {
 /// Source: dflex `jcalc_tau` (its −Sᵀf term belongs to the dynamics and its actuation to
 /// [`actuator_forces`]), with limit damping only while violated (module docs).
 pub fn scalar_joint_force<T: Lane>(joint: &Joint, q: T, qd: T) -> T {
-    per_lane(q, qd, q, |q, qd, _| scalar_joint_force_at(joint, q, qd))
+    let mut tau = q;
+    for i in 0..T::LANES {
+        tau.replace(i, scalar_joint_force_at(joint, q.extract(i), qd.extract(i)));
+    }
+    tau
 }
 
 /// [`scalar_joint_force`] of one lane, where the limit branch is taken.
@@ -70,15 +74,17 @@ fn scalar_joint_force_at<T: Real>(joint: &Joint, q: T, qd: T) -> T {
 /// Adjoint of [`scalar_joint_force`]: given τ̄, returns (q̄, q̇̄) =
 /// (−(ke + limit_ke·𝟙(violated))·τ̄, −(kd + limit_kd·𝟙(violated))·τ̄), lane by lane.
 pub fn scalar_joint_force_vjp<T: Lane<Element = f64>>(joint: &Joint, q: T, tau_bar: T) -> (T, T) {
-    let gains = |q: f64| {
+    let (mut q_bar, mut qd_bar) = (tau_bar, tau_bar);
+    for i in 0..T::LANES {
         let (mut ke, mut kd) = (joint.stiffness, joint.damping);
-        if violated_bound(joint, q).is_some() {
+        if violated_bound(joint, q.extract(i)).is_some() {
             ke += joint.limit_ke;
             kd += joint.limit_kd;
         }
-        (ke, kd)
-    };
-    (per_lane(q, tau_bar, q, |q, tb, _| -gains(q).0 * tb), per_lane(q, tau_bar, q, |q, tb, _| -gains(q).1 * tb))
+        q_bar.replace(i, -ke * tau_bar.extract(i));
+        qd_bar.replace(i, -kd * tau_bar.extract(i));
+    }
+    (q_bar, qd_bar)
 }
 
 /// The generalised force of a ball joint (N·m, three components along the joint's angular

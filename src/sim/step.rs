@@ -19,8 +19,8 @@
 //! 7. semi-implicit Euler: q̇' = q̇ + h q̈, q' = q ⊕ h q̇' (`integrate::integrate_joints`).
 //!
 //! # Tape and reverse sweep
-//! [`Simulator::control_step_taped`] keeps the state at the start of every substep ([`Tape`]:
-//! (nq + nv)·substeps numbers per control step). [`Simulator::control_step_vjp`] walks the
+//! [`Simulator::control_step_taped`] keeps the state at the start of every substep and its
+//! joints' sines and cosines ([`Tape`]: (nq + nv + 2·links)·substeps numbers per control step). [`Simulator::control_step_vjp`] walks the
 //! substeps backwards, last substep first: it recomputes each substep's stages from its taped
 //! start state (for a factor group, its first substep first, which forms H and its factor) and
 //! applies the stages' adjoints in reverse into one [`ForwardDynamicsBar`]:
@@ -416,7 +416,8 @@ impl<M: MuscleModel> Simulator<M> {
         tape.inputs.clone_from(inputs);
     }
 
-    /// The control step, calling `record(substep, start state)` after each substep.
+    /// The control step, calling `record(substep, start state, its joints' (sin θ, cos θ))` after
+    /// each substep.
     fn control_step_recording<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>, mut record: impl FnMut(usize, &State<T>, &[(T, T)])) -> Result<State<T>, StepError> {
         self.check_call(state, inputs)?;
         let mut s = state.clone();

@@ -158,10 +158,10 @@ impl<T: Lane> Transform<T> {
         Transform { rot: zero33(), pos: zero3() }
     }
 
-    /// `self` in the lanes where `cond` holds, `other` in the others.
+    /// `a` in the lanes where `cond` holds, `b` in the others.
     #[inline(always)]
-    pub fn select(&self, cond: T::SimdBool, other: &Transform<T>) -> Self {
-        Transform { rot: self.rot.zip_map(&other.rot, |x, y| x.select(cond, y)), pos: self.pos.zip_map(&other.pos, |x, y| x.select(cond, y)) }
+    pub fn select(cond: T::SimdBool, a: &Self, b: &Self) -> Self {
+        Transform { rot: a.rot.zip_map(&b.rot, |x, y| x.select(cond, y)), pos: a.pos.zip_map(&b.pos, |x, y| x.select(cond, y)) }
     }
 
     /// Accumulates another cotangent into this one.
