@@ -86,27 +86,46 @@ pub fn linear_vjp(
         weight.len(),
         "linear_vjp: weight_bar has the wrong length"
     );
-    let batch = x.len() / n_in;
-    let x_m = MatRef::from_row_major_slice(x, batch, n_in);
-    let yb_m = MatRef::from_row_major_slice(y_bar, batch, n_out);
-    let w_m = MatRef::from_row_major_slice(weight, n_out, n_in);
-    if let Some(x_bar) = x_bar {
+    if let Some(x_bar) = &x_bar {
         assert_eq!(
             x_bar.len(),
             x.len(),
             "linear_vjp: x_bar has the wrong length"
         );
-        let xb_m = MatMut::from_row_major_slice_mut(x_bar, batch, n_in);
-        faer::linalg::matmul::matmul(xb_m, Accum::Replace, yb_m, w_m, 1.0, Par::Seq);
     }
-    let wb_m = MatMut::from_row_major_slice_mut(weight_bar, n_out, n_in);
-    faer::linalg::matmul::matmul(wb_m, Accum::Add, yb_m.transpose(), x_m, 1.0, Par::Seq);
-    for yb_row in y_bar.chunks_exact(n_out) {
-        for (bb, yb) in bias_bar.iter_mut().zip(yb_row) {
-            *bb += yb;
+    let batch = x.len() / n_in;
+    let x_m = MatRef::from_row_major_slice(x, batch, n_in);
+    let yb_m = MatRef::from_row_major_slice(y_bar, batch, n_out);
+    let w_m = MatRef::from_row_major_slice(weight, n_out, n_in);
+    let input_bar = || {
+        if let Some(x_bar) = x_bar {
+            let xb_m = MatMut::from_row_major_slice_mut(x_bar, batch, n_in);
+            faer::linalg::matmul::matmul(xb_m, Accum::Replace, yb_m, w_m, 1.0, Par::Seq);
         }
+    };
+    let mut weights_bar = || {
+        let wb_m = MatMut::from_row_major_slice_mut(weight_bar, n_out, n_in);
+        faer::linalg::matmul::matmul(wb_m, Accum::Add, yb_m.transpose(), x_m, 1.0, Par::Seq);
+        for yb_row in y_bar.chunks_exact(n_out) {
+            for (bb, yb) in bias_bar.iter_mut().zip(yb_row) {
+                *bb += yb;
+            }
+        }
+    };
+    // The two products are independent: on a large layer they run as two rayon tasks, so a
+    // single chunk (the actor's batch of N ≤ 256 rows) keeps both cores busy. Each is the same
+    // sequential GEMM either way, so results do not depend on whether the join runs in parallel.
+    if batch * n_in * n_out >= PARALLEL_MIN_MACS {
+        rayon::join(input_bar, weights_bar);
+    } else {
+        input_bar();
+        weights_bar();
     }
 }
+
+/// The multiply–adds of one of [`linear_vjp`]'s two products above which it runs them as two
+/// rayon tasks (below it, the join costs more than it saves; measured in BENCHMARKS.md).
+const PARALLEL_MIN_MACS: usize = 1 << 16;
 
 #[track_caller]
 fn check_shapes(w: usize, b: usize, x: usize, y: usize, n_in: usize, n_out: usize) {

@@ -3,12 +3,12 @@
 //!
 //! Forward, for t = 0 … h−1 (DiffRL's `SHAC.compute_actor_loss` in `algorithms/shac.py`):
 //!   aₜ = tanh(μ_θ(norm(oₜ)) + σ ⊙ εₜ), (sₜ₊₁, oₜ₊₁, rₜ) = step(sₜ, aₜ),
-//!   V̂ₜ = V′(norm(ōₜ₊₁)) with ōₜ₊₁ the pre-reset observation,
+//!   V̂ₜ = V′(norm(ōₜ₊₁)) with ōₜ₊₁ the pre-reset observation (all h values after the last step),
 //! where `norm` is the normaliser frozen at the window start and V′ the target critic. The live
 //! normaliser is updated with o₀ and with every returned (post-reset) oₜ₊₁.
 //!
-//! Reverse, for t = h−1 … 0, given ∂L/∂rₜ and ∂L/∂V̂ₜ:
-//!   value VJP → observation VJP → environment step VJP → policy VJP.
+//! Reverse, given ∂L/∂rₜ and ∂L/∂V̂ₜ: the value VJPs of all h steps (independent of each other),
+//! then for t = h−1 … 0: observation VJP → environment step VJP → policy VJP.
 //! The cotangents of sₜ and oₜ carry to step t−1 only for environments not reset at t−1: a
 //! reset (and the window start) cuts the gradient, as the reference's state cloning does.
 
@@ -116,6 +116,7 @@ pub fn rollout<K: Task>(
     let mut nobs = vec![0.0; n * od];
     frozen.normalize(&obs0, &mut nobs);
     let mut eps = vec![0.0; n * ad];
+    let mut value_inputs = vec![Vec::new(); horizon];
     for t in 0..horizon {
         rec.states[t].clear();
         rec.states[t].extend_from_slice(env.states());
@@ -141,14 +142,11 @@ pub fn rollout<K: Task>(
         for i in (0..n).filter(|&i| out.invalid[i]) {
             pre[i * od..(i + 1) * od].copy_from_slice(&out.obs[i * od..(i + 1) * od]);
         }
-        let mut npre = vec![0.0; n * od];
-        frozen.normalize(&pre, &mut npre);
-        let value_tape = &mut rec.value_tapes[t];
-        let values = PhaseTimes::time(&mut rec.times.critic, || target_critic.forward(&npre, value_tape));
-        for (i, v) in values.iter().enumerate() {
+        value_inputs[t].resize(n * od, 0.0);
+        frozen.normalize(&pre, &mut value_inputs[t]);
+        for i in 0..n {
             let k = i * horizon + t;
             rec.rewards[k] = out.rewards[i];
-            rec.next_values[k] = *v;
             rec.terminated[k] = out.terminated[i];
             rec.truncated[k] = out.truncated[i];
         }
@@ -157,6 +155,16 @@ pub fn rollout<K: Task>(
         rec.invalid[t] = out.invalid;
         on_step(&out.rewards, &|i| rec.done[t][i]);
     }
+    // No step needs V̂ₜ, so the target critic runs once the window is done: its h passes are
+    // independent and share the cores (each is the same pass as alone, so results do not change).
+    PhaseTimes::time(&mut rec.times.critic, || {
+        let values: Vec<&[f64]> = rec.value_tapes.par_iter_mut().zip(&value_inputs).map(|(tape, x)| target_critic.forward(x, tape)).collect();
+        for (t, values) in values.iter().enumerate() {
+            for (i, v) in values.iter().enumerate() {
+                rec.next_values[i * horizon + t] = *v;
+            }
+        }
+    });
     rec.frozen = Some(frozen);
 }
 
@@ -166,8 +174,9 @@ pub struct SweepWorkspace {
     /// Wall time of the sweeps' phases (added to by every [`reverse_sweep`]).
     pub times: PhaseTimes,
     actor: ActorWorkspace,
-    critic: MlpWorkspace,
-    target_bar: Vec<f64>,
+    /// Per step t: the target critic's workspace, its parameter cotangent (not used: the
+    /// target critic is not trained by the actor's loss) and norm(ōₜ₊₁)̄.
+    values: Vec<(MlpWorkspace, Vec<f64>, Vec<f64>)>,
 }
 
 /// The reverse sweep of [`rollout`]: given ∂L/∂rₜ and ∂L/∂V̂ₜ (env-major, from the loss's
@@ -191,20 +200,25 @@ pub fn reverse_sweep<K: Task>(
     let (n, h) = (rec.num_envs, rec.horizon);
     let (sd, od, ad) = (task.state_dim(), task.obs_dim(), task.act_dim());
     let frozen = rec.frozen.as_ref().expect("reverse_sweep after rollout");
-    ws.target_bar.clear();
-    ws.target_bar.resize(target_critic.num_params(), 0.0);
+    // Value VJPs: V̄ₜ → norm(ōₜ₊₁)̄ for every t at once (they need nothing from the sweep; each is
+    // the same pass as alone, so results do not change).
+    ws.values.resize_with(h, Default::default);
+    PhaseTimes::time(&mut ws.times.critic, || {
+        ws.values.par_iter_mut().zip(&rec.value_tapes).enumerate().for_each(|(t, ((critic_ws, params_bar, obs_bar), tape))| {
+            let value_bar: Vec<f64> = (0..n).map(|i| d_next_values[i * h + t]).collect();
+            params_bar.clear();
+            params_bar.resize(target_critic.num_params(), 0.0);
+            obs_bar.resize(n * od, 0.0);
+            target_critic.vjp(tape, &value_bar, Some(obs_bar), params_bar, critic_ws);
+        });
+    });
     let mut carry_state = vec![0.0; n * sd];
     let mut carry_obs = vec![0.0; n * od];
     let mut nobs_bar = vec![0.0; n * od];
     let mut obs_bar = vec![0.0; n * od];
     for t in (0..h).rev() {
-        // Value VJP: V̄ₜ → norm(ōₜ₊₁)̄ (the target critic's own parameters are not trained here).
-        let value_bar: Vec<f64> = (0..n).map(|i| d_next_values[i * h + t]).collect();
-        PhaseTimes::time(&mut ws.times.critic, || {
-            target_critic.vjp(&rec.value_tapes[t], &value_bar, Some(&mut nobs_bar), &mut ws.target_bar, &mut ws.critic)
-        });
         // Observation VJP through the frozen normaliser, plus what later steps sent back.
-        frozen.normalize_vjp(&nobs_bar, &mut obs_bar);
+        frozen.normalize_vjp(&ws.values[t].2, &mut obs_bar);
         for (o, c) in obs_bar.iter_mut().zip(&carry_obs) {
             *o += c;
         }
