@@ -1,6 +1,7 @@
 //! One whole SHAC epoch per task (CartPole and the simulator's tasks) with its shipped reference config (`configs/
 //! <task>_shac.toml`): the rollout, the loss, the reverse sweep through every control step,
-//! Adam, the critic fit and the Polyak update, on the global rayon pool (both cores). Baseline
+//! Adam, the critic fit and the Polyak update, on a rayon pool of both cores, called from one of
+//! its threads as `shac train` runs (`train::run`). Baseline
 //! in the same run, per task: the forward rollout of the same window alone (environment steps,
 //! actor forward, target-critic values; no loss, no reverse sweep, no critic fit). Throughput:
 //! environment steps, N·h per epoch. After each task, the phase breakdown of the epochs
@@ -38,9 +39,11 @@ impl TaskVisitor for Epoch<'_> {
         let mut group = self.c.benchmark_group(format!("shac_epoch_{name}"));
         group.throughput(Throughput::Elements((cfg.num_envs * cfg.horizon) as u64));
         group.sample_size(10);
+        // On one of the pool's threads, as `shac train` runs (`train::run`).
+        let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
         if self.full {
             let mut trainer = Trainer::new(task, cfg).unwrap();
-            group.bench_function("full_epoch", |b| b.iter(|| trainer.run_epoch().unwrap().actor_loss));
+            group.bench_function("full_epoch", |b| b.iter(|| pool.install(|| trainer.run_epoch().unwrap().actor_loss)));
             println!("{name}: {}", trainer.phase_times().summary());
         } else {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
@@ -51,7 +54,7 @@ impl TaskVisitor for Epoch<'_> {
             let mut rec = WindowRecord::default();
             group.bench_function("baseline_forward_rollout", |b| {
                 b.iter(|| {
-                    rollout(&mut env, &actor, &critic, &mut rms, &mut rng, cfg.horizon, true, &mut rec, |_, _| {});
+                    pool.install(|| rollout(&mut env, &actor, &critic, &mut rms, &mut rng, cfg.horizon, true, &mut rec, |_, _| {}));
                     rec.rewards[0]
                 })
             });

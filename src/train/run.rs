@@ -93,6 +93,9 @@ pub enum RunError {
     /// A command-line value that cannot work, with what to do instead.
     #[error("{0}")]
     Usage(String),
+    /// The pool of worker threads could not be started.
+    #[error("could not start the worker threads: {0}")]
+    Threads(#[from] rayon::ThreadPoolBuildError),
 }
 
 impl RunError {
@@ -231,7 +234,10 @@ impl TaskVisitor for Drive<'_> {
         };
         let mut trainer = trainer;
         trainer.auditor.attach(self.dir, trainer.epoch()).map_err(io_err(self.dir))?;
-        drive(trainer, self.dir, self.opts)
+        // The run on one of the pool's threads (RAYON_NUM_THREADS of them): its serial work
+        // between parallel phases then shares the cores with idle workers only, not with a
+        // calling thread besides them (Ant +6 to +20 %, BENCHMARKS.md).
+        rayon::ThreadPoolBuilder::new().build()?.install(|| drive(trainer, self.dir, self.opts))
     }
 }
 
