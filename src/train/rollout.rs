@@ -117,7 +117,7 @@ pub fn rollout<K: Task>(
     frozen.normalize(&obs0, &mut nobs);
     let mut eps = vec![0.0; n * ad];
     let mut value_inputs = vec![Vec::new(); horizon];
-    for t in 0..horizon {
+    for (t, value_input) in value_inputs.iter_mut().enumerate() {
         rec.states[t].clear();
         rec.states[t].extend_from_slice(env.states());
         debug_assert_eq!(rec.states[t].len(), n * sd);
@@ -142,8 +142,8 @@ pub fn rollout<K: Task>(
         for i in (0..n).filter(|&i| out.invalid[i]) {
             pre[i * od..(i + 1) * od].copy_from_slice(&out.obs[i * od..(i + 1) * od]);
         }
-        value_inputs[t].resize(n * od, 0.0);
-        frozen.normalize(&pre, &mut value_inputs[t]);
+        value_input.resize(n * od, 0.0);
+        frozen.normalize(&pre, value_input);
         for i in 0..n {
             let k = i * horizon + t;
             rec.rewards[k] = out.rewards[i];
