@@ -35,7 +35,7 @@ use super::model::{Joint, JointType, Link, Model};
 use super::state::{check_len, StateError};
 use crate::linalg::cholesky::TreeSparsity;
 use crate::scalar::{c, sin_cos, Lane};
-use crate::spatial::{identity33, skew, zero3, Force, Motion, SpatialInertia, Transform};
+use crate::spatial::{add33, identity33, mul33, scale33, skew, zero3, Force, Motion, SpatialInertia, Transform};
 
 /// The position-stage quantities of every link (MuJoCo's `mj_kinematics` + `mj_comPos`), all in
 /// world coordinates about the world origin.
@@ -172,7 +172,7 @@ fn joint_transform_at<T: Lane>(joint: &Joint, q: &[T], (s, co): (T, T)) -> Trans
         JointType::Ball => Transform::new(unit_quat_to_rotation(&q[0..4]), zero3()),
         JointType::Revolute => {
             let k = skew(&vec3::<T>(&joint.axis));
-            Transform::new(identity33() + k * s + k * k * (T::one() - co), zero3())
+            Transform::new(add33(&add33(&identity33(), &scale33(&k, s)), &scale33(&mul33(&k, &k), T::one() - co)), zero3())
         }
         JointType::Prismatic => Transform::new(identity33(), vec3::<T>(&joint.axis) * q[0]),
         JointType::Fixed => Transform::identity(),
@@ -194,7 +194,7 @@ fn joint_transform_vjp<T: Lane>(joint: &Joint, q: &[T], (s, co): (T, T), xb: &Tr
         JointType::Ball => unit_quat_to_rotation_vjp(&q[0..4], &xb.rot, &mut q_bar[0..4]),
         JointType::Revolute => {
             let k = skew(&vec3::<T>(&joint.axis));
-            let d = k * co + k * k * s;
+            let d = add33(&scale33(&k, co), &scale33(&mul33(&k, &k), s));
             q_bar[0] += xb.rot.component_mul(&d).sum();
         }
         JointType::Prismatic => q_bar[0] += vec3::<T>(&joint.axis).dot(&xb.pos),

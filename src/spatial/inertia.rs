@@ -4,7 +4,7 @@ use std::ops::{Add, AddAssign};
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{zero3, zero33, Force, Motion};
+use super::{add33, mul33_vec, mul33t_vec, outer3, zero3, zero33, Force, Motion};
 use crate::scalar::{c, Lane};
 
 /// A rigid-body inertia about a frame's origin O, in that frame's axes:
@@ -47,7 +47,7 @@ impl<T: Lane> SpatialInertia<T> {
     #[inline(always)]
     pub fn apply(&self, m: &Motion<T>) -> Force<T> {
         Force {
-            ang: self.rot_inertia * m.ang + self.h.cross(&m.lin),
+            ang: mul33_vec(&self.rot_inertia, &m.ang) + self.h.cross(&m.lin),
             lin: m.lin * self.mass - self.h.cross(&m.ang),
         }
     }
@@ -57,7 +57,7 @@ impl<T: Lane> Add for SpatialInertia<T> {
     type Output = Self;
     #[inline(always)]
     fn add(self, o: Self) -> Self {
-        SpatialInertia { mass: self.mass + o.mass, h: self.h + o.h, rot_inertia: self.rot_inertia + o.rot_inertia }
+        SpatialInertia { mass: self.mass + o.mass, h: self.h + o.h, rot_inertia: add33(&self.rot_inertia, &o.rot_inertia) }
     }
 }
 
@@ -66,7 +66,7 @@ impl<T: Lane> AddAssign for SpatialInertia<T> {
     fn add_assign(&mut self, o: Self) {
         self.mass += o.mass;
         self.h += o.h;
-        self.rot_inertia += o.rot_inertia;
+        self.rot_inertia = add33(&self.rot_inertia, &o.rot_inertia);
     }
 }
 
@@ -95,10 +95,10 @@ impl<T: Lane> SpatialInertia<T> {
         let ibar = SpatialInertia {
             mass: yb.lin.dot(&m.lin),
             h: m.lin.cross(&yb.ang) + yb.lin.cross(&m.ang),
-            rot_inertia: yb.ang * m.ang.transpose(),
+            rot_inertia: outer3(&yb.ang, &m.ang),
         };
         let mbar = Motion {
-            ang: self.rot_inertia.transpose() * yb.ang + self.h.cross(&yb.lin),
+            ang: mul33t_vec(&self.rot_inertia, &yb.ang) + self.h.cross(&yb.lin),
             lin: yb.ang.cross(&self.h) + yb.lin * self.mass,
         };
         (ibar, mbar)

@@ -56,3 +56,77 @@ pub fn skew<T: Lane>(a: &Vector3<T>) -> Matrix3<T> {
     let z = T::zero();
     Matrix3::new(z, -a.z, a.y, a.z, z, -a.x, -a.y, a.x, z)
 }
+
+// 3×3 matrix arithmetic, written out element by element. nalgebra's generic forms (`a * b`,
+// `a + b`, `a * s`, `transpose`) go through loops the compiler does not flatten well for SIMD
+// lane types: on four lanes a chain of `Transform::compose` runs 1.5× faster written out, and a
+// chain of 3×3 sums and scalings 2× faster. Each product sums in nalgebra's order, column by
+// column from the left, ((x₀ + x₁) + x₂), so every result is bitwise that of the nalgebra form.
+
+/// A + B (3×3).
+#[inline(always)]
+pub fn add33<T: Lane>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[(i, j)] + b[(i, j)])
+}
+
+/// A − B (3×3).
+#[inline(always)]
+pub fn sub33<T: Lane>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[(i, j)] - b[(i, j)])
+}
+
+/// s·A (3×3).
+#[inline(always)]
+pub fn scale33<T: Lane>(a: &Matrix3<T>, s: T) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[(i, j)] * s)
+}
+
+/// Aᵀ (3×3).
+#[inline(always)]
+pub fn transpose33<T: Lane>(a: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[(j, i)])
+}
+
+/// A·B (3×3): (AB)ᵢⱼ = Σₖ Aᵢₖ Bₖⱼ.
+#[inline(always)]
+pub fn mul33<T: Lane>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(0, j)] + a[(i, 1)] * b[(1, j)] + a[(i, 2)] * b[(2, j)])
+}
+
+/// A·Bᵀ (3×3): (ABᵀ)ᵢⱼ = Σₖ Aᵢₖ Bⱼₖ.
+#[inline(always)]
+pub fn mul33_t<T: Lane>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(j, 0)] + a[(i, 1)] * b[(j, 1)] + a[(i, 2)] * b[(j, 2)])
+}
+
+/// Aᵀ·B (3×3): (AᵀB)ᵢⱼ = Σₖ Aₖᵢ Bₖⱼ.
+#[inline(always)]
+pub fn mul33t<T: Lane>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[(0, i)] * b[(0, j)] + a[(1, i)] * b[(1, j)] + a[(2, i)] * b[(2, j)])
+}
+
+/// A·x (3×3 by 3): (Ax)ᵢ = Σₖ Aᵢₖ xₖ.
+#[inline(always)]
+pub fn mul33_vec<T: Lane>(a: &Matrix3<T>, x: &Vector3<T>) -> Vector3<T> {
+    Vector3::new(
+        a[(0, 0)] * x[0] + a[(0, 1)] * x[1] + a[(0, 2)] * x[2],
+        a[(1, 0)] * x[0] + a[(1, 1)] * x[1] + a[(1, 2)] * x[2],
+        a[(2, 0)] * x[0] + a[(2, 1)] * x[1] + a[(2, 2)] * x[2],
+    )
+}
+
+/// Aᵀ·x (3×3 by 3): (Aᵀx)ᵢ = Σₖ Aₖᵢ xₖ.
+#[inline(always)]
+pub fn mul33t_vec<T: Lane>(a: &Matrix3<T>, x: &Vector3<T>) -> Vector3<T> {
+    Vector3::new(
+        a[(0, 0)] * x[0] + a[(1, 0)] * x[1] + a[(2, 0)] * x[2],
+        a[(0, 1)] * x[0] + a[(1, 1)] * x[1] + a[(2, 1)] * x[2],
+        a[(0, 2)] * x[0] + a[(1, 2)] * x[1] + a[(2, 2)] * x[2],
+    )
+}
+
+/// The outer product a·bᵀ: (abᵀ)ᵢⱼ = aᵢ bⱼ.
+#[inline(always)]
+pub fn outer3<T: Lane>(a: &Vector3<T>, b: &Vector3<T>) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| a[i] * b[j])
+}

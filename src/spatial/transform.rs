@@ -2,7 +2,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::{identity33, zero3, zero33, Force, Motion, SpatialInertia};
+use super::{add33, identity33, mul33, mul33_t, mul33_vec, mul33t, mul33t_vec, outer3, scale33, sub33, transpose33, zero3, zero33, Force, Motion, SpatialInertia};
 use crate::scalar::{c, Lane};
 
 /// The pose of a frame C in a frame P: a point with coordinates x in C has coordinates
@@ -31,35 +31,34 @@ impl<T: Lane> Transform<T> {
     /// The point x (C coordinates) in P: R·x + p.
     #[inline(always)]
     pub fn transform_point(&self, x: &Vector3<T>) -> Vector3<T> {
-        self.rot * x + self.pos
+        mul33_vec(&self.rot, x) + self.pos
     }
 
     /// ᴾX_C·m: (R·ω, R·v + p × R·ω) (Featherstone eq. 2.24 with E = Rᵀ and r = −Rᵀp, i.e.
     /// the same map written for the pose (R, p)).
     #[inline(always)]
     pub fn apply_motion(&self, m: &Motion<T>) -> Motion<T> {
-        let w = self.rot * m.ang;
-        Motion { ang: w, lin: self.rot * m.lin + self.pos.cross(&w) }
+        let w = mul33_vec(&self.rot, &m.ang);
+        Motion { ang: w, lin: mul33_vec(&self.rot, &m.lin) + self.pos.cross(&w) }
     }
 
     /// ᴾX_C*·f: (R·n + p × R·f, R·f): the moment is transferred to P's origin.
     #[inline(always)]
     pub fn apply_force(&self, f: &Force<T>) -> Force<T> {
-        let lin = self.rot * f.lin;
-        Force { ang: self.rot * f.ang + self.pos.cross(&lin), lin }
+        let lin = mul33_vec(&self.rot, &f.lin);
+        Force { ang: mul33_vec(&self.rot, &f.ang) + self.pos.cross(&lin), lin }
     }
 
     /// The inverse ᶜX_P: (Rᵀ, −Rᵀp).
     #[inline(always)]
     pub fn inverse(&self) -> Self {
-        let rt = self.rot.transpose();
-        Transform { pos: -(rt * self.pos), rot: rt }
+        Transform { pos: -mul33t_vec(&self.rot, &self.pos), rot: transpose33(&self.rot) }
     }
 
     /// The composition self ∘ b = ᴾX_C·ᶜX_B = ᴾX_B: (R_a R_b, R_a p_b + p_a).
     #[inline(always)]
     pub fn compose(&self, b: &Transform<T>) -> Self {
-        Transform { rot: self.rot * b.rot, pos: self.rot * b.pos + self.pos }
+        Transform { rot: mul33(&self.rot, &b.rot), pos: mul33_vec(&self.rot, &b.pos) + self.pos }
     }
 
     /// ᴾX_C*·I·ᶜX_P, an inertia expressed about C's origin in C, expressed about P's origin in P
@@ -71,12 +70,12 @@ impl<T: Lane> Transform<T> {
     #[inline(always)]
     pub fn apply_inertia(&self, i: &SpatialInertia<T>) -> SpatialInertia<T> {
         let p = self.pos;
-        let g = self.rot * i.h;
+        let g = mul33_vec(&self.rot, &i.h);
         let gp = g.dot(&p);
         let pp = p.dot(&p);
         let two = T::one() + T::one();
-        let mut rot_i = self.rot * i.rot_inertia * self.rot.transpose();
-        rot_i -= p * g.transpose() + g * p.transpose() + (p * p.transpose()) * i.mass;
+        let mut rot_i = mul33_t(&mul33(&self.rot, &i.rot_inertia), &self.rot);
+        rot_i = sub33(&rot_i, &add33(&add33(&outer3(&p, &g), &outer3(&g, &p)), &scale33(&outer3(&p, &p), i.mass)));
         let diag = gp * two + pp * i.mass;
         rot_i[(0, 0)] += diag;
         rot_i[(1, 1)] += diag;
@@ -90,39 +89,36 @@ impl<T: Lane> Transform<T> {
     /// p̄ = w × ȳ_v, w̄ = ȳ_ω + ȳ_v × p, R̄ = w̄ ωᵀ + ȳ_v vᵀ, m̄ = (Rᵀw̄, Rᵀȳ_v).
     #[inline(always)]
     pub fn apply_motion_vjp(&self, m: &Motion<T>, yb: &Motion<T>) -> (Transform<T>, Motion<T>) {
-        let w = self.rot * m.ang;
+        let w = mul33_vec(&self.rot, &m.ang);
         let wb = yb.ang + yb.lin.cross(&self.pos);
-        let xb = Transform { rot: wb * m.ang.transpose() + yb.lin * m.lin.transpose(), pos: w.cross(&yb.lin) };
-        let rt = self.rot.transpose();
-        (xb, Motion { ang: rt * wb, lin: rt * yb.lin })
+        let xb = Transform { rot: add33(&outer3(&wb, &m.ang), &outer3(&yb.lin, &m.lin)), pos: w.cross(&yb.lin) };
+        (xb, Motion { ang: mul33t_vec(&self.rot, &wb), lin: mul33t_vec(&self.rot, &yb.lin) })
     }
 
     /// Adjoint of [`Transform::apply_force`]: given ȳ, returns (X̄, f̄). With u = R f:
     /// p̄ = u × ȳ_n, ū = ȳ_f + ȳ_n × p, R̄ = ȳ_n nᵀ + ū fᵀ, f̄ = (Rᵀȳ_n, Rᵀū).
     #[inline(always)]
     pub fn apply_force_vjp(&self, f: &Force<T>, yb: &Force<T>) -> (Transform<T>, Force<T>) {
-        let u = self.rot * f.lin;
+        let u = mul33_vec(&self.rot, &f.lin);
         let ub = yb.lin + yb.ang.cross(&self.pos);
-        let xb = Transform { rot: yb.ang * f.ang.transpose() + ub * f.lin.transpose(), pos: u.cross(&yb.ang) };
-        let rt = self.rot.transpose();
-        (xb, Force { ang: rt * yb.ang, lin: rt * ub })
+        let xb = Transform { rot: add33(&outer3(&yb.ang, &f.ang), &outer3(&ub, &f.lin)), pos: u.cross(&yb.ang) };
+        (xb, Force { ang: mul33t_vec(&self.rot, &yb.ang), lin: mul33t_vec(&self.rot, &ub) })
     }
 
     /// Adjoint of [`Transform::inverse`]: given the cotangent (R̄', p̄') of (Rᵀ, −Rᵀp), returns
     /// X̄ = (R̄'ᵀ − p p̄'ᵀ, −R p̄').
     #[inline(always)]
     pub fn inverse_vjp(&self, yb: &Transform<T>) -> Transform<T> {
-        Transform { rot: yb.rot.transpose() - self.pos * yb.pos.transpose(), pos: -(self.rot * yb.pos) }
+        Transform { rot: sub33(&transpose33(&yb.rot), &outer3(&self.pos, &yb.pos)), pos: -mul33_vec(&self.rot, &yb.pos) }
     }
 
     /// Adjoint of [`Transform::compose`] y = a ∘ b: given ȳ, returns (ā, b̄) with
     /// R̄_a = R̄ R_bᵀ + p̄ p_bᵀ, p̄_a = p̄, R̄_b = R_aᵀ R̄, p̄_b = R_aᵀ p̄.
     #[inline(always)]
     pub fn compose_vjp(&self, b: &Transform<T>, yb: &Transform<T>) -> (Transform<T>, Transform<T>) {
-        let rt = self.rot.transpose();
         (
-            Transform { rot: yb.rot * b.rot.transpose() + yb.pos * b.pos.transpose(), pos: yb.pos },
-            Transform { rot: rt * yb.rot, pos: rt * yb.pos },
+            Transform { rot: add33(&mul33_t(&yb.rot, &b.rot), &outer3(&yb.pos, &b.pos)), pos: yb.pos },
+            Transform { rot: mul33t(&self.rot, &yb.rot), pos: mul33t_vec(&self.rot, &yb.pos) },
         )
     }
 
@@ -135,19 +131,18 @@ impl<T: Lane> Transform<T> {
     #[inline(always)]
     pub fn apply_inertia_vjp(&self, i: &SpatialInertia<T>, yb: &SpatialInertia<T>) -> (Transform<T>, SpatialInertia<T>) {
         let (r, p, m) = (&self.rot, &self.pos, i.mass);
-        let g = r * i.h;
+        let g = mul33_vec(r, &i.h);
         let ib = &yb.rot_inertia;
-        let s = ib + ib.transpose();
+        let s = add33(ib, &transpose33(ib));
         let t = ib.trace();
-        let sp = s * p;
+        let sp = mul33_vec(&s, p);
         let gbar = yb.h - sp + p * (c::<T>(2.0) * t);
-        let pbar = -(s * g) + g * (c::<T>(2.0) * t) + (p * (c::<T>(2.0) * t) - sp) * m + yb.h * m;
-        let mbar = yb.mass + p.dot(&yb.h) - (p.dot(&(ib * p)) - p.dot(p) * t);
-        let rbar = ib * r * i.rot_inertia.transpose() + ib.transpose() * r * i.rot_inertia + gbar * i.h.transpose();
-        let rt = r.transpose();
+        let pbar = -mul33_vec(&s, &g) + g * (c::<T>(2.0) * t) + (p * (c::<T>(2.0) * t) - sp) * m + yb.h * m;
+        let mbar = yb.mass + p.dot(&yb.h) - (p.dot(&mul33_vec(ib, p)) - p.dot(p) * t);
+        let rbar = add33(&add33(&mul33_t(&mul33(ib, r), &i.rot_inertia), &mul33(&mul33t(ib, r), &i.rot_inertia)), &outer3(&gbar, &i.h));
         (
             Transform { rot: rbar, pos: pbar },
-            SpatialInertia { mass: mbar, h: rt * gbar, rot_inertia: rt * ib * r },
+            SpatialInertia { mass: mbar, h: mul33t_vec(r, &gbar), rot_inertia: mul33(&mul33t(r, ib), r) },
         )
     }
 }
@@ -161,20 +156,20 @@ impl<T: Lane> Transform<T> {
     /// `a` in the lanes where `cond` holds, `b` in the others.
     #[inline(always)]
     pub fn select(cond: T::SimdBool, a: &Self, b: &Self) -> Self {
-        Transform { rot: a.rot.zip_map(&b.rot, |x, y| x.select(cond, y)), pos: a.pos.zip_map(&b.pos, |x, y| x.select(cond, y)) }
+        Transform { rot: Matrix3::from_fn(|i, j| a.rot[(i, j)].select(cond, b.rot[(i, j)])), pos: a.pos.zip_map(&b.pos, |x, y| x.select(cond, y)) }
     }
 
     /// Accumulates another cotangent into this one.
     #[inline(always)]
     pub fn accumulate(&mut self, o: &Transform<T>) {
-        self.rot += o.rot;
+        self.rot = add33(&self.rot, &o.rot);
         self.pos += o.pos;
     }
 
     /// Adjoint of [`Transform::transform_point`]: given ȳ, returns (X̄, x̄) = ((ȳxᵀ, ȳ), Rᵀȳ).
     #[inline(always)]
     pub fn transform_point_vjp(&self, x: &Vector3<T>, yb: &Vector3<T>) -> (Transform<T>, Vector3<T>) {
-        (Transform { rot: yb * x.transpose(), pos: *yb }, self.rot.transpose() * yb)
+        (Transform { rot: outer3(yb, x), pos: *yb }, mul33t_vec(&self.rot, yb))
     }
 }
 
