@@ -93,36 +93,28 @@ pub fn mul33<T: Lane>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
     Matrix3::from_fn(|i, j| a[(i, 0)] * b[(0, j)] + a[(i, 1)] * b[(1, j)] + a[(i, 2)] * b[(2, j)])
 }
 
-/// A·Bᵀ (3×3): (ABᵀ)ᵢⱼ = Σₖ Aᵢₖ Bⱼₖ.
+/// A·Bᵀ (3×3).
 #[inline(always)]
 pub fn mul33_t<T: Lane>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
-    Matrix3::from_fn(|i, j| a[(i, 0)] * b[(j, 0)] + a[(i, 1)] * b[(j, 1)] + a[(i, 2)] * b[(j, 2)])
+    mul33(a, &transpose33(b))
 }
 
-/// Aᵀ·B (3×3): (AᵀB)ᵢⱼ = Σₖ Aₖᵢ Bₖⱼ.
+/// Aᵀ·B (3×3).
 #[inline(always)]
 pub fn mul33t<T: Lane>(a: &Matrix3<T>, b: &Matrix3<T>) -> Matrix3<T> {
-    Matrix3::from_fn(|i, j| a[(0, i)] * b[(0, j)] + a[(1, i)] * b[(1, j)] + a[(2, i)] * b[(2, j)])
+    mul33(&transpose33(a), b)
 }
 
 /// A·x (3×3 by 3): (Ax)ᵢ = Σₖ Aᵢₖ xₖ.
 #[inline(always)]
 pub fn mul33_vec<T: Lane>(a: &Matrix3<T>, x: &Vector3<T>) -> Vector3<T> {
-    Vector3::new(
-        a[(0, 0)] * x[0] + a[(0, 1)] * x[1] + a[(0, 2)] * x[2],
-        a[(1, 0)] * x[0] + a[(1, 1)] * x[1] + a[(1, 2)] * x[2],
-        a[(2, 0)] * x[0] + a[(2, 1)] * x[1] + a[(2, 2)] * x[2],
-    )
+    Vector3::from_fn(|i, _| a[(i, 0)] * x[0] + a[(i, 1)] * x[1] + a[(i, 2)] * x[2])
 }
 
-/// Aᵀ·x (3×3 by 3): (Aᵀx)ᵢ = Σₖ Aₖᵢ xₖ.
+/// Aᵀ·x (3×3 by 3).
 #[inline(always)]
 pub fn mul33t_vec<T: Lane>(a: &Matrix3<T>, x: &Vector3<T>) -> Vector3<T> {
-    Vector3::new(
-        a[(0, 0)] * x[0] + a[(1, 0)] * x[1] + a[(2, 0)] * x[2],
-        a[(0, 1)] * x[0] + a[(1, 1)] * x[1] + a[(2, 1)] * x[2],
-        a[(0, 2)] * x[0] + a[(1, 2)] * x[1] + a[(2, 2)] * x[2],
-    )
+    mul33_vec(&transpose33(a), x)
 }
 
 /// The outer product a·bᵀ: (abᵀ)ᵢⱼ = aᵢ bⱼ.

@@ -174,9 +174,17 @@ pub struct SweepWorkspace {
     /// Wall time of the sweeps' phases (added to by every [`reverse_sweep`]).
     pub times: PhaseTimes,
     actor: ActorWorkspace,
-    /// Per step t: the target critic's workspace, its parameter cotangent (not used: the
-    /// target critic is not trained by the actor's loss) and norm(ōₜ₊₁)̄.
-    values: Vec<(MlpWorkspace, Vec<f64>, Vec<f64>)>,
+    /// The target critic's VJP of each step t.
+    values: Vec<ValueVjp>,
+}
+
+/// The target critic's VJP at one step: its workspace, the cotangent of its parameters (not
+/// used: the target critic is not trained by the actor's loss) and norm(ōₜ₊₁)̄, its result.
+#[derive(Default)]
+struct ValueVjp {
+    ws: MlpWorkspace,
+    params_bar: Vec<f64>,
+    obs_bar: Vec<f64>,
 }
 
 /// The reverse sweep of [`rollout`]: given ∂L/∂rₜ and ∂L/∂V̂ₜ (env-major, from the loss's
@@ -204,12 +212,12 @@ pub fn reverse_sweep<K: Task>(
     // the same pass as alone, so results do not change).
     ws.values.resize_with(h, Default::default);
     PhaseTimes::time(&mut ws.times.critic, || {
-        ws.values.par_iter_mut().zip(&rec.value_tapes).enumerate().for_each(|(t, ((critic_ws, params_bar, obs_bar), tape))| {
+        ws.values.par_iter_mut().zip(&rec.value_tapes).enumerate().for_each(|(t, (v, tape))| {
             let value_bar: Vec<f64> = (0..n).map(|i| d_next_values[i * h + t]).collect();
-            params_bar.clear();
-            params_bar.resize(target_critic.num_params(), 0.0);
-            obs_bar.resize(n * od, 0.0);
-            target_critic.vjp(tape, &value_bar, Some(obs_bar), params_bar, critic_ws);
+            v.params_bar.clear();
+            v.params_bar.resize(target_critic.num_params(), 0.0);
+            v.obs_bar.resize(n * od, 0.0);
+            target_critic.vjp(tape, &value_bar, Some(&mut v.obs_bar), &mut v.params_bar, &mut v.ws);
         });
     });
     let mut carry_state = vec![0.0; n * sd];
@@ -218,7 +226,7 @@ pub fn reverse_sweep<K: Task>(
     let mut obs_bar = vec![0.0; n * od];
     for t in (0..h).rev() {
         // Observation VJP through the frozen normaliser, plus what later steps sent back.
-        frozen.normalize_vjp(&ws.values[t].2, &mut obs_bar);
+        frozen.normalize_vjp(&ws.values[t].obs_bar, &mut obs_bar);
         for (o, c) in obs_bar.iter_mut().zip(&carry_obs) {
             *o += c;
         }
