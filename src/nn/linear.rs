@@ -123,8 +123,10 @@ pub fn linear_vjp(
     }
 }
 
-/// The multiply–adds of one of [`linear_vjp`]'s two products above which it runs them as two
-/// rayon tasks (below it, the join costs more than it saves; measured in BENCHMARKS.md).
+/// The multiply–adds of one of [`linear_vjp`]'s two products from which it runs them as two
+/// rayon tasks: 2¹⁶ take about 4 µs at the GEMMs' rate here (about 31 GFLOP/s), several times
+/// a join's cost, while the critic's output layer (B×64×1) stays below it. A rough bound, not a
+/// tuned one.
 const PARALLEL_MIN_MACS: usize = 1 << 16;
 
 #[track_caller]
