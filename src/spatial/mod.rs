@@ -58,10 +58,12 @@ pub fn skew<T: Lane>(a: &Vector3<T>) -> Matrix3<T> {
 }
 
 // 3×3 matrix arithmetic, written out element by element. nalgebra's generic forms (`a * b`,
-// `a + b`, `a * s`, `transpose`) go through loops the compiler does not flatten well for SIMD
-// lane types: on four lanes a chain of `Transform::compose` runs 1.5× faster written out, and a
-// chain of 3×3 sums and scalings 2× faster. Each product sums in nalgebra's order, column by
-// column from the left, ((x₀ + x₁) + x₂), so every result is bitwise that of the nalgebra form.
+// `a + b`, `a * s`) go through loops the compiler does not flatten well for SIMD lane types: on
+// four lanes a chain of `Transform::compose` runs 1.5× faster written out, and a chain of 3×3
+// sums and scalings 2× faster (`Vector3` arithmetic shows no difference, so it stays
+// nalgebra's). The transposed products go through `transpose33`, a renaming the compiler folds
+// into the product. Each product sums in nalgebra's order, column by column from the left,
+// ((x₀ + x₁) + x₂), so every result is bitwise that of the nalgebra form.
 
 /// A + B (3×3).
 #[inline(always)]
