@@ -226,7 +226,7 @@ mod saving {
         let before = std::fs::read(&path).unwrap();
         let mut bad = state.clone();
         bad.metrics[1].policy_sigma = f64::INFINITY;
-        let err = checkpoint::save(&path, &bad).unwrap_err().to_string();
+        let err = checkpoint::save(&path, &bad, "0").unwrap_err().to_string();
         assert!(err.contains("metrics[1].policy_sigma") && err.contains("inf"), "{err}");
         assert_eq!(std::fs::read(&path).unwrap(), before);
         let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
@@ -412,6 +412,48 @@ mod tampering {
         std::fs::write(&config, text).unwrap();
         assert!(shac(&["eval", d]).status.success());
         std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    /// A run folder an older build wrote, before the key `critic_precision` existed: neither its
+    /// config.toml nor its checkpoint's configuration has the key (which then takes its
+    /// default), and the checkpoint records that file's hash. It verifies, evaluates, and
+    /// resumes to the metrics of the uninterrupted run; an edit that changes the parsed
+    /// configuration but keeps the recorded hash is still refused.
+    #[test]
+    fn a_run_from_before_a_new_key_resumes() {
+        let full = tiny_run("compat_full", 4);
+        let dir = temp("compat");
+        let d = dir.to_str().unwrap();
+        let stop = TrainOptions { stop_after: Some(2), ..TrainOptions::default() };
+        run::train(tiny(4, &[]), &dir, &stop).unwrap();
+        // What the older build would have left: the key gone from both, the hashes its own.
+        let config = dir.join("config.toml");
+        let old_text: String = std::fs::read_to_string(&config).unwrap().lines().filter(|l| !l.starts_with("critic_precision")).map(|l| format!("{l}\n")).collect();
+        std::fs::write(&config, &old_text).unwrap();
+        let ck = dir.join(checkpoint::FILE_NAME);
+        let mut envelope: serde_json::Value = serde_json::from_slice(&std::fs::read(&ck).unwrap()).unwrap();
+        envelope["state"]["learner"]["config"].as_object_mut().unwrap().remove("critic_precision").unwrap();
+        let state = serde_json::to_string(&envelope["state"]).unwrap();
+        let file = format!(
+            r#"{{"format":"shac-checkpoint","version":1,"sha256":"{}","config_sha256":"{}","state":{state}}}"#,
+            sha256_hex(state.as_bytes()),
+            sha256_hex(old_text.as_bytes())
+        );
+        std::fs::write(&ck, file).unwrap();
+        assert!(shac(&["eval", d, "--episodes", "1"]).status.success());
+        let o = shac(&["train", "--resume", d, "--quiet"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(rows(&dir), rows(&full));
+        assert_eq!(checkpoint::verify(&dir).unwrap().config_sha256, sha256_hex(old_text.as_bytes()));
+        // A key whose value differs from the checkpoint's, under a forged matching hash.
+        let edited = format!("{old_text}critic_precision = \"f32\"\n");
+        let file = std::fs::read_to_string(&ck).unwrap().replace(&sha256_hex(old_text.as_bytes()), &sha256_hex(edited.as_bytes()));
+        std::fs::write(&ck, file).unwrap();
+        std::fs::write(&config, edited).unwrap();
+        let err = checkpoint::verify(&dir).unwrap_err().to_string();
+        assert!(err.contains("does not match the configuration inside checkpoint"), "{err}");
+        std::fs::remove_dir_all(dir).unwrap();
+        std::fs::remove_dir_all(full).unwrap();
     }
 
     /// provenance.json records the build, the machine, the config's hash (that of config.toml),

@@ -8,9 +8,12 @@
 //!
 //! - `sha256` is the SHA-256 (FIPS 180-4) of the exact bytes of the `state` value as they stand
 //!   in the file, so that any changed byte of the state (a flipped digit) is detected;
-//! - `config_sha256` is the SHA-256 of the run's `config.toml` as it was written at the start
-//!   (the TOML text of the state's configuration: [`decode`] checks that they agree), so that
-//!   [`verify`] can tell that file was edited;
+//! - `config_sha256` is the SHA-256 of the run's `config.toml` as it was written at the start,
+//!   carried from checkpoint to checkpoint, so that [`verify`] can tell that file was edited
+//!   ([`verify`] also checks that the file parses to the state's configuration). It is the
+//!   file's hash, not that of the configuration re-serialised, so a run whose `config.toml` an
+//!   older build wrote (without keys added since, which take their defaults) still verifies
+//!   and resumes;
 //! - `state` is the [`TrainerState`].
 //!
 //! [`save`] refuses a state that [`check_state`] refuses (a NaN anywhere, say: JSON has no
@@ -137,7 +140,7 @@ pub enum CheckpointError {
         /// The version in the file.
         found: u32,
     },
-    /// The state's bytes (or its configuration's TOML text) do not hash to the recorded sha256.
+    /// The state's bytes do not hash to the recorded sha256.
     #[error("checkpoint {path} fails its integrity check: its state hashes to sha256 {actual}, but the file records {recorded}; the file was changed or damaged after it was written. Restore it from a copy, or start a new run")]
     HashMismatch {
         /// The file.
@@ -158,6 +161,16 @@ pub enum CheckpointError {
         recorded: String,
         /// The hash of the file now.
         actual: String,
+    },
+    /// `config.toml` hashes as recorded but does not parse to the checkpoint's configuration.
+    #[error("{config} does not match the configuration inside checkpoint {path}: {reason}")]
+    ConfigMismatch {
+        /// The checkpoint.
+        path: PathBuf,
+        /// The config file.
+        config: PathBuf,
+        /// What differs, or why the file does not parse.
+        reason: String,
     },
     /// A field does not fit the configuration, the task or its range.
     #[error("checkpoint {path}: {source}")]
@@ -192,13 +205,13 @@ pub struct Verified {
     pub config_sha256: String,
 }
 
-/// The bytes of the checkpoint file for `state`.
-fn encode(state: &TrainerState) -> Vec<u8> {
+/// The bytes of the checkpoint file for `state` of the run whose `config.toml` hashes to
+/// `config_sha256`.
+fn encode(state: &TrainerState, config_sha256: &str) -> Vec<u8> {
     let payload = serde_json::to_vec(state).expect("a checked state serialises");
     let head = format!(
-        r#"{{"format":"{FORMAT}","version":{VERSION},"sha256":"{}","config_sha256":"{}","state":"#,
+        r#"{{"format":"{FORMAT}","version":{VERSION},"sha256":"{}","config_sha256":"{config_sha256}","state":"#,
         sha256_hex(&payload),
-        sha256_hex(config_text(&state.learner.config).as_bytes())
     );
     let mut bytes = head.into_bytes();
     bytes.extend_from_slice(&payload);
@@ -228,10 +241,6 @@ pub fn decode(bytes: &[u8], path: &Path) -> Result<Verified, CheckpointError> {
     let mut de = serde_json::Deserializer::from_str(env.state.get());
     let state: TrainerState = serde_path_to_error::deserialize(&mut de)
         .map_err(|e| malformed(format!("field `state.{}`: {}", e.path(), e.inner())))?;
-    let config_sha256 = sha256_hex(config_text(&state.learner.config).as_bytes());
-    if config_sha256 != env.config_sha256 {
-        return Err(CheckpointError::HashMismatch { path: path.into(), recorded: env.config_sha256, actual: config_sha256 });
-    }
     check_state(&state).map_err(|source| CheckpointError::State { path: path.into(), source })?;
     Ok(Verified { state, sha256: actual, config_sha256: env.config_sha256 })
 }
@@ -243,7 +252,8 @@ pub fn load_verified(path: &Path) -> Result<Verified, CheckpointError> {
 }
 
 /// Verifies the run folder `dir`: its checkpoint ([`load_verified`]) and that its `config.toml`
-/// is the one the checkpoint was made with. What `--resume`, `eval`, `render` and `audit` read.
+/// is the one the checkpoint was made with (the hash recorded, and the state's configuration
+/// once parsed). What `--resume`, `eval`, `render` and `audit` read.
 pub fn verify(dir: &Path) -> Result<Verified, CheckpointError> {
     let path = dir.join(FILE_NAME);
     let verified = load_verified(&path)?;
@@ -253,19 +263,26 @@ pub fn verify(dir: &Path) -> Result<Verified, CheckpointError> {
     if actual != verified.config_sha256 {
         return Err(CheckpointError::ConfigEdited { path, config, recorded: verified.config_sha256, actual });
     }
+    let mismatch = |reason: String| CheckpointError::ConfigMismatch { path: path.clone(), config: config.clone(), reason };
+    let text = std::str::from_utf8(&text).map_err(|e| mismatch(e.to_string()))?;
+    let parsed: TrainConfig = toml::from_str(text).map_err(|e| mismatch(e.to_string()))?;
+    if parsed != verified.state.learner.config {
+        return Err(mismatch("the file parses to a different configuration".into()));
+    }
     Ok(verified)
 }
 
-/// Saves `state` as the checkpoint `path` (see the module doc): refused, with the previous
-/// checkpoint untouched, if the state does not pass [`check_state`] or does not read back.
-pub fn save(path: &Path, state: &TrainerState) -> Result<Verified, CheckpointError> {
+/// Saves `state` as the checkpoint `path` of the run whose `config.toml` hashes to
+/// `config_sha256` (see the module doc): refused, with the previous checkpoint untouched, if the
+/// state does not pass [`check_state`] or does not read back.
+pub fn save(path: &Path, state: &TrainerState, config_sha256: &str) -> Result<Verified, CheckpointError> {
     check_state(state).map_err(|source| CheckpointError::State { path: path.into(), source })?;
     let mut verified = None;
     let check = |bytes: &[u8]| {
         verified = Some(decode(bytes, path)?);
         Ok(())
     };
-    write_atomic_checked(path, &encode(state), check, |source| CheckpointError::Io { path: path.into(), source })?;
+    write_atomic_checked(path, &encode(state, config_sha256), check, |source| CheckpointError::Io { path: path.into(), source })?;
     Ok(verified.expect("set by the check"))
 }
 

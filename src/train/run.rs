@@ -281,7 +281,9 @@ pub fn resume(dir: &Path, opts: &TrainOptions) -> Result<TrainerState, RunError>
 /// state) and at the end; records the session's end in provenance.
 fn drive<K: Task>(mut trainer: Trainer<K>, dir: &Path, opts: &TrainOptions) -> Result<TrainerState, RunError> {
     let path = dir.join(CHECKPOINT);
-    let save = |t: &Trainer<K>| checkpoint::save(&path, &t.state());
+    let config_file = dir.join(CONFIG_FILE);
+    let config_sha256 = checkpoint::sha256_hex(&std::fs::read(&config_file).map_err(io_err(&config_file))?);
+    let save = |t: &Trainer<K>| checkpoint::save(&path, &t.state(), &config_sha256);
     let total = trainer.config().epochs;
     let every = trainer.config().save_interval;
     let minutes = trainer.config().checkpoint_minutes;
