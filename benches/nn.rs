@@ -1,5 +1,6 @@
 //! Criterion benches of the learning parts: actor and critic forward + VJP (w.r.t. observations
-//! and all parameters) on a batch of 2048, at Ant and Humanoid sizes, on 1 and 2 rayon threads.
+//! and all parameters) on a batch of 2048, at Ant and Humanoid sizes, on 1 and 2 rayon threads;
+//! and one minibatch of the critic fit in f64 and in f32.
 //! `benches/torch_mlp.py --compare` runs these and the same in PyTorch and prints the ratios.
 //!
 //! Each network is measured three ways: `_t1` and `_t2` are wall-clock times on a rayon pool of
@@ -16,7 +17,9 @@ use std::time::{Duration, Instant};
 use criterion::{criterion_group, criterion_main, Criterion};
 use shac::nn::{
     standard_normal_fill, Actor, ActorTape, ActorWorkspace, Critic, MlpTape, MlpWorkspace,
+    NetFloat,
 };
+use shac::train::critic_fit::{minibatch_gradient, rounded};
 use shac_oracles::montecarlo::seeded_rng;
 
 const BATCH: usize = 2048;
@@ -109,9 +112,40 @@ fn bench_networks(c: &mut Criterion) {
                     })
                 })
             });
+            // One minibatch of the critic fit (forward and parameter adjoint in one sweep, the
+            // MSE's cotangent), in each of its precisions: `value_bar` serves as the targets.
+            let fit = FitMinibatch { critic: &critic, inputs: &obs, targets: &value_bar, pool: &pool, clock };
+            fit.bench::<f64>(&mut group, &format!("{}_critic_fit_f64_{suffix}", task.name));
+            fit.bench::<f32>(&mut group, &format!("{}_critic_fit_f32_{suffix}", task.name));
         }
     }
     group.finish();
+}
+
+/// One minibatch of the critic fit (`train::critic_fit::minibatch_gradient`), its buffers
+/// reused across iterations as the fit reuses them.
+struct FitMinibatch<'a> {
+    critic: &'a Critic,
+    inputs: &'a [f64],
+    targets: &'a [f64],
+    pool: &'a rayon::ThreadPool,
+    clock: Clock,
+}
+
+impl FitMinibatch<'_> {
+    fn bench<E: NetFloat>(&self, group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>, name: &str) {
+        let (params, inputs, targets) = (rounded::<E>(self.critic.params()), rounded::<E>(self.inputs), rounded::<E>(self.targets));
+        let (mut tape, mut ws) = (MlpTape::new(), MlpWorkspace::new());
+        let mut grad = vec![E::zero(); params.len()];
+        group.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                self.clock.time(iters, || {
+                    self.pool.install(|| minibatch_gradient(self.critic.mlp(), &params, black_box(&inputs), &targets, &mut grad, &mut tape, &mut ws));
+                    black_box(&grad);
+                })
+            })
+        });
+    }
 }
 
 /// Which clock a bench reads.

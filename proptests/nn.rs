@@ -5,8 +5,9 @@
 //! schedule match their references.
 
 use proptest::prelude::*;
+use proptest::test_runner::TestCaseError;
 use rand_chacha::ChaCha8Rng;
-use shac::nn::elu::{elu_in_place, elu_in_place_f64, elu_vjp_in_place, expm1_nonpositive};
+use shac::nn::elu::{elu_in_place, elu_in_place_fast, elu_vjp_in_place, expm1_nonpositive};
 use shac::nn::layer_norm::{layer_norm_forward, layer_norm_vjp};
 use shac::nn::linear::{linear_forward, linear_forward_gemm, linear_vjp};
 use shac::nn::check::{
@@ -15,12 +16,13 @@ use shac::nn::check::{
 use shac::nn::{
     clip_grad_norm, orthogonal, polyak_update, standard_normal_fill, Actor, ActorTape,
     ActorWorkspace, Adam, AdamConfig, Critic, LinearLrDecay, Mlp, MlpTape, MlpWorkspace, NnError,
-    RunningMeanStd, CHUNK_ROWS, CRITIC_INIT_GAIN, LR_FLOOR,
+    NetFloat, RunningMeanStd, CHUNK_ROWS, CRITIC_INIT_GAIN, LR_FLOOR,
 };
 use shac_oracles::check::{dot_product_test_random, standard_normal_vec, DotOptions};
 use shac_oracles::montecarlo::{one_sample_mean_test, seeded_rng};
 use shac_oracles::strategies::seed;
 use shac_oracles::GenericFunction;
+use shac::train::critic_fit::{minibatch_gradient_at, CriticPrecision};
 
 /// x = [W (n_out×n_in) | b | x (batch×n_in)] ↦ x·Wᵀ + b.
 struct LinearFn {
@@ -203,27 +205,14 @@ proptest! {
         dot_product_test_random(&f, |x, yb| f.vjp(x, yb), &x, &mut rng, &DotOptions::default())?;
     }
 
-    /// The faer GEMM path equals the loop to rounding: each output is a dot product of n_in + 1
-    /// terms, so both lie within γ_{n+1}·Σ|terms| of the exact value (Higham, Accuracy and
-    /// Stability, §3.1), hence within 2γ_{n+1}·Σ|terms| of each other, γ_k = kε/(1 − kε).
+    /// The faer GEMM path equals the loop to rounding, on `f64` and on `f32`: each output is a
+    /// dot product of n_in + 1 terms, so both lie within γ_{n+1}·Σ|terms| of the exact value
+    /// (Higham, Accuracy and Stability, §3.1), hence within 2γ_{n+1}·Σ|terms| of each other,
+    /// γ_k = ku/(1 − ku) with u the type's unit roundoff (bounded here by its ε).
     #[test]
     fn linear_gemm_equals_generic(n_in in 1usize..=40, n_out in 1usize..=40, batch in 1usize..=9, s in seed()) {
-        let mut rng = rng_from(s);
-        let w = standard_normal_vec(&mut rng, n_in * n_out);
-        let b = standard_normal_vec(&mut rng, n_out);
-        let x = standard_normal_vec(&mut rng, batch * n_in);
-        let (mut y0, mut y1) = (vec![0.0; batch * n_out], vec![0.0; batch * n_out]);
-        linear_forward(&w, &b, &x, &mut y0, n_in, n_out);
-        linear_forward_gemm(&w, &b, &x, &mut y1, n_in, n_out);
-        let k = (n_in + 1) as f64 * f64::EPSILON;
-        let gamma = k / (1.0 - k);
-        for r in 0..batch {
-            for o in 0..n_out {
-                let abs_sum: f64 = b[o].abs() + (0..n_in).map(|i| (w[o * n_in + i] * x[r * n_in + i]).abs()).sum::<f64>();
-                let d = (y0[r * n_out + o] - y1[r * n_out + o]).abs();
-                prop_assert!(d <= 2.0 * gamma * abs_sum, "row {r} out {o}: |Δ| = {d:e} > {:e}", 2.0 * gamma * abs_sum);
-            }
-        }
+        gemm_within_bound::<f64>(n_in, n_out, batch, s, f64::EPSILON)?;
+        gemm_within_bound::<f32>(n_in, n_out, batch, s, f32::EPSILON as f64)?;
     }
 
     /// ELU: adjoint = dual = FD. Inputs are Gaussian draws (never exactly at the C¹ kink z = 0,
@@ -257,9 +246,24 @@ proptest! {
         let mut v = standard_normal_vec(&mut rng, 9);
         let mut g = v.clone();
         elu_in_place(&mut g);
-        elu_in_place_f64(&mut v);
+        elu_in_place_fast(&mut v);
         for (a, b) in v.iter().zip(&g) {
             prop_assert!((a - b).abs() <= 4.0 * f64::EPSILON * b.abs());
+        }
+    }
+
+    /// The fast ELU on `f32` agrees with the generic one on `f32` (the C library's `expm1f`,
+    /// within 1 ulp) to 2ε relative: `expm1f_nonpositive` was measured within 0.77ε of the
+    /// exact eᶻ − 1 (computed in `f64`) on every `f32` in [−25, 0).
+    #[test]
+    fn fast_elu_f32_matches_libm(s in seed()) {
+        let mut rng = rng_from(s);
+        let mut v: Vec<f32> = standard_normal_vec(&mut rng, 64).iter().map(|x| (4.0 * x) as f32).collect();
+        let mut g = v.clone();
+        elu_in_place(&mut g);
+        elu_in_place_fast(&mut v);
+        for (a, b) in v.iter().zip(&g) {
+            prop_assert!((a - b).abs() <= 2.0 * f32::EPSILON * b.abs(), "{a:e} vs {b:e}");
         }
     }
 
@@ -529,13 +533,15 @@ fn run_actor_and_critic(threads: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f6
         let mut phi_bar = vec![0.0; critic.num_params()];
         let v_bar = standard_normal_vec(&mut rng, batch);
         critic.vjp(&ctape, &v_bar, None, &mut phi_bar, &mut MlpWorkspace::new());
+        // The critic fit's minibatch gradient in f32 (targets: v̄), after the f64 one.
+        phi_bar.extend(minibatch_gradient_at(&critic, &obs, &v_bar, CriticPrecision::F32));
         out.extend(action);
         (out, obs_bar, theta_bar, phi_bar)
     })
 }
 
 /// 1 and 2 threads give bitwise-identical forward values and gradients (fixed chunks, partial
-/// gradients reduced in chunk order).
+/// gradients reduced in chunk order), in f64 and in the f32 critic fit.
 #[test]
 fn thread_count_does_not_change_a_bit() {
     let one = run_actor_and_critic(1);
@@ -823,4 +829,25 @@ fn tape_reuse_is_clean() {
         let fresh = run(&mut ActorTape::new(), &mut ActorWorkspace::new());
         assert_eq!(reused, fresh, "batch {batch}");
     }
+}
+
+/// [`linear_forward_gemm`] against [`linear_forward`] on `E`, with the bound of
+/// `linear_gemm_equals_generic` for unit roundoff `eps`.
+fn gemm_within_bound<E: NetFloat>(n_in: usize, n_out: usize, batch: usize, s: u64, eps: f64) -> Result<(), TestCaseError> {
+    let mut rng = rng_from(s);
+    let draw = |rng: &mut ChaCha8Rng, n| standard_normal_vec(rng, n).iter().map(|v| E::round_from_f64(*v)).collect::<Vec<E>>();
+    let (w, b, x) = (draw(&mut rng, n_in * n_out), draw(&mut rng, n_out), draw(&mut rng, batch * n_in));
+    let (mut y0, mut y1) = (vec![E::zero(); batch * n_out], vec![E::zero(); batch * n_out]);
+    linear_forward(&w, &b, &x, &mut y0, n_in, n_out);
+    linear_forward_gemm(&w, &b, &x, &mut y1, n_in, n_out);
+    let k = (n_in + 1) as f64 * eps;
+    let gamma = k / (1.0 - k);
+    for r in 0..batch {
+        for o in 0..n_out {
+            let abs_sum: f64 = b[o].widen().abs() + (0..n_in).map(|i| (w[o * n_in + i].widen() * x[r * n_in + i].widen()).abs()).sum::<f64>();
+            let d = (y0[r * n_out + o].widen() - y1[r * n_out + o].widen()).abs();
+            prop_assert!(d <= 2.0 * gamma * abs_sum, "row {r} out {o}: |Δ| = {d:e} > {:e}", 2.0 * gamma * abs_sum);
+        }
+    }
+    Ok(())
 }

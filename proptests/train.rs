@@ -463,9 +463,10 @@ mod blind_spots {
     use shac::envs::locomotion::Locomotion;
     use shac::envs::{BatchedEnv, CartPole, Task};
     use shac::loss::{LossParams, LossWeights};
-    use shac::nn::{Actor, ActorTape, ActorWorkspace, Adam, AdamConfig, Critic, MlpTape, MlpWorkspace, RunningMeanStd};
+    use shac::nn::{Actor, ActorTape, ActorWorkspace, Adam, AdamConfig, Critic, RunningMeanStd};
     use shac::train::audit::CriticMinibatch;
-    use shac::train::critic_fit::{fit_critic, minibatch_gradient};
+    use shac::train::critic_fit::{fit_critic, minibatch_gradient_at, CriticPrecision, FitSettings};
+    use shac::train::audit::F32_GRADIENT_TOL;
     use shac::train::variants::{per_env_losses, zobg_theoretical_samples, WindowStart};
     use shac::train::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord};
     use shac_oracles::check::{standard_normal_vec, DotOptions};
@@ -484,33 +485,65 @@ mod blind_spots {
         #![proptest_config(ProptestConfig::with_cases(64))]
 
         /// The critic fit's minibatch gradient against dual numbers and finite differences
-        /// (the check the in-run audit makes), on random critics and data.
+        /// (the check the in-run audit makes), on random critics and data; with an `f32` fit,
+        /// its gradient within the audit's tolerance of the checked `f64` one.
         #[test]
-        fn critic_minibatch_gradient_dot_product(s in seed()) {
+        fn critic_minibatch_gradient_dot_product(s in seed(), single in proptest::bool::ANY) {
             let (critic, inputs, targets) = critic_data(s, 24);
             let mut rng = ChaCha8Rng::seed_from_u64(s ^ 7);
-            let m = CriticMinibatch::first_of_fit(&critic, &inputs, &targets, 3, &mut rng);
+            let precision = if single { CriticPrecision::F32 } else { CriticPrecision::F64 };
+            let m = CriticMinibatch::first_of_fit(&critic, &inputs, &targets, 3, precision, &mut rng);
             prop_assert_eq!(m.targets.len(), 8);
             let check = m.check(&DotOptions::default());
             prop_assert!(check.is_ok(), "{:?}", check);
+            prop_assert_eq!(m.fit_gradient.is_empty(), !single);
+            prop_assert!(m.precision_check().passed, "{:?}", m.precision_check());
         }
     }
 
-    /// The critic fit descends: 20 passes of 4 minibatches at a small learning rate lower the
-    /// dataset's MSE on every seed tried (with the gradient's sign flipped it rises).
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// An `f32` critic fit's minibatch gradient lies within the audit's tolerance of the
+        /// `f64` one, for critics up to the shipped tasks' size (widths 4–64, up to 40
+        /// observations), on batches of up to three chunks, with targets of any scale. (Over
+        /// 361 such cases the largest gap was 8.8·10⁻⁷, 70 times below the tolerance. Widths
+        /// of 2 are left out: a LayerNorm over two features maps each row to ±1 with a
+        /// derivative proportional to 1/|x₁ − x₂|, which amplifies rounding without bound; gaps
+        /// of up to 8·10⁻⁴ were measured there.)
+        #[test]
+        fn f32_critic_gradient_within_audit_tolerance(obs in 1usize..=40, w0 in 4usize..=64, w1 in 4usize..=64, rows in 1usize..=600, scale in -3i32..=3, s in seed()) {
+            let mut rng = ChaCha8Rng::seed_from_u64(s);
+            let critic = Critic::new(obs, &[w0, w1], &mut rng).unwrap();
+            let inputs = standard_normal_vec(&mut rng, rows * obs);
+            let targets: Vec<f64> = standard_normal_vec(&mut rng, rows).iter().map(|y| y * 10f64.powi(scale)).collect();
+            let g64 = minibatch_gradient_at(&critic, &inputs, &targets, CriticPrecision::F64);
+            let g32 = minibatch_gradient_at(&critic, &inputs, &targets, CriticPrecision::F32);
+            let norm = |v: &mut dyn Iterator<Item = f64>| v.map(|x| x * x).sum::<f64>().sqrt();
+            let gap = norm(&mut g32.iter().zip(&g64).map(|(a, b)| a - b)) / norm(&mut g64.iter().copied());
+            prop_assert!(gap <= F32_GRADIENT_TOL, "gap {gap:e}");
+        }
+    }
+
+    /// The critic fit descends, in either precision: 20 passes of 4 minibatches at a small
+    /// learning rate lower the dataset's MSE on every seed tried (with the gradient's sign
+    /// flipped it rises).
     #[test]
     fn critic_fit_lowers_the_loss() {
-        for s in 0..8 {
-            let (mut critic, inputs, targets) = critic_data(s, 64);
-            let mse = |c: &Critic| {
-                let mut g = vec![0.0; c.num_params()];
-                minibatch_gradient(c, &inputs, &targets, &mut g, &mut MlpTape::new(), &mut MlpWorkspace::new())
-            };
-            let before = mse(&critic);
-            let mut opt = Adam::new(critic.num_params(), AdamConfig { lr: 1e-3, ..AdamConfig::default() });
-            fit_critic(&mut critic, &mut opt, &inputs, &targets, 20, 4, 1.0).unwrap();
-            let after = mse(&critic);
-            assert!(after < 0.95 * before, "seed {s}: MSE {before} -> {after}");
+        for precision in [CriticPrecision::F64, CriticPrecision::F32] {
+            for s in 0..8 {
+                let (mut critic, inputs, targets) = critic_data(s, 64);
+                let mse = |c: &Critic| {
+                    let v = c.forward_generic(c.params(), &inputs);
+                    v.iter().zip(&targets).map(|(v, y)| (v - y) * (v - y)).sum::<f64>() / targets.len() as f64
+                };
+                let before = mse(&critic);
+                let mut opt = Adam::new(critic.num_params(), AdamConfig { lr: 1e-3, ..AdamConfig::default() });
+                let settings = FitSettings { iterations: 20, num_batch: 4, max_grad_norm: 1.0, precision };
+                fit_critic(&mut critic, &mut opt, &inputs, &targets, &settings).unwrap();
+                let after = mse(&critic);
+                assert!(after < 0.95 * before, "{precision:?}, seed {s}: MSE {before} -> {after}");
+            }
         }
     }
 

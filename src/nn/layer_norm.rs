@@ -76,40 +76,40 @@ fn sum_by<T: Real>(v: &[T], f: impl Fn(T) -> T) -> T {
 
 /// The adjoint: from ȳ writes x̄ into `x_bar` and ADDS ḡ and β̄ into `gain_bar`, `bias_bar`.
 #[track_caller]
-pub fn layer_norm_vjp(
-    x_hat: &[f64],
-    rstd: &[f64],
-    gain: &[f64],
-    y_bar: &[f64],
-    x_bar: &mut [f64],
-    gain_bar: &mut [f64],
-    bias_bar: &mut [f64],
+pub fn layer_norm_vjp<T: Real>(
+    x_hat: &[T],
+    rstd: &[T],
+    gain: &[T],
+    y_bar: &[T],
+    x_bar: &mut [T],
+    gain_bar: &mut [T],
+    bias_bar: &mut [T],
 ) {
     let width = gain.len();
     assert!(y_bar.len() == x_hat.len() && x_bar.len() == x_hat.len());
     assert!(gain_bar.len() == width && bias_bar.len() == width);
-    let inv_n = 1.0 / width as f64;
+    let inv_n = c::<T>(1.0 / width as f64);
     let rows = x_hat.chunks_exact(width).zip(y_bar.chunks_exact(width));
     for ((xh, yb), (xb, r)) in rows.zip(x_bar.chunks_exact_mut(width).zip(rstd)) {
         // ḡ, β̄ and d = ȳ ⊙ g in one sweep of the row; d is formed in x̄ (overwritten below).
         let params_bar = gain_bar.iter_mut().zip(bias_bar.iter_mut());
         for ((((gb, bb), d), y), (x, g)) in params_bar.zip(xb.iter_mut()).zip(yb).zip(xh.iter().zip(gain)) {
-            *gb += y * x;
-            *bb += y;
-            *d = y * g;
+            *gb += *y * *x;
+            *bb += *y;
+            *d = *y * *g;
         }
         let mean_d = sum_by(xb, |d| d) * inv_n;
         let mean_dx = sum_by_pair(xb, xh) * inv_n;
         for (d, x) in xb.iter_mut().zip(xh) {
-            *d = r * (*d - mean_d - x * mean_dx);
+            *d = *r * (*d - mean_d - *x * mean_dx);
         }
     }
 }
 
 /// Σᵢ aᵢbᵢ with four interleaved partial sums, as [`sum_by`].
 #[inline(always)]
-fn sum_by_pair(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
+fn sum_by_pair<T: Real>(a: &[T], b: &[T]) -> T {
+    let mut acc = [T::zero(); 4];
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
@@ -119,7 +119,7 @@ fn sum_by_pair(a: &[f64], b: &[f64]) -> f64 {
     }
     let mut total = (acc[0] + acc[1]) + (acc[2] + acc[3]);
     for (x, y) in ra.iter().zip(rb) {
-        total += x * y;
+        total += *x * *y;
     }
     total
 }

@@ -10,7 +10,8 @@
 
 use faer::{Accum, MatMut, MatRef, Par};
 
-use crate::scalar::Real;
+use super::float::NetFloat;
+use crate::scalar::{c, Real};
 
 /// y_bo = bias_o + Σᵢ weight_oi·x_bi, generic over the scalar (the oracle's path).
 ///
@@ -36,14 +37,14 @@ pub fn linear_forward<T: Real>(
     }
 }
 
-/// The same y = x·Wᵀ + b on `f64` with a faer GEMM (the fast path). Equal to
+/// The same y = x·Wᵀ + b with a faer GEMM (the fast path, on `f64` or `f32`). Equal to
 /// [`linear_forward`] up to the rounding of a reordered sum (tested in `proptests/nn.rs`).
 #[track_caller]
-pub fn linear_forward_gemm(
-    weight: &[f64],
-    bias: &[f64],
-    x: &[f64],
-    y: &mut [f64],
+pub fn linear_forward_gemm<E: NetFloat>(
+    weight: &[E],
+    bias: &[E],
+    x: &[E],
+    y: &mut [E],
     n_in: usize,
     n_out: usize,
 ) {
@@ -55,7 +56,7 @@ pub fn linear_forward_gemm(
     let x_m = MatRef::from_row_major_slice(x, batch, n_in);
     let w_m = MatRef::from_row_major_slice(weight, n_out, n_in);
     let y_m = MatMut::from_row_major_slice_mut(y, batch, n_out);
-    faer::linalg::matmul::matmul(y_m, Accum::Add, x_m, w_m.transpose(), 1.0, Par::Seq);
+    faer::linalg::matmul::matmul(y_m, Accum::Add, x_m, w_m.transpose(), c::<E>(1.0), Par::Seq);
 }
 
 /// The adjoint of the affine layer at input `x` for the cotangent `y_bar` (B×n_out):
@@ -63,13 +64,13 @@ pub fn linear_forward_gemm(
 /// b̄ = Σ_b ȳ_b to `bias_bar`.
 #[allow(clippy::too_many_arguments)]
 #[track_caller]
-pub fn linear_vjp(
-    weight: &[f64],
-    x: &[f64],
-    y_bar: &[f64],
-    x_bar: Option<&mut [f64]>,
-    weight_bar: &mut [f64],
-    bias_bar: &mut [f64],
+pub fn linear_vjp<E: NetFloat>(
+    weight: &[E],
+    x: &[E],
+    y_bar: &[E],
+    x_bar: Option<&mut [E]>,
+    weight_bar: &mut [E],
+    bias_bar: &mut [E],
     n_in: usize,
     n_out: usize,
 ) {
@@ -100,15 +101,15 @@ pub fn linear_vjp(
     let input_bar = || {
         if let Some(x_bar) = x_bar {
             let xb_m = MatMut::from_row_major_slice_mut(x_bar, batch, n_in);
-            faer::linalg::matmul::matmul(xb_m, Accum::Replace, yb_m, w_m, 1.0, Par::Seq);
+            faer::linalg::matmul::matmul(xb_m, Accum::Replace, yb_m, w_m, c::<E>(1.0), Par::Seq);
         }
     };
     let mut weights_bar = || {
         let wb_m = MatMut::from_row_major_slice_mut(weight_bar, n_out, n_in);
-        faer::linalg::matmul::matmul(wb_m, Accum::Add, yb_m.transpose(), x_m, 1.0, Par::Seq);
+        faer::linalg::matmul::matmul(wb_m, Accum::Add, yb_m.transpose(), x_m, c::<E>(1.0), Par::Seq);
         for yb_row in y_bar.chunks_exact(n_out) {
             for (bb, yb) in bias_bar.iter_mut().zip(yb_row) {
-                *bb += yb;
+                *bb += *yb;
             }
         }
     };

@@ -19,7 +19,8 @@
 //! [`Mlp::blocks`] gives each block's offsets.
 //!
 //! # Batches, tapes and workspaces
-//! A batch is row-major, B rows of `input_dim` entries. The fast path [`Mlp::forward`] records
+//! A batch is row-major, B rows of `input_dim` entries. The fast path (on `f64`, or on `f32`
+//! for the critic fit: [`NetFloat`]) [`Mlp::forward`] records
 //! the activations the adjoint needs in an [`MlpTape`]; [`Mlp::vjp`] walks it backwards using an
 //! [`MlpWorkspace`]. Both grow on first use with a given batch size and are then reused without
 //! allocating. When each row's cotangent follows from that row's output alone (the critic's
@@ -33,7 +34,8 @@
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::elu::{elu_in_place, elu_in_place_f64, elu_vjp_in_place};
+use super::elu::{elu_in_place, elu_in_place_fast, elu_vjp_in_place};
+use super::float::NetFloat;
 use super::layer_norm::{layer_norm_forward, layer_norm_vjp};
 use super::linear::{linear_forward, linear_forward_gemm, linear_vjp};
 use super::NnError;
@@ -206,10 +208,10 @@ impl Mlp {
         a
     }
 
-    /// The fast forward pass on `f64` (faer GEMM, chunked and parallel): y = MLP_θ(x), recorded
-    /// in `tape` for [`Mlp::vjp`]. Returns y (B×output), which lives in the tape.
+    /// The fast forward pass (faer GEMM, chunked and parallel): y = MLP_θ(x), recorded in `tape`
+    /// for [`Mlp::vjp`]. Returns y (B×output), which lives in the tape.
     #[track_caller]
-    pub fn forward<'t>(&self, params: &[f64], x: &[f64], tape: &'t mut MlpTape) -> &'t [f64] {
+    pub fn forward<'t, E: NetFloat>(&self, params: &[E], x: &[E], tape: &'t mut MlpTape<E>) -> &'t [E] {
         let batch = self.check(params.len(), x.len());
         tape.prepare(self, batch);
         let (n_in, n_out) = (self.input_dim(), self.output_dim());
@@ -221,7 +223,7 @@ impl Mlp {
         &tape.output
     }
 
-    fn forward_chunk(&self, params: &[f64], chunk: &mut ChunkTape, x: &[f64], y: &mut [f64]) {
+    fn forward_chunk<E: NetFloat>(&self, params: &[E], chunk: &mut ChunkTape<E>, x: &[E], y: &mut [E]) {
         chunk.input.copy_from_slice(x);
         let (out_block, hidden_blocks) = self.blocks.split_last().expect("nonempty");
         for (k, b) in hidden_blocks.iter().enumerate() {
@@ -232,7 +234,7 @@ impl Mlp {
             let rec = &mut rest[0];
             let (w, bias) = linear_params(params, b);
             linear_forward_gemm(w, bias, input, &mut rec.h, b.n_in, b.n_out);
-            elu_in_place_f64(&mut rec.h);
+            elu_in_place_fast(&mut rec.h);
             let g = b.norm.expect("hidden block");
             let (gain, beta) = (&params[g..g + b.n_out], &params[g + b.n_out..][..b.n_out]);
             layer_norm_forward(
@@ -257,14 +259,14 @@ impl Mlp {
     /// θ̄ = (∂y/∂θ)ᵀȳ to `params_bar` (layout above). The Jacobian is never formed.
     /// `params` must be the parameters the tape was recorded with.
     #[track_caller]
-    pub fn vjp(
+    pub fn vjp<E: NetFloat>(
         &self,
-        params: &[f64],
-        tape: &MlpTape,
-        y_bar: &[f64],
-        x_bar: Option<&mut [f64]>,
-        params_bar: &mut [f64],
-        ws: &mut MlpWorkspace,
+        params: &[E],
+        tape: &MlpTape<E>,
+        y_bar: &[E],
+        x_bar: Option<&mut [E]>,
+        params_bar: &mut [E],
+        ws: &mut MlpWorkspace<E>,
     ) {
         assert_eq!(
             params.len(),
@@ -317,15 +319,15 @@ impl Mlp {
     /// the batch forks once instead of twice, and a chunk's activations are still in cache when
     /// its adjoint reads them. Returns y (B×output), which lives in the tape.
     #[track_caller]
-    pub fn forward_vjp<'t>(
+    pub fn forward_vjp<'t, E: NetFloat>(
         &self,
-        params: &[f64],
-        x: &[f64],
-        tape: &'t mut MlpTape,
-        cotangent: impl Fn(usize, &[f64], &mut [f64]) + Sync,
-        params_bar: &mut [f64],
-        ws: &mut MlpWorkspace,
-    ) -> &'t [f64] {
+        params: &[E],
+        x: &[E],
+        tape: &'t mut MlpTape<E>,
+        cotangent: impl Fn(usize, &[E], &mut [E]) + Sync,
+        params_bar: &mut [E],
+        ws: &mut MlpWorkspace<E>,
+    ) -> &'t [E] {
         let batch = self.check(params.len(), x.len());
         assert_eq!(
             params_bar.len(),
@@ -334,7 +336,7 @@ impl Mlp {
         );
         tape.prepare(self, batch);
         ws.prepare(self, tape.chunks.len());
-        ws.y_bar.resize(tape.output.len(), 0.0);
+        ws.y_bar.resize(tape.output.len(), E::zero());
         let (n_in, n_out) = (self.input_dim(), self.output_dim());
         tape.chunks
             .par_iter_mut()
@@ -351,16 +353,16 @@ impl Mlp {
         &tape.output
     }
 
-    fn vjp_chunk(
+    fn vjp_chunk<E: NetFloat>(
         &self,
-        params: &[f64],
-        chunk: &ChunkTape,
-        y_bar: &[f64],
-        x_bar: Option<&mut [f64]>,
-        s: &mut ChunkScratch,
+        params: &[E],
+        chunk: &ChunkTape<E>,
+        y_bar: &[E],
+        x_bar: Option<&mut [E]>,
+        s: &mut ChunkScratch<E>,
     ) {
         let rows = chunk.input.len() / self.input_dim();
-        s.params_bar.fill(0.0);
+        s.params_bar.fill(E::zero());
         let (out_block, hidden_blocks) = self.blocks.split_last().expect("nonempty");
         let input_of = |k: usize| {
             if k == 0 {
@@ -434,41 +436,42 @@ fn linear_params<'p, T>(params: &'p [T], b: &BlockLayout) -> (&'p [T], &'p [T]) 
     (&params[b.weight..b.bias], &params[b.bias..b.bias + b.n_out])
 }
 
-fn linear_params_mut<'p>(params: &'p mut [f64], b: &BlockLayout) -> (&'p mut [f64], &'p mut [f64]) {
+fn linear_params_mut<'p, E>(params: &'p mut [E], b: &BlockLayout) -> (&'p mut [E], &'p mut [E]) {
     let (w, rest) = params[b.weight..].split_at_mut(b.n_in * b.n_out);
     (w, &mut rest[..b.n_out])
 }
 
 /// What the adjoint of one hidden block needs, for the rows of one chunk.
 #[derive(Clone, Debug, Default)]
-struct HiddenRecord {
+struct HiddenRecord<E> {
     /// h = ELU(Linear(input)), the LayerNorm input.
-    h: Vec<f64>,
+    h: Vec<E>,
     /// x̂, the normalised h.
-    x_hat: Vec<f64>,
+    x_hat: Vec<E>,
     /// 1/√(σ² + ε) per row.
-    rstd: Vec<f64>,
+    rstd: Vec<E>,
     /// The block output g ⊙ x̂ + β (the next block's input).
-    out: Vec<f64>,
+    out: Vec<E>,
 }
 
 #[derive(Clone, Debug, Default)]
-struct ChunkTape {
-    input: Vec<f64>,
-    hidden: Vec<HiddenRecord>,
+struct ChunkTape<E> {
+    input: Vec<E>,
+    hidden: Vec<HiddenRecord<E>>,
 }
 
 /// The record of one [`Mlp::forward`]: the input and every hidden block's activations, per
-/// chunk, and the output. Reused across calls; it reallocates only when the batch grows.
+/// chunk, and the output, in the pass's precision `E`. Reused across calls; it reallocates
+/// only when the batch grows.
 #[derive(Clone, Debug, Default)]
-pub struct MlpTape {
+pub struct MlpTape<E = f64> {
     batch: usize,
     widths: Vec<usize>,
-    chunks: Vec<ChunkTape>,
-    output: Vec<f64>,
+    chunks: Vec<ChunkTape<E>>,
+    output: Vec<E>,
 }
 
-impl MlpTape {
+impl<E: NetFloat> MlpTape<E> {
     /// An empty tape; it takes its shape from the first forward pass.
     pub fn new() -> Self {
         Self::default()
@@ -478,7 +481,7 @@ impl MlpTape {
         self.batch
     }
     /// The recorded output y (B×output).
-    pub fn output(&self) -> &[f64] {
+    pub fn output(&self) -> &[E] {
         &self.output
     }
     /// The ELU outputs h = elu(z) of every hidden block, every row (for diagnostics: |h| ≈ |z|
@@ -486,7 +489,7 @@ impl MlpTape {
     pub fn elu_outputs(&self) -> impl Iterator<Item = f64> + '_ {
         self.chunks
             .iter()
-            .flat_map(|c| c.hidden.iter().flat_map(|r| r.h.iter().copied()))
+            .flat_map(|c| c.hidden.iter().flat_map(|r| r.h.iter().map(|h| h.widen())))
     }
     fn matches(&self, mlp: &Mlp) -> bool {
         self.widths == mlp.widths
@@ -501,35 +504,35 @@ impl MlpTape {
         let n_hidden = mlp.blocks.len() - 1;
         for (c, chunk) in self.chunks.iter_mut().enumerate() {
             let rows = (batch - c * CHUNK_ROWS).min(CHUNK_ROWS);
-            chunk.input.resize(rows * mlp.input_dim(), 0.0);
+            chunk.input.resize(rows * mlp.input_dim(), E::zero());
             chunk.hidden.resize_with(n_hidden, HiddenRecord::default);
             for (rec, b) in chunk.hidden.iter_mut().zip(&mlp.blocks) {
-                rec.h.resize(rows * b.n_out, 0.0);
-                rec.x_hat.resize(rows * b.n_out, 0.0);
-                rec.out.resize(rows * b.n_out, 0.0);
-                rec.rstd.resize(rows, 0.0);
+                rec.h.resize(rows * b.n_out, E::zero());
+                rec.x_hat.resize(rows * b.n_out, E::zero());
+                rec.out.resize(rows * b.n_out, E::zero());
+                rec.rstd.resize(rows, E::zero());
             }
         }
-        self.output.resize(batch * mlp.output_dim(), 0.0);
+        self.output.resize(batch * mlp.output_dim(), E::zero());
     }
 }
 
 #[derive(Clone, Debug, Default)]
-struct ChunkScratch {
-    grad_a: Vec<f64>,
-    grad_b: Vec<f64>,
-    params_bar: Vec<f64>,
+struct ChunkScratch<E> {
+    grad_a: Vec<E>,
+    grad_b: Vec<E>,
+    params_bar: Vec<E>,
 }
 
 /// Scratch space of [`Mlp::vjp`]: per chunk, two cotangent buffers and the chunk's partial
 /// parameter gradient; and the output cotangent ȳ of [`Mlp::forward_vjp`]. Reused across calls.
 #[derive(Clone, Debug, Default)]
-pub struct MlpWorkspace {
-    chunks: Vec<ChunkScratch>,
-    y_bar: Vec<f64>,
+pub struct MlpWorkspace<E = f64> {
+    chunks: Vec<ChunkScratch<E>>,
+    y_bar: Vec<E>,
 }
 
-impl MlpWorkspace {
+impl<E: NetFloat> MlpWorkspace<E> {
     /// An empty workspace; it takes its shape from the first adjoint pass.
     pub fn new() -> Self {
         Self::default()
@@ -540,16 +543,16 @@ impl MlpWorkspace {
         }
         let buf = CHUNK_ROWS * mlp.max_width();
         for s in &mut self.chunks[..n_chunks] {
-            s.grad_a.resize(buf, 0.0);
-            s.grad_b.resize(buf, 0.0);
-            s.params_bar.resize(mlp.num_params, 0.0);
+            s.grad_a.resize(buf, E::zero());
+            s.grad_b.resize(buf, E::zero());
+            s.params_bar.resize(mlp.num_params, E::zero());
         }
     }
     /// θ̄ += Σ_c θ̄_c over the first `n_chunks` chunks' partial gradients, in chunk order.
-    fn add_chunk_gradients(&self, n_chunks: usize, params_bar: &mut [f64]) {
+    fn add_chunk_gradients(&self, n_chunks: usize, params_bar: &mut [E]) {
         for scratch in &self.chunks[..n_chunks] {
             for (acc, p) in params_bar.iter_mut().zip(&scratch.params_bar) {
-                *acc += p;
+                *acc += *p;
             }
         }
     }

@@ -4,7 +4,8 @@
 //!
 //! | module | what it holds |
 //! |---|---|
-//! | [`linear`], [`elu`], [`layer_norm`] | the layers: generic forward and `f64` adjoint |
+//! | [`linear`], [`elu`], [`layer_norm`] | the layers: generic forward and the fast path's adjoint |
+//! | [`float`] | the fast path's two precisions, `f64` and `f32` |
 //! | [`mlp`] | Linear → ELU → LayerNorm blocks and an output Linear; flat parameter layout, tape |
 //! | [`init`] | PyTorch's default Linear init, orthogonal init, N(0, 1) noise |
 //! | [`actor`] | the Gaussian-tanh policy tanh(μ_θ(s) + σ ⊙ ε) |
@@ -17,8 +18,9 @@
 //! [`actor`]), so optimisers, clipping, checkpoints and weight-space perturbations act on a
 //! plain vector. Forward passes come twice: `forward_generic::<T: Real>` (the oracles run it on
 //! dual numbers; it is the reference) and `forward` on `f64` (faer GEMM, chunked, parallel,
-//! recorded on a tape); the adjoints (`vjp`) are hand-written on `f64` and checked against the
-//! generic forward by the dot-product test.
+//! recorded on a tape); the adjoints (`vjp`) are hand-written and checked against the generic
+//! forward by the dot-product test. The critic fit can run the same fast path on `f32`
+//! ([`float`]) from an `f32` copy of the parameters, which stay `f64`.
 //!
 //! **Errors.** A slice of the wrong length is a programmer error: the public entry points
 //! (`forward`, `vjp`, `normalize`, `step`, …) check every length once with `assert!` and carry
@@ -30,6 +32,7 @@ pub mod actor;
 pub mod check;
 pub mod critic;
 pub mod elu;
+pub mod float;
 pub mod init;
 pub mod layer_norm;
 pub mod linear;
@@ -39,6 +42,7 @@ pub mod optim;
 
 pub use actor::{Actor, ActorTape, ActorWorkspace, LOGSTD_INIT};
 pub use critic::{Critic, CRITIC_INIT_GAIN};
+pub use float::NetFloat;
 pub use init::{init_mlp, orthogonal, standard_normal_fill, LinearInit};
 pub use mlp::{BlockLayout, Mlp, MlpTape, MlpWorkspace, CHUNK_ROWS};
 pub use normalizer::RunningMeanStd;

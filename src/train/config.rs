@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::critic_fit::CriticPrecision;
 use super::presets::preset;
 use crate::envs::registry::{MuscleKind, SnuOptions, TASK_NAMES};
 use crate::loss::LossWeights;
@@ -153,6 +154,9 @@ pub struct TrainConfig {
     pub actor_hidden: Vec<usize>,
     /// Critic hidden widths.
     pub critic_hidden: Vec<usize>,
+    /// The critic fit's precision: `f64`, or `f32` as the reference computes it (the parameters
+    /// and Adam stay `f64`; `train::critic_fit`).
+    pub critic_precision: CriticPrecision,
     /// Initial log σ of the Gaussian policy.
     pub actor_logstd_init: f64,
     /// Randomised start states.
@@ -218,6 +222,7 @@ impl Default for TrainConfig {
             grad_norm: 1.0,
             actor_hidden: vec![64, 64],
             critic_hidden: vec![64, 64],
+            critic_precision: CriticPrecision::F64,
             actor_logstd_init: -1.0,
             stochastic_init: true,
             save_interval: 100,

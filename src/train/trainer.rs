@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::audit::{self, AuditError, AuditInput, Auditor};
 use super::checkpoint::{check_finite, check_state, check_task, StateError};
 use super::config::TrainConfig;
-use super::critic_fit::{dataset, fit_critic};
+use super::critic_fit::{dataset, fit_critic, FitSettings};
 use super::phase::PhaseTimes;
 use super::variants::{estimator_gradient, WindowStart};
 use super::metrics::{EpisodeTracker, EpochMetrics};
@@ -430,7 +430,8 @@ impl<K: Task> Trainer<K> {
     fn critic_step(&mut self, cfg: &TrainConfig, inputs: &[f64], targets: &[f64]) -> Result<f64, TrainError> {
         let epoch = self.learner.epoch;
         let l = &mut self.learner;
-        let loss = fit_critic(&mut l.critic, &mut l.critic_opt, inputs, targets, cfg.critic_iterations, cfg.num_batch, cfg.grad_norm)
+        let settings = FitSettings { iterations: cfg.critic_iterations, num_batch: cfg.num_batch, max_grad_norm: cfg.grad_norm, precision: cfg.critic_precision };
+        let loss = fit_critic(&mut l.critic, &mut l.critic_opt, inputs, targets, &settings)
             .map_err(|source| TrainError::Nn { epoch, source })?;
         polyak_update(l.target_critic.params_mut(), l.critic.params(), cfg.target_alpha);
         Ok(loss)

@@ -31,7 +31,8 @@
 //!
 //! **Critic.** The first minibatch gradient of the epoch's critic fit
 //! ([`super::critic_fit::minibatch_gradient`], at the critic's parameters before the fit)
-//! against dual numbers and FD along one random direction, the same way.
+//! against dual numbers and FD along one random direction, the same way; with an `f32` fit,
+//! also the fit's `f32` gradient against that checked `f64` one.
 //!
 //! The audit reads the trainer's state and never writes to it, and its random choices (E, u)
 //! come from a stream of their own, keyed by the run seed and the epoch: a run with audits is
@@ -53,7 +54,7 @@ use serde::{Deserialize, Serialize};
 use shac_oracles::check::{dot_product_test, standard_normal_vec, DotOptions, DotProductReport, FailureKind};
 use shac_oracles::GenericFunction;
 
-pub use critic::CriticMinibatch;
+pub use critic::{CriticMinibatch, PrecisionCheck, F32_FLOOR_FACTOR, F32_GRADIENT_TOL};
 
 use super::config::TrainConfig;
 use super::trainer::TrainError;
@@ -175,7 +176,15 @@ pub struct CriticAudit {
     pub batch: usize,
     /// The comparison along one direction.
     pub check: DirectionCheck,
-    /// Adjoint within tolerance of the dual numbers.
+    /// With an `f32` fit, ‖g₃₂ − g₆₄‖₂ / ‖g₆₄‖₂ ([`CriticMinibatch::precision_gap`]); 0 on `f64`.
+    #[serde(default)]
+    pub precision_gap: f64,
+    /// The `f32` rounding floor ([`CriticMinibatch::precision_floor`]) where the gap exceeded
+    /// [`F32_GRADIENT_TOL`]; 0 otherwise.
+    #[serde(default)]
+    pub precision_floor: f64,
+    /// Adjoint within tolerance of the dual numbers, and the precision gap within
+    /// [`F32_GRADIENT_TOL`] + [`critic::F32_FLOOR_FACTOR`] × floor.
     pub passed: bool,
 }
 
@@ -303,11 +312,12 @@ pub fn audit_epoch<K: Task>(input: &AuditInput<'_, K>) -> Result<AuditRecord, Bo
     let opts = audit_options();
     let f = WindowLoss { task: input.task, window: &window };
     let checks: Vec<Result<DirectionCheck, DirectionCheck>> = directions.iter().map(|u| check_direction(&f, &gradient, theta, u, &opts)).collect();
-    let critic = CriticMinibatch::first_of_fit(input.critic, input.critic_inputs, input.critic_targets, cfg.num_batch, &mut rng);
+    let critic = CriticMinibatch::first_of_fit(input.critic, input.critic_inputs, input.critic_targets, cfg.num_batch, cfg.critic_precision, &mut rng);
     let critic_check = critic.check(&opts);
     let all = || checks.iter().map(|c| c.as_ref().unwrap_or_else(|e| e));
     let worst = |key: fn(&DirectionCheck) -> f64| all().map(key).fold(0.0, f64::max);
-    let critic_passed = critic_check.is_ok();
+    let precision = critic.precision_check();
+    let critic_passed = critic_check.is_ok() && precision.passed;
     let record = AuditRecord {
         epoch: input.epoch,
         task: input.task.name().to_string(),
@@ -323,7 +333,7 @@ pub fn audit_epoch<K: Task>(input: &AuditInput<'_, K>) -> Result<AuditRecord, Bo
         tolerance: opts.exact_rel,
         rounding_floor: all().map(|c| c.rounding_floor).collect(),
         passed: critic_passed && checks.iter().all(Result::is_ok),
-        critic: CriticAudit { batch: critic.targets.len(), check: critic_check.unwrap_or_else(|e| e), passed: critic_passed },
+        critic: CriticAudit { batch: critic.targets.len(), check: critic_check.unwrap_or_else(|e| e), precision_gap: precision.gap, precision_floor: precision.floor, passed: critic_passed },
         seconds: start.elapsed().as_secs_f64(),
     };
     if record.passed {
@@ -346,6 +356,12 @@ fn describe_worst(r: &AuditRecord, failed: &[usize]) -> String {
     });
     let c = &r.critic;
     let critic = (!c.passed).then(|| {
+        if c.precision_gap > F32_GRADIENT_TOL + F32_FLOOR_FACTOR * c.precision_floor {
+            return format!(
+                "critic minibatch of {} rows: the f32 fit's gradient is {:.2e} (relative, 2-norm) from the f64 one, above {:.1e} + {F32_FLOOR_FACTOR} × its f32 rounding floor {:.2e}",
+                c.batch, c.precision_gap, F32_GRADIENT_TOL, c.precision_floor
+            );
+        }
         format!(
             "critic minibatch of {} rows: adjoint {:+.9e}, dual {:+.9e}, relative error {:.2e} > tolerance {:.0e}, and above the rounding floor {:.2e}",
             c.batch, c.check.adjoint, c.check.dual, c.check.rel_err_dual, r.tolerance, c.check.rounding_floor

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use shac_oracles::check::{dot_product_test, DotOptions};
 
-use super::{rounding_floor, within_floor, AuditFailure};
+use super::{rounding_floor, within_floor, AuditFailure, F32_FLOOR_FACTOR, F32_GRADIENT_TOL};
 use crate::envs::registry::{self, TaskVisitor};
 use crate::envs::scene::Scene;
 use crate::train::window_check::WindowLoss;
@@ -57,6 +57,12 @@ impl TaskVisitor for Rerun<'_> {
             let outcome = dot_product_test(c, vjp, c.critic.params(), &c.direction, &[1.0], &self.opts);
             let floor = |dual| rounding_floor(c, c.critic.params(), &c.direction, dual);
             passed &= report(&mut text, &format!("critic minibatch ({} rows)", c.targets.len()), outcome, floor);
+        }
+        if !c.fit_gradient.is_empty() {
+            let p = c.precision_check();
+            let verdict = if p.passed { "ok   " } else { "FAIL " };
+            let _ = writeln!(text, "{verdict}critic minibatch in f32: ‖g₃₂ − g₆₄‖/‖g₆₄‖ = {:.2e} (tolerance {:.1e} + {F32_FLOOR_FACTOR} × f32 rounding floor {:.2e})", p.gap, F32_GRADIENT_TOL, p.floor);
+            passed &= p.passed;
         }
         Replay { text, passed }
     }
