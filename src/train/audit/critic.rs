@@ -22,14 +22,14 @@ use crate::train::critic_fit::{minibatch_gradient_at, minibatch_rows, CriticPrec
 /// gradient computed in `f32` and the same in `f64`: 2¹⁰ units of `f32` rounding
 /// (u = 2⁻²⁴, so 6.1·10⁻⁵). On random critics of widths 4–64 the distance has a median of
 /// 2.4·10⁻⁷ and stayed below 8.8·10⁻⁷ (`proptests/train.rs`); in training it grows with the
-/// critic's conditioning (a median of 1.2·10⁻⁶ over 228 audits of Ant and Hopper, and up to
+/// critic's conditioning (a median of 1.2·10⁻⁶ over 235 audits of Ant and Hopper, and up to
 /// 8.9·10⁻⁵). Beyond it, the distance is held to the minibatch's `f32` rounding floor
 /// ([`CriticMinibatch::precision_floor`]) times [`F32_FLOOR_FACTOR`]. A wrong term is O(1).
 pub const F32_GRADIENT_TOL: f64 = 1024.0 * f32::EPSILON as f64 / 2.0;
 
 /// How many rounding floors the `f32` gradient may lie from the `f64` one: 64, the longest
-/// reduction of the shipped critics (their width), since an `f32` pass rounds every partial
-/// sum where the floor perturbs only the parameters. Measured: 2.6 floors on the largest
+/// reduction (the hidden width) of the critics the presets fit in `f32` (Ant's and Hopper's),
+/// since an `f32` pass rounds every partial sum where the floor perturbs only the parameters. Measured: 2.6 floors on the largest
 /// distance seen in training (8.9·10⁻⁵ against a floor of 3.4·10⁻⁵, Ant, epoch 650). A critic
 /// with a LayerNorm over two features can exceed it (up to 10³ floors measured on random ones:
 /// its rounding is in the activations' cancellation, which the floor does not perturb); such a
