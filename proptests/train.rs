@@ -505,14 +505,14 @@ mod blind_spots {
         #![proptest_config(ProptestConfig::with_cases(64))]
 
         /// An `f32` critic fit's minibatch gradient lies within the audit's tolerance of the
-        /// `f64` one, for critics up to the shipped tasks' size (widths 4–64, up to 40
+        /// `f64` one, for critics up to the shipped tasks' size (widths 4–256, up to 128
         /// observations), on batches of up to three chunks, with targets of any scale. (Over
-        /// 361 such cases the largest gap was 8.8·10⁻⁷, 70 times below the tolerance. Widths
+        /// 401 such cases the largest gap was 1.7·10⁻⁶, 36 times below the tolerance. Widths
         /// of 2 are left out: a LayerNorm over two features maps each row to ±1 with a
         /// derivative proportional to 1/|x₁ − x₂|, which amplifies rounding without bound; gaps
         /// of up to 8·10⁻⁴ were measured there.)
         #[test]
-        fn f32_critic_gradient_within_audit_tolerance(obs in 1usize..=40, w0 in 4usize..=64, w1 in 4usize..=64, rows in 1usize..=600, scale in -3i32..=3, s in seed()) {
+        fn f32_critic_gradient_within_audit_tolerance(obs in 1usize..=128, w0 in 4usize..=256, w1 in 4usize..=256, rows in 1usize..=600, scale in -3i32..=3, s in seed()) {
             let mut rng = ChaCha8Rng::seed_from_u64(s);
             let critic = Critic::new(obs, &[w0, w1], &mut rng).unwrap();
             let inputs = standard_normal_vec(&mut rng, rows * obs);

@@ -21,7 +21,7 @@ from pathlib import Path
 from scipy.stats import ttest_ind
 
 HERE = Path(__file__).resolve().parent
-TASKS = ["hopper", "ant"]
+TASKS = ["hopper", "ant", "snu_humanoid"]
 PRECISIONS = ["f64", "f32"]
 
 

@@ -20,8 +20,8 @@ use crate::train::critic_fit::{minibatch_gradient_at, minibatch_rows, CriticPrec
 
 /// The relative distance ‖g₃₂ − g₆₄‖₂ / ‖g₆₄‖₂ the audit accepts outright between a minibatch
 /// gradient computed in `f32` and the same in `f64`: 2¹⁰ units of `f32` rounding
-/// (u = 2⁻²⁴, so 6.1·10⁻⁵). On random critics of widths 4–64 the distance has a median of
-/// 2.4·10⁻⁷ and stayed below 8.8·10⁻⁷ (`proptests/train.rs`); in training it grows with the
+/// (u = 2⁻²⁴, so 6.1·10⁻⁵). On random critics of widths 4–256 the distance has a median of
+/// 3.0·10⁻⁷ and stayed below 1.7·10⁻⁶ (`proptests/train.rs`); in training it grows with the
 /// critic's conditioning (a median of 1.2·10⁻⁶ over 235 audits of Ant and Hopper, and up to
 /// 8.9·10⁻⁵). Beyond it, the distance is held to the minibatch's `f32` rounding floor
 /// ([`CriticMinibatch::precision_floor`]) times [`F32_FLOOR_FACTOR`]. A wrong term is O(1).
