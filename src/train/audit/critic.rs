@@ -27,9 +27,10 @@ use crate::train::critic_fit::{minibatch_gradient_at, minibatch_rows, CriticPrec
 /// ([`CriticMinibatch::precision_floor`]) times [`F32_FLOOR_FACTOR`]. A wrong term is O(1).
 pub const F32_GRADIENT_TOL: f64 = 1024.0 * f32::EPSILON as f64 / 2.0;
 
-/// How many rounding floors the `f32` gradient may lie from the `f64` one: 64, the longest
-/// reduction (the hidden width) of the critics the presets fit in `f32` (Ant's and Hopper's),
-/// since an `f32` pass rounds every partial sum where the floor perturbs only the parameters. Measured: 2.6 floors on the largest
+/// How many rounding floors the `f32` gradient may lie from the `f64` one: 64, the hidden width
+/// of Ant's and Hopper's critics, whose audits needed the rule, taken as the reductions' length
+/// (an `f32` pass rounds every partial sum where the floor perturbs only the parameters). The
+/// muscle humanoid's 256-wide critic stayed below 7.9·10⁻⁷ without it. Measured: 2.6 floors on the largest
 /// distance seen in training (8.9·10⁻⁵ against a floor of 3.4·10⁻⁵, Ant, epoch 650). A critic
 /// with a LayerNorm over two features can exceed it (up to 10³ floors measured on random ones:
 /// its rounding is in the activations' cancellation, which the floor does not perturb); such a
