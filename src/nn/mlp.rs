@@ -3,8 +3,8 @@
 //! (`models/model_utils.py`, `models/actor.py`, `models/critic.py` in NVlabs/DiffRL).
 //!
 //! # Parameter layout
-//! One flat `[f64]` holds all parameters, block by block in forward order, in the order of
-//! PyTorch's `named_parameters()` for the same `nn.Sequential`:
+//! One flat slice (`[f64]`, or an `f32` copy of it) holds all parameters, block by block in
+//! forward order, in the order of PyTorch's `named_parameters()` for the same `nn.Sequential`:
 //!
 //! ```text
 //! for each hidden block k = 0 … K−1 (n_in = widths[k], n = widths[k+1]):
