@@ -465,7 +465,7 @@ mod blind_spots {
     use shac::loss::{LossParams, LossWeights};
     use shac::nn::{Actor, ActorTape, ActorWorkspace, Adam, AdamConfig, Critic, RunningMeanStd};
     use shac::train::audit::CriticMinibatch;
-    use shac::train::critic_fit::{fit_critic, minibatch_gradient_at, CriticPrecision, FitSettings};
+    use shac::train::critic_fit::{fit_critic, CriticPrecision, FitSettings};
     use shac::train::audit::F32_GRADIENT_TOL;
     use shac::train::variants::{per_env_losses, zobg_theoretical_samples, WindowStart};
     use shac::train::rollout::{reverse_sweep, rollout, SweepWorkspace, WindowRecord};
@@ -517,10 +517,7 @@ mod blind_spots {
             let critic = Critic::new(obs, &[w0, w1], &mut rng).unwrap();
             let inputs = standard_normal_vec(&mut rng, rows * obs);
             let targets: Vec<f64> = standard_normal_vec(&mut rng, rows).iter().map(|y| y * 10f64.powi(scale)).collect();
-            let g64 = minibatch_gradient_at(&critic, &inputs, &targets, CriticPrecision::F64);
-            let g32 = minibatch_gradient_at(&critic, &inputs, &targets, CriticPrecision::F32);
-            let norm = |v: &mut dyn Iterator<Item = f64>| v.map(|x| x * x).sum::<f64>().sqrt();
-            let gap = norm(&mut g32.iter().zip(&g64).map(|(a, b)| a - b)) / norm(&mut g64.iter().copied());
+            let gap = CriticMinibatch::first_of_fit(&critic, &inputs, &targets, 1, CriticPrecision::F32, &mut rng).precision_gap();
             prop_assert!(gap <= F32_GRADIENT_TOL, "gap {gap:e}");
         }
     }

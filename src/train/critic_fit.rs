@@ -25,16 +25,6 @@ pub enum CriticPrecision {
     F32,
 }
 
-impl CriticPrecision {
-    /// The name a config file uses: `f64` or `f32`.
-    pub fn name(self) -> &'static str {
-        match self {
-            CriticPrecision::F64 => "f64",
-            CriticPrecision::F32 => "f32",
-        }
-    }
-}
-
 /// The fit's settings, from the run's configuration.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitSettings {
