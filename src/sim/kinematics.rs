@@ -54,6 +54,9 @@ pub struct Kinematics<T: Lane> {
     pub sin_cos: Vec<(T, T)>,
     /// Model constant: x_pj of each link as a transform.
     pub x_pj: Vec<Transform<T>>,
+    /// Model constant: Rodrigues' basis ([a]×, [a]×²) of each link's joint axis a (the revolute
+    /// joint transform's and its adjoint's, formed once in f64 instead of every substep).
+    pub axis_skew: Vec<AxisSkew<T>>,
     /// Model constant: each link's inertia about its origin in its frame.
     pub local_inertia: Vec<SpatialInertia<T>>,
     /// Model constant: whether a link has no mass and no rotational inertia (the intermediate
@@ -76,10 +79,30 @@ impl<T: Lane> Kinematics<T> {
             inertia: vec![SpatialInertia::zero(); n],
             sin_cos: vec![(T::zero(), T::one()); n],
             x_pj: model.links.iter().map(|l| transform_from_isometry(&l.x_pj)).collect(),
+            axis_skew: model.links.iter().map(|l| AxisSkew::of(&l.joint.axis)).collect(),
             local_inertia: model.links.iter().map(link_inertia_local).collect(),
             massless: model.links.iter().map(|l| l.inertia.mass == 0.0 && l.inertia.inertia == Matrix3::zeros()).collect(),
             dof_tree: TreeSparsity::new(&model.dof_parents()).expect("Model::dof_parents puts every parent before its child"),
         }
+    }
+}
+
+/// [a]× and [a]×² of a joint axis a: the matrices of Rodrigues' formula Rot(a, θ) =
+/// 1 + sin θ [a]× + (1 − cos θ)[a]×² (Featherstone eq. 2.19).
+#[derive(Clone, Copy, Debug)]
+pub struct AxisSkew<T: Lane> {
+    /// [a]×, the cross-product matrix of a.
+    pub k: Matrix3<T>,
+    /// [a]×², formed in f64 (the same IEEE operations as in `T`, lane by lane).
+    pub k2: Matrix3<T>,
+}
+
+impl<T: Lane> AxisSkew<T> {
+    /// The basis of `axis`.
+    pub fn of(axis: &Vector3<f64>) -> Self {
+        let k = skew(axis);
+        let k2 = mul33(&k, &k);
+        AxisSkew { k: k.map(c), k2: k2.map(c) }
     }
 }
 
@@ -164,16 +187,13 @@ fn joint_sin_cos<T: Lane>(joint: &Joint, q: &[T]) -> (T, T) {
 /// X_J(q), the joint transform (the child's link frame in its joint frame), given the joint's
 /// [`joint_sin_cos`]; `q` is the joint's own slice of q (length `kind.nq()`). Revolute:
 /// Rodrigues, Rot(a, θ) = 1 + sin θ \[a\]× + (1 − cos θ)\[a\]×² (Featherstone eq. 2.19 for
-/// the pose).
+/// the pose), with the joint's [`AxisSkew`].
 #[inline(always)]
-fn joint_transform_at<T: Lane>(joint: &Joint, q: &[T], (s, co): (T, T)) -> Transform<T> {
+fn joint_transform_at<T: Lane>(joint: &Joint, axis: &AxisSkew<T>, q: &[T], (s, co): (T, T)) -> Transform<T> {
     match joint.kind {
         JointType::Free => Transform::new(unit_quat_to_rotation(&q[3..7]), Vector3::new(q[0], q[1], q[2])),
         JointType::Ball => Transform::new(unit_quat_to_rotation(&q[0..4]), zero3()),
-        JointType::Revolute => {
-            let k = skew(&vec3::<T>(&joint.axis));
-            Transform::new(add33(&add33(&identity33(), &scale33(&k, s)), &scale33(&mul33(&k, &k), T::one() - co)), zero3())
-        }
+        JointType::Revolute => Transform::new(add33(&add33(&identity33(), &scale33(&axis.k, s)), &scale33(&axis.k2, T::one() - co)), zero3()),
         JointType::Prismatic => Transform::new(identity33(), vec3::<T>(&joint.axis) * q[0]),
         JointType::Fixed => Transform::identity(),
     }
@@ -183,7 +203,7 @@ fn joint_transform_at<T: Lane>(joint: &Joint, q: &[T], (s, co): (T, T)) -> Trans
 /// the joint's [`joint_sin_cos`] `(s, co)`. Revolute: θ̄ = ⟨R̄, cos θ \[a\]× + sin θ \[a\]×²⟩;
 /// prismatic: d̄ = a·p̄.
 #[inline(always)]
-fn joint_transform_vjp<T: Lane>(joint: &Joint, q: &[T], (s, co): (T, T), xb: &Transform<T>, q_bar: &mut [T]) {
+fn joint_transform_vjp<T: Lane>(joint: &Joint, axis: &AxisSkew<T>, q: &[T], (s, co): (T, T), xb: &Transform<T>, q_bar: &mut [T]) {
     match joint.kind {
         JointType::Free => {
             q_bar[0] += xb.pos.x;
@@ -193,8 +213,7 @@ fn joint_transform_vjp<T: Lane>(joint: &Joint, q: &[T], (s, co): (T, T), xb: &Tr
         }
         JointType::Ball => unit_quat_to_rotation_vjp(&q[0..4], &xb.rot, &mut q_bar[0..4]),
         JointType::Revolute => {
-            let k = skew(&vec3::<T>(&joint.axis));
-            let d = add33(&scale33(&k, co), &scale33(&mul33(&k, &k), s));
+            let d = add33(&scale33(&axis.k, co), &scale33(&axis.k2, s));
             q_bar[0] += xb.rot.component_mul(&d).sum();
         }
         JointType::Prismatic => q_bar[0] += vec3::<T>(&joint.axis).dot(&xb.pos),
@@ -239,7 +258,7 @@ pub fn forward_kinematics_at<T: Lane>(model: &Model, q: &[T], kin: &mut Kinemati
             None => kin.x_pj[i],
         };
         let (qj, sin_cos) = (&q[j.q_start..j.q_start + j.kind.nq()], kin.sin_cos[i]);
-        let pose = anchor.compose(&joint_transform_at(j, qj, sin_cos));
+        let pose = anchor.compose(&joint_transform_at(j, &kin.axis_skew[i], qj, sin_cos));
         for k in 0..j.kind.nv() {
             kin.subspace[j.v_start + k] = anchor.apply_motion(&joint_subspace_local(j, k));
         }
@@ -303,13 +322,13 @@ pub fn forward_kinematics_vjp<T: Lane>(
             pose_bar.accumulate(&inertia_x_bar);
         }
         let (qj, sin_cos) = (&q[j.q_start..j.q_start + j.kind.nq()], kin.sin_cos[i]);
-        let (mut anchor_bar, joint_bar) = anchor.compose_vjp(&joint_transform_at(j, qj, sin_cos), &pose_bar);
+        let (mut anchor_bar, joint_bar) = anchor.compose_vjp(&joint_transform_at(j, &kin.axis_skew[i], qj, sin_cos), &pose_bar);
         for k in 0..j.kind.nv() {
             let subspace_bar = std::mem::replace(&mut bar.subspace[j.v_start + k], Motion::zero());
             let (xb, _) = anchor.apply_motion_vjp(&joint_subspace_local(j, k), &subspace_bar);
             anchor_bar.accumulate(&xb);
         }
-        joint_transform_vjp(j, qj, sin_cos, &joint_bar, &mut q_bar[j.q_start..j.q_start + j.kind.nq()]);
+        joint_transform_vjp(j, &kin.axis_skew[i], qj, sin_cos, &joint_bar, &mut q_bar[j.q_start..j.q_start + j.kind.nq()]);
         if let Some(p) = link.parent {
             let (parent_bar, _) = kin.pose[p].compose_vjp(&kin.x_pj[i], &anchor_bar);
             bar.pose[p].accumulate(&parent_bar);
