@@ -2,7 +2,9 @@
 """The critic fit in f32 against f64: five seeds per task at the study's budgets.
 
 For each task, reads `<task>/<precision>/s<seed>/metrics.csv` (and `eval.json` where present)
-in this folder and prints, per precision, the mean ± sample std over seeds of
+in this folder (`humanoid/f64/s<seed>` link to the study's own runs,
+`../seed-claims/humanoid_shac_s<seed>`, whose configuration the f32 runs share but for
+`critic_precision`) and prints, per precision, the mean ± sample std over seeds of
 - the final training reward (mean of the last 100 training episodes at the last epoch),
 - the mean training reward over the last 10 % of epochs,
 - the area under the training curve (mean reward over all epochs),
@@ -21,7 +23,7 @@ from pathlib import Path
 from scipy.stats import ttest_ind
 
 HERE = Path(__file__).resolve().parent
-TASKS = ["hopper", "ant", "snu_humanoid"]
+TASKS = ["hopper", "ant", "snu_humanoid", "humanoid"]
 PRECISIONS = ["f64", "f32"]
 
 
