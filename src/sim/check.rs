@@ -232,7 +232,10 @@ impl<M: MuscleModel> MuscleForcesCheck<M> {
         let mut fwd = PathWork { points: p, velocities: v, ..PathWork::default() };
         let at = muscle_point_forces_into(&self.model, &self.path, &mut fwd, x[6 * n]);
         let activation_bar = muscle_point_forces_vjp(&self.model, &self.path, &fwd, at, &vectors_of(ybar), &mut bar);
-        let mut out: Vec<f64> = bar.points.iter().chain(&bar.velocities).flat_map(|f| [f.x, f.y, f.z]).collect();
+        let mut out: Vec<f64> = bar.points.iter().flat_map(|f| [f.x, f.y, f.z]).collect();
+        // A speed-independent tension leaves Ṗ̄ empty: its cotangent is zero.
+        out.extend(bar.velocities.iter().flat_map(|f| [f.x, f.y, f.z]));
+        out.resize(6 * n, 0.0);
         out.push(activation_bar);
         out
     }

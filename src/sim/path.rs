@@ -141,6 +141,16 @@ pub fn path_length_and_speed<T: Lane>(points: &[Vector3<T>], velocities: &[Vecto
     segments_length_and_speed((0..points.len().saturating_sub(1)).map(|k| segment(points, k)), velocities)
 }
 
+/// The path length L = Σ|P_{k+1} − P_k| (m) from its segments, in order (the length half of
+/// [`segments_length_and_speed`], the same sum).
+pub fn segments_length<T: Lane>(segments: &[Segment<T>]) -> T {
+    let mut length = T::zero();
+    for s in segments {
+        length += s.length;
+    }
+    length
+}
+
 /// [`path_length_and_speed`] from the path's segments, in order.
 pub fn segments_length_and_speed<T: Lane>(segments: impl IntoIterator<Item = Segment<T>>, velocities: &[Vector3<T>]) -> (T, T) {
     let (mut length, mut speed) = (T::zero(), T::zero());
@@ -205,14 +215,17 @@ pub struct PathCotangents<'a, T: Lane = f64> {
     pub forces: &'a [Vector3<T>],
     /// L̄.
     pub length: T,
-    /// L̇̄.
-    pub speed: T,
+    /// L̇̄, or `None` when nothing downstream used the rate L̇ (a tension independent of it): its
+    /// cotangent is then zero by construction, and the adjoint neither reads the velocities nor
+    /// writes Ṗ̄.
+    pub speed: Option<T>,
 }
 
 /// Adjoint of [`path_point_forces`] at tension T and of [`path_length_and_speed`] together,
 /// through the geometry: given F̄ per point and the cotangents L̄ and L̇̄ of the length and rate
 /// (`cot`; the tension's dependence on them, which the caller's force law gives from
-/// [`path_tension_bar`]), writes (P̄, Ṗ̄) into `bar` (refilled, its capacity reused). Per segment
+/// [`path_tension_bar`]), writes (P̄, Ṗ̄) into `bar` (refilled, its capacity reused; Ṗ̄ left
+/// empty when `cot.speed` is `None`, and `velocities` then unread). Per segment
 /// ū_k = 𝟙(crossing)·T·(F̄_k − F̄_{k+1}) + L̇̄·ΔṖ_k and ΔP̄_k = L̄·û_k + (I − û_kû_kᵀ)ū_k/|ΔP_k|,
 /// ΔṖ̄_k = L̇̄·û_k, scattered to P_{k+1} (+) and P_k (−). A zero-length segment passes nothing
 /// to its points' positions (lane by lane). Takes the path's segments ([`path_segments_into`]).
@@ -220,19 +233,23 @@ pub fn path_point_forces_vjp<T: Lane, P: PathPoint>(path: &[P], segments: &[Segm
     let PathCotangents { forces: forces_bar, length: length_bar, speed: speed_bar } = cot;
     let n = path.len();
     zeroed(&mut bar.points, n);
-    zeroed(&mut bar.velocities, n);
+    zeroed(&mut bar.velocities, if speed_bar.is_some() { n } else { 0 });
     for (k, &Segment { unit: u, length: l }) in segments.iter().enumerate() {
         let degenerate = l.simd_eq(T::zero());
-        let relative_velocity = velocities[k + 1] - velocities[k];
-        let mut u_bar = relative_velocity * speed_bar;
+        let mut u_bar = match speed_bar {
+            Some(speed_bar) => (velocities[k + 1] - velocities[k]) * speed_bar,
+            None => zero3(),
+        };
         if crosses_links(path, k) {
             u_bar += (forces_bar[k] - forces_bar[k + 1]) * tension;
         }
         let delta_bar = (u * length_bar + (u_bar - u * u.dot(&u_bar)) / l).map(|x| select_zero(degenerate, x));
         bar.points[k + 1] += delta_bar;
         bar.points[k] -= delta_bar;
-        bar.velocities[k + 1] += u * speed_bar;
-        bar.velocities[k] -= u * speed_bar;
+        if let Some(speed_bar) = speed_bar {
+            bar.velocities[k + 1] += u * speed_bar;
+            bar.velocities[k] -= u * speed_bar;
+        }
     }
 }
 

@@ -320,7 +320,7 @@ fn pulled_path_vjp(
     let force_bar = -path_tension_bar(sites, &segments, &f_bar);
     let (length_bar, speed_bar) = law(force_bar);
     let mut geometry = PathBar::default();
-    path_point_forces_vjp(sites, &segments, velocities, -force, PathCotangents { forces: &f_bar, length: length_bar, speed: speed_bar }, &mut geometry);
+    path_point_forces_vjp(sites, &segments, velocities, -force, PathCotangents { forces: &f_bar, length: length_bar, speed: Some(speed_bar) }, &mut geometry);
     // P̄ = the wrenches' share + the geometry's.
     for (total, from_wrench) in geometry.points.iter_mut().zip(&p_bar) {
         *total += from_wrench;

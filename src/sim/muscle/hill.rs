@@ -290,6 +290,9 @@ impl MuscleModel for HillMuscle {
     /// First-order activation dynamics: the activation lags the excitation.
     const ACTIVATION_STATE: bool = true;
 
+    /// The force–velocity curve f_V(ṽ).
+    const SPEED_DEPENDENT: bool = true;
+
     /// T = f0·cos α·(a·f_L(l̃)·f_V(ṽ) + f_PE(l̃)) (module docs).
     fn tension<T: Real>(&self, length: T, speed: T, activation: T) -> T {
         let l = self.normalised_fibre_length(length);

@@ -17,6 +17,9 @@ impl MuscleModel for LinearMuscle {
     /// The activation is the excitation (the reference).
     const ACTIVATION_STATE: bool = false;
 
+    /// T = a·F_max has no length or speed in it.
+    const SPEED_DEPENDENT: bool = false;
+
     fn tension<T: Real>(&self, _length: T, _speed: T, activation: T) -> T {
         activation * c::<T>(self.max_force)
     }

@@ -27,7 +27,7 @@ use nalgebra::Vector3;
 use crate::scalar::{per_lane, Lane, Real};
 use crate::sim::model::ViaPoint;
 pub use crate::sim::path::path_length_and_speed;
-use crate::sim::path::{path_point_forces_into, path_point_forces_vjp, path_segments_into, path_tension_bar, segments_length_and_speed, PathBar, PathCotangents, Segment};
+use crate::sim::path::{path_point_forces_into, path_point_forces_vjp, path_segments_into, path_tension_bar, segments_length, segments_length_and_speed, PathBar, PathCotangents, Segment};
 
 /// A muscle model: the tension of the muscle–tendon unit and its activation dynamics.
 pub trait MuscleModel {
@@ -35,6 +35,11 @@ pub trait MuscleModel {
     /// ([`MuscleModel::next_activation`] depends on the activation); false when the activation
     /// simply is the excitation.
     const ACTIVATION_STATE: bool;
+
+    /// Whether the tension depends on the lengthening speed L̇. When it does not, the muscle
+    /// stage skips the via points' velocities, L̇ and their adjoints, whose contributions are
+    /// then zero (the reference's linear model, T = a·F_max).
+    const SPEED_DEPENDENT: bool;
 
     /// Tension T (N, ≥ 0 pulls the via points together) at path length L (m), lengthening
     /// speed L̇ (m/s) and activation a.
@@ -105,9 +110,11 @@ pub struct TensionAt<T> {
 }
 
 /// The tension of `model` along a path with these segments and via-point velocities
-/// ([`segments_length_and_speed`], then [`MuscleModel::tension`]).
+/// ([`segments_length_and_speed`], then [`MuscleModel::tension`]). For a model whose tension
+/// ignores the speed ([`MuscleModel::SPEED_DEPENDENT`] false) L̇ is not formed (zero) and
+/// `velocities` is not read.
 pub fn muscle_tension_at<T: Lane, M: MuscleModel>(model: &M, segments: &[Segment<T>], velocities: &[Vector3<T>], activation: T) -> TensionAt<T> {
-    let (length, speed) = segments_length_and_speed(segments.iter().copied(), velocities);
+    let (length, speed) = if M::SPEED_DEPENDENT { segments_length_and_speed(segments.iter().copied(), velocities) } else { (segments_length(segments), T::zero()) };
     TensionAt { length, speed, activation, tension: tension_lanes(model, length, speed, activation) }
 }
 
@@ -139,6 +146,7 @@ pub fn muscle_point_forces_vjp<T: Lane<Element = f64>, M: MuscleModel>(
 ) -> T {
     let tension_bar = path_tension_bar(path, &fwd.segments, forces_bar);
     let (length_bar, speed_bar, activation_bar) = tension_vjp_lanes(model, &at, tension_bar);
-    path_point_forces_vjp(path, &fwd.segments, &fwd.velocities, at.tension, PathCotangents { forces: forces_bar, length: length_bar, speed: speed_bar }, bar);
+    let speed = M::SPEED_DEPENDENT.then_some(speed_bar);
+    path_point_forces_vjp(path, &fwd.segments, &fwd.velocities, at.tension, PathCotangents { forces: forces_bar, length: length_bar, speed }, bar);
     activation_bar
 }

@@ -5,10 +5,12 @@ use super::{muscle_point_forces_into, muscle_point_forces_vjp, MuscleModel};
 use crate::scalar::Lane;
 use crate::sim::dynamics::{ForwardDynamics, ForwardDynamicsBar};
 use crate::sim::model::Model;
-use crate::sim::path::{add_point_wrenches, add_point_wrenches_vjp_into, path_points_into, path_points_vjp, PathWork};
+use crate::sim::path::{add_point_wrenches, add_point_wrenches_vjp_into, path_points_into, path_points_vjp, path_positions_into, path_positions_vjp, PathWork};
 
 /// Adds every muscle's forces into `data.cfrc_ext`: the via points P_k = X·local_k move with
-/// Ṗ_k = `point_velocity` ([`path_points_into`]); [`muscle_point_forces_into`] gives F_k;
+/// Ṗ_k = `point_velocity` ([`path_points_into`]; only the positions, [`path_positions_into`],
+/// for a model whose tension ignores the speed, [`MuscleModel::SPEED_DEPENDENT`]);
+/// [`muscle_point_forces_into`] gives F_k;
 /// f_ext,link_k += (P_k × F_k, F_k) ([`add_point_wrenches`]; dflex `compute_muscle_force`).
 /// `models[m]` is the tension model of `model.muscles[m]`, `activations[m]` its input. Needs
 /// the position and velocity stages. Each muscle's path work and tension stay in
@@ -19,14 +21,19 @@ pub fn muscle_wrenches<T: Lane, M: MuscleModel>(model: &Model, models: &[M], act
     muscle_paths.resize_with(model.muscles.len(), PathWork::default);
     muscle_tensions.clear();
     for (((muscle, tension), &a), work) in model.muscles.iter().zip(models).zip(activations).zip(muscle_paths.iter_mut()) {
-        path_points_into(&muscle.path, &kinematics.pose, cvel, work);
+        if M::SPEED_DEPENDENT {
+            path_points_into(&muscle.path, &kinematics.pose, cvel, work);
+        } else {
+            path_positions_into(&muscle.path, &kinematics.pose, &mut work.points);
+            work.velocities.clear();
+        }
         muscle_tensions.push(muscle_point_forces_into(tension, &muscle.path, work, a));
         add_point_wrenches(&muscle.path, &work.points, &work.forces, cfrc_ext);
     }
 }
 
 /// Adjoint of [`muscle_wrenches`], whose results `data` holds: given f̄_ext in `bar.cfrc_ext`,
-/// adds X̄ into `bar.kinematics.pose`, v̄ into `bar.cvel` and ā into `activations_bar`, one path
+/// adds X̄ into `bar.kinematics.pose`, v̄ into `bar.cvel` (none from a speed-independent model) and ā into `activations_bar`, one path
 /// at a time through `bar.path_work` (no allocation).
 pub fn muscle_wrenches_vjp<T: Lane<Element = f64>, M: MuscleModel>(model: &Model, models: &[M], data: &ForwardDynamics<T>, bar: &mut ForwardDynamicsBar<T>, activations_bar: &mut [T]) {
     let ForwardDynamicsBar { path_work: w, kinematics, cvel, cfrc_ext, .. } = bar;
@@ -39,6 +46,10 @@ pub fn muscle_wrenches_vjp<T: Lane<Element = f64>, M: MuscleModel>(model: &Model
         for (total, from_wrench) in w.geometry.points.iter_mut().zip(&w.points_bar) {
             *total += from_wrench;
         }
-        path_points_vjp(path, pose, twist, &fwd.points, &w.geometry, &mut kinematics.pose, cvel);
+        if M::SPEED_DEPENDENT {
+            path_points_vjp(path, pose, twist, &fwd.points, &w.geometry, &mut kinematics.pose, cvel);
+        } else {
+            path_positions_vjp(path, pose, &w.geometry.points, &mut kinematics.pose);
+        }
     }
 }
