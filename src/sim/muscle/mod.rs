@@ -101,7 +101,7 @@ fn tension_vjp_lanes<T: Lane<Element = f64>, M: MuscleModel>(model: &M, at: &Ten
 pub struct TensionAt<T> {
     /// L (m).
     pub length: T,
-    /// L̇ (m/s).
+    /// L̇ (m/s); zero (not formed) for a model whose tension ignores it ([`MuscleModel::SPEED_DEPENDENT`]).
     pub speed: T,
     /// a.
     pub activation: T,
