@@ -54,7 +54,7 @@ pub struct Kinematics<T: Lane> {
     pub sin_cos: Vec<(T, T)>,
     /// Model constant: x_pj of each link as a transform.
     pub x_pj: Vec<Transform<T>>,
-    /// Model constant: Rodrigues' basis ([a]×, [a]×²) of each link's joint axis a (the revolute
+    /// Model constant: Rodrigues' basis (\[a\]×, \[a\]×²) of each link's joint axis a (the revolute
     /// joint transform's and its adjoint's, formed once in f64 instead of every substep).
     pub axis_skew: Vec<AxisSkew<T>>,
     /// Model constant: each link's inertia about its origin in its frame.
@@ -87,13 +87,13 @@ impl<T: Lane> Kinematics<T> {
     }
 }
 
-/// [a]× and [a]×² of a joint axis a: the matrices of Rodrigues' formula Rot(a, θ) =
-/// 1 + sin θ [a]× + (1 − cos θ)[a]×² (Featherstone eq. 2.19).
+/// \[a\]× and \[a\]×² of a joint axis a: the matrices of Rodrigues' formula Rot(a, θ) =
+/// 1 + sin θ \[a\]× + (1 − cos θ)\[a\]×² (Featherstone eq. 2.19).
 #[derive(Clone, Copy, Debug)]
 pub struct AxisSkew<T: Lane> {
-    /// [a]×, the cross-product matrix of a.
+    /// \[a\]×, the cross-product matrix of a.
     pub k: Matrix3<T>,
-    /// [a]×², formed in f64 (the same IEEE operations as in `T`, lane by lane).
+    /// \[a\]×², formed in f64 (the same IEEE operations as in `T`, lane by lane).
     pub k2: Matrix3<T>,
 }
 
