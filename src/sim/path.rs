@@ -98,7 +98,8 @@ fn zeroed<T: Lane>(v: &mut Vec<Vector3<T>>, n: usize) {
 pub struct PathWork<T: Lane> {
     /// P_k (m).
     pub points: Vec<Vector3<T>>,
-    /// Ṗ_k (m/s).
+    /// Ṗ_k (m/s); left empty by the muscle stage of a speed-independent model
+    /// ([`crate::sim::muscle::MuscleModel::SPEED_DEPENDENT`]).
     pub velocities: Vec<Vector3<T>>,
     /// Segment k, P_k to P_{k+1} ([`path_segments_into`]).
     pub segments: Vec<Segment<T>>,
