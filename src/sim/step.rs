@@ -19,16 +19,18 @@
 //! 7. semi-implicit Euler: q̇' = q̇ + h q̈, q' = q ⊕ h q̇' (`integrate::integrate_joints`).
 //!
 //! # Tape and reverse sweep
-//! [`Simulator::control_step_taped`] keeps the state at the start of every substep and its
-//! joints' sines and cosines ([`Tape`]: (nq + nv + 2·links)·substeps numbers per control step). [`Simulator::control_step_vjp`] walks the
-//! substeps backwards, last substep first: it recomputes each substep's stages from its taped
-//! start state (for a factor group, its first substep first, which forms H and its factor) and
-//! applies the stages' adjoints in reverse into one [`ForwardDynamicsBar`]:
+//! [`Simulator::control_step_taped`] keeps the state at the start of every substep, its
+//! joints' sines and cosines, and the factor L of H = LᵀL formed at the first substep of each
+//! factor group ([`Tape`]: (nq + nv + 2·links)·substeps + nv²·⌈substeps / K⌉ numbers per control
+//! step). [`Simulator::control_step_vjp`] walks the substeps backwards, last substep first: it
+//! recomputes each substep's stages from its taped start state (a substep that reuses H takes
+//! its group's factor from the tape) and applies the stages' adjoints in reverse into one
+//! [`ForwardDynamicsBar`]:
 //! integrator, acceleration stage (H̄ accumulates over the group and is flushed into q̄ at the
 //! substep that formed H), actuation, passive forces, contact and muscle wrenches, velocity
 //! stage, position stage. Recomputing costs one more forward per reverse, but in lanes the
 //! stages are cheaper to recompute than their intermediates are to store and read back
-//! (BENCHMARKS.md, "The whole substep in SIMD lanes").
+//! (BENCHMARKS.md, "The whole substep in SIMD lanes" and "The tape keeps the factor of H").
 //!
 //! # Environments in lockstep
 //! [`Simulator::control_steps_taped_into`] and [`Simulator::control_steps_vjp`] take up to
@@ -191,8 +193,9 @@ impl<T: Lane> Inputs<T> {
 }
 
 /// The states at the start of every substep of one control step, their joints' sines and
-/// cosines, and the inputs: all that the reverse sweep needs (it recomputes the stages from
-/// them). [`Simulator::control_step_taped_into`] refills a tape in place, reusing its buffers.
+/// cosines, the factors of H and the inputs: all that the reverse sweep needs (it recomputes
+/// the stages from them). [`Simulator::control_step_taped_into`] refills a tape in place,
+/// reusing its buffers.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Tape {
     /// State at the start of substep i, i = 0 … substeps − 1 (index 0 is the control step's
@@ -201,22 +204,29 @@ pub struct Tape {
     /// Each link's (sin θ, cos θ) at the start of each substep (`Kinematics::sin_cos`),
     /// substep-major: the reverse's recompute in lanes reads them instead of calling libm again.
     sin_cos: Vec<(f64, f64)>,
+    /// The factor L of H = LᵀL (`ForwardDynamics::qld`, nv×nv) formed at the first substep of
+    /// each factor group, group-major: the reverse's recompute of the group's other substeps
+    /// reads it instead of recomputing the first substep's stages, H and the factorisation.
+    factors: Vec<f64>,
     /// The inputs of the control step.
     pub inputs: Inputs<f64>,
 }
 
 impl Tape {
-    /// Keeps substep i's start state and its joints' (sin θ, cos θ).
-    fn record(&mut self, i: usize, s: &State<f64>, sin_cos: &[(f64, f64)]) {
+    /// Keeps substep i's start state, its joints' (sin θ, cos θ) and, if it formed H, the
+    /// factor.
+    fn record(&mut self, i: usize, s: &State<f64>, sin_cos: &[(f64, f64)], factor: Option<&[f64]>) {
         match self.states.get_mut(i) {
             Some(slot) => slot.clone_from(s),
             None => self.states.push(s.clone()),
         }
         self.sin_cos.extend_from_slice(sin_cos);
+        self.factors.extend_from_slice(factor.unwrap_or_default());
     }
 
-    /// Keeps lane `lane` of substep i's start state and its joints' (sin θ, cos θ).
-    fn record_lane(&mut self, i: usize, s: &State<F64x4>, sin_cos: &[(F64x4, F64x4)], lane: usize) {
+    /// Keeps lane `lane` of substep i's start state, its joints' (sin θ, cos θ) and, if it
+    /// formed H, the factor.
+    fn record_lane(&mut self, i: usize, s: &State<F64x4>, sin_cos: &[(F64x4, F64x4)], factor: Option<&[F64x4]>, lane: usize) {
         if self.states.len() <= i {
             self.states.push(State { q: Vec::new(), qd: Vec::new() });
         }
@@ -226,11 +236,17 @@ impl Tape {
         extend_lane(&s.q, lane, &mut slot.q);
         extend_lane(&s.qd, lane, &mut slot.qd);
         extend_lane(sin_cos, lane, &mut self.sin_cos);
+        extend_lane(factor.unwrap_or_default(), lane, &mut self.factors);
     }
 
     /// Substep i's (sin θ, cos θ) per link, for a model of `links` links.
     fn sin_cos(&self, i: usize, links: usize) -> &[(f64, f64)] {
         &self.sin_cos[i * links..(i + 1) * links]
+    }
+
+    /// The factor formed in factor group g, for a model of `nv` dofs.
+    fn factor(&self, g: usize, nv: usize) -> &[f64] {
+        &self.factors[g * nv * nv..(g + 1) * nv * nv]
     }
 }
 
@@ -390,7 +406,7 @@ impl<M: MuscleModel> Simulator<M> {
     /// One control step of `config.substeps` substeps from `state` under `inputs`, generic over
     /// the scalar (so the dual-number oracle runs this very code). Returns the next state.
     pub fn control_step<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>) -> Result<State<T>, StepError> {
-        self.control_step_recording(state, inputs, work, |_, _, _| ())
+        self.control_step_recording(state, inputs, work, |_, _, _, _| ())
     }
 
     /// [`Simulator::control_step`] on f64, keeping the [`Tape`] for
@@ -405,7 +421,7 @@ impl<M: MuscleModel> Simulator<M> {
     /// On an error the tape holds a partial step and must not be used for a VJP.
     pub fn control_step_taped_into(&self, state: &State<f64>, inputs: &Inputs<f64>, work: &mut StepWorkspace<f64>, tape: &mut Tape) -> Result<State<f64>, StepError> {
         self.start_tape(inputs, tape);
-        self.control_step_recording(state, inputs, work, |i, s, sin_cos| tape.record(i, s, sin_cos))
+        self.control_step_recording(state, inputs, work, |i, s, sin_cos, factor| tape.record(i, s, sin_cos, factor))
     }
 
     /// Empties `tape` for a control step under `inputs` (its buffers kept).
@@ -413,18 +429,20 @@ impl<M: MuscleModel> Simulator<M> {
         let n = self.config.substeps;
         tape.states.truncate(n);
         tape.sin_cos.clear();
+        tape.factors.clear();
         tape.inputs.clone_from(inputs);
     }
 
-    /// The control step, calling `record(substep, start state, its joints' (sin θ, cos θ))` after
-    /// each substep.
-    fn control_step_recording<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>, mut record: impl FnMut(usize, &State<T>, &[(T, T)])) -> Result<State<T>, StepError> {
+    /// The control step, calling `record(substep, start state, its joints' (sin θ, cos θ), the
+    /// factor if the substep formed H)` after each substep.
+    fn control_step_recording<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>, mut record: impl FnMut(usize, &State<T>, &[(T, T)], Option<&[T]>)) -> Result<State<T>, StepError> {
         self.check_call(state, inputs)?;
         let mut s = state.clone();
         for i in 0..self.config.substeps {
             let mode = self.config.mass_matrix_mode(i);
             self.substep(i, &s, inputs, mode, work)?;
-            record(i, &s, &work.data.kinematics.sin_cos);
+            let d = &work.data;
+            record(i, &s, &d.kinematics.sin_cos, (mode == MassMatrixMode::Refresh).then_some(&d.qld[..]));
             std::mem::swap(&mut s, &mut work.next);
         }
         Ok(s)
@@ -472,24 +490,23 @@ impl<M: MuscleModel> Simulator<M> {
         let mut cot = self.start_vjp(tape, next_state_bar)?;
         work.bar.clear();
         for i in (0..self.config.substeps).rev() {
-            for (j, mode) in self.recompute_before_adjoint(i) {
-                self.substep_dynamics(j, &tape.states[j], &tape.inputs, mode, &mut work.step)?;
+            if let Some(g) = self.factor_to_load(i) {
+                work.step.data.qld.copy_from_slice(tape.factor(g, self.model.nv));
             }
+            self.substep_dynamics(i, &tape.states[i], &tape.inputs, self.config.mass_matrix_mode(i), &mut work.step)?;
             self.substep_vjp(tape, i, &work.step.data, &mut work.bar, &mut cot)?;
         }
         Ok(cot)
     }
 
-    /// The substeps whose stages the reverse sweep recomputes, in order, before the adjoint of
-    /// substep i: at the last substep of a factor group (the first the sweep meets) the group's
-    /// first substep, which forms H and its factor, then i itself (once, if they coincide); the
-    /// factor then stays in the workspace for the group's other substeps.
-    fn recompute_before_adjoint(&self, i: usize) -> impl Iterator<Item = (usize, MassMatrixMode)> {
+    /// The factor group whose taped factor the reverse sweep loads into the workspace before
+    /// recomputing substep i: at the last substep of a group (the first the sweep meets) that
+    /// reuses H, its group's; the factor then stays in the workspace for the group's other
+    /// substeps, down to the first, which forms it again. None elsewhere.
+    fn factor_to_load(&self, i: usize) -> Option<usize> {
         let k = self.config.mass_matrix_every;
-        let first = i - i % k;
         let group_end = i + 1 == self.config.substeps || (i + 1).is_multiple_of(k);
-        let factor = (group_end && first != i).then_some((first, MassMatrixMode::Refresh));
-        factor.into_iter().chain(std::iter::once((i, self.config.mass_matrix_mode(i))))
+        (group_end && !i.is_multiple_of(k)).then_some(i / k)
     }
 
     /// Checks a VJP call and returns its starting cotangents: (q̄', q̇̄') and zero (ū, ā).
@@ -503,6 +520,8 @@ impl<M: MuscleModel> Simulator<M> {
         next_state_bar.check(&self.model)?;
         check_len("tape", self.config.substeps, tape.states.len())?;
         check_len("tape's sines and cosines", self.config.substeps * self.model.links.len(), tape.sin_cos.len())?;
+        let groups = self.config.substeps.div_ceil(self.config.mass_matrix_every);
+        check_len("tape's factors", groups * self.model.nv * self.model.nv, tape.factors.len())?;
         Ok(tape.inputs.check(&self.model)?)
     }
 
@@ -539,7 +558,10 @@ impl<M: MuscleModel> Simulator<M> {
                     if r.is_ok() {
                         match failed[e].take() {
                             Some(err) => *r = Err(err),
-                            None => tape.record_lane(i, &lw.state, &lw.data.kinematics.sin_cos, e),
+                            None => {
+                                let factor = (mode == MassMatrixMode::Refresh).then_some(&lw.data.qld[..]);
+                                tape.record_lane(i, &lw.state, &lw.data.kinematics.sin_cos, factor, e)
+                            }
                         }
                     }
                 }
@@ -617,12 +639,13 @@ impl<M: MuscleModel> Simulator<M> {
                 let mut fail = |lane: usize, e| {
                     failed[lane].get_or_insert(e);
                 };
-                for (j, mode) in self.recompute_before_adjoint(i) {
-                    pack_slices(LANES, |l| &tape(l).states[j].q[..], &mut lw.state.q);
-                    pack_slices(LANES, |l| &tape(l).states[j].qd[..], &mut lw.state.qd);
-                    pack_slices(LANES, |l| tape(l).sin_cos(j, self.model.links.len()), &mut lw.data.kinematics.sin_cos);
-                    self.substep_dynamics_lanes(j, mode, Trig::Given, lw, &mut fail);
+                if let Some(g) = self.factor_to_load(i) {
+                    pack_slices(LANES, |l| tape(l).factor(g, self.model.nv), &mut lw.data.qld);
                 }
+                pack_slices(LANES, |l| &tape(l).states[i].q[..], &mut lw.state.q);
+                pack_slices(LANES, |l| &tape(l).states[i].qd[..], &mut lw.state.qd);
+                pack_slices(LANES, |l| tape(l).sin_cos(i, self.model.links.len()), &mut lw.data.kinematics.sin_cos);
+                self.substep_dynamics_lanes(i, self.config.mass_matrix_mode(i), Trig::Given, lw, &mut fail);
                 self.substep_vjp_lanes(i, lw, &mut fail);
                 for (r, f) in status.iter_mut().zip(failed) {
                     if let (Ok(()), Some(err)) = (&r, f) {

@@ -49,9 +49,10 @@ impl Lanes for (f64, f64) {
 /// Packs element k of the slice `xs(i)` of each environment i < n (all of one length) into
 /// `out[k]` (refilled, its capacity reused).
 pub fn pack_slices<'a, S: Lanes + 'a>(n: usize, xs: impl Fn(usize) -> &'a [S], out: &mut Vec<S::Packed>) {
-    let slices: [&[S]; 4] = std::array::from_fn(|i| xs(i.min(n - 1)));
+    let [a, b, c, d]: [&[S]; 4] = std::array::from_fn(|i| xs(i.min(n - 1)));
+    assert!([b.len(), c.len(), d.len()].iter().all(|&l| l == a.len()), "pack_slices: the slices differ in length");
     out.clear();
-    out.extend((0..slices[0].len()).map(|k| S::pack(&slices.map(|s| &s[k]))));
+    out.extend(a.iter().zip(b).zip(c).zip(d).map(|(((a, b), c), d)| S::pack(&[a, b, c, d])));
 }
 
 /// Writes lane i of `packed[k]` into `out[k]`.

@@ -33,8 +33,8 @@ pub fn muscle_wrenches<T: Lane, M: MuscleModel>(model: &Model, models: &[M], act
 }
 
 /// Adjoint of [`muscle_wrenches`], whose results `data` holds: given f̄_ext in `bar.cfrc_ext`,
-/// adds X̄ into `bar.kinematics.pose`, v̄ into `bar.cvel` (none from a speed-independent model) and ā into `activations_bar`, one path
-/// at a time through `bar.path_work` (no allocation).
+/// adds X̄ into `bar.kinematics.pose`, v̄ into `bar.cvel` (none from a speed-independent model)
+/// and ā into `activations_bar`, one path at a time through `bar.path_work` (no allocation).
 pub fn muscle_wrenches_vjp<T: Lane<Element = f64>, M: MuscleModel>(model: &Model, models: &[M], data: &ForwardDynamics<T>, bar: &mut ForwardDynamicsBar<T>, activations_bar: &mut [T]) {
     let ForwardDynamicsBar { path_work: w, kinematics, cvel, cfrc_ext, .. } = bar;
     let (pose, twist) = (&data.kinematics.pose, &data.cvel);
