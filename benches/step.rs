@@ -9,6 +9,13 @@
 //! from `qpos0` with zero actuation, so the feet are in contact. The ratios are printed from
 //! interleaved timing loops in this run (median of 7 rounds).
 //!
+//! After the ratios, the cost of the alternative to recomputing: writing each substep's
+//! intermediates (the fields of `ForwardDynamics` that the adjoints read) to a tape in the
+//! forward and reading them back in the reverse, as plain copies of the four lanes' bytes, for
+//! tapes of one control step (in L2), one group of four environments over a 32-step window, and
+//! a 64-environment window; printed per environment and substep and as a multiple of the lane
+//! forward measured just before.
+//!
 //! `cargo bench --bench step`
 
 use std::hint::black_box;
@@ -16,6 +23,8 @@ use std::process::Command;
 use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use shac::scalar::F64x4;
+use shac::sim::dynamics::ForwardDynamics;
 use shac::sim::mjcf::BuiltinModel;
 use shac::sim::model::ContactParams;
 use shac::sim::state::State;
@@ -59,7 +68,6 @@ fn forward_vjp(c: &Case, work: &mut StepWorkspace<f64>, adj: &mut AdjointWorkspa
     c.sim.control_step_vjp(&tape, &next, adj).expect("vjp").0
 }
 
-/// Median over 7 rounds of the time per call (ns).
 /// [`LANES`] copies of the case's start stepped in lockstep, one per SIMD lane (the rollout's
 /// path), into `tapes`.
 fn forward_lanes(c: &Case, tapes: &mut [Tape]) -> usize {
@@ -75,6 +83,7 @@ fn forward_vjp_lanes(c: &Case, tapes: &mut [Tape]) -> usize {
     c.sim.control_steps_vjp(&tapes.iter().collect::<Vec<_>>(), &[&bar; LANES]).into_iter().filter(Result::is_ok).count()
 }
 
+/// Median over 7 rounds of the time per call (ns).
 fn median_ns(iterations: usize, mut f: impl FnMut()) -> f64 {
     let mut rounds: Vec<f64> = (0..7)
         .map(|_| {
@@ -105,7 +114,8 @@ fn mujoco_ns(c: &Case) -> Option<f64> {
     v["ns_per_step"].as_f64()
 }
 
-fn ratios(c: &Case) {
+/// Prints the ratios of `c` and returns the lane forward's ns per environment and substep.
+fn ratios(c: &Case) -> f64 {
     let n = c.sim.config().substeps as f64;
     let mut work = StepWorkspace::new(c.sim.model());
     let mut adj = AdjointWorkspace::new(c.sim.model());
@@ -137,11 +147,57 @@ fn ratios(c: &Case) {
         c.sim.config().substep_dt(),
         both / fwd
     );
+    lanes_fwd
+}
+
+/// Bytes per substep, for four environments in lanes, of the intermediates the adjoints read:
+/// the position, velocity, force and acceleration stages' per-link and per-dof fields (not the
+/// states, sines and cosines and factors the tape already keeps).
+fn intermediate_bytes(c: &Case) -> usize {
+    let d = ForwardDynamics::<F64x4>::new(c.sim.model());
+    let k = &d.kinematics;
+    use std::mem::size_of_val as size;
+    let per_dof = [&d.qfrc_passive, &d.qfrc_actuator, &d.qfrc_bias, &d.qacc].map(|v| size(&v[..])).iter().sum::<usize>();
+    size(&k.anchor[..]) + size(&k.pose[..]) + size(&k.subspace[..]) + size(&k.inertia[..]) + size(&d.cvel[..]) + size(&d.cacc[..]) + size(&d.cfrc_ext[..]) + size(&d.cfrc_int[..]) + per_dof
+}
+
+/// Writes `blocks` substeps' intermediates to a tape and reads them back in reverse order,
+/// as [`intermediate_bytes`] copies; median ns per environment and substep.
+fn tape_transfer_ns(bytes: usize, blocks: usize) -> f64 {
+    let words = bytes / 8;
+    let mut tape = vec![0.0f64; words * blocks];
+    let mut work: Vec<f64> = (0..words).map(|i| i as f64).collect();
+    let iterations = (64 << 20) / (bytes * blocks) + 1;
+    median_ns(iterations, || {
+        for b in tape.chunks_exact_mut(words) {
+            work[0] += 1.0;
+            b.copy_from_slice(&work);
+        }
+        for b in tape.chunks_exact(words).rev() {
+            work.copy_from_slice(b);
+        }
+        black_box(&work);
+    }) / (blocks * LANES) as f64
+}
+
+/// Prints [`tape_transfer_ns`] for the three tape sizes (module docs) against `lanes_fwd`.
+fn tape_transfer(c: &Case, lanes_fwd: f64) {
+    let (bytes, n) = (intermediate_bytes(c), c.sim.config().substeps);
+    let sizes = [("one control step", n), ("4 environments × 32 steps", n * 32), ("64 environments × 32 steps", n * 32 * 16)];
+    let text: Vec<String> = sizes
+        .iter()
+        .map(|&(name, blocks)| {
+            let ns = tape_transfer_ns(bytes, blocks);
+            format!("{name} ({:.1} MB): {ns:.0} ns = {:.2} × forward", (bytes * blocks) as f64 / 1e6, ns / lanes_fwd)
+        })
+        .collect();
+    println!("{}: tape of the intermediates, {:.1} KB per environment and substep, written and read back per environment and substep: {}", c.name, bytes as f64 / LANES as f64 / 1e3, text.join("; "));
 }
 
 fn bench(cr: &mut Criterion) {
     for c in cases() {
-        ratios(&c);
+        let lanes_fwd = ratios(&c);
+        tape_transfer(&c, lanes_fwd);
         let mut work = StepWorkspace::new(c.sim.model());
         let mut adj = AdjointWorkspace::new(c.sim.model());
         cr.bench_function(&format!("step/{}/control_step_forward", c.name), |b| b.iter(|| black_box(forward(&c, &mut work))));
