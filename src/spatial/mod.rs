@@ -10,7 +10,7 @@
 //!   ([`Motion::cross_force`], `crf`).
 //!
 //! Every operation and its hand-written adjoint (`*_vjp`) is generic over
-//! [`Lane`](crate::scalar::Lane): f64, dual numbers, or four f64 lanes. A cotangent of a spatial quantity is held in the same type as the
+//! [`Lane`]: f64, dual numbers, or four f64 lanes. A cotangent of a spatial quantity is held in the same type as the
 //! quantity: the pairing is the Euclidean inner product of its components (for a `Transform`,
 //! Σ R̄ᵢⱼRᵢⱼ + p̄·p over the 9 + 3 numbers; for a `SpatialInertia`, m̄m + h̄·h + ⟨Ī, I⟩_F). Each
 //! adjoint returns the cotangents of all its inputs.
