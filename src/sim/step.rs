@@ -20,17 +20,19 @@
 //!
 //! # Tape and reverse sweep
 //! [`Simulator::control_step_taped`] keeps the state at the start of every substep, its
-//! joints' sines and cosines, and the factor L of H = LᵀL formed at the first substep of each
-//! factor group ([`Tape`]: (nq + nv + 2·links)·substeps + nv²·⌈substeps / K⌉ numbers per control
-//! step). [`Simulator::control_step_vjp`] walks the substeps backwards, last substep first: it
-//! recomputes each substep's stages from its taped start state (a substep that reuses H takes
-//! its group's factor from the tape) and applies the stages' adjoints in reverse into one
-//! [`ForwardDynamicsBar`]:
+//! joints' sines and cosines, its q̈, and the factor L of H = LᵀL formed at the first substep of
+//! each factor group ([`Tape`]: (nq + 2·nv + 2·links)·substeps + nv²·⌈substeps / K⌉ numbers per
+//! control step). [`Simulator::control_step_vjp`] walks the substeps backwards, last substep
+//! first: it recomputes from the tape the intermediates each substep's adjoint reads (the
+//! position and velocity stages, the external wrenches, RNEA and, where H was formed, CRBA; q̈
+//! and the factor come from the tape, so the passive and actuator forces and the solve are not
+//! run again) and applies the stages' adjoints in reverse into one [`ForwardDynamicsBar`]:
 //! integrator, acceleration stage (H̄ accumulates over the group and is flushed into q̄ at the
 //! substep that formed H), actuation, passive forces, contact and muscle wrenches, velocity
-//! stage, position stage. Recomputing costs one more forward per reverse, but in lanes the
+//! stage, position stage. Recomputing costs most of a forward per reverse, but in lanes the
 //! stages are cheaper to recompute than their intermediates are to store and read back
-//! (BENCHMARKS.md, "The whole substep in SIMD lanes" and "The tape keeps the factor of H").
+//! (BENCHMARKS.md, "The whole substep in SIMD lanes", "The tape keeps the factor of H" and
+//! "The tape keeps q̈").
 //!
 //! # Environments in lockstep
 //! [`Simulator::control_steps_taped_into`] and [`Simulator::control_steps_vjp`] take up to
@@ -50,7 +52,7 @@ use nalgebra::SimdValue;
 
 use super::contact::{contact_points, contact_wrenches, contact_wrenches_vjp};
 use super::dynamics::{
-    acceleration_stage, acceleration_stage_lanes, acceleration_stage_vjp, acceleration_stage_vjp_lanes, position_stage, position_stage_at, position_stage_vjp, velocity_stage,
+    acceleration_stage, acceleration_stage_intermediates, acceleration_stage_lanes, acceleration_stage_vjp, acceleration_stage_vjp_lanes, position_stage, position_stage_at, position_stage_vjp, velocity_stage,
     velocity_stage_vjp, DynamicsError, ForwardDynamics, ForwardDynamicsBar, MassMatrixMode,
 };
 use super::integrate::{integrate_joints, integrate_joints_vjp};
@@ -193,8 +195,8 @@ impl<T: Lane> Inputs<T> {
 }
 
 /// The states at the start of every substep of one control step, their joints' sines and
-/// cosines, the factors of H and the inputs: all that the reverse sweep needs (it recomputes
-/// the stages from them). [`Simulator::control_step_taped_into`] refills a tape in place,
+/// cosines, their accelerations q̈, the factors of H and the inputs: all that the reverse sweep
+/// needs (it recomputes the rest of the stages' intermediates from them). [`Simulator::control_step_taped_into`] refills a tape in place,
 /// reusing its buffers.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Tape {
@@ -208,25 +210,31 @@ pub struct Tape {
     /// each factor group, group-major: the reverse's recompute of the group's other substeps
     /// reads it instead of recomputing the first substep's stages, H and the factorisation.
     factors: Vec<f64>,
+    /// Each substep's q̈ (`ForwardDynamics::qacc`, nv per substep), substep-major: the reverse's
+    /// recompute reads it instead of solving H q̈ = τ − c again, and so also skips the passive
+    /// and actuator forces, which enter only τ.
+    qacc: Vec<f64>,
     /// The inputs of the control step.
     pub inputs: Inputs<f64>,
 }
 
 impl Tape {
-    /// Keeps substep i's start state, its joints' (sin θ, cos θ) and, if it formed H, the
-    /// factor.
-    fn record(&mut self, i: usize, s: &State<f64>, sin_cos: &[(f64, f64)], factor: Option<&[f64]>) {
+    /// Keeps substep i's start state, and from its results `d` its joints' (sin θ, cos θ), q̈
+    /// and, if it formed H (`mode`), the factor.
+    fn record(&mut self, i: usize, s: &State<f64>, d: &ForwardDynamics<f64>, mode: MassMatrixMode) {
         match self.states.get_mut(i) {
             Some(slot) => slot.clone_from(s),
             None => self.states.push(s.clone()),
         }
-        self.sin_cos.extend_from_slice(sin_cos);
-        self.factors.extend_from_slice(factor.unwrap_or_default());
+        self.sin_cos.extend_from_slice(&d.kinematics.sin_cos);
+        self.qacc.extend_from_slice(&d.qacc);
+        if mode == MassMatrixMode::Refresh {
+            self.factors.extend_from_slice(&d.qld);
+        }
     }
 
-    /// Keeps lane `lane` of substep i's start state, its joints' (sin θ, cos θ) and, if it
-    /// formed H, the factor.
-    fn record_lane(&mut self, i: usize, s: &State<F64x4>, sin_cos: &[(F64x4, F64x4)], factor: Option<&[F64x4]>, lane: usize) {
+    /// [`Tape::record`] of lane `lane`.
+    fn record_lane(&mut self, i: usize, s: &State<F64x4>, d: &ForwardDynamics<F64x4>, mode: MassMatrixMode, lane: usize) {
         if self.states.len() <= i {
             self.states.push(State { q: Vec::new(), qd: Vec::new() });
         }
@@ -235,8 +243,11 @@ impl Tape {
         slot.qd.clear();
         extend_lane(&s.q, lane, &mut slot.q);
         extend_lane(&s.qd, lane, &mut slot.qd);
-        extend_lane(sin_cos, lane, &mut self.sin_cos);
-        extend_lane(factor.unwrap_or_default(), lane, &mut self.factors);
+        extend_lane(&d.kinematics.sin_cos, lane, &mut self.sin_cos);
+        extend_lane(&d.qacc, lane, &mut self.qacc);
+        if mode == MassMatrixMode::Refresh {
+            extend_lane(&d.qld, lane, &mut self.factors);
+        }
     }
 
     /// Substep i's (sin θ, cos θ) per link, for a model of `links` links.
@@ -247,6 +258,11 @@ impl Tape {
     /// The factor formed in factor group g, for a model of `nv` dofs.
     fn factor(&self, g: usize, nv: usize) -> &[f64] {
         &self.factors[g * nv * nv..(g + 1) * nv * nv]
+    }
+
+    /// Substep i's q̈, for a model of `nv` dofs.
+    fn qacc(&self, i: usize, nv: usize) -> &[f64] {
+        &self.qacc[i * nv..(i + 1) * nv]
     }
 }
 
@@ -372,11 +388,34 @@ impl<M: MuscleModel> Simulator<M> {
         position_stage(m, &state.q, d).map_err(at)?;
         velocity_stage(m, &state.qd, d).map_err(at)?;
         passive_forces(m, &state.q, &state.qd, d);
-        d.cfrc_ext.iter_mut().for_each(|f| *f = Force::zero());
-        contact_wrenches(m, d);
-        muscle_wrenches(m, &self.muscles, &inputs.activations, d);
+        self.external_wrenches(&inputs.activations, d);
         actuator_forces(m, &inputs.ctrl, &d.kinematics, &mut d.qfrc_actuator);
         acceleration_stage(m, &state.qd, mode, d).map_err(at)
+    }
+
+    /// Stage 4 of a substep: the contact and muscle wrenches into `d.cfrc_ext` (zeroed first),
+    /// with the position and velocity stages in `d`.
+    fn external_wrenches<T: Lane>(&self, activations: &[T], d: &mut ForwardDynamics<T>) {
+        d.cfrc_ext.iter_mut().for_each(|f| *f = Force::zero());
+        contact_wrenches(&self.model, d);
+        muscle_wrenches(&self.model, &self.muscles, activations, d);
+    }
+
+    /// The intermediates of substep i that its adjoint reads, recomputed into `d` from the
+    /// tape's start state, sines and cosines and q̈, with the substep's factor of H already in
+    /// `d.qld`: the position and velocity stages, the external wrenches and the acceleration
+    /// stage's RNEA (and CRBA where H was formed, [`acceleration_stage_intermediates`]). The
+    /// passive and actuator forces and the solve for q̈ are not run: they only make q̈.
+    fn recompute(&self, i: usize, tape: &Tape, d: &mut ForwardDynamics<f64>) -> Result<(), StepError> {
+        let (m, state) = (&self.model, &tape.states[i]);
+        let at = |source| StepError::Dynamics { substep: i, source };
+        d.kinematics.sin_cos.copy_from_slice(tape.sin_cos(i, m.links.len()));
+        position_stage_at(m, &state.q, d).map_err(at)?;
+        velocity_stage(m, &state.qd, d).map_err(at)?;
+        self.external_wrenches(&tape.inputs.activations, d);
+        acceleration_stage_intermediates(m, &state.qd, self.config.mass_matrix_mode(i), d);
+        d.qacc.copy_from_slice(tape.qacc(i, m.nv));
+        Ok(())
     }
 
     /// One substep (module docs) from `state` into `work`'s next state. Errors name the
@@ -421,7 +460,7 @@ impl<M: MuscleModel> Simulator<M> {
     /// On an error the tape holds a partial step and must not be used for a VJP.
     pub fn control_step_taped_into(&self, state: &State<f64>, inputs: &Inputs<f64>, work: &mut StepWorkspace<f64>, tape: &mut Tape) -> Result<State<f64>, StepError> {
         self.start_tape(inputs, tape);
-        self.control_step_recording(state, inputs, work, |i, s, sin_cos, factor| tape.record(i, s, sin_cos, factor))
+        self.control_step_recording(state, inputs, work, |i, s, d, mode| tape.record(i, s, d, mode))
     }
 
     /// Empties `tape` for a control step under `inputs` (its buffers kept).
@@ -430,19 +469,19 @@ impl<M: MuscleModel> Simulator<M> {
         tape.states.truncate(n);
         tape.sin_cos.clear();
         tape.factors.clear();
+        tape.qacc.clear();
         tape.inputs.clone_from(inputs);
     }
 
-    /// The control step, calling `record(substep, start state, its joints' (sin θ, cos θ), the
-    /// factor if the substep formed H)` after each substep.
-    fn control_step_recording<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>, mut record: impl FnMut(usize, &State<T>, &[(T, T)], Option<&[T]>)) -> Result<State<T>, StepError> {
+    /// The control step, calling `record(substep, its start state, its results, its mass-matrix
+    /// mode)` after each substep.
+    fn control_step_recording<T: Real>(&self, state: &State<T>, inputs: &Inputs<T>, work: &mut StepWorkspace<T>, mut record: impl FnMut(usize, &State<T>, &ForwardDynamics<T>, MassMatrixMode)) -> Result<State<T>, StepError> {
         self.check_call(state, inputs)?;
         let mut s = state.clone();
         for i in 0..self.config.substeps {
             let mode = self.config.mass_matrix_mode(i);
             self.substep(i, &s, inputs, mode, work)?;
-            let d = &work.data;
-            record(i, &s, &d.kinematics.sin_cos, (mode == MassMatrixMode::Refresh).then_some(&d.qld[..]));
+            record(i, &s, &work.data, mode);
             std::mem::swap(&mut s, &mut work.next);
         }
         Ok(s)
@@ -484,8 +523,8 @@ impl<M: MuscleModel> Simulator<M> {
 
     /// Adjoint of [`Simulator::control_step_taped`]: given the cotangent of the next state
     /// (q̄', q̇̄'), returns (q̄, q̇̄) of the start state and (ū, ā) of the inputs.
-    /// Recomputes every substep's stages from the tape (module docs); cost ≈ a forward and the
-    /// adjoints.
+    /// Recomputes from the tape what each substep's adjoint reads (module docs); cost ≈ most of
+    /// a forward and the adjoints.
     pub fn control_step_vjp(&self, tape: &Tape, next_state_bar: &State<f64>, work: &mut AdjointWorkspace) -> Result<StartBar, StepError> {
         let mut cot = self.start_vjp(tape, next_state_bar)?;
         work.bar.clear();
@@ -493,20 +532,20 @@ impl<M: MuscleModel> Simulator<M> {
             if let Some(g) = self.factor_to_load(i) {
                 work.step.data.qld.copy_from_slice(tape.factor(g, self.model.nv));
             }
-            self.substep_dynamics(i, &tape.states[i], &tape.inputs, self.config.mass_matrix_mode(i), &mut work.step)?;
+            self.recompute(i, tape, &mut work.step.data)?;
             self.substep_vjp(tape, i, &work.step.data, &mut work.bar, &mut cot)?;
         }
         Ok(cot)
     }
 
     /// The factor group whose taped factor the reverse sweep loads into the workspace before
-    /// recomputing substep i: at the last substep of a group (the first the sweep meets) that
-    /// reuses H, its group's; the factor then stays in the workspace for the group's other
-    /// substeps, down to the first, which forms it again. None elsewhere.
+    /// recomputing substep i: at the last substep of a group (the first the sweep meets), its
+    /// group's; the factor then stays in the workspace for the group's other substeps. None
+    /// elsewhere.
     fn factor_to_load(&self, i: usize) -> Option<usize> {
         let k = self.config.mass_matrix_every;
         let group_end = i + 1 == self.config.substeps || (i + 1).is_multiple_of(k);
-        (group_end && !i.is_multiple_of(k)).then_some(i / k)
+        group_end.then_some(i / k)
     }
 
     /// Checks a VJP call and returns its starting cotangents: (q̄', q̇̄') and zero (ū, ā).
@@ -522,6 +561,7 @@ impl<M: MuscleModel> Simulator<M> {
         check_len("tape's sines and cosines", self.config.substeps * self.model.links.len(), tape.sin_cos.len())?;
         let groups = self.config.substeps.div_ceil(self.config.mass_matrix_every);
         check_len("tape's factors", groups * self.model.nv * self.model.nv, tape.factors.len())?;
+        check_len("tape's accelerations", self.config.substeps * self.model.nv, tape.qacc.len())?;
         Ok(tape.inputs.check(&self.model)?)
     }
 
@@ -558,10 +598,7 @@ impl<M: MuscleModel> Simulator<M> {
                     if r.is_ok() {
                         match failed[e].take() {
                             Some(err) => *r = Err(err),
-                            None => {
-                                let factor = (mode == MassMatrixMode::Refresh).then_some(&lw.data.qld[..]);
-                                tape.record_lane(i, &lw.state, &lw.data.kinematics.sin_cos, factor, e)
-                            }
+                            None => tape.record_lane(i, &lw.state, &lw.data, mode, e),
                         }
                     }
                 }
@@ -584,7 +621,7 @@ impl<M: MuscleModel> Simulator<M> {
     /// `lw.inputs` into `lw.next`, each lane's failures reported as `fail(lane, error)` (the
     /// first of a lane is the error [`Simulator::substep`] gives it alone).
     fn substep_lanes(&self, substep: usize, mode: MassMatrixMode, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
-        self.substep_dynamics_lanes(substep, mode, Trig::Compute, lw, fail);
+        self.substep_dynamics_lanes(substep, mode, lw, fail);
         let LaneWorkspace { data: d, state: s, next, .. } = lw;
         integrate_joints(&self.model, &s.q, &s.qd, &d.qacc, self.config.substep_dt(), &mut next.q, &mut next.qd);
         check_finite_lanes(substep, "q", &next.q, fail);
@@ -592,21 +629,14 @@ impl<M: MuscleModel> Simulator<M> {
     }
 
     /// Stages 1–6 of a substep of four environments in lanes ([`Simulator::substep_dynamics`]),
-    /// at `lw.state` under `lw.inputs` into `lw.data`; with [`Trig::Given`], the joints' sines
-    /// and cosines are those already in `lw.data.kinematics.sin_cos`.
-    fn substep_dynamics_lanes(&self, substep: usize, mode: MassMatrixMode, trig: Trig, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
+    /// at `lw.state` under `lw.inputs` into `lw.data`.
+    fn substep_dynamics_lanes(&self, substep: usize, mode: MassMatrixMode, lw: &mut LaneWorkspace, fail: &mut dyn FnMut(usize, StepError)) {
         let (m, sized) = (&self.model, "the lane workspace is made for the model");
         let LaneWorkspace { data: d, state: s, inputs: u, .. } = lw;
-        match trig {
-            Trig::Compute => position_stage(m, &s.q, d),
-            Trig::Given => position_stage_at(m, &s.q, d),
-        }
-        .expect(sized);
+        position_stage(m, &s.q, d).expect(sized);
         velocity_stage(m, &s.qd, d).expect(sized);
         joint_passive_forces(m, &s.q, &s.qd, d);
-        d.cfrc_ext.iter_mut().for_each(|f| *f = Force::zero());
-        contact_wrenches(m, d);
-        muscle_wrenches(m, &self.muscles, &u.activations, d);
+        self.external_wrenches(&u.activations, d);
         joint_actuator_forces(m, &u.ctrl, &mut d.qfrc_actuator);
         acceleration_stage_lanes(m, &s.qd, mode, d, &mut |lane, source| fail(lane, StepError::Dynamics { substep, source }));
     }
@@ -642,10 +672,7 @@ impl<M: MuscleModel> Simulator<M> {
                 if let Some(g) = self.factor_to_load(i) {
                     pack_slices(LANES, |l| tape(l).factor(g, self.model.nv), &mut lw.data.qld);
                 }
-                pack_slices(LANES, |l| &tape(l).states[i].q[..], &mut lw.state.q);
-                pack_slices(LANES, |l| &tape(l).states[i].qd[..], &mut lw.state.qd);
-                pack_slices(LANES, |l| tape(l).sin_cos(i, self.model.links.len()), &mut lw.data.kinematics.sin_cos);
-                self.substep_dynamics_lanes(i, self.config.mass_matrix_mode(i), Trig::Given, lw, &mut fail);
+                self.recompute_lanes(i, &tape, lw);
                 self.substep_vjp_lanes(i, lw, &mut fail);
                 for (r, f) in status.iter_mut().zip(failed) {
                     if let (Ok(()), Some(err)) = (&r, f) {
@@ -664,6 +691,21 @@ impl<M: MuscleModel> Simulator<M> {
             };
             status.into_iter().enumerate().map(|(e, r)| r.map(|()| lane_bar(e))).collect()
         })
+    }
+
+    /// [`Simulator::recompute`] of substep i for four environments in lanes, environment l from
+    /// `tape(l)`, into `lw` (its data and start state).
+    fn recompute_lanes<'t>(&self, i: usize, tape: &impl Fn(usize) -> &'t Tape, lw: &mut LaneWorkspace) {
+        let (m, sized) = (&self.model, "the lane workspace is made for the model");
+        let LaneWorkspace { data: d, state: s, inputs: u, .. } = lw;
+        pack_slices(LANES, |l| &tape(l).states[i].q[..], &mut s.q);
+        pack_slices(LANES, |l| &tape(l).states[i].qd[..], &mut s.qd);
+        pack_slices(LANES, |l| tape(l).sin_cos(i, m.links.len()), &mut d.kinematics.sin_cos);
+        pack_slices(LANES, |l| tape(l).qacc(i, m.nv), &mut d.qacc);
+        position_stage_at(m, &s.q, d).expect(sized);
+        velocity_stage(m, &s.qd, d).expect(sized);
+        self.external_wrenches(&u.activations, d);
+        acceleration_stage_intermediates(m, &s.qd, self.config.mass_matrix_mode(i), d);
     }
 
     /// The adjoint of [`Simulator::substep_lanes`] at the substep recomputed into `lw` (its data
@@ -687,15 +729,6 @@ impl<M: MuscleModel> Simulator<M> {
         check_finite_lanes(substep, "q_bar", &state_bar.q, fail);
         check_finite_lanes(substep, "qd_bar", &state_bar.qd, fail);
     }
-}
-
-/// Where a lane substep's position stage takes its joints' (sin θ, cos θ) from.
-#[derive(Clone, Copy, Debug)]
-enum Trig {
-    /// Computed from q, lane by lane through libm.
-    Compute,
-    /// Already in the workspace's `Kinematics::sin_cos` (packed from the tapes).
-    Given,
 }
 
 /// The cotangents of a control step's start: (q̄, q̇̄) of the state and (ū, ā) of the inputs.

@@ -11,23 +11,22 @@ use crate::scalar::{from_lanes, F64x4};
 pub trait Lanes: Copy {
     /// The four-lane form.
     type Packed: Copy;
-    /// The value whose lane i is `xs[i]`; with fewer than four values the last one fills the
-    /// remaining lanes (their results are not read back).
-    fn pack(xs: &[&Self]) -> Self::Packed;
+    /// The value whose lane i is `xs[i]`.
+    fn pack(xs: [&Self; 4]) -> Self::Packed;
     /// Lane i of `p`.
     fn lane(p: &Self::Packed, i: usize) -> Self;
 }
 
-/// The four lanes of component `get` of `xs` (the last value repeated to fill).
+/// The four lanes of component `get` of `xs`.
 #[inline(always)]
-fn gather<S>(xs: &[&S], get: impl Fn(&S) -> f64) -> F64x4 {
-    let at = |i: usize| get(xs[i.min(xs.len() - 1)]);
-    from_lanes([at(0), at(1), at(2), at(3)])
+fn gather<S>(xs: [&S; 4], get: impl Fn(&S) -> f64) -> F64x4 {
+    from_lanes(xs.map(get))
 }
 
 impl Lanes for f64 {
     type Packed = F64x4;
-    fn pack(xs: &[&f64]) -> F64x4 {
+    #[inline(always)]
+    fn pack(xs: [&f64; 4]) -> F64x4 {
         gather(xs, |x| *x)
     }
     fn lane(p: &F64x4, i: usize) -> f64 {
@@ -38,7 +37,8 @@ impl Lanes for f64 {
 /// A joint's (sin θ, cos θ).
 impl Lanes for (f64, f64) {
     type Packed = (F64x4, F64x4);
-    fn pack(xs: &[&Self]) -> Self::Packed {
+    #[inline(always)]
+    fn pack(xs: [&Self; 4]) -> Self::Packed {
         (gather(xs, |x| x.0), gather(xs, |x| x.1))
     }
     fn lane(p: &Self::Packed, i: usize) -> Self {
@@ -52,7 +52,7 @@ pub fn pack_slices<'a, S: Lanes + 'a>(n: usize, xs: impl Fn(usize) -> &'a [S], o
     let [a, b, c, d]: [&[S]; 4] = std::array::from_fn(|i| xs(i.min(n - 1)));
     assert!([b.len(), c.len(), d.len()].iter().all(|&l| l == a.len()), "pack_slices: the slices differ in length");
     out.clear();
-    out.extend(a.iter().zip(b).zip(c).zip(d).map(|(((a, b), c), d)| S::pack(&[a, b, c, d])));
+    out.extend(a.iter().zip(b).zip(c).zip(d).map(|(((a, b), c), d)| S::pack([a, b, c, d])));
 }
 
 /// Writes lane i of `packed[k]` into `out[k]`.

@@ -178,9 +178,8 @@ pub fn acceleration_stage<T: Real>(model: &Model, qd: &[T], mode: MassMatrixMode
 /// positive, a non-finite q̈) are reported as `fail(lane, error)`, the first of a lane being its
 /// scalar error; the other lanes are unaffected.
 pub fn acceleration_stage_lanes<T: Lane>(model: &Model, qd: &[T], mode: MassMatrixMode, data: &mut ForwardDynamics<T>, fail: &mut dyn FnMut(usize, DynamicsError)) {
-    rne(model, qd, data);
+    acceleration_stage_intermediates(model, qd, mode, data);
     if mode == MassMatrixMode::Refresh {
-        crb(model, data);
         data.qld.copy_from_slice(&data.qm);
         let structure = ltl_factor_lanes(&mut data.qld, &data.kinematics.dof_tree, |lane, e| fail(lane, named_pivot(model, e)));
         structure.expect("the workspace is made for the model: H is nv×nv over its dof tree");
@@ -190,6 +189,17 @@ pub fn acceleration_stage_lanes<T: Lane>(model: &Model, qd: &[T], mode: MassMatr
     }
     ltl_solve_in_place(&data.qld, &data.kinematics.dof_tree, &mut data.qacc).expect("the workspace is made for the model: q̈ has nv entries");
     check_finite("qdd", &data.qacc, fail)
+}
+
+/// The part of [`acceleration_stage`] whose results its adjoint reads besides q̈ and the factor
+/// of H: RNEA ([`rne`]: `cacc`, `cfrc_int`, `qfrc_bias`) and, with [`MassMatrixMode::Refresh`],
+/// CRBA ([`crb`]: `crb`, `qm`). The reverse sweep runs it alone, with q̈ and the factor taken
+/// from the forward's tape.
+pub fn acceleration_stage_intermediates<T: Lane>(model: &Model, qd: &[T], mode: MassMatrixMode, data: &mut ForwardDynamics<T>) {
+    rne(model, qd, data);
+    if mode == MassMatrixMode::Refresh {
+        crb(model, data);
+    }
 }
 
 /// Adjoint of [`forward_dynamics`] (all three stages) at (q, q̇) with `data` its forward
