@@ -29,7 +29,7 @@
 //! run again) and applies the stages' adjoints in reverse into one [`ForwardDynamicsBar`]:
 //! integrator, acceleration stage (H̄ accumulates over the group and is flushed into q̄ at the
 //! substep that formed H), actuation, passive forces, contact and muscle wrenches, velocity
-//! stage, position stage. Recomputing costs most of a forward per reverse, but in lanes the
+//! stage, position stage. Recomputing costs about half a forward per reverse, but in lanes the
 //! stages are cheaper to recompute than their intermediates are to store and read back
 //! (BENCHMARKS.md, "The whole substep in SIMD lanes", "The tape keeps the factor of H" and
 //! "The tape keeps q̈").
@@ -523,8 +523,8 @@ impl<M: MuscleModel> Simulator<M> {
 
     /// Adjoint of [`Simulator::control_step_taped`]: given the cotangent of the next state
     /// (q̄', q̇̄'), returns (q̄, q̇̄) of the start state and (ū, ā) of the inputs.
-    /// Recomputes from the tape what each substep's adjoint reads (module docs); cost ≈ most of
-    /// a forward and the adjoints.
+    /// Recomputes from the tape what each substep's adjoint reads (module docs); cost ≈ half a
+    /// forward and the adjoints.
     pub fn control_step_vjp(&self, tape: &Tape, next_state_bar: &State<f64>, work: &mut AdjointWorkspace) -> Result<StartBar, StepError> {
         let mut cot = self.start_vjp(tape, next_state_bar)?;
         work.bar.clear();
