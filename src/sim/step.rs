@@ -196,8 +196,8 @@ impl<T: Lane> Inputs<T> {
 
 /// The states at the start of every substep of one control step, their joints' sines and
 /// cosines, their accelerations q̈, the factors of H and the inputs: all that the reverse sweep
-/// needs (it recomputes the rest of the stages' intermediates from them). [`Simulator::control_step_taped_into`] refills a tape in place,
-/// reusing its buffers.
+/// needs (it recomputes the rest of the stages' intermediates from them).
+/// [`Simulator::control_step_taped_into`] refills a tape in place, reusing its buffers.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Tape {
     /// State at the start of substep i, i = 0 … substeps − 1 (index 0 is the control step's
@@ -207,8 +207,8 @@ pub struct Tape {
     /// substep-major: the reverse's recompute in lanes reads them instead of calling libm again.
     sin_cos: Vec<(f64, f64)>,
     /// The factor L of H = LᵀL (`ForwardDynamics::qld`, nv×nv) formed at the first substep of
-    /// each factor group, group-major: the reverse's recompute of the group's other substeps
-    /// reads it instead of recomputing the first substep's stages, H and the factorisation.
+    /// each factor group, group-major: the reverse sweep reads it for every substep of the group
+    /// instead of forming and factorising H again.
     factors: Vec<f64>,
     /// Each substep's q̈ (`ForwardDynamics::qacc`, nv per substep), substep-major: the reverse's
     /// recompute reads it instead of solving H q̈ = τ − c again, and so also skips the passive
