@@ -410,11 +410,17 @@ impl<M: MuscleModel> Simulator<M> {
         let (m, state) = (&self.model, &tape.states[i]);
         let at = |source| StepError::Dynamics { substep: i, source };
         d.kinematics.sin_cos.copy_from_slice(tape.sin_cos(i, m.links.len()));
-        position_stage_at(m, &state.q, d).map_err(at)?;
-        velocity_stage(m, &state.qd, d).map_err(at)?;
-        self.external_wrenches(&tape.inputs.activations, d);
-        acceleration_stage_intermediates(m, &state.qd, self.config.mass_matrix_mode(i), d);
         d.qacc.copy_from_slice(tape.qacc(i, m.nv));
+        self.recompute_stages(i, state, &tape.inputs.activations, d).map_err(at)
+    }
+
+    /// The stages [`Simulator::recompute`] runs, on any lane type, at `state` with its sines and
+    /// cosines already in `d`.
+    fn recompute_stages<T: Lane>(&self, i: usize, state: &State<T>, activations: &[T], d: &mut ForwardDynamics<T>) -> Result<(), DynamicsError> {
+        position_stage_at(&self.model, &state.q, d)?;
+        velocity_stage(&self.model, &state.qd, d)?;
+        self.external_wrenches(activations, d);
+        acceleration_stage_intermediates(&self.model, &state.qd, self.config.mass_matrix_mode(i), d);
         Ok(())
     }
 
@@ -702,10 +708,7 @@ impl<M: MuscleModel> Simulator<M> {
         pack_slices(LANES, |l| &tape(l).states[i].qd[..], &mut s.qd);
         pack_slices(LANES, |l| tape(l).sin_cos(i, m.links.len()), &mut d.kinematics.sin_cos);
         pack_slices(LANES, |l| tape(l).qacc(i, m.nv), &mut d.qacc);
-        position_stage_at(m, &s.q, d).expect(sized);
-        velocity_stage(m, &s.qd, d).expect(sized);
-        self.external_wrenches(&u.activations, d);
-        acceleration_stage_intermediates(m, &s.qd, self.config.mass_matrix_mode(i), d);
+        self.recompute_stages(i, s, &u.activations, d).expect(sized);
     }
 
     /// The adjoint of [`Simulator::substep_lanes`] at the substep recomputed into `lw` (its data
